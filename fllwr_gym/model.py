@@ -1,0 +1,483 @@
+"""The MuJoCo model of the FLLWR: MJCF written from :class:`RobotParams`, loaded, and set per episode.
+
+``assets/fllwr.xml`` and ``assets/scene.xml`` are the output of :func:`robot_xml` and :func:`scene_xml` for
+the default parameters (regenerate with ``python -m fllwr_gym.model``; a test checks they agree). A
+custom :class:`RobotParams` builds its MJCF in memory. Payload, gravity and ground change per episode
+on the compiled model (:func:`set_payload`, :func:`set_gravity`, :func:`set_ground`) without a rebuild.
+
+Ground model. Each foot meets the floor through an explicit contact pair whose normal force is the
+Kelvin-Voigt law ``F = K_g p + B_g ṗ`` (p: penetration, 000 Sec. 5), clipped at zero (the ground never
+pulls). It is obtained from MuJoCo's soft-constraint model by a negative ``solref = (−K_g Â, −B_g Â)``,
+where ``Â`` is the pair's approximate inverse inertia (``body_invweight0``), with a flat ``solimp`` of
+impedance ``d = 1e-4``: the constraint force is then ``K_g p + B_g ṗ`` up to a relative error of order d.
+``tests/test_physics.py`` checks the law against ``mj_contactForce``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from fllwr_gym.kinematics import body_to_leg, inverse_kinematics, paper_to_mujoco_angles
+from fllwr_gym.params import LEG_NAMES, LUNAR_GRAVITY, TABLE1_TIPTOES, GroundParams, RobotParams
+
+__all__ = [
+    "CONTACT_IMPEDANCE",
+    "DEFAULT_PAYLOAD",
+    "DEFAULT_TIMESTEP",
+    "RELEASE_HEIGHT",
+    "ModelIndex",
+    "assets_dir",
+    "ground_normal_inverse_inertia",
+    "load_model",
+    "robot_xml",
+    "scene_xml",
+    "set_gravity",
+    "set_ground",
+    "set_payload",
+    "table1_joint_angles",
+    "write_assets",
+]
+
+DEFAULT_TIMESTEP = 0.25e-3
+"""Physics step [s]: one step per tick of the 4 kHz joint loop (000 Sec. 2.4)."""
+DEFAULT_PAYLOAD = 140.0
+"""Payload of the paper's cases [kg] (000 Sec. 5: 180 kg total = 40 kg robot + 140 kg)."""
+RELEASE_HEIGHT = 2.25
+"""Body height when the engines are cut in the paper's simulations [m] (000 Sec. 5)."""
+CONTACT_IMPEDANCE = 1.0e-4
+"""Flat solimp impedance d of the foot-ground pairs [-]; assumed: small enough that MuJoCo's soft
+constraint reduces to the Kelvin-Voigt law (relative error ~ d), large enough to stay well conditioned."""
+PAYLOAD_HALF_SIZE = (0.20, 0.20, 0.05)
+"""Half extents of the payload box, centred on the body origin [m] (assumed; sets its inertia)."""
+LINK_RADIUS = 0.025
+"""Radius of the thigh/shank capsules [m] (assumed; visual only, the legs carry no contacts)."""
+HIP_LINK_RADIUS = 0.08
+"""Radius of the sphere that stands for the hip link's inertia and look [m] (assumed)."""
+
+_SCENE_FILE = "scene.xml"
+_ROBOT_FILE = "fllwr.xml"
+
+
+def _f(*values: float) -> str:
+    """Shortest round-trip text of floats, so the MJCF carries the parameters bit for bit."""
+    return " ".join(repr(float(v)) for v in values)
+
+
+def _box_inertia(mass: float, half: tuple[float, float, float]) -> tuple[float, float, float]:
+    hx, hy, hz = half
+    return (mass * (hy**2 + hz**2) / 3.0, mass * (hx**2 + hz**2) / 3.0, mass * (hx**2 + hy**2) / 3.0)
+
+
+def _rod_inertia(mass: float, length: float) -> tuple[float, float, float]:
+    """A rod along x: (axial, transverse, transverse)."""
+    return (0.5 * mass * LINK_RADIUS**2, mass * length**2 / 12.0, mass * length**2 / 12.0)
+
+
+def _quat(rotation: np.ndarray) -> np.ndarray:
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation).ravel())
+    return quat
+
+
+def table1_joint_angles(robot: RobotParams) -> np.ndarray:
+    """Paper joint angles ``[θs, θt, θr]`` (4, 3) that put the tiptoes at 000 Table 1."""
+    p_leg = body_to_leg(TABLE1_TIPTOES, robot.hip_positions, robot.hip_rotations)
+    return inverse_kinematics(p_leg, robot.leg)
+
+
+def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD) -> str:
+    """MJCF of the robot (``fllwr.xml``): body, payload, four legs, spring and rocker tendons, IDUs, sensors."""
+    robot = robot or RobotParams()
+    lt, ls = robot.thigh_length, robot.shank_length
+    half_body_height = 0.5 * (robot.body_top + robot.body_bottom)
+    body_centre_z = 0.5 * (robot.body_top - robot.body_bottom)
+    body_half = (robot.body_half_width, robot.body_half_width, half_body_height)
+    knee_low, knee_high = -robot.knee_range[1], -robot.knee_range[0]
+    hip_inertia = 0.4 * robot.hip_link_mass * HIP_LINK_RADIUS**2
+    foot_inertia = 0.4 * robot.foot_mass * robot.foot_radius**2
+    limit = robot.torque_limit
+
+    legs = []
+    for name, hip_pos, hip_rot in zip(LEG_NAMES, robot.hip_positions, robot.hip_rotations, strict=True):
+        legs.append(f"""
+      <body name="{name}_hip" pos="{_f(*hip_pos)}" quat="{_f(*_quat(hip_rot))}">
+        <inertial pos="0 0 0" mass="{_f(robot.hip_link_mass)}" diaginertia="{_f(*[hip_inertia] * 3)}"/>
+        <joint name="{name}_side" class="side"/>
+        <geom name="{name}_hip" class="hip"/>
+        <body name="{name}_thigh">
+          <inertial pos="{_f(lt / 2, 0, 0)}" mass="{_f(robot.thigh_mass)}" diaginertia="{_f(*_rod_inertia(robot.thigh_mass, lt))}"/>
+          <joint name="{name}_thigh" class="thigh"/>
+          <geom name="{name}_thigh" class="link" fromto="0 0 0 {_f(lt)} 0 0"/>
+          <site name="{name}_spring_thigh" pos="{_f(lt - robot.spring_thigh_anchor, 0, 0)}"/>
+          <body name="{name}_shank" pos="{_f(lt, 0, 0)}">
+            <inertial pos="{_f(-ls / 2, 0, 0)}" mass="{_f(robot.shank_mass)}" diaginertia="{_f(*_rod_inertia(robot.shank_mass, ls))}"/>
+            <joint name="{name}_knee" class="knee"/>
+            <geom name="{name}_shank" class="link" fromto="{_f(robot.spring_shank_anchor)} 0 0 {_f(-ls)} 0 0"/>
+            <site name="{name}_spring_shank" pos="{_f(robot.spring_shank_anchor, 0, 0)}"/>
+            <body name="{name}_foot" pos="{_f(-ls, 0, 0)}">
+              <inertial pos="0 0 0" mass="{_f(robot.foot_mass)}" diaginertia="{_f(*[foot_inertia] * 3)}"/>
+              <geom name="{name}_foot" class="foot"/>
+              <site name="{name}_tiptoe"/>
+            </body>
+          </body>
+        </body>
+      </body>""")
+
+    tendons = []
+    actuators = []
+    angle_sensors, speed_sensors, torque_sensors = [], [], []
+    for name in LEG_NAMES:
+        tendons.append(f"""
+    <fixed name="{name}_rocker" armature="{_f(robot.armature)}">
+      <joint joint="{name}_thigh" coef="1"/>
+      <joint joint="{name}_knee" coef="1"/>
+    </fixed>
+    <spatial name="{name}_spring" class="spring">
+      <site site="{name}_spring_thigh"/>
+      <site site="{name}_spring_shank"/>
+    </spatial>""")
+        actuators.append(f"""
+    <motor name="{name}_side_idu" joint="{name}_side"/>
+    <motor name="{name}_thigh_idu" joint="{name}_thigh"/>
+    <motor name="{name}_rocker_idu" tendon="{name}_rocker"/>""")
+        angle_sensors.append(f"""
+    <jointpos name="{name}_side_angle" joint="{name}_side"/>
+    <jointpos name="{name}_thigh_angle" joint="{name}_thigh"/>
+    <tendonpos name="{name}_rocker_angle" tendon="{name}_rocker"/>""")
+        speed_sensors.append(f"""
+    <jointvel name="{name}_side_speed" joint="{name}_side"/>
+    <jointvel name="{name}_thigh_speed" joint="{name}_thigh"/>
+    <tendonvel name="{name}_rocker_speed" tendon="{name}_rocker"/>""")
+        torque_sensors.append(f"""
+    <actuatorfrc name="{name}_side_torque" actuator="{name}_side_idu"/>
+    <actuatorfrc name="{name}_thigh_torque" actuator="{name}_thigh_idu"/>
+    <actuatorfrc name="{name}_rocker_torque" actuator="{name}_rocker_idu"/>""")
+
+    payload_inertia = _box_inertia(max(payload, 0.0), PAYLOAD_HALF_SIZE)
+    return f"""<!-- FLLWR: four-legged landing and walking robot (Yin et al. 2022, seed 000).
+     Written by fllwr_gym.model.robot_xml from RobotParams; provenance of every value: assets/README.md.
+     Joint coordinates: side = θs, thigh = θt, knee = θr − θt; tendon leg*_rocker = θr (the parallelogram). -->
+<mujoco model="fllwr">
+  <compiler angle="radian" autolimits="true"/>
+
+  <default>
+    <default class="fllwr">
+      <joint type="hinge" armature="{_f(robot.armature)}"/>
+      <geom contype="0" conaffinity="0" density="0" group="2"/>
+      <site group="4" size="0.01"/>
+      <motor forcerange="{_f(-limit, limit)}"/>
+      <default class="side">
+        <joint axis="1 0 0" range="{_f(*robot.side_range)}"/>
+      </default>
+      <default class="thigh">
+        <joint axis="0 0 1" range="{_f(*robot.thigh_range)}"/>
+      </default>
+      <default class="knee">
+        <joint axis="0 0 1" range="{_f(knee_low, knee_high)}" armature="0"/>
+      </default>
+      <default class="hip">
+        <geom type="sphere" size="{_f(HIP_LINK_RADIUS)}" rgba="0.35 0.35 0.38 1"/>
+      </default>
+      <default class="link">
+        <geom type="capsule" size="{_f(LINK_RADIUS)}" rgba="0.75 0.75 0.78 1"/>
+      </default>
+      <default class="foot">
+        <geom type="sphere" size="{_f(robot.foot_radius)}" rgba="0.15 0.15 0.15 1" group="3"/>
+      </default>
+      <default class="spring">
+        <tendon stiffness="{_f(robot.spring_stiffness)}" springlength="{_f(robot.spring_rest_length)}" width="0.008" rgba="0.9 0.6 0.1 1"/>
+      </default>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="base" pos="0 0 {_f(RELEASE_HEIGHT)}" childclass="fllwr">
+      <freejoint name="root"/>
+      <inertial pos="{_f(0, 0, body_centre_z)}" mass="{_f(robot.body_mass)}" diaginertia="{_f(*_box_inertia(robot.body_mass, body_half))}"/>
+      <geom name="body" type="box" pos="{_f(0, 0, body_centre_z)}" size="{_f(*body_half)}" rgba="0.8 0.68 0.3 1" group="3"/>
+      <site name="imu" pos="0 0 0"/>
+      <body name="payload">
+        <inertial pos="0 0 0" mass="{_f(max(payload, 0.0))}" diaginertia="{_f(*payload_inertia)}"/>
+        <geom name="payload" type="box" size="{_f(*PAYLOAD_HALF_SIZE)}" rgba="0.3 0.45 0.7 1"/>
+      </body>{"".join(legs)}
+    </body>
+  </worldbody>
+
+  <tendon>{"".join(tendons)}
+  </tendon>
+
+  <actuator>{"".join(actuators)}
+  </actuator>
+
+  <sensor>{"".join(angle_sensors)}{"".join(speed_sensors)}{"".join(torque_sensors)}
+    <framequat name="imu_quat" objtype="site" objname="imu"/>
+    <gyro name="imu_gyro" site="imu"/>
+    <accelerometer name="imu_accel" site="imu"/>
+  </sensor>
+</mujoco>
+"""
+
+
+def scene_xml(
+    robot: RobotParams | None = None,
+    ground: GroundParams | None = None,
+    gravity: float = LUNAR_GRAVITY,
+    timestep: float = DEFAULT_TIMESTEP,
+    payload: float = DEFAULT_PAYLOAD,
+) -> str:
+    """MJCF of the scene (``scene.xml``): includes ``fllwr.xml``, adds the floor, light, cameras, the
+    foot-ground contact pairs and the ``release`` keyframe (000 Sec. 5: body 2.25 m high, Table 1 tiptoes).
+    """
+    robot = robot or RobotParams()
+    ground = ground or GroundParams()
+    solref = _ground_solref(robot, ground, payload)
+    mu = ground.friction
+    pairs = "".join(
+        f"""
+    <pair name="{name}_ground" geom1="{name}_foot" geom2="floor" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}" solref="{_f(*solref)}" solimp="{_f(*_flat_solimp())}"/>"""
+        for name in LEG_NAMES
+    )
+    angles = paper_to_mujoco_angles(table1_joint_angles(robot))
+    release_qpos = _f(0.0, 0.0, RELEASE_HEIGHT, 1.0, 0.0, 0.0, 0.0, *angles.ravel())
+    return f"""<!-- FLLWR on a Kelvin-Voigt lunar ground. Written by fllwr_gym.model.scene_xml; see assets/README.md.
+     Contact pairs use solref = (-K_g Â, -B_g Â) with the foot's inverse inertia Â for the default payload;
+     fllwr_gym.model.set_ground / set_payload recompute them when the payload or ground changes. -->
+<mujoco model="fllwr scene">
+  <include file="{_ROBOT_FILE}"/>
+
+  <option timestep="{_f(timestep)}" gravity="{_f(0, 0, -gravity)}" cone="elliptic"/>
+
+  <statistic center="0 0 0.8" extent="2.5"/>
+
+  <visual>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <global azimuth="120" elevation="-15" offwidth="1280" offheight="720"/>
+  </visual>
+
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.05 0.05 0.08" rgb2="0 0 0" width="512" height="3072"/>
+    <texture type="2d" name="regolith" builtin="checker" mark="edge" rgb1="0.42 0.41 0.40" rgb2="0.36 0.35 0.34" markrgb="0.5 0.5 0.5" width="300" height="300"/>
+    <material name="regolith" texture="regolith" texuniform="true" texrepeat="4 4" reflectance="0"/>
+  </asset>
+
+  <worldbody>
+    <light pos="0 0 6" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>
+    <camera name="side" pos="0 -5.5 1.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
+    <camera name="front" pos="5.5 0 1.2" xyaxes="0 1 0 -0.2 0 1" mode="trackcom"/>
+  </worldbody>
+
+  <contact>{pairs}
+    <pair name="body_ground" geom1="body" geom2="floor" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}"/>
+  </contact>
+
+  <keyframe>
+    <key name="release" qpos="{release_qpos}"/>
+  </keyframe>
+</mujoco>
+"""
+
+
+def _flat_solimp() -> tuple[float, float, float, float, float]:
+    return (CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.001, 0.5, 2.0)
+
+
+def ground_normal_inverse_inertia(model: mujoco.MjModel) -> np.ndarray:
+    """Â of each foot-ground pair: the translational ``body_invweight0`` of the foot plus the floor's (0)."""
+    index = ModelIndex(model)
+    return model.body_invweight0[index.foot_bodies, 0] + model.body_invweight0[0, 0]
+
+
+def _robot_only_inverse_inertia(robot: RobotParams, payload: float) -> np.ndarray:
+    model = mujoco.MjModel.from_xml_string(robot_xml(robot, payload))
+    ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}_foot") for name in LEG_NAMES]
+    return model.body_invweight0[ids, 0]
+
+
+def _ground_solref(robot: RobotParams, ground: GroundParams, payload: float) -> tuple[float, float]:
+    """The pair solref written into scene.xml; all four legs are identical, so one value serves them."""
+    inv = _robot_only_inverse_inertia(robot, payload)
+    if not np.allclose(inv, inv[0], rtol=1e-9):
+        raise RuntimeError(f"legs are not identical: foot inverse inertias {inv}")
+    return (-ground.stiffness * inv[0], -ground.damping * inv[0])
+
+
+@dataclass(frozen=True)
+class ModelIndex:
+    """Addresses into ``MjModel``/``MjData`` by meaning, leg-major (leg1 side, thigh, rocker, leg2 ...)."""
+
+    model: mujoco.MjModel = dataclasses.field(repr=False, compare=False)
+
+    def _ids(self, obj: mujoco.mjtObj, names: list[str]) -> np.ndarray:
+        ids = np.array([mujoco.mj_name2id(self.model, obj, n) for n in names])
+        if np.any(ids < 0):
+            missing = [n for n, i in zip(names, ids, strict=True) if i < 0]
+            raise KeyError(f"model lacks {obj.name} {missing}")
+        return ids
+
+    @property
+    def base_body(self) -> int:
+        return int(self._ids(mujoco.mjtObj.mjOBJ_BODY, ["base"])[0])
+
+    @property
+    def payload_body(self) -> int:
+        return int(self._ids(mujoco.mjtObj.mjOBJ_BODY, ["payload"])[0])
+
+    @property
+    def foot_bodies(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_BODY, [f"{n}_foot" for n in LEG_NAMES])
+
+    @property
+    def foot_geoms(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_GEOM, [f"{n}_foot" for n in LEG_NAMES])
+
+    @property
+    def tiptoe_sites(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_SITE, [f"{n}_tiptoe" for n in LEG_NAMES])
+
+    @property
+    def ground_pairs(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_PAIR, [f"{n}_ground" for n in LEG_NAMES])
+
+    @property
+    def leg_qpos(self) -> np.ndarray:
+        """qpos addresses of [side, thigh, knee] per leg, shape (4, 3)."""
+        joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")])
+        return self.model.jnt_qposadr[joints].reshape(4, 3)
+
+    @property
+    def leg_dof(self) -> np.ndarray:
+        """dof addresses of [side, thigh, knee] per leg, shape (4, 3)."""
+        joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")])
+        return self.model.jnt_dofadr[joints].reshape(4, 3)
+
+    @property
+    def actuators(self) -> np.ndarray:
+        """Actuator ids of [side, thigh, rocker] IDUs per leg, shape (4, 3)."""
+        names = [f"{n}_{j}_idu" for n in LEG_NAMES for j in ("side", "thigh", "rocker")]
+        return self._ids(mujoco.mjtObj.mjOBJ_ACTUATOR, names).reshape(4, 3)
+
+    def sensor_slice(self, first: str, count: int) -> slice:
+        sensor = int(self._ids(mujoco.mjtObj.mjOBJ_SENSOR, [first])[0])
+        start = int(self.model.sensor_adr[sensor])
+        return slice(start, start + count)
+
+    @property
+    def joint_angle_sensors(self) -> slice:
+        """sensordata slice of the 12 IDU angles [θs, θt, θr] per leg (encoders)."""
+        return self.sensor_slice("leg1_side_angle", 12)
+
+    @property
+    def joint_speed_sensors(self) -> slice:
+        return self.sensor_slice("leg1_side_speed", 12)
+
+    @property
+    def joint_torque_sensors(self) -> slice:
+        return self.sensor_slice("leg1_side_torque", 12)
+
+    @property
+    def imu_quat_sensor(self) -> slice:
+        return self.sensor_slice("imu_quat", 4)
+
+    @property
+    def imu_gyro_sensor(self) -> slice:
+        return self.sensor_slice("imu_gyro", 3)
+
+
+def set_payload(model: mujoco.MjModel, mass: float) -> None:
+    """Set the payload mass [kg] (a box centred on the body origin) and recompute the derived constants
+    and the ground pairs' solref, in place. Raises ``ValueError`` for a negative or non-finite mass."""
+    if not (math.isfinite(mass) and mass >= 0.0):
+        raise ValueError(f"payload mass must be a finite number >= 0 kg, got {mass!r}")
+    index = ModelIndex(model)
+    ground = current_ground(model)
+    body = index.payload_body
+    model.body_mass[body] = mass
+    model.body_inertia[body] = _box_inertia(mass, PAYLOAD_HALF_SIZE)
+    data = mujoco.MjData(model)
+    mujoco.mj_setConst(model, data)
+    set_ground(model, ground)
+
+
+def current_ground(model: mujoco.MjModel) -> GroundParams:
+    """The Kelvin-Voigt ground the model's pairs currently realise."""
+    index = ModelIndex(model)
+    pair = index.ground_pairs[0]
+    inv = ground_normal_inverse_inertia(model)[0]
+    stiffness, damping = -model.pair_solref[pair] / inv
+    return GroundParams(stiffness=float(stiffness), damping=float(damping), friction=float(model.pair_friction[pair, 0]))
+
+
+def set_ground(model: mujoco.MjModel, ground: GroundParams) -> None:
+    """Set the ground's stiffness, damping and friction on the four foot pairs, in place."""
+    index = ModelIndex(model)
+    inv = ground_normal_inverse_inertia(model)
+    for pair, a_hat in zip(index.ground_pairs, inv, strict=True):
+        model.pair_solref[pair] = (-ground.stiffness * a_hat, -ground.damping * a_hat)
+        model.pair_friction[pair, :2] = ground.friction
+
+
+def set_gravity(model: mujoco.MjModel, gravity: float) -> None:
+    """Set the magnitude of gravity [m/s²], pointing down −z."""
+    if not (math.isfinite(gravity) and gravity >= 0.0):
+        raise ValueError(f"gravity must be a finite number >= 0 m/s², got {gravity!r}")
+    model.opt.gravity[:] = (0.0, 0.0, -gravity)
+
+
+def assets_dir() -> Path:
+    """The folder holding ``fllwr.xml`` and ``scene.xml`` (package data ``fllwr_gym.assets``)."""
+    return Path(str(resources.files("fllwr_gym.assets")))
+
+
+def load_model(
+    robot: RobotParams | None = None,
+    ground: GroundParams | None = None,
+    gravity: float = LUNAR_GRAVITY,
+    payload: float = DEFAULT_PAYLOAD,
+    timestep: float = DEFAULT_TIMESTEP,
+) -> mujoco.MjModel:
+    """The compiled scene. With the default ``robot`` the shipped ``assets/scene.xml`` is loaded; a custom
+    one is written in memory. Ground, gravity, payload and timestep are then applied to the model."""
+    if robot is None or robot == RobotParams():
+        model = mujoco.MjModel.from_xml_path(str(assets_dir() / _SCENE_FILE))
+    else:
+        assets = {_ROBOT_FILE: robot_xml(robot).encode()}
+        model = mujoco.MjModel.from_xml_string(scene_xml(robot), assets)
+    if not (math.isfinite(timestep) and timestep > 0.0):
+        raise ValueError(f"timestep must be a finite number > 0 s, got {timestep!r}")
+    model.opt.timestep = timestep
+    set_gravity(model, gravity)
+    set_payload(model, payload)
+    set_ground(model, ground or GroundParams())
+    return model
+
+
+def write_assets(folder: Path) -> list[Path]:
+    """Write ``fllwr.xml`` and ``scene.xml`` for the default parameters into ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in ((_ROBOT_FILE, robot_xml()), (_SCENE_FILE, scene_xml())):
+        path = folder / name
+        path.write_text(text)
+        written.append(path)
+    return written
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="Write the default FLLWR MJCF (fllwr.xml, scene.xml).")
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "assets")
+    args = parser.parse_args()
+    for path in write_assets(args.out):
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
