@@ -171,18 +171,18 @@
   </tendon>
 
   <actuator>
-    <motor name="leg1_side_idu" joint="leg1_side"/>
-    <motor name="leg1_thigh_idu" joint="leg1_thigh"/>
-    <motor name="leg1_rocker_idu" tendon="leg1_rocker"/>
-    <motor name="leg2_side_idu" joint="leg2_side"/>
-    <motor name="leg2_thigh_idu" joint="leg2_thigh"/>
-    <motor name="leg2_rocker_idu" tendon="leg2_rocker"/>
-    <motor name="leg3_side_idu" joint="leg3_side"/>
-    <motor name="leg3_thigh_idu" joint="leg3_thigh"/>
-    <motor name="leg3_rocker_idu" tendon="leg3_rocker"/>
-    <motor name="leg4_side_idu" joint="leg4_side"/>
-    <motor name="leg4_thigh_idu" joint="leg4_thigh"/>
-    <motor name="leg4_rocker_idu" tendon="leg4_rocker"/>
+    <motor name="leg1_side_idu" class="fllwr" joint="leg1_side"/>
+    <motor name="leg1_thigh_idu" class="fllwr" joint="leg1_thigh"/>
+    <motor name="leg1_rocker_idu" class="fllwr" tendon="leg1_rocker"/>
+    <motor name="leg2_side_idu" class="fllwr" joint="leg2_side"/>
+    <motor name="leg2_thigh_idu" class="fllwr" joint="leg2_thigh"/>
+    <motor name="leg2_rocker_idu" class="fllwr" tendon="leg2_rocker"/>
+    <motor name="leg3_side_idu" class="fllwr" joint="leg3_side"/>
+    <motor name="leg3_thigh_idu" class="fllwr" joint="leg3_thigh"/>
+    <motor name="leg3_rocker_idu" class="fllwr" tendon="leg3_rocker"/>
+    <motor name="leg4_side_idu" class="fllwr" joint="leg4_side"/>
+    <motor name="leg4_thigh_idu" class="fllwr" joint="leg4_thigh"/>
+    <motor name="leg4_rocker_idu" class="fllwr" tendon="leg4_rocker"/>
   </actuator>
 
   <sensor>

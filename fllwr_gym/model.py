@@ -145,9 +145,9 @@ def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD
       <site site="{name}_spring_shank"/>
     </spatial>""")
         actuators.append(f"""
-    <motor name="{name}_side_idu" joint="{name}_side"/>
-    <motor name="{name}_thigh_idu" joint="{name}_thigh"/>
-    <motor name="{name}_rocker_idu" tendon="{name}_rocker"/>""")
+    <motor name="{name}_side_idu" class="fllwr" joint="{name}_side"/>
+    <motor name="{name}_thigh_idu" class="fllwr" joint="{name}_thigh"/>
+    <motor name="{name}_rocker_idu" class="fllwr" tendon="{name}_rocker"/>""")
         angle_sensors.append(f"""
     <jointpos name="{name}_side_angle" joint="{name}_side"/>
     <jointpos name="{name}_thigh_angle" joint="{name}_thigh"/>
@@ -350,13 +350,17 @@ class ModelIndex:
     @property
     def leg_qpos(self) -> np.ndarray:
         """qpos addresses of [side, thigh, knee] per leg, shape (4, 3)."""
-        joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")])
+        joints = self._ids(
+            mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")]
+        )
         return self.model.jnt_qposadr[joints].reshape(4, 3)
 
     @property
     def leg_dof(self) -> np.ndarray:
         """dof addresses of [side, thigh, knee] per leg, shape (4, 3)."""
-        joints = self._ids(mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")])
+        joints = self._ids(
+            mujoco.mjtObj.mjOBJ_JOINT, [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")]
+        )
         return self.model.jnt_dofadr[joints].reshape(4, 3)
 
     @property
@@ -413,7 +417,9 @@ def current_ground(model: mujoco.MjModel) -> GroundParams:
     pair = index.ground_pairs[0]
     inv = ground_normal_inverse_inertia(model)[0]
     stiffness, damping = -model.pair_solref[pair] / inv
-    return GroundParams(stiffness=float(stiffness), damping=float(damping), friction=float(model.pair_friction[pair, 0]))
+    return GroundParams(
+        stiffness=float(stiffness), damping=float(damping), friction=float(model.pair_friction[pair, 0])
+    )
 
 
 def set_ground(model: mujoco.MjModel, ground: GroundParams) -> None:

@@ -84,7 +84,10 @@ class RobotParams:
         positive=True,
     )
     hip_height: float = param(
-        0.0, unit="m", source="assumed (hips level with the body origin)", doc="z of each hip in the body frame"
+        0.0,
+        unit="m",
+        source="assumed (hips level with the body origin)",
+        doc="z of each hip in the body frame",
     )
     thigh_length: float = param(
         0.50,
@@ -101,7 +104,11 @@ class RobotParams:
         positive=True,
     )
     spring_thigh_anchor: float = param(
-        0.12, unit="m", source="assumed", doc="L_l, knee to the spring's fixed point on the thigh", positive=True
+        0.12,
+        unit="m",
+        source="assumed",
+        doc="L_l, knee to the spring's fixed point on the thigh",
+        positive=True,
     )
     spring_shank_anchor: float = param(
         0.12,
@@ -162,7 +169,11 @@ class RobotParams:
         positive=True,
     )
     foot_radius: float = param(
-        0.02, unit="m", source="assumed", doc="radius of the spherical foot centred on the tiptoe", positive=True
+        0.02,
+        unit="m",
+        source="assumed",
+        doc="radius of the spherical foot centred on the tiptoe",
+        positive=True,
     )
     rotor_inertia: float = param(
         1.0e-5,
@@ -202,7 +213,8 @@ class RobotParams:
                 raise ValueError(f"RobotParams.{name} must be (low, high) with low < high, got {(low, high)}")
         if self.legs_mass >= self.robot_mass:
             raise ValueError(
-                f"RobotParams.robot_mass = {self.robot_mass} kg must exceed the legs' mass {self.legs_mass} kg"
+                f"RobotParams.robot_mass = {self.robot_mass} kg must exceed the legs' mass "
+                f"{self.legs_mass} kg"
             )
         if self.spring_shank_anchor >= self.shank_length or self.spring_thigh_anchor >= self.thigh_length:
             raise ValueError("RobotParams: spring anchors must lie within the thigh and shank lengths")
@@ -246,7 +258,7 @@ class RobotParams:
 
     @property
     def hip_rotations(self) -> np.ndarray:
-        """ᵇR_l of the four legs, shape (4, 3, 3): columns are x_l (towards the body centre), y_l = z_b, z_l."""
+        """ᵇR_l of the four legs, shape (4, 3, 3): columns x_l (towards the body centre), y_l = z_b, z_l."""
         rotations = np.empty((4, 3, 3))
         for i, (sx, sy) in enumerate(LEG_SIGNS):
             x_axis = -np.array([sx, sy, 0.0]) / math.sqrt(2.0)
@@ -259,7 +271,9 @@ class RobotParams:
 class GroundParams:
     """The Kelvin-Voigt ground and its friction."""
 
-    stiffness: float = param(12000.0, unit="N/m", source="000 Sec. 5 (K_g)", doc="ground stiffness", positive=True)
+    stiffness: float = param(
+        12000.0, unit="N/m", source="000 Sec. 5 (K_g)", doc="ground stiffness", positive=True
+    )
     damping: float = param(2000.0, unit="N·s/m", source="000 Sec. 5 (B_g)", doc="ground damping", low=0.0)
     friction: float = param(
         0.8,

@@ -99,5 +99,7 @@ def describe(obj: Any) -> str:
         info: ParamInfo | None = field.metadata.get("info")
         if info is None:
             continue
-        rows.append(f"| `{field.name}` | {getattr(obj, field.name)!r} | {info.unit} | {info.source} | {info.doc} |")
+        rows.append(
+            f"| `{field.name}` | {getattr(obj, field.name)!r} | {info.unit} | {info.source} | {info.doc} |"
+        )
     return "\n".join(rows)

@@ -32,7 +32,9 @@ def test_ik_inverts_fk_over_the_workspace(knee):
     wrapped = (q_back - q + np.pi) % (2 * np.pi) - np.pi
     both_signs = np.minimum(np.abs(wrapped), np.abs(np.abs(wrapped) - 2 * np.pi))
     # With |θs| < π/2 and the sagittal coordinate negative or positive, IK returns exactly q.
-    upright = same_branch & (np.abs(np.sin(q[:, 1]) * LEG.thigh_length - np.sin(q[:, 2]) * LEG.shank_length) > 1e-9)
+    upright = same_branch & (
+        np.abs(np.sin(q[:, 1]) * LEG.thigh_length - np.sin(q[:, 2]) * LEG.shank_length) > 1e-9
+    )
     assert np.max(both_signs[upright]) < 1e-9
     knee_angle = q_back[:, 1] - q_back[:, 2]
     assert np.all(knee * knee_angle > 0)
@@ -116,7 +118,9 @@ def test_table1_posture_reaches_table1():
     p_leg = K.forward_kinematics(q, LEG)
     p_body = K.leg_to_body(p_leg, ROBOT.hip_positions, ROBOT.hip_rotations)
     np.testing.assert_allclose(p_body, TABLE1_TIPTOES, atol=1e-12)
-    np.testing.assert_allclose(K.body_to_leg(p_body, ROBOT.hip_positions, ROBOT.hip_rotations), p_leg, atol=1e-12)
+    np.testing.assert_allclose(
+        K.body_to_leg(p_body, ROBOT.hip_positions, ROBOT.hip_rotations), p_leg, atol=1e-12
+    )
     knee_angle = q[:, 1] - q[:, 2]
     assert np.all((knee_angle > 0) & (knee_angle < np.pi))
 
@@ -145,7 +149,7 @@ def posed_data(model, q_paper, rng):
     data = mujoco.MjData(model)
     index = ModelIndex(model)
     quat = rng.normal(size=4)
-    data.qpos[:3] = rng.uniform(-1, 1, 3) + [0, 0, 2]
+    data.qpos[:3] = rng.uniform(-1, 1, 3) + np.array([0.0, 0.0, 2.0])
     data.qpos[3:7] = quat / np.linalg.norm(quat)
     data.qpos[index.leg_qpos] = K.paper_to_mujoco_angles(q_paper)
     mujoco.mj_forward(model, data)
@@ -227,15 +231,22 @@ def test_static_foot_force_is_held_by_jt_f_plus_h(model):
     q = np.array(table1_joint_angles(ROBOT))
     q += rng.normal(0, 0.1, q.shape)
     data = posed_data(model, q, rng)
-    f_tip = rng.normal(0, 200, (4, 3))  # force each tiptoe exerts on its surroundings, leg frame
+    f_tip = rng.normal(0, 80, (4, 3))  # force each tiptoe exerts on its surroundings, leg frame
     tau = K.joint_torque(q, f_tip, LEG)
+    assert np.abs(tau).max() < ROBOT.torque_limit  # stay clear of the IDU clip for an exact balance
     data.ctrl[index.actuators.ravel()] = tau.ravel()
     rot_b = data.xmat[index.base_body].reshape(3, 3)
     for leg in range(4):
         f_world = rot_b @ ROBOT.hip_rotations[leg] @ f_tip[leg]
         body = index.foot_bodies[leg]
         mujoco.mj_applyFT(
-            model, data, -f_world, np.zeros(3), data.site_xpos[index.tiptoe_sites[leg]], body, data.qfrc_applied
+            model,
+            data,
+            -f_world,
+            np.zeros(3),
+            data.site_xpos[index.tiptoe_sites[leg]],
+            body,
+            data.qfrc_applied,
         )
     mujoco.mj_forward(model, data)
     leg_dofs = index.leg_dof

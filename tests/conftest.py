@@ -1,0 +1,41 @@
+"""Shared fixtures: the default model and a posture-holding joint PD used by the physics tests."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from fllwr_gym import kinematics as K
+from fllwr_gym.model import ModelIndex, load_model, table1_joint_angles
+from fllwr_gym.params import RobotParams
+
+HOLD_STIFFNESS = 3000.0  # N·m/rad, test-only posture hold (stiff enough to keep the stance within mm)
+HOLD_DAMPING = 60.0  # N·m·s/rad
+
+
+@pytest.fixture
+def model() -> mujoco.MjModel:
+    return load_model()
+
+
+def hold_posture_ctrl(model, data, q_ref, foot_load=0.0):
+    """IDU commands that hold the paper joint angles q_ref, plus Jᵀ F + H for a downward push foot_load [N]
+    per foot (reads the joint sensors only)."""
+    index = ModelIndex(model)
+    robot = RobotParams()
+    q = data.sensordata[index.joint_angle_sensors].reshape(4, 3)
+    dq = data.sensordata[index.joint_speed_sensors].reshape(4, 3)
+    f_tip = np.zeros((4, 3))
+    f_tip[:, 1] = -foot_load
+    feedforward = K.joint_torque(q, f_tip, robot.leg)
+    tau = HOLD_STIFFNESS * (q_ref - q) - HOLD_DAMPING * dq + feedforward
+    data.ctrl[index.actuators.ravel()] = tau.ravel()
+
+
+def stance_data(model, height=None):
+    """MjData with the Table 1 posture and the tiptoes' spheres just touching the floor."""
+    robot = RobotParams()
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("release").id)
+    data.qpos[2] = (0.750 + robot.foot_radius) if height is None else height
+    mujoco.mj_forward(model, data)
+    return data, table1_joint_angles(robot)
