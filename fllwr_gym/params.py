@@ -80,7 +80,7 @@ class RobotParams:
         0.30,
         unit="m",
         source="assumed (body corner of a 0.60 m square body inside the 1.35 m envelope, 000 Sec. 2)",
-        doc="|x| and |y| of each hip (side-joint centre) in the body frame",
+        doc="magnitude of x and y of each hip (side-joint centre) in the body frame",
         positive=True,
     )
     hip_height: float = param(

@@ -1,0 +1,122 @@
+"""Drop the FLLWR model from the paper's release height with its legs on a plain joint PD, and plot it.
+
+This exercises the model alone (no landing controller yet): release at 2.25 m with 140 kg payload under
+lunar gravity (000 Sec. 5), IDU torques clipped at 200 N·m and cut past 5.24 rad/s, Kelvin-Voigt ground.
+It prints touchdown time against free fall, peak IDU torque and lowest body height, and saves a figure.
+
+    python -m evaluate.model_check --out runs/model_check
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import mujoco
+import numpy as np
+
+from fllwr_gym import kinematics as K
+from fllwr_gym.actuation import idu_torque
+from fllwr_gym.model import RELEASE_HEIGHT, ModelIndex, load_model, table1_joint_angles
+from fllwr_gym.params import LUNAR_GRAVITY, RobotParams
+
+
+@dataclass(frozen=True)
+class Args:
+    out: Path = Path("runs/model_check")
+    payload: float = 140.0  # kg, 000 Sec. 5
+    duration: float = 3.0  # s of simulated time
+    stiffness: float = 400.0  # N·m/rad, joint PD of this check (not the paper's controller)
+    damping: float = 40.0  # N·m·s/rad
+
+
+def parse_args() -> Args:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    defaults = Args()
+    parser.add_argument("--out", type=Path, default=defaults.out, help="folder for landing.png")
+    parser.add_argument("--payload", type=float, default=defaults.payload, help="payload mass [kg]")
+    parser.add_argument("--duration", type=float, default=defaults.duration, help="simulated time [s]")
+    parser.add_argument(
+        "--stiffness", type=float, default=defaults.stiffness, help="joint PD stiffness [N·m/rad]"
+    )
+    parser.add_argument(
+        "--damping", type=float, default=defaults.damping, help="joint PD damping [N·m·s/rad]"
+    )
+    return Args(**vars(parser.parse_args()))
+
+
+def run(args: Args) -> dict[str, np.ndarray]:
+    robot = RobotParams()
+    model = load_model(payload=args.payload)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("release").id)
+    mujoco.mj_forward(model, data)  # fill the sensors before the first command
+    index = ModelIndex(model)
+    q_ref = table1_joint_angles(robot)
+    steps = round(args.duration / model.opt.timestep)
+    log = {
+        k: np.empty((steps, *shape))
+        for k, shape in {"t": (), "z": (), "vz": (), "contacts": (), "tau": (4, 3)}.items()
+    }
+    for k in range(steps):
+        q = data.sensordata[index.joint_angle_sensors].reshape(4, 3)
+        dq = data.sensordata[index.joint_speed_sensors].reshape(4, 3)
+        command = args.stiffness * (q_ref - q) - args.damping * dq + K.spring_correction(q, robot.leg)
+        data.ctrl[index.actuators.ravel()] = idu_torque(
+            command, dq, robot.torque_limit, robot.speed_limit
+        ).ravel()
+        mujoco.mj_step(model, data)
+        log["t"][k], log["z"][k], log["vz"][k], log["contacts"][k] = (
+            data.time,
+            data.qpos[2],
+            data.qvel[2],
+            data.ncon,
+        )
+        log["tau"][k] = data.sensordata[index.joint_torque_sensors].reshape(4, 3)
+    return log
+
+
+def main() -> None:
+    args = parse_args()
+    log = run(args)
+    robot = RobotParams()
+    gap = RELEASE_HEIGHT - 0.750 - robot.foot_radius
+    touchdown = log["t"][np.argmax(log["contacts"] > 0)]
+    print(f"touchdown {touchdown:.4f} s  (free fall {math.sqrt(2 * gap / LUNAR_GRAVITY):.4f} s)")
+    print(f"peak |IDU torque| {np.abs(log['tau']).max():.1f} N·m (limit {robot.torque_limit:.0f})")
+    print(f"lowest body height {log['z'].min():.4f} m (clearance requirement 0.2575 m, 000 Sec. 6)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for leg in range(4):
+        for joint, (name, style) in enumerate(
+            zip(("side", "thigh", "rocker"), (":", "-", "--"), strict=True)
+        ):
+            axes[0].plot(log["t"], log["tau"][:, leg, joint], style, lw=0.8, label=f"leg{leg + 1} {name}")
+    axes[0].set_ylabel("IDU torque [N·m]")
+    axes[0].legend(ncol=4, fontsize=6)
+    axes[1].plot(log["t"], log["z"])
+    axes[1].axhline(0.2575, color="r", lw=0.8, label="clearance 0.2575 m")
+    axes[1].set_ylabel("body height [m]")
+    axes[1].legend()
+    axes[2].plot(log["t"], log["vz"])
+    axes[2].set_ylabel("body v_z [m/s]")
+    axes[2].set_xlabel("time [s]")
+    fig.suptitle(
+        f"Model check: joint PD K={args.stiffness:g}, B={args.damping:g} (not the landing controller)"
+    )
+    fig.tight_layout()
+    path = args.out / "landing.png"
+    fig.savefig(path, dpi=110)
+    print(f"saved {path}")
+
+
+if __name__ == "__main__":
+    main()

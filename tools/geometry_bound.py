@@ -1,0 +1,79 @@
+"""Quasi-static lower bound on the peak IDU torque of a landing, for a choice of leg geometry.
+
+The least constant torque limit T such that the four legs, each pushing with the largest vertical foot
+force that keeps both sagittal IDUs under T (lever arms from Eq. 7, spring from Eq. 12-13), do the work
+needed to stop the falling mass (kinetic + potential energy) between 0.75 m and the lowest body height.
+Ground damping and dynamics are ignored. Used to choose the geometry in assets/README.md:
+
+    python -m tools.geometry_bound --hip 0.3 --thigh 0.5 --shank 1.0 --spring 8000
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from fllwr_gym import kinematics as K
+from fllwr_gym.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
+
+
+def peak_torque_bound(robot: RobotParams, mass: float, speed: float, lowest: float) -> float:
+    heights = np.linspace(-TABLE1_TIPTOES[0, 2], lowest, 400)
+    targets = np.column_stack(
+        [np.full_like(heights, TABLE1_TIPTOES[0, 0]), np.full_like(heights, TABLE1_TIPTOES[0, 1]), -heights]
+    )
+    q = K.inverse_kinematics(
+        K.body_to_leg(targets, robot.hip_positions[0], robot.hip_rotations[0]), robot.leg
+    )
+    lever = -K.jacobian(q, robot.leg)[:, 1, 1:]  # IDU torque per newton of downward push (thigh, rocker)
+    spring = K.spring_correction(q, robot.leg)[:, 1:]
+    energy = 0.5 * mass * speed**2 + mass * LUNAR_GRAVITY * (heights[0] - lowest)
+    low, high = 1.0, 1000.0
+    for _ in range(60):
+        limit = 0.5 * (low + high)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cap = np.where(
+                lever > 1e-9,
+                (limit - spring) / lever,
+                np.where(lever < -1e-9, (-limit - spring) / lever, np.inf),
+            )
+        force = np.clip(cap.min(axis=1), 0.0, None)
+        work = 4.0 * np.trapezoid(force[::-1], heights[::-1])
+        low, high = (low, limit) if work >= energy else (limit, high)
+    return high
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--hip", type=float, default=0.30, help="hip offset |x| = |y| [m]")
+    parser.add_argument("--thigh", type=float, default=0.50, help="thigh length [m]")
+    parser.add_argument("--shank", type=float, default=1.00, help="shank length [m]")
+    parser.add_argument("--spring", type=float, default=8000.0, help="spring stiffness [N/m]")
+    parser.add_argument("--mass", type=float, default=180.0, help="landing mass [kg]")
+    parser.add_argument("--speed", type=float, default=2.1, help="touchdown speed [m/s]")
+    parser.add_argument("--lowest", type=float, default=0.398, help="lowest body height allowed [m]")
+    args = parser.parse_args()
+    robot = RobotParams(
+        hip_offset=args.hip,
+        body_half_width=args.hip,
+        thigh_length=args.thigh,
+        shank_length=args.shank,
+        spring_stiffness=args.spring,
+    )
+    # The spring is slack at Table 1 for any geometry, as assets/README.md chooses it.
+    q0 = K.inverse_kinematics(
+        K.body_to_leg(TABLE1_TIPTOES[0], robot.hip_positions[0], robot.hip_rotations[0]), robot.leg
+    )
+    robot = RobotParams(**{**robot.__dict__, "spring_rest_length": float(K.spring_length(q0, robot.leg))})
+    bound = peak_torque_bound(robot, args.mass, args.speed, args.lowest)
+    print(
+        f"hip {args.hip} m, thigh {args.thigh} m, shank {args.shank} m, spring {args.spring} N/m: "
+        f"peak IDU torque >= {bound:.1f} N·m"
+    )
+
+
+if __name__ == "__main__":
+    main()
