@@ -29,6 +29,7 @@ __all__ = [
     "LEG_SIGNS",
     "LUNAR_GRAVITY",
     "TABLE1_TIPTOES",
+    "ComplianceParams",
     "GroundParams",
     "RobotParams",
 ]
@@ -280,6 +281,113 @@ class GroundParams:
         unit="-",
         source="assumed (000 Sec. 3.3 assumes no slipping; regolith-like Coulomb coefficient)",
         doc="Coulomb friction coefficient foot-ground",
+        positive=True,
+    )
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_UNCALIBRATED = "assumed (000 prints no value; calibration against 000 Sec. 5 is still to do)"
+
+
+@dataclass(frozen=True)
+class ComplianceParams:
+    """The landing controller's tunable compliance set and its other constants (000 Sec. 4.2-4.5).
+
+    Stiffness in N·m/rad and damping in N·m·s/rad are joint-impedance gains of Eq. 18. The paper names
+    the symbols but prints none of their values; every default here is an assumed starting point. Ranges
+    (``low``/``high``) are the admissible values, also the bounds the environment's action maps onto.
+    """
+
+    k0: float = param(
+        400.0,
+        unit="N·m/rad",
+        source=_UNCALIBRATED,
+        doc="K0, thigh/shank stiffness before touchdown",
+        low=0.0,
+        high=5000.0,
+    )
+    b0: float = param(
+        5.0,
+        unit="N·m·s/rad",
+        source=_UNCALIBRATED,
+        doc="B0, thigh/shank damping before touchdown",
+        low=0.0,
+        high=200.0,
+    )
+    k2: float = param(
+        800.0,
+        unit="N·m/rad",
+        source=_UNCALIBRATED,
+        doc="K2, stiffness reached by transition 2 (side joints: always)",
+        low=0.0,
+        high=5000.0,
+    )
+    b2: float = param(
+        25.0,
+        unit="N·m·s/rad",
+        source=_UNCALIBRATED,
+        doc="B2, median damping reached by transition 2",
+        low=0.0,
+        high=200.0,
+    )
+    b3: float = param(
+        60.0,
+        unit="N·m·s/rad",
+        source=_UNCALIBRATED,
+        doc="B3, damping reached by transition 3 (side joints: always)",
+        low=0.0,
+        high=300.0,
+    )
+    transition1_duration: float = param(
+        0.01,
+        unit="s",
+        source=_UNCALIBRATED,
+        doc="grounded leg to the zero-tiptoe-force state",
+        low=1e-3,
+        high=0.2,
+    )
+    transition2_duration: float = param(
+        0.05, unit="s", source=_UNCALIBRATED, doc="full support: to K2, B2", low=1e-3, high=0.5
+    )
+    transition3_start: float = param(
+        0.10,
+        unit="s",
+        source=_UNCALIBRATED,
+        doc="delay after full support before transition 3",
+        low=0.0,
+        high=1.0,
+    )
+    transition3_duration: float = param(0.10, unit="s", source=_UNCALIBRATED, doc="to B3", low=1e-3, high=0.5)
+    compression: float = param(
+        -0.35,
+        unit="m",
+        source=_UNCALIBRATED,
+        doc="d = z_body1 − z_body0, planned active compression (Eq. 22)",
+        low=-0.5,
+        high=0.0,
+    )
+    compression_duration: float = param(
+        0.40, unit="s", source=_UNCALIBRATED, doc="T of Eq. 21-22", low=0.02, high=2.0
+    )
+    kp_height: float = param(100.0, unit="1/s²", source=_UNCALIBRATED, doc="k_p,z of Eq. 27", low=0.0)
+    ki_height: float = param(10.0, unit="1/s³", source=_UNCALIBRATED, doc="k_i,z of Eq. 27", low=0.0)
+    kd_height: float = param(20.0, unit="1/s", source=_UNCALIBRATED, doc="k_d,z of Eq. 27", low=0.0)
+    kp_attitude: float = param(200.0, unit="1/s²", source=_UNCALIBRATED, doc="k_p,θ of Eq. 28", low=0.0)
+    ki_attitude: float = param(10.0, unit="1/s³", source=_UNCALIBRATED, doc="k_i,θ of Eq. 28", low=0.0)
+    kd_attitude: float = param(30.0, unit="1/s", source=_UNCALIBRATED, doc="k_d,θ of Eq. 28", low=0.0)
+    virtual_stiffness: float = param(
+        3000.0, unit="N·m/rad", source=_UNCALIBRATED, doc="K_virtual of Eq. 19", positive=True
+    )
+    virtual_damping: float = param(
+        30.0, unit="N·m·s/rad", source=_UNCALIBRATED, doc="B_virtual of Eq. 19", low=0.0
+    )
+    touchdown_threshold: float = param(
+        30.0,
+        unit="N",
+        source=_UNCALIBRATED,
+        doc="|F_virtual,z| that marks a touchdown (Sec. 4.2)",
         positive=True,
     )
 
