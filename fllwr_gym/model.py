@@ -19,6 +19,7 @@ import argparse
 import dataclasses
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -312,7 +313,10 @@ def _ground_solref(robot: RobotParams, ground: GroundParams, payload: float) -> 
 
 @dataclass(frozen=True)
 class ModelIndex:
-    """Addresses into ``MjModel``/``MjData`` by meaning, leg-major (leg1 side, thigh, rocker, leg2 ...)."""
+    """Addresses into ``MjModel``/``MjData`` by meaning, leg-major (leg1 side, thigh, rocker, leg2 ...).
+
+    Each address is looked up once per index and cached, so control loops can read them every tick.
+    """
 
     model: mujoco.MjModel = dataclasses.field(repr=False, compare=False)
 
@@ -323,31 +327,31 @@ class ModelIndex:
             raise KeyError(f"model lacks {obj.name} {missing}")
         return ids
 
-    @property
+    @cached_property
     def base_body(self) -> int:
         return int(self._ids(mujoco.mjtObj.mjOBJ_BODY, ["base"])[0])
 
-    @property
+    @cached_property
     def payload_body(self) -> int:
         return int(self._ids(mujoco.mjtObj.mjOBJ_BODY, ["payload"])[0])
 
-    @property
+    @cached_property
     def foot_bodies(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_BODY, [f"{n}_foot" for n in LEG_NAMES])
 
-    @property
+    @cached_property
     def foot_geoms(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_GEOM, [f"{n}_foot" for n in LEG_NAMES])
 
-    @property
+    @cached_property
     def tiptoe_sites(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_SITE, [f"{n}_tiptoe" for n in LEG_NAMES])
 
-    @property
+    @cached_property
     def ground_pairs(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_PAIR, [f"{n}_ground" for n in LEG_NAMES])
 
-    @property
+    @cached_property
     def leg_qpos(self) -> np.ndarray:
         """qpos addresses of [side, thigh, knee] per leg, shape (4, 3)."""
         joints = self._ids(
@@ -355,7 +359,7 @@ class ModelIndex:
         )
         return self.model.jnt_qposadr[joints].reshape(4, 3)
 
-    @property
+    @cached_property
     def leg_dof(self) -> np.ndarray:
         """dof addresses of [side, thigh, knee] per leg, shape (4, 3)."""
         joints = self._ids(
@@ -363,7 +367,7 @@ class ModelIndex:
         )
         return self.model.jnt_dofadr[joints].reshape(4, 3)
 
-    @property
+    @cached_property
     def actuators(self) -> np.ndarray:
         """Actuator ids of [side, thigh, rocker] IDUs per leg, shape (4, 3)."""
         names = [f"{n}_{j}_idu" for n in LEG_NAMES for j in ("side", "thigh", "rocker")]
@@ -374,24 +378,24 @@ class ModelIndex:
         start = int(self.model.sensor_adr[sensor])
         return slice(start, start + count)
 
-    @property
+    @cached_property
     def joint_angle_sensors(self) -> slice:
         """sensordata slice of the 12 IDU angles [θs, θt, θr] per leg (encoders)."""
         return self.sensor_slice("leg1_side_angle", 12)
 
-    @property
+    @cached_property
     def joint_speed_sensors(self) -> slice:
         return self.sensor_slice("leg1_side_speed", 12)
 
-    @property
+    @cached_property
     def joint_torque_sensors(self) -> slice:
         return self.sensor_slice("leg1_side_torque", 12)
 
-    @property
+    @cached_property
     def imu_quat_sensor(self) -> slice:
         return self.sensor_slice("imu_quat", 4)
 
-    @property
+    @cached_property
     def imu_gyro_sensor(self) -> slice:
         return self.sensor_slice("imu_gyro", 3)
 

@@ -31,6 +31,15 @@ def hold_posture_ctrl(model, data, q_ref, foot_load=0.0):
     data.ctrl[index.actuators.ravel()] = tau.ravel()
 
 
+def settle_standing(model, data, q_ref, seconds):
+    """Hold the posture with each foot pushing down a quarter of the robot's weight for ``seconds``."""
+    weight = model.body_mass.sum() * -model.opt.gravity[2]
+    for _ in range(round(seconds / model.opt.timestep)):
+        hold_posture_ctrl(model, data, q_ref, foot_load=weight / 4)
+        mujoco.mj_step(model, data)
+    return weight
+
+
 def stance_data(model, height=None):
     """MjData with the Table 1 posture and the tiptoes' spheres just touching the floor."""
     robot = RobotParams()

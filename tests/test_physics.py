@@ -5,7 +5,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
-from conftest import hold_posture_ctrl, stance_data
+from conftest import hold_posture_ctrl, settle_standing, stance_data
 
 from fllwr_gym.actuation import idu_torque
 from fllwr_gym.model import ModelIndex, current_ground, load_model, set_gravity, set_ground, set_payload
@@ -56,10 +56,7 @@ def test_steps_one_second_under_random_torques_without_warnings(model):
 def test_standing_robot_carries_its_weight_with_kelvin_voigt_penetration(payload):
     model = load_model(payload=payload)
     data, q_ref = stance_data(model)
-    weight = model.body_mass.sum() * LUNAR_GRAVITY
-    for _ in range(int(3.0 / model.opt.timestep)):
-        hold_posture_ctrl(model, data, q_ref, foot_load=weight / 4)
-        mujoco.mj_step(model, data)
+    weight = settle_standing(model, data, q_ref, seconds=3.0)
     forces, penetration = foot_normal_forces(model, data)
     assert forces.sum() == pytest.approx(weight, rel=0.01)
     np.testing.assert_allclose(penetration, weight / (4 * 12000.0), rtol=0.02)
@@ -110,10 +107,7 @@ def test_changing_payload_keeps_the_ground_law():
     model = load_model(payload=140.0)
     set_payload(model, 20.0)
     data, q_ref = stance_data(model)
-    weight = model.body_mass.sum() * LUNAR_GRAVITY
-    for _ in range(int(2.0 / model.opt.timestep)):
-        hold_posture_ctrl(model, data, q_ref, foot_load=weight / 4)
-        mujoco.mj_step(model, data)
+    weight = settle_standing(model, data, q_ref, seconds=2.0)
     _, penetration = foot_normal_forces(model, data)
     np.testing.assert_allclose(penetration, weight / (4 * 12000.0), rtol=0.02)
 
