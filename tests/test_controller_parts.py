@@ -151,3 +151,42 @@ def test_compliance_params_validate_ranges():
         ComplianceParams(b3=-1.0)
     with pytest.raises(ValueError, match="compression_duration"):
         ComplianceParams(compression_duration=float("nan"))
+
+
+def test_attitude_loop_rotates_a_tilted_rigid_body_back_level():
+    """Eq. 25-29 closed on a rigid body (the paper's virtual model, Sec. 3.3): PID → Eq. 29 → foot forces →
+    body accelerations by r × F; a 5° roll and −8° pitch decay to under 0.1° within 3 s."""
+    from fllwr_gym.controller.stabilizer import PID, stabilizer_demand
+
+    mass, inertia, gravity, dt = 180.0, np.array([12.0, 12.0]), 1.633, 2e-3
+    height_loop, attitude_loop = PID(100.0, 10.0, 20.0), PID(200.0, 10.0, 30.0, channels=2)
+    tiptoes = TABLE1_TIPTOES[:, :2]
+    z, vz = 0.0, 0.0
+    angle, rate = np.radians([5.0, -8.0]), np.zeros(2)
+    for _ in range(round(3.0 / dt)):
+        z_accel = height_loop(-z, -vz, dt)[0]
+        angular_accel = attitude_loop(-angle, -rate, dt)
+        forces = distribute(
+            tiptoes, stabilizer_demand(mass, inertia, z_accel, angular_accel, gravity), "vtlsa"
+        )
+        net = moments(tiptoes, forces)
+        vz += (net[0] / mass - gravity) * dt
+        z += vz * dt
+        rate += net[1:] / inertia * dt
+        angle += rate * dt
+    assert np.degrees(np.abs(angle)).max() < 0.1
+    assert abs(z) < 1e-3
+
+
+def test_joint_impedance_is_eq18():
+    from fllwr_gym.controller.stabilizer import joint_impedance
+
+    rng = np.random.default_rng(5)
+    tau_r, k, b, th_r, th, w_r, w = rng.normal(size=(7, 12))
+    command = joint_impedance(tau_r, k, b, th_r, th, w_r, w)
+    # Eq. 18 read as τ_c − τ_r = K (θ_r − θ_a) + B (θ̇_r − θ̇_a): zero error gives the reference torque,
+    # and the command is affine in each error with slopes K and B.
+    np.testing.assert_allclose(joint_impedance(tau_r, k, b, th, th, w, w), tau_r)
+    np.testing.assert_allclose(joint_impedance(tau_r, k, b, th + 1.0, th, w, w) - tau_r, k)
+    np.testing.assert_allclose(joint_impedance(tau_r, k, b, th, th, w + 1.0, w) - tau_r, b)
+    assert np.all(np.isfinite(command))
