@@ -1,7 +1,31 @@
 """fllwr_gym: tune the landing controller of the FLLWR lunar lander (Yin et al. 2022) in MuJoCo."""
 
+from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
 from fllwr_gym.model import load_model
-from fllwr_gym.params import LUNAR_GRAVITY, GroundParams, RobotParams
+from fllwr_gym.params import (
+    BASELINE_PARAMS,
+    LUNAR_GRAVITY,
+    PAPER_CASES,
+    ComplianceParams,
+    DescentConditions,
+    GroundParams,
+    RobotParams,
+)
+from fllwr_gym.simulate import LandingResult, SimulationOptions, simulate_landing
 
-__all__ = ["LUNAR_GRAVITY", "GroundParams", "RobotParams", "load_model"]
+__all__ = [
+    "BASELINE_PARAMS",
+    "LUNAR_GRAVITY",
+    "PAPER_CASES",
+    "ComplianceParams",
+    "DescentConditions",
+    "GroundParams",
+    "LandingResult",
+    "RobotParams",
+    "SimulationOptions",
+    "load_model",
+    "simulate_landing",
+]
 __version__ = "0.1.0"
+
+_register_impedance_leg_envs()

@@ -27,7 +27,15 @@ import mujoco
 import numpy as np
 
 from fllwr_gym.kinematics import body_to_leg, inverse_kinematics, paper_to_mujoco_angles
-from fllwr_gym.params import LEG_NAMES, LUNAR_GRAVITY, TABLE1_TIPTOES, GroundParams, RobotParams
+from fllwr_gym.params import (
+    LEG_NAMES,
+    LUNAR_GRAVITY,
+    PAPER_PAYLOAD,
+    PAPER_RELEASE_HEIGHT,
+    TABLE1_TIPTOES,
+    GroundParams,
+    RobotParams,
+)
 
 __all__ = [
     "CONTACT_IMPEDANCE",
@@ -36,6 +44,7 @@ __all__ = [
     "RELEASE_HEIGHT",
     "ModelIndex",
     "assets_dir",
+    "ground_height",
     "ground_normal_inverse_inertia",
     "load_model",
     "robot_xml",
@@ -43,16 +52,15 @@ __all__ = [
     "set_gravity",
     "set_ground",
     "set_payload",
+    "set_terrain",
     "table1_joint_angles",
     "write_assets",
 ]
 
 DEFAULT_TIMESTEP = 0.25e-3
 """Physics step [s]: one step per tick of the 4 kHz joint loop (000 Sec. 2.4)."""
-DEFAULT_PAYLOAD = 140.0
-"""Payload of the paper's cases [kg] (000 Sec. 5: 180 kg total = 40 kg robot + 140 kg)."""
-RELEASE_HEIGHT = 2.25
-"""Body height when the engines are cut in the paper's simulations [m] (000 Sec. 5)."""
+DEFAULT_PAYLOAD = PAPER_PAYLOAD
+RELEASE_HEIGHT = PAPER_RELEASE_HEIGHT
 CONTACT_IMPEDANCE = 1.0e-4
 """Flat solimp impedance d of the foot-ground pairs [-]; assumed: small enough that MuJoCo's soft
 constraint reduces to the Kelvin-Voigt law (relative error ~ d), large enough to stay well conditioned."""
@@ -62,6 +70,11 @@ LINK_RADIUS = 0.025
 """Radius of the thigh/shank capsules [m] (assumed; visual only, the legs carry no contacts)."""
 HIP_LINK_RADIUS = 0.08
 """Radius of the sphere that stands for the hip link's inertia and look [m] (assumed)."""
+
+STEP_HALF_SIZE = (0.30, 0.30, 0.20)
+"""Half extents of the box under each foot that raises its ground (DescentConditions.foot_offsets) [m]."""
+HIDDEN_STEP_Z = -5.0
+"""Where an unused step box waits, out of every foot's reach [m]."""
 
 _SCENE_FILE = "scene.xml"
 _ROBOT_FILE = "fllwr.xml"
@@ -243,7 +256,14 @@ def scene_xml(
     mu = ground.friction
     pairs = "".join(
         f"""
-    <pair name="{name}_ground" geom1="{name}_foot" geom2="floor" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}" solref="{_f(*solref)}" solimp="{_f(*_flat_solimp())}"/>"""
+    <pair name="{name}_{surface}" geom1="{name}_foot" geom2="{geom}" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}" solref="{_f(*solref)}" solimp="{_f(*_flat_solimp())}"/>"""
+        for surface, geom in (("ground", "floor"), ("step", None))
+        for name in LEG_NAMES
+        for geom in [geom or f"{name}_step"]
+    )
+    steps = "".join(
+        f"""
+    <geom name="{name}_step" type="box" size="{_f(*STEP_HALF_SIZE)}" pos="{_f(0, 0, HIDDEN_STEP_Z)}" material="regolith" contype="0" conaffinity="0"/>"""
         for name in LEG_NAMES
     )
     angles = paper_to_mujoco_angles(table1_joint_angles(robot))
@@ -271,7 +291,7 @@ def scene_xml(
 
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>{steps}
     <camera name="side" pos="0 -5.5 1.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
     <camera name="front" pos="5.5 0 1.2" xyaxes="0 1 0 -0.2 0 1" mode="trackcom"/>
   </worldbody>
@@ -352,6 +372,18 @@ class ModelIndex:
         return self._ids(mujoco.mjtObj.mjOBJ_PAIR, [f"{n}_ground" for n in LEG_NAMES])
 
     @cached_property
+    def step_pairs(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_PAIR, [f"{n}_step" for n in LEG_NAMES])
+
+    @cached_property
+    def step_geoms(self) -> np.ndarray:
+        return self._ids(mujoco.mjtObj.mjOBJ_GEOM, [f"{n}_step" for n in LEG_NAMES])
+
+    @cached_property
+    def floor_geom(self) -> int:
+        return int(self._ids(mujoco.mjtObj.mjOBJ_GEOM, ["floor"])[0])
+
+    @cached_property
     def leg_qpos(self) -> np.ndarray:
         """qpos addresses of [side, thigh, knee] per leg, shape (4, 3)."""
         joints = self._ids(
@@ -430,9 +462,50 @@ def set_ground(model: mujoco.MjModel, ground: GroundParams) -> None:
     """Set the ground's stiffness, damping and friction on the four foot pairs, in place."""
     index = ModelIndex(model)
     inv = ground_normal_inverse_inertia(model)
-    for pair, a_hat in zip(index.ground_pairs, inv, strict=True):
-        model.pair_solref[pair] = (-ground.stiffness * a_hat, -ground.damping * a_hat)
-        model.pair_friction[pair, :2] = ground.friction
+    for pairs in (index.ground_pairs, index.step_pairs):
+        for pair, a_hat in zip(pairs, inv, strict=True):
+            model.pair_solref[pair] = (-ground.stiffness * a_hat, -ground.damping * a_hat)
+            model.pair_friction[pair, :2] = ground.friction
+
+
+def set_terrain(
+    model: mujoco.MjModel,
+    slope: float = 0.0,
+    slope_direction: float = 0.0,
+    foot_offsets: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
+    foot_xy: np.ndarray | None = None,
+) -> None:
+    """Tilt the floor by ``slope`` [rad] (falling towards ``slope_direction`` from +x) and raise the ground
+    under each foot by ``foot_offsets`` [m] with a step box centred at ``foot_xy`` (4, 2) (default: the
+    Table 1 tiptoes), in place. A zero offset hides that foot's box."""
+    index = ModelIndex(model)
+    if foot_xy is None:
+        foot_xy = TABLE1_TIPTOES[:, :2]
+    axis = np.array([-math.sin(slope_direction), math.cos(slope_direction), 0.0])
+    quat = np.empty(4)
+    mujoco.mju_axisAngle2Quat(quat, axis, slope)
+    model.geom_quat[index.floor_geom] = quat
+    for geom, offset, (x, y) in zip(index.step_geoms, foot_offsets, foot_xy, strict=True):
+        if not (math.isfinite(offset) and offset >= 0.0):
+            raise ValueError(f"foot offsets must be finite heights >= 0 m, got {tuple(foot_offsets)}")
+        top = offset if offset > 0.0 else HIDDEN_STEP_Z
+        model.geom_pos[geom] = (x, y, top - STEP_HALF_SIZE[2])
+        model.geom_quat[geom] = (1.0, 0.0, 0.0, 0.0)
+
+
+def ground_height(model: mujoco.MjModel, xy: np.ndarray) -> np.ndarray:
+    """Height of the ground surface (floor plane or raised step, whichever is higher) under points xy (n, 2)."""
+    index = ModelIndex(model)
+    xy = np.atleast_2d(xy)
+    normal = np.empty(9)
+    mujoco.mju_quat2Mat(normal, model.geom_quat[index.floor_geom])
+    n = normal.reshape(3, 3)[:, 2]
+    heights = -(n[0] * xy[:, 0] + n[1] * xy[:, 1]) / n[2]
+    for geom in index.step_geoms:
+        centre, half = model.geom_pos[geom], STEP_HALF_SIZE
+        inside = (np.abs(xy[:, 0] - centre[0]) <= half[0]) & (np.abs(xy[:, 1] - centre[1]) <= half[1])
+        heights = np.where(inside, np.maximum(heights, centre[2] + half[2]), heights)
+    return heights
 
 
 def set_gravity(model: mujoco.MjModel, gravity: float) -> None:

@@ -17,6 +17,7 @@ from fllwr_gym.kinematics import LegGeometry
 from fllwr_gym.provenance import param, validate
 
 __all__ = [
+    "BASELINE_PARAMS",
     "CONTROL_RATE",
     "IDU_GEAR_RATIO",
     "IDU_MASS",
@@ -28,8 +29,13 @@ __all__ = [
     "LEG_NAMES",
     "LEG_SIGNS",
     "LUNAR_GRAVITY",
+    "NOZZLE_CLEARANCE",
+    "PAPER_CASES",
+    "PAPER_PAYLOAD",
+    "PAPER_RELEASE_HEIGHT",
     "TABLE1_TIPTOES",
     "ComplianceParams",
+    "DescentConditions",
     "GroundParams",
     "RobotParams",
 ]
@@ -54,6 +60,14 @@ CONTROL_RATE = 4000.0
 """EtherCAT joint loop rate: joint torque, angle, velocity sensing and torque commands [Hz] (000 Sec. 2.4)."""
 IMU_RATE = 500.0
 """IMU roll/pitch sampling rate [Hz] (000 Sec. 2.4)."""
+
+PAPER_PAYLOAD = 140.0
+"""Payload of the paper's landings [kg] (000 Sec. 5: 180 kg total = 40 kg robot + 140 kg)."""
+PAPER_RELEASE_HEIGHT = 2.25
+"""Body height when the engines are cut in the paper's simulations [m] (000 Sec. 5)."""
+NOZZLE_CLEARANCE = 0.2000 + 0.0575
+"""Lowest safe body-origin height [m]: 0.2000 m ground to body bottom + 0.0575 m bottom to origin
+(000 Sec. 6); the height margin is (h_min − 0.2575 m) / 0.2575 m."""
 
 LEG_NAMES = ("leg1", "leg2", "leg3", "leg4")
 LEG_SIGNS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
@@ -393,3 +407,99 @@ class ComplianceParams:
 
     def __post_init__(self) -> None:
         validate(self)
+
+
+@dataclass(frozen=True)
+class DescentConditions:
+    """The state the robot lands in: velocities at the first touchdown, payload, gravity, ground, terrain.
+
+    Velocities are those of the body at the first foot's touchdown (000 Table 3). The ``release`` start
+    mode of :func:`fllwr_gym.simulate_landing` instead drops the robot from rest at ``release_height``
+    (000 Sec. 5's timeline); the paper's 2.25 m release and its −2.1 m/s touchdown speed disagree (free
+    fall from 2.25 m reaches 2.20 m/s), so the two modes land the paper cases at slightly different speeds.
+    """
+
+    vertical_velocity: float = param(
+        -2.1,
+        unit="m/s",
+        source="000 Table 3",
+        doc="v_z at first touchdown (negative: down)",
+        low=-6.0,
+        high=-0.05,
+    )
+    horizontal_velocity: float = param(
+        0.0, unit="m/s", source="000 Table 3 (v_x)", doc="v_x at touchdown (forward)", low=-2.0, high=2.0
+    )
+    lateral_velocity: float = param(
+        0.0, unit="m/s", source="assumed (0 in 000)", doc="v_y at touchdown", low=-2.0, high=2.0
+    )
+    payload: float = param(
+        PAPER_PAYLOAD, unit="kg", source="000 Sec. 5", doc="payload mass", low=0.0, high=300.0
+    )
+    gravity: float = param(
+        LUNAR_GRAVITY, unit="m/s²", source="000 Sec. 5", doc="gravity magnitude", positive=True, high=30.0
+    )
+    ground_stiffness: float = param(
+        12000.0, unit="N/m", source="000 Sec. 5", doc="K_g", positive=True, high=1.0e7
+    )
+    ground_damping: float = param(2000.0, unit="N·s/m", source="000 Sec. 5", doc="B_g", low=0.0, high=1.0e6)
+    friction: float = param(
+        0.8, unit="-", source="assumed (see GroundParams)", doc="Coulomb coefficient", positive=True, high=3.0
+    )
+    slope: float = param(
+        0.0, unit="rad", source="assumed (flat in 000)", doc="ground slope angle", low=0.0, high=0.35
+    )
+    slope_direction: float = param(
+        0.0,
+        unit="rad",
+        source="assumed",
+        doc="direction the ground falls towards, from +x about +z",
+        low=-math.pi,
+        high=math.pi,
+    )
+    foot_offsets: tuple[float, float, float, float] = param(
+        (0.0, 0.0, 0.0, 0.0),
+        unit="m",
+        source="assumed (uneven terrain, 000 Sec. 4.2)",
+        doc="height above z = 0 of a step under each foot (legs 1-4; 0 = no step)",
+        low=0.0,
+        high=0.3,
+    )
+    roll: float = param(
+        0.0, unit="rad", source="assumed (0 in 000)", doc="body roll at the start", low=-0.5, high=0.5
+    )
+    pitch: float = param(
+        0.0, unit="rad", source="assumed (0 in 000)", doc="body pitch at the start", low=-0.5, high=0.5
+    )
+    release_height: float = param(
+        PAPER_RELEASE_HEIGHT,
+        unit="m",
+        source="000 Sec. 5",
+        doc="body height of the release start mode",
+        low=0.5,
+        high=20.0,
+    )
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.foot_offsets, tuple) and len(self.foot_offsets) == 4):
+            raise ValueError(
+                f"DescentConditions.foot_offsets must be a tuple of 4 heights, got {self.foot_offsets!r}"
+            )
+        validate(self)
+
+    @property
+    def ground(self) -> GroundParams:
+        return GroundParams(
+            stiffness=self.ground_stiffness, damping=self.ground_damping, friction=self.friction
+        )
+
+
+PAPER_CASES: dict[str, DescentConditions] = {
+    "vertical": DescentConditions(),
+    "parabolic": DescentConditions(horizontal_velocity=0.4),
+}
+"""The two simulated landings of 000 Sec. 5 / Table 3 (180 kg, v_z = −2.1 m/s, v_x = 0 or 0.4 m/s)."""
+
+
+BASELINE_PARAMS = ComplianceParams()
+"""The documented baseline compliance set that ``simulate_landing(params=None)`` uses (see README)."""

@@ -1,0 +1,62 @@
+"""The second source system: the impedance-controlled lander of seed 001 (Mitros, Garyfallidis,
+Papadopoulos, "On impedance control for landing mechanisms on comets and planets").
+
+A single leg (Sec. 2) or a tripod (Sec. 6) under the impedance controller of Sec. 3 (Eq. 9-14) lands on
+a Kelvin-Voigt comet ground; :func:`simulate_impedance_landing` is the one pipeline, the envs
+``ImpedanceLegLanding-v0`` and ``ImpedanceTripodLanding-v0`` (registered by :func:`register_envs`) and
+the Sec. 4 search (:mod:`fllwr_gym.impedance_leg.search`) call it. See ``docs/impedance_leg.md``.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from fllwr_gym.impedance_leg.params import (
+    CASE_A,
+    CASE_B,
+    COMET_GRAVITY,
+    PAPER_CONDITIONS,
+    ConditionBounds,
+    Criteria,
+    DescentConditions,
+    GroundParams,
+    ImpedanceBounds,
+    ImpedanceParams,
+    LegParams,
+    SimOptions,
+    TripodParams,
+)
+from fllwr_gym.impedance_leg.simulate import LandingResult, simulate_impedance_landing
+
+__all__ = [
+    "CASE_A",
+    "CASE_B",
+    "COMET_GRAVITY",
+    "ENV_IDS",
+    "PAPER_CONDITIONS",
+    "ConditionBounds",
+    "Criteria",
+    "DescentConditions",
+    "GroundParams",
+    "ImpedanceBounds",
+    "ImpedanceParams",
+    "LandingResult",
+    "LegParams",
+    "SimOptions",
+    "TripodParams",
+    "register_envs",
+    "simulate_impedance_landing",
+]
+
+ENV_IDS = {
+    "ImpedanceLegLanding-v0": "fllwr_gym.envs.impedance_leg:ImpedanceLegLandingEnv",
+    "ImpedanceTripodLanding-v0": "fllwr_gym.envs.impedance_tripod:ImpedanceTripodLandingEnv",
+}
+"""The env ids and their entry points."""
+
+
+def register_envs() -> None:
+    """Register ``ImpedanceLegLanding-v0`` and ``ImpedanceTripodLanding-v0`` with Gymnasium (idempotent)."""
+    for env_id, entry_point in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point)

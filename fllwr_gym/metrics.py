@@ -1,0 +1,130 @@
+"""Landing metrics from a simulated landing's time series (definitions from 000 Sec. 5-6).
+
+Torque margin = 1 − peak |τ| / 200 N·m (000 Sec. 5: 155 N·m ↔ 22.5 %); height margin =
+(h_min − 0.2575 m) / 0.2575 m (000 Sec. 6). Every metric is a finite float, bool or str: an event that
+did not happen (no touchdown, never settled) reads −1.0, so failed landings never carry NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fllwr_gym.params import LEG_NAMES, NOZZLE_CLEARANCE, RobotParams
+
+if TYPE_CHECKING:
+    from fllwr_gym.simulate import LandingResult
+
+__all__ = ["BOUNCE_LIMIT", "LEVEL_TOLERANCE", "landing_metrics"]
+
+BOUNCE_LIMIT = 0.005
+"""A foot that rises more than this above where it touched down has bounced: the landing fails [m]
+(assumed; low-damping 'solutions' that hop must not count as safe, ../shared/DESIGN.md)."""
+LEVEL_TOLERANCE = math.radians(0.5)
+"""Roll/pitch within which the body counts as level (the issue's 0.5° criterion) [rad]."""
+SETTLE_HEIGHT_TOLERANCE = 0.005
+"""Body height band around its final value within which the landing counts as settled [m] (assumed)."""
+NEVER = -1.0
+JOINTS = ("side", "thigh", "rocker")
+
+
+def _ground_plane_height(xy: np.ndarray, slope: float, direction: float) -> np.ndarray:
+    return -math.tan(slope) * (xy[..., 0] * math.cos(direction) + xy[..., 1] * math.sin(direction))
+
+
+def landing_metrics(
+    result: LandingResult,
+    *,
+    robot: RobotParams,
+    first_contact: float,
+    failure: str,
+    energy_dissipated: float,
+    full_support_time: float,
+) -> dict[str, float | bool | str]:
+    t = result.t
+    c = result.conditions
+    limit = robot.torque_limit
+    metrics: dict[str, float | bool | str] = {}
+    touched = not math.isnan(first_contact) and t.size > 0
+    after = t >= first_contact if touched else np.zeros(t.shape, bool)
+
+    tau = np.abs(result.joint_torque)
+    command = np.abs(result.command_torque)
+    if t.size:
+        flat = int(np.argmax(tau.reshape(t.size, -1).max(axis=1)))
+        leg, joint = np.unravel_index(int(np.argmax(tau[flat])), (4, 3))
+        metrics["peak_torque"] = float(tau[flat, leg, joint])
+        metrics["peak_torque_time"] = float(t[flat])
+        metrics["peak_torque_joint"] = f"{LEG_NAMES[leg]}_{JOINTS[joint]}"
+        metrics["peak_command_torque"] = float(command.max())
+    else:
+        metrics.update(peak_torque=0.0, peak_torque_time=NEVER, peak_torque_joint="", peak_command_torque=0.0)
+    metrics["torque_margin"] = 1.0 - metrics["peak_torque"] / limit
+
+    height = result.body_pos[:, 2] - _ground_plane_height(result.body_pos[:, :2], c.slope, c.slope_direction)
+    if touched and after.any():
+        k = int(np.argmin(np.where(after, height, np.inf)))
+        metrics["min_body_height"] = float(height[k])
+        metrics["min_body_height_time"] = float(t[k])
+        roll, pitch = result.rpy[after, 0], result.rpy[after, 1]
+        metrics["max_roll_deg"] = float(np.degrees(np.abs(roll).max()))
+        metrics["max_pitch_deg"] = float(np.degrees(np.abs(pitch).max()))
+        metrics["pitch_extreme_deg"] = float(np.degrees(pitch[np.argmax(np.abs(pitch))]))
+        vz = result.body_vel[:, 2]
+        rising = np.flatnonzero(after & (vz >= 0.0))
+        metrics["zero_vz_time"] = float(t[rising[0]]) if rising.size else NEVER
+        tilted = np.flatnonzero(
+            after & (np.maximum(np.abs(result.rpy[:, 0]), np.abs(result.rpy[:, 1])) > LEVEL_TOLERANCE)
+        )
+        metrics["level_time"] = float(t[tilted[-1]] - first_contact) if tilted.size else 0.0
+        unsettled = np.flatnonzero(
+            after & ((np.abs(height - height[-1]) > SETTLE_HEIGHT_TOLERANCE) | (np.abs(vz) > 0.02))
+        )
+        metrics["settling_time"] = float(t[unsettled[-1]] - first_contact) if unsettled.size else 0.0
+        metrics["touchdown_velocity"] = float(result.body_vel[np.argmax(after), 2])
+    else:
+        metrics.update(
+            min_body_height=float(height.min()) if t.size else NEVER,
+            min_body_height_time=NEVER,
+            max_roll_deg=0.0,
+            max_pitch_deg=0.0,
+            pitch_extreme_deg=0.0,
+            zero_vz_time=NEVER,
+            level_time=NEVER,
+            settling_time=NEVER,
+            touchdown_velocity=0.0,
+        )
+    metrics["height_margin"] = (metrics["min_body_height"] - NOZZLE_CLEARANCE) / NOZZLE_CLEARANCE
+    metrics["touchdown_time"] = float(first_contact) if touched else NEVER
+    metrics["full_support_time"] = NEVER if math.isnan(full_support_time) else float(full_support_time)
+
+    bounce, slip = 0.0, 0.0
+    for leg in range(4):
+        contact = np.flatnonzero(result.foot_force[:, leg] > 0.0)
+        if not contact.size:
+            continue
+        first = contact[0]
+        foot = result.foot_pos[first:, leg]
+        airborne = result.foot_force[first:, leg] <= 0.0
+        if airborne.any():
+            bounce = max(bounce, float((foot[airborne, 2] - foot[0, 2]).max()))
+        slip = max(slip, float(np.linalg.norm(foot[:, :2] - foot[0, :2], axis=1).max()))
+    metrics["bounce_height"] = max(bounce, 0.0)
+    metrics["foot_slip"] = slip
+    metrics["energy_dissipated"] = float(energy_dissipated) if math.isfinite(energy_dissipated) else 0.0
+    metrics["duration"] = float(t[-1]) if t.size else 0.0
+
+    reason = failure
+    if not reason and not touched:
+        reason = "no_touchdown"
+    if not reason and metrics["peak_command_torque"] > limit:
+        reason = "torque_saturated"
+    if not reason and metrics["min_body_height"] <= NOZZLE_CLEARANCE:
+        reason = "height_violation"
+    if not reason and metrics["bounce_height"] > BOUNCE_LIMIT:
+        reason = "bounced"
+    metrics["success"] = reason == ""
+    metrics["failure_reason"] = reason
+    return metrics
