@@ -17,8 +17,10 @@ Per control tick (4 kHz):
    ``transition3_start`` later, to B3. A new switch starts from the current value and rate, so
    overlapping transitions stay smooth. Side joints hold (K2, B3) throughout.
 4. **Height and attitude stabilizer** (Sec. 4.5, :mod:`.stabilizer`, :mod:`.force_distribution`): during
-   full support, PIDs on the estimated height (leg kinematics from the recorded tiptoes) and on IMU
-   roll/pitch give Eq. 29's demand; the chosen solver splits it into vertical tiptoe forces, mapped to
+   full support, PIDs on the estimated height (leg kinematics from the recorded tiptoes; vertical velocity
+   from the IMU's acceleration integrated from the navigation's touchdown velocity, pulled towards the
+   kinematic estimate) and on IMU roll/pitch give Eq. 29's demand, with the planned body acceleration as
+   the inertial term of Eq. 25; the chosen solver splits it into vertical tiptoe forces, mapped to
    reference torques by Eq. 14 (τ_r = Jᵀ F + H).
 5. **Joint impedance** (Eq. 18): τ_c = τ_r + K (θ_r − θ) + B (θ̇_r − θ̇) for the 12 IDUs.
 """
@@ -154,8 +156,12 @@ class LandingController:
         rotation = C.rotation(s.roll, s.pitch)
         p_body, _ = self._body_state(s, rotation)
         self.world_tiptoes = (rotation @ p_body.T).T  # level world frame at the body origin (Sec. 4.3)
+        # Start the compression at the constant deceleration that would stop the body over d, so the legs
+        # brake from the first tick (where their lever arms are short) instead of ramping up from zero.
+        v0 = self.velocity_estimate
+        a0 = v0 * v0 / (2.0 * abs(p.compression)) if p.compression < 0.0 else 0.0
         self.profile = SepticProfile.plan(
-            BoundaryState(0.0, velocity=self.velocity_estimate),
+            BoundaryState(0.0, velocity=v0, acceleration=a0),
             BoundaryState(p.compression),
             p.compression_duration,
             t0=t,
@@ -172,7 +178,7 @@ class LandingController:
             self.transition3_started = True
             for leg in range(4):
                 self.damping[leg].switch_to(t, p.b3, p.transition3_duration)
-        z_ref, vz_ref, _ = self.profile(t)
+        z_ref, vz_ref, az_ref = self.profile(t)
         q_ref, dq_ref, reachable = C.references(
             self.world_tiptoes, z_ref, vz_ref, self.hip_pos, self.hip_rot, self.geometry
         )
@@ -185,7 +191,9 @@ class LandingController:
         height = float(np.mean(self.world_tiptoes[:, 2] - (rotation @ p_body.T)[2]))
         self.height_estimate = height
         self.velocity_estimate += (body_velocity[2] - self.velocity_estimate) * self.dt / VELOCITY_BLEND_TIME
-        z_accel = self.height_loop(z_ref - height, vz_ref - self.velocity_estimate, self.dt)[0]
+        # Eq. 27 plus the planned acceleration: Eq. 25 balances the leg forces against gravity *and* the
+        # inertial force of the planned motion, so the compression's deceleration is commanded, not lagged.
+        z_accel = az_ref + self.height_loop(z_ref - height, vz_ref - self.velocity_estimate, self.dt)[0]
         angular_accel = self.attitude_loop(
             np.array([-s.roll, -s.pitch]), np.array([-s.roll_rate, -s.pitch_rate]), self.dt
         )

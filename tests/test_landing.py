@@ -1,0 +1,258 @@
+"""Properties of the landing controller on the simulated robot (000 Sec. 4), via :func:`simulate_landing`.
+
+Landings start at touchdown (``start="touchdown"``) and run well under a second after it, except where a
+property needs the full timeline; results shared by several tests are module-scoped fixtures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fllwr_gym.controller.force_distribution import SOLVERS
+from fllwr_gym.controller.landing import LandingController
+from fllwr_gym.controller.phases import BodyPhase
+from fllwr_gym.metrics import LEVEL_TOLERANCE
+from fllwr_gym.params import (
+    BASELINE_PARAMS,
+    CONTROL_RATE,
+    LUNAR_GRAVITY,
+    PAPER_RELEASE_HEIGHT,
+    DescentConditions,
+    RobotParams,
+)
+from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
+
+DT = 1.0 / CONTROL_RATE
+FAST = {"start": "touchdown", "duration_after_touchdown": 0.8, "early_stop": False}
+UNEVEN = DescentConditions(foot_offsets=(0.06, 0.03, 0.0, 0.0))  # leg 1 lands first, then 2, then 3 & 4
+TILTED = DescentConditions(roll=0.08, pitch=-0.08)
+TOUCHDOWN_LAG = 0.005  # s: a grounded leg must be recognised within a few ms (a 2 ms IMU period)
+SERIES = (
+    "t",
+    "body_pos",
+    "body_vel",
+    "rpy",
+    "joint_torque",
+    "command_torque",
+    "joint_speed",
+    "foot_force",
+    "foot_pos",
+    "leg_phase",
+    "body_phase",
+    "touchdown_detected",
+)
+
+
+def first_contact(result: LandingResult) -> np.ndarray:
+    """Per leg, the time of the first row with a nonzero ground force on the foot (NaN: never) [s]."""
+    out = np.full(4, np.nan)
+    for leg in range(4):
+        rows = np.flatnonzero(result.foot_force[:, leg] > 0.0)
+        if rows.size:
+            out[leg] = result.t[rows[0]]
+    return out
+
+
+def float_metrics(result: LandingResult) -> dict[str, float]:
+    return {k: v for k, v in result.metrics.items() if isinstance(v, float)}
+
+
+@pytest.fixture(scope="module")
+def flat() -> LandingResult:
+    return simulate_landing(DescentConditions(), **FAST)
+
+
+@pytest.fixture(scope="module")
+def uneven() -> LandingResult:
+    return simulate_landing(UNEVEN, **FAST)
+
+
+@pytest.fixture(scope="module")
+def tilted() -> LandingResult:
+    return simulate_landing(TILTED, start="touchdown", duration_after_touchdown=2.5, early_stop=False)
+
+
+def test_same_landing_twice_is_bit_identical(flat: LandingResult) -> None:
+    again = simulate_landing(DescentConditions(), **FAST)
+    for name in SERIES:
+        assert np.array_equal(getattr(flat, name), getattr(again, name), equal_nan=True), name
+    assert flat.metrics == again.metrics
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "flat",
+        pytest.param(
+            "uneven",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="controller bug: on foot_offsets=(0.06, 0.03, 0, 0) leg 3 is declared grounded at "
+                "10.75 ms, 18.0 ms BEFORE its foot first touches (28.75 ms): after leg 1 lands, the body's "
+                "deceleration deflects the still-aerial legs against K0 and their virtual tiptoe force "
+                "crosses the 30 N threshold (measured 2026-12-14, baseline ComplianceParams())",
+            ),
+        ),
+        pytest.param(
+            "tilted",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="controller bug: started at roll 0.08, pitch -0.08 rad, leg 1 is declared grounded "
+                "at 11.0 ms but first touches at 152.75 ms (141.75 ms early, foot ~0.1 m up), so full "
+                "support starts with a leg in the air (measured 2026-12-14, baseline ComplianceParams())",
+            ),
+        ),
+    ],
+)
+def test_touchdown_detected_within_a_few_ms_after_contact(case: str, request: pytest.FixtureRequest) -> None:
+    result: LandingResult = request.getfixturevalue(case)
+    contact = first_contact(result)
+    assert np.all(np.isfinite(contact)), f"a foot never touched: {contact}"
+    lag = result.touchdown_detected - contact
+    # foot_force row k holds the constraint force of the step that ends at t[k], so a detection by the
+    # controller call at the start of that step reads one tick "early": allow −DT, not more.
+    assert np.all(lag >= -DT - 1e-12), f"detected before contact: lag {lag * 1e3} ms"
+    assert np.all(lag <= TOUCHDOWN_LAG), f"detected too late: lag {lag * 1e3} ms"
+
+
+def test_uneven_terrain_goes_through_synergy_adjustment(uneven: LandingResult) -> None:
+    phases = uneven.body_phase
+    runs = phases[np.r_[0, np.flatnonzero(np.diff(phases)) + 1]]  # run-length compressed sequence
+    assert runs.tolist() == [
+        BodyPhase.LANDING_PREPARATION,
+        BodyPhase.SYNERGY_ADJUSTMENT,
+        BodyPhase.FULL_SUPPORT,
+    ]
+    synergy = np.count_nonzero(phases == BodyPhase.SYNERGY_ADJUSTMENT) * DT
+    assert synergy > 0.005, f"synergy adjustment lasted only {synergy * 1e3:.2f} ms"
+
+
+def test_delivered_torque_never_exceeds_the_idu_limit_even_when_commanded() -> None:
+    aggressive = dataclasses.replace(BASELINE_PARAMS, k0=5000.0, b0=200.0, k2=5000.0, b2=200.0, b3=300.0)
+    result = simulate_landing(DescentConditions(), aggressive, **FAST)
+    limit = RobotParams().torque_limit
+    # Precondition: this set really asks for more than the IDUs can give, or the check would be empty.
+    assert np.abs(result.command_torque).max() > 1.5 * limit
+    assert np.abs(result.joint_torque).max() <= limit
+
+
+@pytest.fixture(scope="module")
+def both_start_modes() -> tuple[LandingResult, LandingResult]:
+    """The same landing started at touchdown and released from rest at the paper's 2.25 m.
+
+    The touchdown start puts the lowest foot START_GAP above the ground; the first recorded row is one
+    semi-implicit Euler step later (z1 = z0 + v1 dt), which gives back the body height at which the lowest
+    foot just touches, and from it the touchdown speed of a free fall from PAPER_RELEASE_HEIGHT."""
+    probe = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.01)
+    touch_height = probe.body_pos[0, 2] - probe.body_vel[0, 2] * DT - START_GAP
+    gap = PAPER_RELEASE_HEIGHT - touch_height
+    conditions = DescentConditions(
+        vertical_velocity=-math.sqrt(2.0 * LUNAR_GRAVITY * gap), release_height=PAPER_RELEASE_HEIGHT
+    )
+    kwargs = {"duration_after_touchdown": 0.8, "early_stop": False}
+    return (
+        simulate_landing(conditions, start="touchdown", **kwargs),
+        simulate_landing(conditions, start="release", **kwargs),
+    )
+
+
+@pytest.mark.parametrize("metric", ["peak_torque", "peak_command_torque", "min_body_height", "to_min_height"])
+def test_start_modes_give_the_same_landing(
+    both_start_modes: tuple[LandingResult, LandingResult], metric: str
+) -> None:
+    # 1 %: the modes differ only in the IMU's 2 ms sampling phase relative to touchdown, the touchdown
+    # falling at a different point within a 0.25 ms tick (0.1 % of the ~0.3 s to the lowest point), the
+    # controller's velocity estimate integrated over a 1.35 s fall instead of given, and Euler vs exact
+    # free fall (~0.3 mm). Each is well under 1 % of these quantities; a real mode bug is not.
+    touchdown, release = both_start_modes
+    assert release.metrics["success"] == touchdown.metrics["success"]
+    values = []
+    for r in (touchdown, release):
+        m = r.metrics
+        if metric == "to_min_height":
+            values.append(m["min_body_height_time"] - m["touchdown_time"])
+        else:
+            values.append(m[metric])
+    assert values[1] == pytest.approx(values[0], rel=0.01)
+
+
+@pytest.mark.parametrize("solver", sorted(SOLVERS))
+def test_every_solver_lands_within_physics(solver: str) -> None:
+    result = simulate_landing(
+        DescentConditions(), solver=solver, start="touchdown", duration_after_touchdown=0.6
+    )
+    assert result.metrics["failure_reason"] not in ("diverged", "tipped_over", "body_hit_ground")
+    assert all(math.isfinite(v) for v in float_metrics(result).values())
+    assert np.abs(result.joint_torque).max() <= RobotParams().torque_limit
+    assert result.metrics["min_body_height"] > 0.0
+    assert result.metrics["full_support_time"] > 0.0
+
+
+def test_bad_descent_conditions_raise_naming_the_field() -> None:
+    with pytest.raises(ValueError, match="payload"):
+        DescentConditions(payload=-1)
+    with pytest.raises(ValueError, match="vertical_velocity"):
+        DescentConditions(vertical_velocity=math.nan)
+
+
+def test_bad_arguments_raise() -> None:
+    with pytest.raises(ValueError, match="params"):
+        simulate_landing(params="x")
+    with pytest.raises(TypeError, match="no_such_option"):
+        simulate_landing(no_such_option=1)
+    with pytest.raises(ValueError, match="solver"):
+        simulate_landing(solver="nope")
+    with pytest.raises(ValueError, match="start"):
+        simulate_landing(start="sideways")
+
+
+def test_diverging_simulation_fails_with_a_reason_and_finite_metrics() -> None:
+    # The IDU clip bounds every torque, so no admissible ComplianceParams diverges; an admissible but
+    # absurd ground (K_g 1e7 N/m, B_g 1e6 N·s/m on a 0.1 kg foot at 4 kHz) does, within ~14 ms.
+    conditions = DescentConditions(ground_stiffness=1.0e7, ground_damping=1.0e6)
+    result = simulate_landing(conditions, start="touchdown", duration_after_touchdown=0.2)
+    assert result.metrics["success"] is False
+    assert result.metrics["failure_reason"] == "diverged"
+    assert all(math.isfinite(v) for v in float_metrics(result).values()), float_metrics(result)
+    assert np.all(np.isfinite(result.body_pos))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="simulate bug: NaN commands reach data.ctrl, MuJoCo zeroes them (mjWARN_BADCTRL) and the landing "
+    "runs on unpowered legs; it ends as 'height_violation' and metrics['peak_command_torque'] is NaN "
+    "(measured 2026-12-14)",
+)
+def test_nonfinite_commands_fail_with_a_reason_and_finite_metrics(monkeypatch: pytest.MonkeyPatch) -> None:
+    class Broken(LandingController):
+        def __call__(self, t, s):
+            tau = super().__call__(t, s)
+            return np.full_like(tau, np.nan) if t > 0.01 else tau
+
+    monkeypatch.setattr("fllwr_gym.simulate.LandingController", Broken)
+    result = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.3)
+    assert result.metrics["success"] is False
+    assert result.metrics["failure_reason"]
+    assert all(math.isfinite(v) for v in float_metrics(result).values()), float_metrics(result)
+
+
+def test_tilted_landing_rotates_back_towards_level(tilted: LandingResult) -> None:
+    start = np.abs(tilted.rpy[0, :2])
+    end = np.abs(tilted.rpy[-1, :2])
+    assert tilted.t[-1] > 2.4
+    assert np.all(end < start), f"|roll|, |pitch| {np.degrees(start)}° → {np.degrees(end)}°"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="controller bug: from roll 4.58°, pitch -4.58° the body overshoots and holds roll -1.57°, pitch "
+    "+1.57° after 2.5 s; the false early touchdown of leg 1 records its tiptoe ~0.1 m high, so the K2 joint "
+    "impedance holds a tilted pose against the attitude PID (measured 2026-12-14)",
+)
+def test_tilted_landing_ends_level(tilted: LandingResult) -> None:
+    # The paper's parabolic case returns to level within ~3 s (000 Sec. 5); 2.5 s of a 4.6° start is ample.
+    assert np.abs(tilted.rpy[-1, :2]).max() < LEVEL_TOLERANCE
