@@ -1,5 +1,5 @@
 # Two commands for a fresh machine (see README.md):
-#   make demo   set up .venv and run the main job
+#   make demo   set up .venv and run the main job (for now: the paper reproduction)
 #   make test   set up .venv and run lint + the test suite (what CI runs)
 VENV ?= .venv
 PYTHON ?= python3
@@ -18,7 +18,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 demo: setup
-	$(PY) -m evaluate.model_check --out runs/model_check
+	$(PY) -m evaluate.reproduce_paper --out runs/reproduce
 
 test: setup
 	$(PY) -m ruff check .

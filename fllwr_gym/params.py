@@ -501,5 +501,24 @@ PAPER_CASES: dict[str, DescentConditions] = {
 """The two simulated landings of 000 Sec. 5 / Table 3 (180 kg, v_z = −2.1 m/s, v_x = 0 or 0.4 m/s)."""
 
 
-BASELINE_PARAMS = ComplianceParams()
-"""The documented baseline compliance set that ``simulate_landing(params=None)`` uses (see README)."""
+BASELINE_PARAMS = ComplianceParams(
+    k0=1187.143685,
+    b0=1.629433,
+    k2=556.496997,
+    b2=9.474562,
+    b3=170.2074,
+    transition1_duration=0.002866,
+    transition2_duration=0.058941,
+    transition3_start=0.096773,
+    transition3_duration=0.03536,
+    compression=-0.336743,
+    compression_duration=0.70823,
+    kp_height=244.067382,
+    kd_height=49.354374,
+    kp_attitude=150.963523,
+    kd_attitude=3.870979,
+)
+"""The documented baseline that ``simulate_landing(params=None)`` uses. Calibrated: the 15 values above
+are trial 189 of 220 of ``python -m evaluate.calibrate_baseline --trials 220`` (TPE, seed 0), fitted to
+000 Sec. 5's peak torques, lowest heights, their times and the parabolic pitch peak; the others keep
+ComplianceParams' assumed defaults. Measured against the paper: README, "Paper reproduction"."""

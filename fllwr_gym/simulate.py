@@ -216,6 +216,9 @@ def simulate_landing(
     for step in range(max_steps):
         sensors = readout.read(data)
         command = controller(data.time, sensors)
+        if not np.all(np.isfinite(command)):
+            failure = "nonfinite_command"  # MuJoCo would zero a NaN control silently and let the legs go limp
+            break
         delivered = idu_torque(command, sensors.joint_speed, robot.torque_limit, robot.speed_limit)
         data.ctrl[actuators] = delivered.ravel()
         mujoco.mj_step(model, data)

@@ -87,25 +87,8 @@ def test_same_landing_twice_is_bit_identical(flat: LandingResult) -> None:
     "case",
     [
         "flat",
-        pytest.param(
-            "uneven",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="controller bug: on foot_offsets=(0.06, 0.03, 0, 0) leg 3 is declared grounded at "
-                "10.75 ms, 18.0 ms BEFORE its foot first touches (28.75 ms): after leg 1 lands, the body's "
-                "deceleration deflects the still-aerial legs against K0 and their virtual tiptoe force "
-                "crosses the 30 N threshold (measured 2026-12-14, baseline ComplianceParams())",
-            ),
-        ),
-        pytest.param(
-            "tilted",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="controller bug: started at roll 0.08, pitch -0.08 rad, leg 1 is declared grounded "
-                "at 11.0 ms but first touches at 152.75 ms (141.75 ms early, foot ~0.1 m up), so full "
-                "support starts with a leg in the air (measured 2026-12-14, baseline ComplianceParams())",
-            ),
-        ),
+        "uneven",
+        "tilted",
     ],
 )
 def test_touchdown_detected_within_a_few_ms_after_contact(case: str, request: pytest.FixtureRequest) -> None:
@@ -221,12 +204,6 @@ def test_diverging_simulation_fails_with_a_reason_and_finite_metrics() -> None:
     assert np.all(np.isfinite(result.body_pos))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="simulate bug: NaN commands reach data.ctrl, MuJoCo zeroes them (mjWARN_BADCTRL) and the landing "
-    "runs on unpowered legs; it ends as 'height_violation' and metrics['peak_command_torque'] is NaN "
-    "(measured 2026-12-14)",
-)
 def test_nonfinite_commands_fail_with_a_reason_and_finite_metrics(monkeypatch: pytest.MonkeyPatch) -> None:
     class Broken(LandingController):
         def __call__(self, t, s):
@@ -236,7 +213,7 @@ def test_nonfinite_commands_fail_with_a_reason_and_finite_metrics(monkeypatch: p
     monkeypatch.setattr("fllwr_gym.simulate.LandingController", Broken)
     result = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.3)
     assert result.metrics["success"] is False
-    assert result.metrics["failure_reason"]
+    assert result.metrics["failure_reason"] == "nonfinite_command"
     assert all(math.isfinite(v) for v in float_metrics(result).values()), float_metrics(result)
 
 
@@ -247,12 +224,6 @@ def test_tilted_landing_rotates_back_towards_level(tilted: LandingResult) -> Non
     assert np.all(end < start), f"|roll|, |pitch| {np.degrees(start)}° → {np.degrees(end)}°"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="controller bug: from roll 4.58°, pitch -4.58° the body overshoots and holds roll -1.57°, pitch "
-    "+1.57° after 2.5 s; the false early touchdown of leg 1 records its tiptoe ~0.1 m high, so the K2 joint "
-    "impedance holds a tilted pose against the attitude PID (measured 2026-12-14)",
-)
 def test_tilted_landing_ends_level(tilted: LandingResult) -> None:
     # The paper's parabolic case returns to level within ~3 s (000 Sec. 5); 2.5 s of a 4.6° start is ample.
     assert np.abs(tilted.rpy[-1, :2]).max() < LEVEL_TOLERANCE
