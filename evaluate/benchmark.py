@@ -16,12 +16,46 @@ import time
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
 
-from fllwr_gym.params import PAPER_CASES, RobotParams
+from fllwr_gym.controller import _compiled
+from fllwr_gym.controller.force_distribution import SOLVERS, distribute
+from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.simulate import SimulationOptions, _initial_state, _prepare_model, simulate_landing
 
 TARGET_RATIO = 1.5
 """The issue's target for full episode / bare mj_step."""
+PAPER_TABLE2 = {
+    "SVD": 3.81e-5,
+    "Ginv": 1.66e-5,
+    "TPM": 1.26e-5,
+    "Geninv": 5.10e-5,
+    "Qrg": 3.57e-5,
+    "IMqrg": 2.22e-5,
+    "VTLSA": 3.34e-5,
+}
+"""000 Table 2: time to solve Eq. 29 [s] (MATLAB, the paper's machine)."""
+
+
+def time_solvers(calls: int = 20000) -> None:
+    """Eq. 29 solve time per call for each solver here, beside the paper's Table 2."""
+    xy = TABLE1_TIPTOES[:, :2]
+    demand = np.array([1500.0, 12.0, -8.0])
+    rows = []
+    for name in sorted(SOLVERS):
+        start = time.perf_counter()
+        for _ in range(calls):
+            distribute(xy, demand, name)
+        rows.append((f"{name} (numpy)", (time.perf_counter() - start) / calls))
+    _compiled.vtlsa(xy, demand)
+    start = time.perf_counter()
+    for _ in range(calls):
+        _compiled.vtlsa(xy, demand)
+    rows.append(("vtlsa (compiled, used in the loop)", (time.perf_counter() - start) / calls))
+    print("Eq. 29 solve time per call (this machine) vs 000 Table 2:")
+    for name, seconds in rows:
+        print(f"  {name:36s} {seconds * 1e6:7.2f} µs")
+    print("  paper: " + ", ".join(f"{k} {v * 1e6:.1f} µs" for k, v in PAPER_TABLE2.items()))
 
 
 @dataclass(frozen=True)
@@ -65,6 +99,7 @@ def main() -> None:
     print(f"ratio full / bare: {t_full / t_bare:.2f}  (target <= {TARGET_RATIO})")
     print(f"non-physics cost per tick: {(t_full - t_bare) / steps * 1e6:.1f} µs")
     print(f"landings per second (this length, one core): {1.0 / t_full:.2f}")
+    time_solvers()
 
 
 if __name__ == "__main__":
