@@ -321,17 +321,14 @@ def _attitude_panel(ax: plt.Axes, t: np.ndarray, result: LandingResult, paper: d
     ax.legend(fontsize=8)
 
 
-def _height_panel(
-    ax: plt.Axes, t: np.ndarray, result: LandingResult, paper: dict[str, object], ours: dict[str, object]
-) -> None:
-    ax.plot(t, result.body_pos[:, 2], color="tab:blue", label="body height z")
-    ax.axhline(NOZZLE_CLEARANCE, color="tab:red", ls="--", lw=0.8, label="nozzle clearance 0.2575 m")
+def mark_lowest(ax: plt.Axes, paper: dict[str, object], ours: dict[str, object]) -> None:
+    """Mark the paper's and our lowest body height."""
     ax.plot(
         paper["min_body_height_time"],
         paper["min_body_height"],
         "k*",
         ms=12,
-        label=f"paper lowest {paper['min_body_height']:g} m @ {paper['min_body_height_time']:g} s",
+        label=f"paper lowest z {paper['min_body_height']:g} m @ {paper['min_body_height_time']:g} s",
     )
     ax.plot(
         ours["min_body_height_time"],
@@ -339,8 +336,16 @@ def _height_panel(
         "mx",
         ms=10,
         mew=2,
-        label=f"our lowest {ours['min_body_height']:.4f} m",
+        label=f"our lowest z {ours['min_body_height']:.4f} m",
     )
+
+
+def _height_panel(
+    ax: plt.Axes, t: np.ndarray, result: LandingResult, paper: dict[str, object], ours: dict[str, object]
+) -> None:
+    ax.plot(t, result.body_pos[:, 2], color="tab:blue", label="body height z")
+    ax.axhline(NOZZLE_CLEARANCE, color="tab:red", ls="--", lw=0.8, label="nozzle clearance 0.2575 m")
+    mark_lowest(ax, paper, ours)
     ax.set_ylabel("body height [m]")
     ax.grid(alpha=0.3)
     twin = ax.twinx()
@@ -393,21 +398,7 @@ def figure14(result: LandingResult, ours: dict[str, object], offset: float, path
     ax = axes[1, 1]
     ax.plot(t, result.body_pos[:, 0], color="tab:purple", label="x")
     ax.plot(t, result.body_pos[:, 2], color="tab:blue", label="z")
-    ax.plot(
-        paper["min_body_height_time"],
-        paper["min_body_height"],
-        "k*",
-        ms=12,
-        label=f"paper lowest z {paper['min_body_height']:g} m @ {paper['min_body_height_time']:g} s",
-    )
-    ax.plot(
-        ours["min_body_height_time"],
-        ours["min_body_height"],
-        "mx",
-        ms=10,
-        mew=2,
-        label=f"our lowest z {ours['min_body_height']:.4f} m",
-    )
+    mark_lowest(ax, paper, ours)
     ax.axhline(NOZZLE_CLEARANCE, color="tab:red", ls="--", lw=0.8, label="nozzle clearance 0.2575 m")
     ax.set_ylabel("body position [m]")
     ax.grid(alpha=0.3)
