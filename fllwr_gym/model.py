@@ -431,6 +431,10 @@ class ModelIndex:
     def imu_gyro_sensor(self) -> slice:
         return self.sensor_slice("imu_gyro", 3)
 
+    @cached_property
+    def imu_accel_sensor(self) -> slice:
+        return self.sensor_slice("imu_accel", 3)
+
 
 def set_payload(model: mujoco.MjModel, mass: float) -> None:
     """Set the payload mass [kg] (a box centred on the body origin) and recompute the derived constants

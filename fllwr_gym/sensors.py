@@ -52,7 +52,7 @@ class SensorReadout:
         self._torque = index.joint_torque_sensors
         self._quat = index.imu_quat_sensor
         self._gyro = index.imu_gyro_sensor
-        self._accel = index.sensor_slice("imu_accel", 3)
+        self._accel = index.imu_accel_sensor
         self.imu_period = imu_period
         self._tick = 0
         self.latest = Sensors(np.zeros((4, 3)), np.zeros((4, 3)), np.zeros((4, 3)))

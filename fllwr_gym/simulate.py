@@ -44,7 +44,7 @@ from fllwr_gym.params import (
 )
 from fllwr_gym.sensors import SensorReadout, roll_pitch_from_quat
 
-__all__ = ["START_GAP", "LandingResult", "SimulationOptions", "simulate_landing"]
+__all__ = ["SERIES_NAMES", "START_GAP", "LandingResult", "SimulationOptions", "simulate_landing"]
 
 START_GAP = 0.002
 """Touchdown start mode: the lowest foot starts this far above its ground [m] (assumed: ~1 ms of fall)."""
@@ -211,7 +211,9 @@ def simulate_landing(
     failure = ""
     settled_ticks = 0
     settle_needed = round(0.2 * options.control_rate)
-    step = 0
+    recorded = (
+        0  # rows of the series holding a simulated tick (a tick that fails before its record is not one)
+    )
     energy_at_touchdown = math.nan
     for step in range(max_steps):
         sensors = readout.read(data)
@@ -230,6 +232,7 @@ def simulate_landing(
             break
         foot_force, body_touch = _contact_forces(data, foot_geoms, body_geom)
         series.record(step, data, actuators, tiptoes, command, foot_force, controller, sensors)
+        recorded = step + 1
         if math.isnan(first_contact) and foot_force.any():
             first_contact = data.time
             energy_at_touchdown = _mechanical_energy(model, data)
@@ -252,9 +255,8 @@ def simulate_landing(
                 settled_ticks = settled_ticks + 1 if calm else 0
                 if settled_ticks >= settle_needed and data.time - first_contact > 0.5:
                     break
-    steps = step + 1 if not failure or failure != "diverged" else step
     energy_end = _mechanical_energy(model, data) if failure != "diverged" else math.nan
-    result = series.result(steps, conditions, params)
+    result = series.result(recorded, conditions, params)
     result.touchdown_detected = controller.touchdown_time.copy()
     result.metrics = landing_metrics(
         result,
@@ -288,21 +290,42 @@ def _mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(data.energy[0] + data.energy[1])
 
 
+SERIES_NAMES = (
+    "t",
+    "body_pos",
+    "body_vel",
+    "rpy",
+    "joint_torque",
+    "command_torque",
+    "joint_speed",
+    "foot_force",
+    "foot_pos",
+    "leg_phase",
+    "body_phase",
+)
+"""The per-tick time series of a :class:`LandingResult`, in the order :class:`_Series` records them."""
+_SERIES_SHAPES = {
+    "t": ((), np.float64),
+    "body_pos": ((3,), np.float64),
+    "body_vel": ((3,), np.float64),
+    "rpy": ((3,), np.float64),
+    "joint_torque": ((4, 3), np.float64),
+    "command_torque": ((4, 3), np.float64),
+    "joint_speed": ((4, 3), np.float64),
+    "foot_force": ((4,), np.float64),
+    "foot_pos": ((4, 3), np.float64),
+    "leg_phase": ((4,), np.int8),
+    "body_phase": ((), np.int8),
+}
+
+
 class _Series:
     """Preallocated per-tick records."""
 
     def __init__(self, n: int) -> None:
-        self.t = np.empty(n)
-        self.body_pos = np.empty((n, 3))
-        self.body_vel = np.empty((n, 3))
-        self.rpy = np.empty((n, 3))
-        self.joint_torque = np.empty((n, 4, 3))
-        self.command_torque = np.empty((n, 4, 3))
-        self.joint_speed = np.empty((n, 4, 3))
-        self.foot_force = np.empty((n, 4))
-        self.foot_pos = np.empty((n, 4, 3))
-        self.leg_phase = np.empty((n, 4), dtype=np.int8)
-        self.body_phase = np.empty(n, dtype=np.int8)
+        for name in SERIES_NAMES:
+            shape, dtype = _SERIES_SHAPES[name]
+            setattr(self, name, np.empty((n, *shape), dtype=dtype))
 
     def record(self, k, data, actuators, tiptoes, command, foot_force, controller, sensors) -> None:
         self.t[k] = data.time
@@ -319,20 +342,5 @@ class _Series:
         self.body_phase[k] = controller.body_phase
 
     def result(self, n: int, conditions: DescentConditions, params: ComplianceParams) -> LandingResult:
-        arrays = {
-            name: getattr(self, name)[:n].copy()
-            for name in (
-                "t",
-                "body_pos",
-                "body_vel",
-                "rpy",
-                "joint_torque",
-                "command_torque",
-                "joint_speed",
-                "foot_force",
-                "foot_pos",
-                "leg_phase",
-                "body_phase",
-            )
-        }
+        arrays = {name: getattr(self, name)[:n].copy() for name in SERIES_NAMES}
         return LandingResult(conditions=conditions, params=params, metrics={}, **arrays)

@@ -24,27 +24,14 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
-from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
+from fllwr_gym.simulate import SERIES_NAMES, START_GAP, LandingResult, simulate_landing
 
 DT = 1.0 / CONTROL_RATE
 FAST = {"start": "touchdown", "duration_after_touchdown": 0.8, "early_stop": False}
 UNEVEN = DescentConditions(foot_offsets=(0.06, 0.03, 0.0, 0.0))  # leg 1 lands first, then 2, then 3 & 4
 TILTED = DescentConditions(roll=0.08, pitch=-0.08)
 TOUCHDOWN_LAG = 0.005  # s: a grounded leg must be recognised within a few ms (a 2 ms IMU period)
-SERIES = (
-    "t",
-    "body_pos",
-    "body_vel",
-    "rpy",
-    "joint_torque",
-    "command_torque",
-    "joint_speed",
-    "foot_force",
-    "foot_pos",
-    "leg_phase",
-    "body_phase",
-    "touchdown_detected",
-)
+SERIES = (*SERIES_NAMES, "touchdown_detected")
 
 
 def first_contact(result: LandingResult) -> np.ndarray:
@@ -214,6 +201,9 @@ def test_nonfinite_commands_fail_with_a_reason_and_finite_metrics(monkeypatch: p
     result = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.3)
     assert result.metrics["success"] is False
     assert result.metrics["failure_reason"] == "nonfinite_command"
+    # the tick that produced the bad command is not part of the record: every stored row was simulated
+    assert np.all(np.isfinite(result.command_torque)) and np.all(np.isfinite(result.body_pos))
+    assert np.all(np.diff(result.t) > 0)
     assert all(math.isfinite(v) for v in float_metrics(result).values()), float_metrics(result)
 
 
