@@ -11,7 +11,7 @@ from fllwr_gym.params import (
     GroundParams,
     RobotParams,
 )
-from fllwr_gym.simulate import LandingResult, SimulationOptions, simulate_landing
+from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model, simulate_landing
 
 __all__ = [
     "BASELINE_PARAMS",
@@ -23,6 +23,7 @@ __all__ = [
     "LandingResult",
     "RobotParams",
     "SimulationOptions",
+    "landing_model",
     "load_model",
     "simulate_landing",
 ]

@@ -44,7 +44,14 @@ from fllwr_gym.params import (
 )
 from fllwr_gym.sensors import SensorReadout, roll_pitch_from_quat
 
-__all__ = ["SERIES_NAMES", "START_GAP", "LandingResult", "SimulationOptions", "simulate_landing"]
+__all__ = [
+    "SERIES_NAMES",
+    "START_GAP",
+    "LandingResult",
+    "SimulationOptions",
+    "landing_model",
+    "simulate_landing",
+]
 
 START_GAP = 0.002
 """Touchdown start mode: the lowest foot starts this far above its ground [m] (assumed: ~1 ms of fall)."""
@@ -93,6 +100,7 @@ class LandingResult:
     foot_pos: np.ndarray  # (T, 4, 3) tiptoe positions, world [m]
     leg_phase: np.ndarray  # (T, 4) LegPhase values
     body_phase: np.ndarray  # (T,) BodyPhase values
+    qpos: np.ndarray  # (T, nq) the full MuJoCo state's positions, for replay on landing_model(...)
     touchdown_detected: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))  # s, per leg
 
 
@@ -101,9 +109,17 @@ def _base_model(robot: RobotParams) -> mujoco.MjModel:
     return load_model(robot=None if robot == RobotParams() else robot)
 
 
-def _prepare_model(
-    robot: RobotParams, conditions: DescentConditions, options: SimulationOptions
+def landing_model(
+    conditions: DescentConditions | None = None,
+    robot: RobotParams | None = None,
+    options: SimulationOptions | None = None,
 ) -> mujoco.MjModel:
+    """The MuJoCo model a landing of ``conditions`` runs on (payload, gravity, ground, terrain and the
+    control-rate timestep applied); a fresh copy each call. Replaying ``LandingResult.qpos`` on it
+    (``mj_kinematics``) shows the landing, e.g. for rendering."""
+    conditions = conditions or DescentConditions()
+    robot = robot or RobotParams()
+    options = options or SimulationOptions()
     model = copy.deepcopy(_base_model(robot))
     model.opt.timestep = 1.0 / options.control_rate
     set_gravity(model, conditions.gravity)
@@ -187,7 +203,7 @@ def simulate_landing(
             raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
     options = dataclasses.replace(options or SimulationOptions(), **option_overrides)
 
-    model = _prepare_model(robot, conditions, options)
+    model = landing_model(conditions, robot, options)
     data = mujoco.MjData(model)
     _initial_state(model, data, robot, conditions, options)
     index = ModelIndex(model)
@@ -202,7 +218,7 @@ def simulate_landing(
         else 0.05
     )
     max_steps = math.ceil((fall + options.duration_after_touchdown) * options.control_rate)
-    series = _Series(max_steps)
+    series = _Series(max_steps, model.nq)
     actuators = index.actuators.ravel()
     tiptoes = index.tiptoe_sites
     foot_geoms = index.foot_geoms
@@ -302,6 +318,7 @@ SERIES_NAMES = (
     "foot_pos",
     "leg_phase",
     "body_phase",
+    "qpos",
 )
 """The per-tick time series of a :class:`LandingResult`, in the order :class:`_Series` records them."""
 _SERIES_SHAPES = {
@@ -322,9 +339,10 @@ _SERIES_SHAPES = {
 class _Series:
     """Preallocated per-tick records."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, nq: int) -> None:
+        shapes = {**_SERIES_SHAPES, "qpos": ((nq,), np.float64)}
         for name in SERIES_NAMES:
-            shape, dtype = _SERIES_SHAPES[name]
+            shape, dtype = shapes[name]
             setattr(self, name, np.empty((n, *shape), dtype=dtype))
 
     def record(self, k, data, actuators, tiptoes, command, foot_force, controller, sensors) -> None:
@@ -340,6 +358,7 @@ class _Series:
         self.foot_pos[k] = data.site_xpos[tiptoes]
         self.leg_phase[k] = controller.leg_phase
         self.body_phase[k] = controller.body_phase
+        self.qpos[k] = data.qpos
 
     def result(self, n: int, conditions: DescentConditions, params: ComplianceParams) -> LandingResult:
         arrays = {name: getattr(self, name)[:n].copy() for name in SERIES_NAMES}
