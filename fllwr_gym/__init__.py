@@ -2,6 +2,15 @@
 
 from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
 from fllwr_gym.model import load_model
+from fllwr_gym.objectives import (
+    CONSTRAINT_NAMES,
+    REWARD_TERMS,
+    RewardWeights,
+    landing_constraints,
+    landing_reward,
+    total_reward,
+)
+from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.params import (
     BASELINE_PARAMS,
     LUNAR_GRAVITY,
@@ -15,17 +24,25 @@ from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model, 
 
 __all__ = [
     "BASELINE_PARAMS",
+    "CONSTRAINT_NAMES",
+    "DEFAULT_TUNED",
     "LUNAR_GRAVITY",
     "PAPER_CASES",
+    "REWARD_TERMS",
     "ComplianceParams",
     "DescentConditions",
     "GroundParams",
     "LandingResult",
+    "ParameterSpace",
+    "RewardWeights",
     "RobotParams",
     "SimulationOptions",
+    "landing_constraints",
     "landing_model",
+    "landing_reward",
     "load_model",
     "simulate_landing",
+    "total_reward",
 ]
 __version__ = "0.1.0"
 

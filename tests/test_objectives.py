@@ -1,0 +1,123 @@
+"""landing_constraints / landing_reward: the documented formulas on hand-made metrics."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from fllwr_gym.metrics import BOUNCE_LIMIT
+from fllwr_gym.objectives import (
+    CONSTRAINT_NAMES,
+    REWARD_TERMS,
+    TIP_OVER_ANGLE,
+    RewardWeights,
+    landing_constraints,
+    landing_reward,
+    total_reward,
+)
+
+
+def metrics(**kw: object) -> dict[str, object]:
+    base: dict[str, object] = {
+        "peak_command_torque": 150.0,
+        "height_margin": 0.5,
+        "bounce_height": 0.0,
+        "max_roll_deg": 2.0,
+        "max_pitch_deg": 9.0,
+        "success": True,
+        "failure_reason": "",
+    }
+    base.update(kw)
+    return base
+
+
+def test_constraints_of_a_safe_landing() -> None:
+    c = landing_constraints(metrics())
+    assert tuple(c) == CONSTRAINT_NAMES
+    assert c == {
+        "torque": -0.25,
+        "clearance": -0.5,
+        "bounce": -1.0,
+        "tip_over": 9.0 / 45.0 - 1.0,
+        "failure": 0.0,
+    }
+    assert all(v <= 0 for v in c.values())
+
+
+def test_constraints_of_violations() -> None:
+    c = landing_constraints(
+        metrics(
+            peak_command_torque=260.0,
+            height_margin=-0.1,
+            bounce_height=2 * BOUNCE_LIMIT,
+            max_roll_deg=50.0,
+            success=False,
+            failure_reason="torque_saturated",
+        )
+    )
+    assert c["torque"] == pytest.approx(0.3) and c["clearance"] == pytest.approx(0.1)
+    assert c["bounce"] == pytest.approx(1.0) and c["tip_over"] == pytest.approx(50.0 / TIP_OVER_ANGLE - 1.0)
+    assert c["failure"] == 1.0
+    assert landing_constraints(metrics(peak_command_torque=260.0), torque_limit=300.0)[
+        "torque"
+    ] == pytest.approx(260.0 / 300.0 - 1.0)
+
+
+def test_reward_terms_and_their_sum() -> None:
+    terms = landing_reward(metrics(bounce_height=BOUNCE_LIMIT / 2))
+    assert tuple(terms) == REWARD_TERMS
+    assert terms["reward_torque"] == 0.25 and terms["reward_clearance"] == 0.5
+    assert terms["reward_bounce"] == pytest.approx(-0.1) and terms["reward_tilt"] == pytest.approx(-0.2)
+    assert terms["reward_failure"] == 0.0
+    assert total_reward(terms) == math.fsum(terms.values())
+    assert total_reward(dict(reversed(list(terms.items())))) == total_reward(terms)  # order-free
+    w = RewardWeights(torque=2.0, clearance=0.0, bounce=1.0, tilt=0.0, failure=10.0)
+    failed = landing_reward(metrics(peak_command_torque=500.0, bounce_height=1.0, success=False), w)
+    assert failed == {
+        "reward_torque": -2.0,  # margin −1.5 clipped at −1
+        "reward_clearance": 0.0,
+        "reward_bounce": -10.0,  # capped at ten limits
+        "reward_tilt": -0.0,
+        "reward_failure": -10.0,
+    }
+
+
+def test_every_failure_scores_below_every_success_with_default_weights() -> None:
+    worst_success = metrics(
+        peak_command_torque=200.0, height_margin=1e-9, bounce_height=BOUNCE_LIMIT, max_pitch_deg=44.999
+    )
+    best_failure = metrics(
+        peak_command_torque=0.0,
+        height_margin=5.0,
+        bounce_height=0.0,
+        max_roll_deg=0.0,
+        max_pitch_deg=0.0,
+        success=False,
+    )
+    assert total_reward(landing_reward(best_failure)) < total_reward(landing_reward(worst_success))
+
+
+@pytest.mark.parametrize(
+    ("m", "match"),
+    [
+        ({k: v for k, v in metrics().items() if k != "height_margin"}, "'height_margin'"),
+        (metrics(bounce_height=math.nan), "'bounce_height'"),
+        (metrics(max_roll_deg="0"), "'max_roll_deg'"),
+        (metrics(success=1), "success"),
+    ],
+)
+def test_bad_metrics_raise(m: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        landing_constraints(m)
+    with pytest.raises(ValueError, match=match):
+        landing_reward(m)
+
+
+def test_bad_weights_and_limits_raise() -> None:
+    with pytest.raises(ValueError, match=r"RewardWeights\.bounce"):
+        RewardWeights(bounce=-1.0)
+    with pytest.raises(ValueError, match="torque_limit"):
+        landing_constraints(metrics(), torque_limit=0.0)
+    with pytest.raises(ValueError, match="RewardWeights"):
+        landing_reward(metrics(), {"torque": 1.0})  # type: ignore[arg-type]
