@@ -26,6 +26,7 @@ __all__ = [
     "BASELINE_PARAMS",
     "CONSTRAINT_NAMES",
     "DEFAULT_TUNED",
+    "LANDING_ENV_ID",
     "LUNAR_GRAVITY",
     "PAPER_CASES",
     "REWARD_TERMS",
@@ -46,4 +47,16 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
+LANDING_ENV_ID = "FLLWRLanding-v0"
+"""``gym.make(LANDING_ENV_ID)``: :class:`fllwr_gym.envs.landing.FLLWRLandingEnv`."""
+
+
+def _register_landing_env() -> None:
+    import gymnasium
+
+    if LANDING_ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=LANDING_ENV_ID, entry_point="fllwr_gym.envs.landing:FLLWRLandingEnv")
+
+
 _register_impedance_leg_envs()
+_register_landing_env()

@@ -1,0 +1,88 @@
+"""Render one landing of ``FLLWRLanding-v0`` headless: a PNG at the lowest body height and a GIF of it.
+
+    python -m evaluate.render_landing --case parabolic --out docs
+
+sets ``MUJOCO_GL=egl`` when neither it nor a display is set (``MUJOCO_GL=osmesa`` also works, with
+Debian's libosmesa6). The landing is the env's: the preset's conditions, the given action (default 0,
+the calibrated baseline), replayed from ``LandingResult.qpos`` on ``landing_model(conditions)``.
+Exits with status 3 and says so when no OpenGL context can be made.
+"""
+
+from __future__ import annotations
+
+import os
+
+if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is imported: it picks its GL backend at import
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from fllwr_gym.envs.landing import FLLWRLandingEnv, render_landing_frames, save_frame, save_video
+from fllwr_gym.params import PAPER_CASES
+
+NO_GL = 3
+"""Exit status when no OpenGL context is available."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", choices=sorted(PAPER_CASES), default="parabolic")
+    parser.add_argument("--out", type=Path, default=Path("runs/render"))
+    parser.add_argument("--width", type=int, default=320, help="pixels")
+    parser.add_argument("--height", type=int, default=240, help="pixels")
+    parser.add_argument("--fps", type=float, default=20.0, help="frames per simulated second")
+    parser.add_argument("--duration", type=float, default=1.0, help="s simulated after touchdown")
+    parser.add_argument("--camera", default="side")
+    args = parser.parse_args(argv)
+
+    options = {"duration_after_touchdown": args.duration, "early_stop": False}
+    env = FLLWRLandingEnv(
+        render_mode="rgb_array_list",
+        sim_options=options,
+        width=args.width,
+        height=args.height,
+        camera=args.camera,
+    )
+    env.metadata = {**env.metadata, "render_fps": args.fps}
+    env.reset(options={"conditions": args.case})
+    _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    try:
+        frames = env.render()
+    except (
+        Exception
+    ) as error:  # mujoco raises plain exceptions (FatalError, RuntimeError) without a GL context
+        print(
+            f"no OpenGL context ({type(error).__name__}: {error}); set MUJOCO_GL=egl or osmesa",
+            file=sys.stderr,
+        )
+        return NO_GL
+    result = env.last_result
+    assert result is not None and isinstance(frames, list)
+    lowest = float(info["min_body_height_time"])
+    (frame,) = render_landing_frames(
+        result,
+        options=env.sim_options,
+        width=args.width,
+        height=args.height,
+        camera=args.camera,
+        times=[lowest],
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    png = save_frame(frame, args.out / f"landing_{args.case}.png")
+    gif = save_video(frames, args.out / f"landing_{args.case}.gif", fps=args.fps)
+    env.close()
+    print(
+        f"{args.case}: reward {reward:.4f}, peak torque {info['peak_torque']:.1f} N·m, lowest body height "
+        f"{info['min_body_height']:.4f} m at {lowest:.4f} s, success {info['success']}"
+    )
+    print(f"{png} ({frame.shape[1]}x{frame.shape[0]}, at the lowest body height)")
+    print(f"{gif} ({len(frames)} frames at {args.fps:g} frames per simulated second)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
