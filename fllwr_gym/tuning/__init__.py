@@ -1,0 +1,4 @@
+"""Optuna sweeps of the landing controller's compliance parameters: storages and worker recovery
+(:mod:`~fllwr_gym.tuning.storage`), one-condition sweeps (:mod:`~fllwr_gym.tuning.sweep`), the atlas
+across descent conditions and the robustness of one set (:mod:`~fllwr_gym.tuning.atlas`). Command
+lines: ``python -m train.sweep``, ``python -m train.atlas``, ``python -m train.atlas_robustness``."""

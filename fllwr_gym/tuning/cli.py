@@ -1,0 +1,84 @@
+"""Command lines from typed argument dataclasses: every field is a flag, documented by its ``help``.
+
+``field(default, "help text")`` declares a flag; :func:`parse` builds the ``argparse`` parser from the
+dataclass's type hints (``bool`` → ``--x/--no-x``, ``X | None``, ``tuple[X, ...]`` → several values,
+``Literal[...]`` → choices) and returns the dataclass.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import types
+import typing
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+__all__ = ["build_parser", "field", "parse"]
+
+T = TypeVar("T")
+
+
+def field(default: Any, help: str, **metadata: Any) -> Any:
+    """A dataclass field that is also a documented flag (``default`` may be a tuple for several values)."""
+    return dataclasses.field(default=default, metadata={"help": help, **metadata})
+
+
+def _unwrap(hint: Any) -> tuple[Any, bool]:
+    """(inner type, optional?) of ``X | None``."""
+    args = typing.get_args(hint)
+    if (typing.get_origin(hint) in (typing.Union, types.UnionType)) and type(None) in args:
+        rest = [a for a in args if a is not type(None)]
+        if len(rest) != 1:
+            raise TypeError(f"unsupported flag type {hint!r}")
+        return rest[0], True
+    return hint, False
+
+
+def _scalar(hint: Any) -> dict[str, Any]:
+    if typing.get_origin(hint) is Literal:
+        choices = typing.get_args(hint)
+        return {"type": type(choices[0]), "choices": choices}
+    if hint in (int, float, str, Path):
+        return {"type": hint}
+    raise TypeError(f"unsupported flag type {hint!r}")
+
+
+def build_parser(cls: type, description: str | None = None) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        description=description,
+        formatter_class=lambda prog: argparse.RawDescriptionHelpFormatter(prog, max_help_position=36),
+    )
+    hints = typing.get_type_hints(cls, include_extras=False)
+    for f in dataclasses.fields(cls):
+        if "help" not in f.metadata:
+            raise TypeError(f"{cls.__name__}.{f.name} has no help text")
+        flag = "--" + f.name.replace("_", "-")
+        hint, _ = _unwrap(hints[f.name])
+        default = f.default
+        shown = (
+            "none"
+            if default is None
+            else " ".join(map(str, default))
+            if isinstance(default, tuple)
+            else default
+        )
+        help_text = f"{f.metadata['help']} (default: {shown})"
+        if hint is bool:
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_text)
+        elif typing.get_origin(hint) is tuple:
+            inner = typing.get_args(hint)[0]
+            parser.add_argument(
+                flag, nargs="+", default=default, help=help_text, metavar="V", **_scalar(inner)
+            )
+        else:
+            parser.add_argument(flag, default=default, help=help_text, **_scalar(hint))
+    return parser
+
+
+def parse(cls: type[T], argv: Sequence[str] | None = None, description: str | None = None) -> T:
+    """Parse ``argv`` (default ``sys.argv[1:]``) into ``cls``; several values arrive as tuples."""
+    namespace = build_parser(cls, description).parse_args(argv)
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in vars(namespace).items()}
+    return cls(**values)

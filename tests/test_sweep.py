@@ -1,0 +1,312 @@
+"""Sweeps, their storage and recovery, the atlas and the parameter-set files (small budgets)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from fllwr_gym.io import load_conditions, load_options, load_param_sets, load_params, save_params
+from fllwr_gym.objectives import CONSTRAINT_NAMES
+from fllwr_gym.parameter_space import DEFAULT_TUNED
+from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.tuning import atlas as atlas_mod
+from fllwr_gym.tuning.cli import build_parser
+from fllwr_gym.tuning.storage import (
+    RECOVERED_ATTR,
+    WORKER_ATTR,
+    open_storage,
+    recover_dead_workers,
+    worker_identity,
+)
+from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, feasible, open_study, optimize, trial_metrics
+from train import atlas as atlas_cli
+from train import atlas_robustness, sweep
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = 0.3  # s simulated after touchdown: enough for the peak torque and the lowest height
+FAST = ["--duration", str(SHORT), "--no-progress", "--no-plots"]
+SPEC = SweepSpec(
+    conditions=PAPER_CASES["parabolic"], options=SimulationOptions(duration_after_touchdown=SHORT)
+)
+
+
+def quiet(**kwargs) -> RunSettings:
+    return RunSettings(progress=False, **kwargs)
+
+
+def reproduce(path: Path, index: int, recorded: dict) -> None:
+    """The set of a parameter-set file, landed again on the file's conditions and options, gives the
+    metrics recorded with it, bit for bit."""
+    metrics = simulate_landing(
+        load_conditions(path), load_params(path, index), options=load_options(path)
+    ).metrics
+    assert metrics == recorded
+
+
+def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
+    journal, out = tmp_path / "j.log", tmp_path / "out"
+    sweep.main(
+        ["--study", "s", "--storage", str(journal), "--out", str(out), "--n-trials", "5", *FAST, "--plots"]
+    )
+    study = optuna.load_study(study_name="s", storage=open_storage(journal))
+    trials = study.trials
+    assert len(trials) == 5 and all(t.state == TrialState.COMPLETE for t in trials)
+    assert trials[0].params == {name: getattr(BASELINE_PARAMS, name) for name in DEFAULT_TUNED}
+    assert trials[0].user_attrs["source"] == "base"
+    landing = simulate_landing(
+        PAPER_CASES["parabolic"], BASELINE_PARAMS, duration_after_touchdown=SHORT
+    ).metrics
+    for trial in trials:
+        assert set(landing) <= set(trial.user_attrs)  # every metric is a user attribute
+        assert set(trial.constraints) == set(CONSTRAINT_NAMES)
+        assert feasible(trial) == trial.user_attrs["success"]
+        assert trial.values == [trial.user_attrs["torque_margin"], trial.user_attrs["height_margin"]]
+    assert trial_metrics(trials[0]) == landing
+
+    best = json.loads((out / "best.json").read_text())
+    reproduce(out / "best.json", 0, best["metrics"])
+    assert best["metrics"] == trial_metrics(trials[best["source"]["trial"]])
+    pareto = json.loads((out / "pareto.json").read_text())
+    assert pareto["sets"], "the baseline is feasible on the parabolic case, so the front is not empty"
+    for i, entry in enumerate(pareto["sets"]):
+        reproduce(out / "pareto.json", i, entry["metrics"])
+    for name in ("history_torque_margin", "history_height_margin", "pareto_front"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_resume_adds_trials_to_the_same_study_and_refuses_another_condition(tmp_path):
+    journal = str(tmp_path / "j.log")
+    args = ["--study", "r", "--storage", journal, "--out", str(tmp_path / "o"), *FAST]
+    sweep.main([*args, "--n-trials", "3"])
+    sweep.main([*args, "--n-trials", "2"])
+    storage = open_storage(journal)
+    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["r"]
+    trials = optuna.load_study(study_name="r", storage=storage).trials
+    assert [t.number for t in trials] == [0, 1, 2, 3, 4]
+    assert [t.user_attrs.get("source") for t in trials].count("base") == 1
+    assert len({tuple(t.params.values()) for t in trials}) == 5  # the resumed run samples new points
+    with pytest.raises(ValueError, match="conditions"):
+        sweep.main([*args, "--n-trials", "1", "--vz", "-1.0"])
+
+
+def test_same_seed_gives_the_same_study(tmp_path):
+    runs = []
+    for name in ("a", "b"):
+        storage = open_storage(tmp_path / f"{name}.log")
+        optimize("s", SPEC, quiet(storage=str(tmp_path / f"{name}.log"), sampler="random", seed=3), 3)
+        runs.append([t.params for t in optuna.load_study(study_name="s", storage=storage).trials])
+    assert runs[0] == runs[1] and runs[0][1] != runs[0][2]
+
+
+def test_reward_objective_and_cmaes(tmp_path):
+    spec = dataclasses.replace(SPEC, objective="reward")
+    study = optimize(
+        "c", spec, quiet(storage=str(tmp_path / "j.log"), sampler="cmaes", n_startup_trials=1), 3
+    )
+    assert len(study.trials) == 3 and len(study.directions) == 1
+    for trial in study.trials:
+        assert trial.value == pytest.approx(sum(trial.user_attrs["reward_terms"].values()), abs=1e-12)
+    with pytest.raises(ValueError, match="single-objective"):
+        optimize("c2", SPEC, quiet(storage=str(tmp_path / "j.log"), sampler="cmaes"), 1)
+
+
+def test_two_workers_share_one_journal_study(tmp_path):
+    journal = str(tmp_path / "j.log")
+    study = optimize("w", SPEC, quiet(storage=journal, n_workers=2), 6)
+    trials = study.trials
+    assert len(trials) == 6 and all(t.state == TrialState.COMPLETE for t in trials)
+    pids = {t.user_attrs[WORKER_ATTR]["pid"] for t in trials}
+    assert len(pids) == 2 and os.getpid() not in pids
+
+
+def dead_pid() -> int:
+    process = subprocess.Popen([sys.executable, "-c", "pass"])
+    process.wait()
+    return process.pid
+
+
+def test_recovery_fails_only_dead_workers_trials_and_retries_each_once(tmp_path):
+    storage = open_storage(tmp_path / "j.log")
+    study = optuna.create_study(study_name="x", storage=storage)
+    distribution = optuna.distributions.FloatDistribution(0.0, 1.0)
+    trials = [study.ask({"x": distribution}) for _ in range(3)]
+    trials[0].set_user_attr(WORKER_ATTR, worker_identity())  # this process: alive
+    trials[1].set_user_attr(WORKER_ATTR, {**worker_identity(), "pid": dead_pid()})
+    # trials[2] names no worker: left alone unless stale_after says otherwise
+    other = optuna.load_study(study_name="x", storage=open_storage(tmp_path / "j.log"))
+    assert recover_dead_workers(study) == [1]
+    assert recover_dead_workers(other) == []  # a second recoverer finds nothing left to do
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states == {0: TrialState.RUNNING, 1: TrialState.FAIL, 2: TrialState.RUNNING, 3: TrialState.WAITING}
+    retry = study.trials[3]
+    assert retry.params == study.trials[1].params and retry.system_attrs["failed_trial"] == 1
+    assert WORKER_ATTR not in retry.user_attrs and "gone" in study.trials[1].system_attrs[RECOVERED_ATTR]
+    assert recover_dead_workers(study, stale_after=0.0) == [2]
+
+
+def running_worker(storage: str, study: str, min_complete: int, extra: list[str]) -> subprocess.Popen:
+    """A ``python -m train.sweep`` worker process, once it has completed ``min_complete`` trials."""
+    command = [
+        sys.executable,
+        "-m",
+        "train.sweep",
+        "--study",
+        study,
+        "--storage",
+        storage,
+        "--n-trials",
+        "500",
+    ]
+    process = subprocess.Popen(
+        [*command, *FAST, *extra], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        time.sleep(0.05)
+        try:
+            s = optuna.load_study(study_name=study, storage=open_storage(storage, **heartbeat(extra)))
+        except KeyError:
+            continue
+        if len(s.get_trials(states=(TrialState.COMPLETE,))) >= min_complete:
+            return process
+    process.kill()
+    raise AssertionError("the worker completed no trials in 60 s")
+
+
+def heartbeat(extra: list[str]) -> dict[str, int]:
+    flags = dict(zip(extra[::2], extra[1::2], strict=True))
+    keys = {"--heartbeat-interval": "heartbeat_interval", "--grace-period": "grace_period"}
+    return {keys[k]: int(v) for k, v in flags.items() if k in keys}
+
+
+def kill_mid_trial(storage: str, study: str, extra: list[str] = ()) -> tuple[list, optuna.trial.FrozenTrial]:
+    """SIGKILL a sweep worker inside a trial; returns the trials completed before, and the killed one."""
+    extra = list(extra)
+    for _ in range(5):
+        process = running_worker(storage, study, 2, extra)
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+        s = optuna.load_study(study_name=study, storage=open_storage(storage, **heartbeat(extra)))
+        running = s.get_trials(states=(TrialState.RUNNING,))
+        if running:
+            return s.get_trials(states=(TrialState.COMPLETE,)), running[0]
+    raise AssertionError("never caught the worker inside a trial")
+
+
+def test_sigkilled_worker_loses_no_trial_and_its_trial_is_retried_on_journal(tmp_path):
+    journal = tmp_path / "j.log"
+    completed, killed = kill_mid_trial(str(journal), "k")
+    assert killed.user_attrs[WORKER_ATTR]["pid"] != os.getpid()
+    study = optimize("k", SPEC, quiet(storage=str(journal)), 2)  # a new worker: recovery first
+    by_number = {t.number: t for t in study.trials}
+    for trial in completed:
+        assert (
+            by_number[trial.number].state == TrialState.COMPLETE
+            and by_number[trial.number].values == trial.values
+        )
+    assert by_number[killed.number].state == TrialState.FAIL
+    retries = [t for t in study.trials if t.system_attrs.get("failed_trial") == killed.number]
+    assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
+    assert retries[0].params == killed.params
+
+
+def test_atlas_warm_starts_from_neighbours_and_tops_up(tmp_path):
+    journal = str(tmp_path / "j.log")
+    grid = atlas_mod.AtlasGrid(vertical=(-1.5, -2.0), horizontal=(0.0,), payload=(140.0,))
+    template = dataclasses.replace(SPEC, conditions=grid.base)
+    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 5, log=lambda _: None)
+    first, second = (studies[grid.study_name("t", c)] for c in grid.cells())
+    assert first.trials[0].user_attrs["source"] == "base"
+    offered = {source: p for p, source in atlas_mod._warm_sets(first, 5) if p != BASELINE_PARAMS}
+    assert offered, "seed 0 finds a feasible non-baseline set in the first cell's 5 trials"
+    queued = {t.user_attrs["source"]: t for t in second.trials[: len(offered) + 1]}
+    assert queued.pop("base").params == first.trials[0].params
+    assert queued.keys() == offered.keys()
+    for source, trial in queued.items():
+        assert first.trials[int(source.rsplit("#")[1])].params == trial.params
+    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 6, log=lambda _: None)
+    assert [len(s.trials) for s in studies.values()] == [6, 6]
+    document = atlas_mod.atlas_document("t", grid, studies, template, journal)
+    for cell in document["cells"]:
+        assert cell["status"] in ("safe", atlas_mod.NO_SAFE_SET)
+        assert (cell["params"] is None) == (cell["status"] == atlas_mod.NO_SAFE_SET)
+    safe = [c for c in document["cells"] if c["params"]]
+    assert safe, "the baseline lands the −1.5 m/s cell safely"
+    conditions = dataclasses.replace(grid.base, vertical_velocity=safe[0]["vertical_velocity"])
+    assert atlas_mod.atlas_lookup(document, conditions) == ComplianceParams(**safe[0]["params"])
+
+
+def test_atlas_and_robustness_commands_write_their_files(tmp_path):
+    out, journal = tmp_path / "atlas", str(tmp_path / "j.log")
+    atlas_cli.main(
+        ["--vz", "-1.5", "-2.0", "--vx", "0", "--payload", "140", "--n-trials", "2", "--duration", str(SHORT),
+         "--storage", journal, "--out", str(out), "--range-points", "3"]
+    )  # fmt: skip
+    atlas = json.loads((out / "atlas.json").read_text())
+    assert [c["vertical_velocity"] for c in atlas["cells"]] == [-1.5, -2.0]
+    for name in ("atlas_parameters.png", "atlas_ranges.png"):
+        assert (out / name).stat().st_size > 10_000
+    ranges = json.loads((out / "atlas_ranges.json").read_text())
+    params_file = save_params(tmp_path / "set.json", BASELINE_PARAMS)
+    atlas_robustness.main(
+        ["--params", str(params_file), "--vz", "-1.0", "-2.1", "-4.5", "--vx", "0", "--duration", str(SHORT),
+         "--out", str(tmp_path / "rob")]
+    )  # fmt: skip
+    rows = json.loads((tmp_path / "rob" / "robustness.json").read_text())["rows"]
+    for row in rows:
+        metrics = simulate_landing(
+            dataclasses.replace(PAPER_CASES["vertical"], vertical_velocity=row["vertical_velocity"]),
+            BASELINE_PARAMS,
+            duration_after_touchdown=SHORT,
+        ).metrics
+        assert row["safe"] == metrics["success"] and row["torque_margin"] == metrics["torque_margin"]
+    assert [r["safe"] for r in rows] == [True, True, False]  # 4.5 m/s is past what the baseline absorbs
+    assert all(isinstance(r["safe"], bool) for e in ranges for r in e["rows"])
+
+
+def test_safe_intervals():
+    assert atlas_mod.safe_intervals([-1.0, -3.0, -2.0, -4.0], [True, False, True, True]) == [
+        (-4.0, -4.0),
+        (-2.0, -1.0),
+    ]
+    assert atlas_mod.safe_intervals([1.0, 2.0], [False, False]) == []
+
+
+def test_parameter_set_files(tmp_path):
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps(dataclasses.asdict(BASELINE_PARAMS)))  # what calibrate_baseline writes
+    assert load_params(bare) == BASELINE_PARAMS and load_conditions(bare) is None
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"params": {"k0": 1.0, "stiffness": 2.0}}))
+    with pytest.raises(ValueError, match="stiffness"):
+        load_params(bad)
+    path = save_params(tmp_path / "one.json", BASELINE_PARAMS, conditions=PAPER_CASES["parabolic"])
+    assert load_param_sets(path) == [BASELINE_PARAMS] and load_conditions(path) == PAPER_CASES["parabolic"]
+    with pytest.raises(IndexError):
+        load_params(path, 1)
+
+
+def test_open_study_checks_warm_start_sets_against_the_space(tmp_path):
+    storage = open_storage(tmp_path / "j.log")
+    outside = dataclasses.replace(BASELINE_PARAMS, k0=1.0)  # below the 10 N·m/rad floor of the space
+    with pytest.raises(ValueError, match="k0"):
+        open_study("o", SPEC, storage, warm_start=[(outside, "file")])
+
+
+@pytest.mark.parametrize("module", [sweep, atlas_cli, atlas_robustness])
+def test_every_flag_is_documented(module):
+    parser = build_parser(module.Args, module.__doc__)
+    flags = [a for a in parser._actions if a.option_strings and a.dest != "help"]
+    assert len(flags) == len(dataclasses.fields(module.Args))
+    assert all(a.help and len(a.help) > 20 for a in flags)

@@ -1,0 +1,138 @@
+"""Optuna sweep of the landing controller's compliance parameters for one descent condition.
+
+    python -m train.sweep --preset parabolic --n-trials 100              # TPE, two objectives
+    python -m train.sweep --study para-reward --objective reward --sampler cmaes
+    python -m train.sweep --n-trials 100 --n-workers 2                   # two processes, one journal
+    python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (README)
+
+Each trial is one landing; objectives: ``margins`` (maximise torque margin and height margin, 000 Sec.
+5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
+via trial.set_constraint; trial 0 is the baseline. The study resumes by name (running the command
+again adds --n-trials trials). Writes OUT/best.json, OUT/pareto.json (two objectives) and the plots;
+best.json loads with fllwr_gym.io.load_params / load_conditions / load_options.
+Browse a study live: optuna-dashboard runs/sweeps/journal.log (or the PostgreSQL URL).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from fllwr_gym.io import load_param_sets
+from fllwr_gym.parameter_space import DEFAULT_TUNED
+from fllwr_gym.params import PAPER_CASES, DescentConditions
+from fllwr_gym.simulate import SimulationOptions
+from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
+from fllwr_gym.tuning.sweep import (
+    RunSettings,
+    SweepSpec,
+    best_trial,
+    export,
+    feasible_trials,
+    margins_summary,
+    optimize,
+)
+
+_DEFAULT_OPTIONS = SimulationOptions()
+
+
+@dataclass(frozen=True)
+class Args:
+    study: str = field("", "study name, resumed if it exists (default: the preset's name)")
+    preset: Literal["parabolic", "vertical"] = field(
+        "parabolic", "descent condition (000 Table 3) to start from"
+    )
+    vz: float | None = field(None, "override: vertical velocity at touchdown [m/s], negative down")
+    vx: float | None = field(None, "override: horizontal (forward) velocity at touchdown [m/s]")
+    vy: float | None = field(None, "override: lateral velocity at touchdown [m/s]")
+    payload: float | None = field(None, "override: payload [kg] (the robot itself is 40 kg)")
+    gravity: float | None = field(None, "override: gravity [m/s²]")
+    slope: float | None = field(None, "override: ground slope [rad]")
+    objective: Literal["margins", "reward"] = field(
+        "margins", "what to maximise: (torque margin, height margin) or the env reward"
+    )
+    sampler: Literal["tpe", "gp", "nsga2", "random", "cmaes"] = field(
+        "tpe", "tpe is multivariate; cmaes is single-objective (--objective reward)"
+    )
+    n_trials: int = field(50, "trials to add in this run (over all workers)")
+    n_workers: int = field(1, "worker processes on this machine sharing the study")
+    seed: int = field(0, "sampler seed (same seed and study history -> same trials with one worker)")
+    n_startup_trials: int = field(10, "random trials before TPE / GP / CMA-ES model the results")
+    tune: tuple[str, ...] = field(
+        DEFAULT_TUNED, "ComplianceParams fields to tune (the rest stay at baseline)"
+    )
+    duration: float = field(
+        _DEFAULT_OPTIONS.duration_after_touchdown,
+        "simulated seconds after touchdown at most (stops once settled)",
+    )
+    start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
+    enqueue: tuple[Path, ...] = field((), "parameter-set JSON files to try first in a new study (warm start)")
+    storage: str | None = field(
+        None, f"journal file path or SQLAlchemy URL (postgresql://...); default {DEFAULT_JOURNAL}"
+    )
+    heartbeat_interval: int = field(10, "RDB storage: seconds between a worker's heartbeats")
+    grace_period: int = field(30, "RDB storage: seconds without heartbeat after which a trial is failed")
+    max_retry: int = field(3, "times a killed worker's trial is retried at most")
+    stale_after: float | None = field(
+        None, "journal: also fail RUNNING trials of unknown or remote workers older than this [s]"
+    )
+    out: Path | None = field(None, "output folder (default runs/sweeps/STUDY)")  # noqa: RUF009 (an immutable Path)
+    plots: bool = field(True, "write the PNG plots")
+    progress: bool = field(True, "show a progress bar")
+
+
+def conditions_of(args: Args) -> DescentConditions:
+    overrides = {
+        "vertical_velocity": args.vz,
+        "horizontal_velocity": args.vx,
+        "lateral_velocity": args.vy,
+        "payload": args.payload,
+        "gravity": args.gravity,
+        "slope": args.slope,
+    }
+    return dataclasses.replace(
+        PAPER_CASES[args.preset], **{k: v for k, v in overrides.items() if v is not None}
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse(Args, argv, __doc__)
+    name = args.study or args.preset
+    spec = SweepSpec(
+        conditions=conditions_of(args),
+        objective=args.objective,
+        tuned=args.tune,
+        options=SimulationOptions(start=args.start, duration_after_touchdown=args.duration),
+    )
+    settings = RunSettings(
+        sampler=args.sampler,
+        seed=args.seed,
+        n_startup_trials=args.n_startup_trials,
+        n_workers=args.n_workers,
+        storage=args.storage,
+        heartbeat_interval=args.heartbeat_interval,
+        grace_period=args.grace_period,
+        max_retry=args.max_retry,
+        stale_after=args.stale_after,
+        progress=args.progress,
+    )
+    warm = [(params, str(path)) for path in args.enqueue for params in load_param_sets(path)]
+    study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
+    out = args.out or Path("runs/sweeps") / name
+    written = export(study, out, args.storage, plots=args.plots)
+    baseline = study.trials[0]
+    print(
+        f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
+        f"{len(feasible_trials(study))} feasible"
+    )
+    print(f"  baseline  {margins_summary(baseline)}")
+    print(f"  best      {margins_summary(best_trial(study))}")
+    for key, path in written.items():
+        print(f"  {key}: {path}")
+
+
+if __name__ == "__main__":
+    main()
