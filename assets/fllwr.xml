@@ -225,5 +225,10 @@
     <framequat name="imu_quat" objtype="site" objname="imu"/>
     <gyro name="imu_gyro" site="imu"/>
     <accelerometer name="imu_accel" site="imu"/>
+    <contact name="leg1_foot_contact" geom1="leg1_foot" data="force" reduce="maxforce" num="2"/>
+    <contact name="leg2_foot_contact" geom1="leg2_foot" data="force" reduce="maxforce" num="2"/>
+    <contact name="leg3_foot_contact" geom1="leg3_foot" data="force" reduce="maxforce" num="2"/>
+    <contact name="leg4_foot_contact" geom1="leg4_foot" data="force" reduce="maxforce" num="2"/>
+    <contact name="body_contact" geom1="body" data="found"/>
   </sensor>
 </mujoco>

@@ -2,8 +2,11 @@
 
 Prints, for the paper's vertical landing simulated for a fixed time (no early stop): the wall time of
 ``simulate_landing`` divided by the wall time of bare ``mj_step`` on the same model, from the same state,
-for the same number of steps (median of ``--repeats`` interleaved pairs), and the non-physics cost per
-control tick (sensors, controller, IDU envelope, recording).
+for the same number of steps (median of ``--repeats`` interleaved runs), and the non-physics cost per
+control tick (sensors, controller, IDU envelope, recording, checks). The bare loop replays the landing's
+delivered IDU torques, so it steps through the same contacts as the landing (a limp robot would not); a
+row of ``ctrl`` is copied per step, as any Python loop driving MuJoCo must. Both controllers are timed:
+the compiled one ``simulate_landing`` uses and the Python reference (``controller="reference"``).
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -20,8 +23,9 @@ import numpy as np
 
 from fllwr_gym.controller import _compiled
 from fllwr_gym.controller.force_distribution import SOLVERS, distribute
+from fllwr_gym.model import ModelIndex
 from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.simulate import SimulationOptions, _initial_state, _prepare_model, simulate_landing
+from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
 
 TARGET_RATIO = 1.5
 """The issue's target for full episode / bare mj_step."""
@@ -77,27 +81,44 @@ def main() -> None:
     args = parse_args()
     conditions = PAPER_CASES["vertical"]
     options = SimulationOptions(duration_after_touchdown=args.duration, early_stop=False)
+    reference = SimulationOptions(
+        duration_after_touchdown=args.duration, early_stop=False, controller="reference"
+    )
     simulate_landing(conditions, options=options)  # compile the kernels, fill caches
     robot = RobotParams()
-    full, bare, steps = [], [], 0
+    full, python, bare = [], [], []
     for _ in range(args.repeats):
         start = time.perf_counter()
         result = simulate_landing(conditions, options=options)
         full.append(time.perf_counter() - start)
-        steps = result.t.size
-        model = _prepare_model(robot, conditions, options)
-        data = mujoco.MjData(model)
-        _initial_state(model, data, robot, conditions, options)
         start = time.perf_counter()
-        for _ in range(steps):
+        simulate_landing(conditions, options=reference)
+        python.append(time.perf_counter() - start)
+        steps = result.t.size
+        model = landing_model(conditions, robot, options)
+        data = mujoco.MjData(model)
+        initial_state(model, data, robot, conditions, options)
+        controls = np.zeros((steps, model.nu))
+        controls[:, ModelIndex(model).actuators.ravel()] = result.joint_torque.reshape(steps, 12)
+        start = time.perf_counter()
+        for row in controls:
+            data.ctrl[:] = row
             mujoco.mj_step(model, data)
         bare.append(time.perf_counter() - start)
-    t_full, t_bare = statistics.median(full), statistics.median(bare)
+        replay_error = float(np.abs(data.qpos - result.qpos[-1]).max())
+    t_full, t_python, t_bare = statistics.median(full), statistics.median(python), statistics.median(bare)
     print(f"steps per landing: {steps} ({steps * model.opt.timestep:.3f} s simulated)")
-    print(f"full landing: {t_full * 1e3:.1f} ms  bare mj_step: {t_bare * 1e3:.1f} ms")
-    print(f"bare mj_step: {t_bare / steps * 1e6:.1f} µs/step")
+    print(f"bare replay ends {replay_error:.1e} m/rad from the landing's final qpos (same trajectory)")
+    print(
+        f"full landing: {t_full * 1e3:.1f} ms  reference controller: {t_python * 1e3:.1f} ms  bare mj_step: "
+        f"{t_bare * 1e3:.1f} ms ({t_bare / steps * 1e6:.1f} µs/step)"
+    )
     print(f"ratio full / bare: {t_full / t_bare:.2f}  (target <= {TARGET_RATIO})")
-    print(f"non-physics cost per tick: {(t_full - t_bare) / steps * 1e6:.1f} µs")
+    print(f"ratio reference controller / bare: {t_python / t_bare:.2f}")
+    print(
+        f"non-physics cost per tick: {(t_full - t_bare) / steps * 1e6:.1f} µs compiled, "
+        f"{(t_python - t_bare) / steps * 1e6:.1f} µs reference"
+    )
     print(f"landings per second (this length, one core): {1.0 / t_full:.2f}")
     time_solvers()
 

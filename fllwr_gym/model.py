@@ -75,6 +75,8 @@ STEP_HALF_SIZE = (0.30, 0.30, 0.20)
 """Half extents of the box under each foot that raises its ground (DescentConditions.foot_offsets) [m]."""
 HIDDEN_STEP_Z = -5.0
 """Where an unused step box waits, out of every foot's reach [m]."""
+FOOT_CONTACTS_SENSED = 2
+"""Contacts per foot its ground-truth sensor reports (a sphere touches the floor and a step edge at most)."""
 
 _SCENE_FILE = "scene.xml"
 _ROBOT_FILE = "fllwr.xml"
@@ -175,6 +177,13 @@ def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD
     <actuatorfrc name="{name}_thigh_torque" actuator="{name}_thigh_idu"/>
     <actuatorfrc name="{name}_rocker_torque" actuator="{name}_rocker_idu"/>""")
 
+    # Ground truth for metrics, never read by the controller: each foot's two strongest contacts in their
+    # contact frames (normal force first), and whether the body box touches anything.
+    contact_sensors = [
+        f"""
+    <contact name="{name}_foot_contact" geom1="{name}_foot" data="force" reduce="maxforce" num="{FOOT_CONTACTS_SENSED}"/>"""
+        for name in LEG_NAMES
+    ]
     payload_inertia = _box_inertia(max(payload, 0.0), PAYLOAD_HALF_SIZE)
     return f"""<!-- FLLWR: four-legged landing and walking robot (Yin et al. 2022, seed 000).
      Written by fllwr_gym.model.robot_xml from RobotParams; provenance of every value: assets/README.md.
@@ -234,7 +243,8 @@ def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD
   <sensor>{"".join(angle_sensors)}{"".join(speed_sensors)}{"".join(torque_sensors)}
     <framequat name="imu_quat" objtype="site" objname="imu"/>
     <gyro name="imu_gyro" site="imu"/>
-    <accelerometer name="imu_accel" site="imu"/>
+    <accelerometer name="imu_accel" site="imu"/>{"".join(contact_sensors)}
+    <contact name="body_contact" geom1="body" data="found"/>
   </sensor>
 </mujoco>
 """
@@ -414,6 +424,17 @@ class ModelIndex:
     def joint_angle_sensors(self) -> slice:
         """sensordata slice of the 12 IDU angles [θs, θt, θr] per leg (encoders)."""
         return self.sensor_slice("leg1_side_angle", 12)
+
+    @cached_property
+    def foot_contact_sensors(self) -> slice:
+        """sensordata slice of the feet's contact forces: per leg, :data:`FOOT_CONTACTS_SENSED` contacts ×
+        (normal, tangential, tangential) in the contact frame [N]; unused slots are 0."""
+        return self.sensor_slice("leg1_foot_contact", 4 * FOOT_CONTACTS_SENSED * 3)
+
+    @cached_property
+    def body_contact_sensor(self) -> int:
+        """sensordata address of the number of contacts the body box has (it should have none)."""
+        return self.sensor_slice("body_contact", 1).start
 
     @cached_property
     def joint_speed_sensors(self) -> slice:

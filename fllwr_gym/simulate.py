@@ -19,9 +19,17 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from fllwr_gym._loop import (
+    LOOP_CONFIG_DTYPE,
+    LOOP_STATE_DTYPE,
+    RECORD_LAYOUT,
+    STOP_REASONS,
+    loop_tick,
+    record_width,
+)
 from fllwr_gym.actuation import idu_torque
+from fllwr_gym.controller._tick import make_config, make_state
 from fllwr_gym.controller.landing import LandingController, NominalBody
-from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.kinematics import paper_to_mujoco_angles
 from fllwr_gym.metrics import landing_metrics
 from fllwr_gym.model import (
@@ -42,7 +50,7 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
-from fllwr_gym.sensors import SensorReadout, roll_pitch_from_quat
+from fllwr_gym.sensors import SensorReadout
 
 __all__ = [
     "SERIES_NAMES",
@@ -57,6 +65,7 @@ START_GAP = 0.002
 """Touchdown start mode: the lowest foot starts this far above its ground [m] (assumed: ~1 ms of fall)."""
 
 StartMode = Literal["touchdown", "release"]
+ControllerKind = Literal["compiled", "reference"]
 
 
 @dataclass(frozen=True)
@@ -69,10 +78,13 @@ class SimulationOptions:
     solver: str = "vtlsa"  # force distribution: "vtlsa", "pinv" or "nonnegative"
     imu_rate: float = IMU_RATE  # Hz
     control_rate: float = CONTROL_RATE  # Hz; also the physics rate (one mj_step per tick)
+    controller: ControllerKind = "compiled"  # "reference": the Python LandingController (~10x slower)
 
     def __post_init__(self) -> None:
         if self.start not in ("touchdown", "release"):
             raise ValueError(f"start must be 'touchdown' or 'release', got {self.start!r}")
+        if self.controller not in ("compiled", "reference"):
+            raise ValueError(f"controller must be 'compiled' or 'reference', got {self.controller!r}")
         for name in ("duration_after_touchdown", "imu_rate", "control_rate"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -129,7 +141,7 @@ def landing_model(
     return model
 
 
-def _nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions) -> NominalBody:
+def nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions) -> NominalBody:
     """Design data the controller is given: total mass, roll/pitch inertia about the CoM, CoM offset."""
     index = ModelIndex(model)
     base = index.base_body
@@ -153,7 +165,7 @@ def _nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: Descen
     )
 
 
-def _initial_state(
+def initial_state(
     model: mujoco.MjModel,
     data: mujoco.MjData,
     robot: RobotParams,
@@ -205,98 +217,145 @@ def simulate_landing(
 
     model = landing_model(conditions, robot, options)
     data = mujoco.MjData(model)
-    _initial_state(model, data, robot, conditions, options)
+    initial_state(model, data, robot, conditions, options)
     index = ModelIndex(model)
-    body = _nominal_body(model, data, conditions)
+    body = nominal_body(model, data, conditions)
     imu_period = round(options.control_rate / options.imu_rate)
-    readout = SensorReadout(model, imu_period)
-    controller = LandingController(robot, params, body, model.opt.timestep, options.solver)
-
+    config = controller_config(model, robot, params, body, options)
+    state = make_state(config)
     fall = (
         math.sqrt(2.0 * max(conditions.release_height - 1.0, 0.0) / conditions.gravity) + 1.0
         if options.start == "release"
         else 0.05
     )
     max_steps = math.ceil((fall + options.duration_after_touchdown) * options.control_rate)
-    series = _Series(max_steps, model.nq)
-    actuators = index.actuators.ravel()
-    tiptoes = index.tiptoe_sites
-    foot_geoms = index.foot_geoms
-    body_geom = model.geom("body").id
-    first_contact = math.nan
-    failure = ""
-    settled_ticks = 0
-    settle_needed = round(0.2 * options.control_rate)
-    recorded = (
-        0  # rows of the series holding a simulated tick (a tick that fails before its record is not one)
+    loop_config = _loop_config(index, options, max_steps)
+    loop_state = np.zeros(1, LOOP_STATE_DTYPE)
+    loop_state[0]["first_contact"] = math.nan
+    records = np.empty((max_steps, record_width(model.nq)))
+    views = (data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl, data.warning.number, records)
+    reference = (
+        _ReferenceController(model, robot, params, body, options, imu_period, state)
+        if (options.controller == "reference")
+        else None
     )
     energy_at_touchdown = math.nan
-    for step in range(max_steps):
-        sensors = readout.read(data)
-        command = controller(data.time, sensors)
-        if not np.all(np.isfinite(command)):
-            failure = "nonfinite_command"  # MuJoCo would zero a NaN control silently and let the legs go limp
-            break
-        delivered = idu_torque(command, sensors.joint_speed, robot.torque_limit, robot.speed_limit)
-        data.ctrl[actuators] = delivered.ravel()
-        mujoco.mj_step(model, data)
-        if (
-            not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel)))
-            or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
-        ):
-            failure = "diverged"
-            break
-        foot_force, body_touch = _contact_forces(data, foot_geoms, body_geom)
-        series.record(step, data, actuators, tiptoes, command, foot_force, controller, sensors)
-        recorded = step + 1
-        if math.isnan(first_contact) and foot_force.any():
-            first_contact = data.time
-            energy_at_touchdown = _mechanical_energy(model, data)
-        if body_touch:
-            failure = "body_hit_ground"
-            break
-        roll, pitch = series.rpy[step, 0], series.rpy[step, 1]
-        if max(abs(roll), abs(pitch)) > math.radians(45.0):
-            failure = "tipped_over"
-            break
-        if not math.isnan(first_contact):
-            if data.time - first_contact > options.duration_after_touchdown:
+    stop = 0
+    for k in range(max_steps + 1):
+        code = loop_tick(k, data.time, config, state, loop_config, loop_state, *views, reference is None)
+        if reference is not None and not code >> 1:
+            code |= reference.tick(data) << 1
+        if code:
+            if code & 1:
+                energy_at_touchdown = _mechanical_energy(model, data)
+            stop = code >> 1
+            if stop:
                 break
-            if options.early_stop and controller.body_phase == BodyPhase.FULL_SUPPORT:
-                calm = (
-                    np.linalg.norm(data.qvel[:3]) < 0.01
-                    and max(abs(roll), abs(pitch)) < math.radians(0.5)
-                    and np.abs(data.qvel[3:6]).max() < 0.01
-                )
-                settled_ticks = settled_ticks + 1 if calm else 0
-                if settled_ticks >= settle_needed and data.time - first_contact > 0.5:
-                    break
+        mujoco.mj_step(model, data)
+    failure = STOP_REASONS[stop] if STOP_REASONS[stop] != "done" else ""
+    recorded = k - 1 if failure == "diverged" else min(k, max_steps)
     energy_end = _mechanical_energy(model, data) if failure != "diverged" else math.nan
-    result = series.result(recorded, conditions, params)
-    result.touchdown_detected = controller.touchdown_time.copy()
+    result = _result(records[: max(recorded, 0)], conditions, params)
+    final = state[0]
+    result.touchdown_detected = final["touchdown_time"].copy()
     result.metrics = landing_metrics(
         result,
         robot=robot,
-        first_contact=first_contact,
+        first_contact=float(loop_state[0]["first_contact"]),
         failure=failure,
         energy_dissipated=energy_at_touchdown - energy_end,
-        full_support_time=controller.full_support_time,
+        full_support_time=float(final["full_support_time"]),
     )
     return result
 
 
-def _contact_forces(data: mujoco.MjData, foot_geoms: np.ndarray, body_geom: int) -> tuple[np.ndarray, bool]:
-    """Ground normal force on each foot (each contact's first constraint row); does the body touch?"""
-    forces = np.zeros(4)
-    body_touch = False
-    if data.ncon:
-        contact = data.contact
-        geoms = contact.geom[: data.ncon]
-        normal = data.efc_force[contact.efc_address[: data.ncon]]
-        for leg in range(4):
-            forces[leg] = normal[np.any(geoms == foot_geoms[leg], axis=1)].sum()
-        body_touch = bool(np.any(geoms == body_geom))
-    return forces, body_touch
+TIP_OVER_ANGLE = math.radians(45.0)
+"""Roll or pitch beyond which a landing has tipped over [rad] (assumed: far past any recoverable attitude;
+the paper's worst case is 7.9°)."""
+CALM_SPEED = 0.01
+"""Body speed under which a landed robot counts as at rest, for the early stop [m/s] (assumed)."""
+CALM_ANGLE = math.radians(0.5)
+"""Roll and pitch under which it counts as level, for the early stop [rad] (000 Sec. 5 calls the body
+back to level when the pitch returns under ~0.5°; assumed)."""
+CALM_RATE = 0.01
+"""Body angular rate under which it counts as at rest, for the early stop [rad/s] (assumed)."""
+SETTLE_TIME = 0.2
+"""How long it must stay calm before the early stop [s] (assumed)."""
+MIN_SETTLE_TIME = 0.5
+"""No early stop sooner than this after the first contact [s] (assumed: past the compression's peak)."""
+
+
+def controller_config(
+    model: mujoco.MjModel,
+    robot: RobotParams,
+    params: ComplianceParams,
+    body: NominalBody,
+    options: SimulationOptions,
+) -> np.ndarray:
+    """The compiled controller's configuration for a landing on ``model`` (see :mod:`.controller._tick`)."""
+    index = ModelIndex(model)
+    addresses = {
+        "angle": index.joint_angle_sensors.start,
+        "speed": index.joint_speed_sensors.start,
+        "quat": index.imu_quat_sensor.start,
+        "gyro": index.imu_gyro_sensor.start,
+        "accel": index.imu_accel_sensor.start,
+    }
+    imu_period = round(options.control_rate / options.imu_rate)
+    return make_config(robot, params, body, model.opt.timestep, options.solver, addresses, imu_period)
+
+
+def _loop_config(index: ModelIndex, options: SimulationOptions, max_steps: int) -> np.ndarray:
+    config = np.zeros(1, LOOP_CONFIG_DTYPE)
+    c = config[0]
+    c["last_step"] = max_steps
+    c["duration_after_touchdown"] = options.duration_after_touchdown
+    c["early_stop"] = options.early_stop
+    c["settle_ticks"] = round(SETTLE_TIME * options.control_rate)
+    c["min_settle_time"] = MIN_SETTLE_TIME
+    c["tip_over_angle"] = TIP_OVER_ANGLE
+    c["calm_speed"], c["calm_angle"], c["calm_rate"] = CALM_SPEED, CALM_ANGLE, CALM_RATE
+    c["torque_sensor"] = index.joint_torque_sensors.start
+    c["foot_contact_sensor"] = index.foot_contact_sensors.start
+    c["body_contact_sensor"] = index.body_contact_sensor
+    c["tiptoe_sites"] = index.tiptoe_sites
+    c["actuators"] = index.actuators
+    c["reset_warnings"] = [
+        int(mujoco.mjtWarning.mjWARN_BADQPOS),
+        int(mujoco.mjtWarning.mjWARN_BADQVEL),
+        int(mujoco.mjtWarning.mjWARN_BADQACC),
+    ]
+    return config
+
+
+class _ReferenceController:
+    """The Python :class:`LandingController` in the loop's place (``SimulationOptions.controller =
+    "reference"``): it fills the compiled loop's state as the compiled controller would."""
+
+    def __init__(self, model, robot, params, body, options, imu_period, state) -> None:
+        self.readout = SensorReadout(model, imu_period)
+        self.controller = LandingController(robot, params, body, model.opt.timestep, options.solver)
+        self.actuators = ModelIndex(model).actuators.ravel()
+        self.robot, self.state = robot, state
+
+    def tick(self, data: mujoco.MjData) -> int:
+        sensors = self.readout.read(data)
+        controller = self.controller
+        command = controller(data.time, sensors)
+        s = self.state[0]
+        s["leg_phase"] = controller.leg_phase
+        s["body_phase"] = controller.body_phase
+        s["touchdown_time"] = controller.touchdown_time
+        s["full_support_time"] = controller.full_support_time
+        s["joint_speed"] = sensors.joint_speed
+        s["command"] = command
+        if controller.unreachable:
+            return STOP_REASONS.index("unreachable_reference")
+        if not np.all(np.isfinite(command)):
+            return STOP_REASONS.index("nonfinite_command")  # MuJoCo would zero a NaN control silently
+        delivered = idu_torque(command, sensors.joint_speed, self.robot.torque_limit, self.robot.speed_limit)
+        data.ctrl[self.actuators] = delivered.ravel()
+        return 0
 
 
 def _mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
@@ -306,60 +365,16 @@ def _mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(data.energy[0] + data.energy[1])
 
 
-SERIES_NAMES = (
-    "t",
-    "body_pos",
-    "body_vel",
-    "rpy",
-    "joint_torque",
-    "command_torque",
-    "joint_speed",
-    "foot_force",
-    "foot_pos",
-    "leg_phase",
-    "body_phase",
-    "qpos",
-)
-"""The per-tick time series of a :class:`LandingResult`, in the order :class:`_Series` records them."""
-_SERIES_SHAPES = {
-    "t": ((), np.float64),
-    "body_pos": ((3,), np.float64),
-    "body_vel": ((3,), np.float64),
-    "rpy": ((3,), np.float64),
-    "joint_torque": ((4, 3), np.float64),
-    "command_torque": ((4, 3), np.float64),
-    "joint_speed": ((4, 3), np.float64),
-    "foot_force": ((4,), np.float64),
-    "foot_pos": ((4, 3), np.float64),
-    "leg_phase": ((4,), np.int8),
-    "body_phase": ((), np.int8),
-}
+SERIES_NAMES = (*RECORD_LAYOUT, "qpos")
+"""The per-tick time series of a :class:`LandingResult`."""
+_INTEGER_SERIES = ("leg_phase", "body_phase")
 
 
-class _Series:
-    """Preallocated per-tick records."""
-
-    def __init__(self, n: int, nq: int) -> None:
-        shapes = {**_SERIES_SHAPES, "qpos": ((nq,), np.float64)}
-        for name in SERIES_NAMES:
-            shape, dtype = shapes[name]
-            setattr(self, name, np.empty((n, *shape), dtype=dtype))
-
-    def record(self, k, data, actuators, tiptoes, command, foot_force, controller, sensors) -> None:
-        self.t[k] = data.time
-        self.body_pos[k] = data.qpos[:3]
-        self.body_vel[k] = data.qvel[:3]
-        roll, pitch = roll_pitch_from_quat(data.qpos[3:7])
-        self.rpy[k] = (roll, pitch, 0.0)
-        self.joint_torque[k] = data.actuator_force[actuators].reshape(4, 3)
-        self.command_torque[k] = command
-        self.joint_speed[k] = sensors.joint_speed
-        self.foot_force[k] = foot_force
-        self.foot_pos[k] = data.site_xpos[tiptoes]
-        self.leg_phase[k] = controller.leg_phase
-        self.body_phase[k] = controller.body_phase
-        self.qpos[k] = data.qpos
-
-    def result(self, n: int, conditions: DescentConditions, params: ComplianceParams) -> LandingResult:
-        arrays = {name: getattr(self, name)[:n].copy() for name in SERIES_NAMES}
-        return LandingResult(conditions=conditions, params=params, metrics={}, **arrays)
+def _result(records: np.ndarray, conditions: DescentConditions, params: ComplianceParams) -> LandingResult:
+    n = records.shape[0]
+    arrays = {}
+    for name, (first, shape) in RECORD_LAYOUT.items():
+        block = records[:, first : first + int(np.prod(shape))].reshape(n, *shape)
+        arrays[name] = block.astype(np.int8) if name in _INTEGER_SERIES else block.copy()
+    arrays["qpos"] = records[:, record_width(0) :].copy()
+    return LandingResult(conditions=conditions, params=params, metrics={}, **arrays)

@@ -1,13 +1,28 @@
-"""The compiled kernels of the control loop agree with their numpy references."""
+"""The compiled kernels of the control loop, and the whole compiled controller, agree with their numpy and
+Python references."""
 
+import mujoco
 import numpy as np
 import pytest
 
 from fllwr_gym import kinematics as K
+from fllwr_gym._numba_cache import drop_stale_numba_caches
+from fllwr_gym.actuation import idu_torque
 from fllwr_gym.controller import _compiled as C
-from fllwr_gym.controller.force_distribution import distribution_matrix, vtlsa
-from fllwr_gym.model import table1_joint_angles
-from fllwr_gym.params import TABLE1_TIPTOES, RobotParams
+from fllwr_gym.controller._tick import make_state, run_tick
+from fllwr_gym.controller.force_distribution import SOLVERS, distribution_matrix, vtlsa
+from fllwr_gym.controller.landing import LandingController
+from fllwr_gym.controller.phases import BodyPhase
+from fllwr_gym.model import ModelIndex, table1_joint_angles
+from fllwr_gym.params import BASELINE_PARAMS, TABLE1_TIPTOES, DescentConditions, RobotParams
+from fllwr_gym.sensors import SensorReadout
+from fllwr_gym.simulate import (
+    SimulationOptions,
+    controller_config,
+    initial_state,
+    landing_model,
+    nominal_body,
+)
 
 ROBOT = RobotParams()
 LEG = ROBOT.leg
@@ -65,3 +80,65 @@ def test_references_put_the_tiptoes_where_recorded():
     v_leg = np.einsum("lij,lj->li", K.jacobian(q_ref, LEG), dq_ref)
     v_body = np.einsum("lij,lj->li", ROBOT.hip_rotations, v_leg)
     np.testing.assert_allclose(v_body, np.tile([0.0, 0.0, 0.3], (4, 1)), atol=1e-12)
+
+
+# --- the whole compiled controller against the Python reference --------------------------------------
+
+WHOLE_LANDING_TICKS = 3200  # 0.8 s at 4 kHz: touchdowns, synergy adjustment, compression, transition 3
+
+
+@pytest.mark.parametrize("solver", sorted(SOLVERS))
+def test_compiled_controller_matches_reference_over_a_landing(solver: str) -> None:
+    """Both controllers read the same sensors tick by tick (the reference drives the robot) on uneven,
+    tilted ground; every command, phase and touchdown time agrees."""
+    conditions = DescentConditions(foot_offsets=(0.06, 0.03, 0.0, 0.01), roll=0.05, pitch=-0.04)
+    options = SimulationOptions(solver=solver)
+    model = landing_model(conditions, ROBOT, options)
+    data = mujoco.MjData(model)
+    initial_state(model, data, ROBOT, conditions, options)
+    body = nominal_body(model, data, conditions)
+    config = controller_config(model, ROBOT, BASELINE_PARAMS, body, options)
+    state = make_state(config)
+    readout = SensorReadout(model, round(options.control_rate / options.imu_rate))
+    reference = LandingController(ROBOT, BASELINE_PARAMS, body, model.opt.timestep, solver)
+    actuators = ModelIndex(model).actuators.ravel()
+    worst = 0.0
+    phases_seen = set()
+    for _ in range(WHOLE_LANDING_TICKS):
+        sensors = readout.read(data)
+        expected = reference(data.time, sensors)
+        run_tick(config, state, data.time, data.sensordata)
+        s = state[0]
+        worst = max(worst, float(np.abs(s["command"] - expected).max()))
+        np.testing.assert_array_equal(s["leg_phase"], reference.leg_phase)
+        assert s["body_phase"] == reference.body_phase
+        delivered = idu_torque(expected, sensors.joint_speed, ROBOT.torque_limit, ROBOT.speed_limit)
+        np.testing.assert_allclose(s["delivered"], delivered, rtol=0, atol=1e-9)
+        phases_seen.add(int(reference.body_phase))
+        data.ctrl[actuators] = delivered.ravel()
+        mujoco.mj_step(model, data)
+    assert phases_seen == {int(p) for p in BodyPhase}
+    assert reference.transition3_started and s["transition3_started"]
+    np.testing.assert_array_equal(s["touchdown_time"], reference.touchdown_time)
+    assert s["full_support_time"] == reference.full_support_time
+    assert worst < 1e-9, f"largest command difference {worst:.2e} N·m"
+
+
+def test_numba_cache_guard_drops_caches_of_changed_sources(tmp_path) -> None:
+    package = tmp_path / "pkg"
+    (package / "__pycache__").mkdir(parents=True)
+    source = package / "kernels.py"
+    source.write_text("x = 1\n")
+    cached = [package / "__pycache__" / name for name in ("kernels.f-1.py311.nbi", "kernels.f-1.py311.1.nbc")]
+    unrelated = package / "__pycache__" / "kernels.cpython-311.pyc"
+    for path in (*cached, unrelated):
+        path.write_text("")
+    drop_stale_numba_caches([source])  # first sight: no stamp yet, caches of unknown origin are dropped
+    assert not any(p.exists() for p in cached) and unrelated.exists()
+    for path in cached:
+        path.write_text("")
+    drop_stale_numba_caches([source])  # unchanged sources: the caches stay
+    assert all(p.exists() for p in cached)
+    source.write_text("x = 2\n")
+    drop_stale_numba_caches([source])
+    assert not any(p.exists() for p in cached)

@@ -8,7 +8,16 @@ import pytest
 from conftest import hold_posture_ctrl, settle_standing, stance_data
 
 from fllwr_gym.actuation import idu_torque
-from fllwr_gym.model import ModelIndex, current_ground, load_model, set_gravity, set_ground, set_payload
+from fllwr_gym.model import (
+    FOOT_CONTACTS_SENSED,
+    ModelIndex,
+    current_ground,
+    load_model,
+    set_gravity,
+    set_ground,
+    set_payload,
+    set_terrain,
+)
 from fllwr_gym.params import IDU_SPEED_LIMIT, IDU_TORQUE_LIMIT, LUNAR_GRAVITY, GroundParams, RobotParams
 
 ROBOT = RobotParams()
@@ -192,3 +201,30 @@ def test_custom_robot_builds_in_memory():
     model = load_model(robot=robot, payload=10.0)
     assert model.body_mass.sum() == pytest.approx(55.0)
     assert model.body("leg1_foot").pos[0] == pytest.approx(-1.05)
+
+
+def test_contact_sensors_report_each_foots_normal_force_and_the_body_contact():
+    """The ground-truth sensors the loop records equal mj_contactForce on sloped, stepped ground, through
+    impact and sliding, and the body sensor counts the body's contacts."""
+    model = load_model(payload=140.0)
+    set_terrain(model, 0.12, 0.7, (0.05, 0.0, 0.02, 0.0))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("release").id)
+    data.qpos[2] = 0.9
+    data.qvel[:3] = (0.3, -0.2, -1.5)
+    index = ModelIndex(model)
+    per_leg = data.sensordata[index.foot_contact_sensors].reshape(4, FOOT_CONTACTS_SENSED, 3)
+    loaded_ticks = 0
+    body_contacts = 0
+    for _ in range(4000):  # 1 s: the limp robot lands, slides down the slope and sits on its body
+        mujoco.mj_step(model, data)
+        expected, _ = foot_normal_forces(model, data)
+        np.testing.assert_allclose(per_leg[:, :, 0].sum(axis=1), expected, rtol=1e-12, atol=1e-9)
+        loaded_ticks += int(np.count_nonzero(expected))
+        body = sum(
+            index.floor_geom in (c.geom1, c.geom2) and model.geom("body").id in (c.geom1, c.geom2)
+            for c in data.contact
+        )
+        assert data.sensordata[index.body_contact_sensor] == body
+        body_contacts += body
+    assert loaded_ticks > 1000 and body_contacts > 0

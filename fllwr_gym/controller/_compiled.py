@@ -87,30 +87,36 @@ def spring_h(q: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def _solve3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """3 × 3 solve by Gaussian elimination with partial pivoting (a and b are copied)."""
-    m = a.copy()
-    x = b.copy()
-    for col in range(3):
-        pivot = col
-        for row in range(col + 1, 3):
-            if abs(m[row, col]) > abs(m[pivot, col]):
-                pivot = row
-        if pivot != col:
-            for k in range(3):
-                m[col, k], m[pivot, k] = m[pivot, k], m[col, k]
-            x[col], x[pivot] = x[pivot], x[col]
-        for row in range(col + 1, 3):
-            factor = m[row, col] / m[col, col]
-            for k in range(col, 3):
-                m[row, k] -= factor * m[col, k]
-            x[row] -= factor * x[col]
-    for row in range(2, -1, -1):
-        acc = x[row]
-        for k in range(row + 1, 3):
-            acc -= m[row, k] * x[k]
-        x[row] = acc / m[row, row]
-    return x
+def _solve3(a: np.ndarray, b: np.ndarray, transpose: bool = False) -> tuple[float, float, float]:
+    """x with a x = b (aᵀ x = b if ``transpose``) for a 3 × 3 ``a``, by Gaussian elimination with partial
+    pivoting; on scalars, so that the 4 kHz loop allocates nothing here."""
+    if transpose:
+        r0 = (a[0, 0], a[1, 0], a[2, 0], b[0])
+        r1 = (a[0, 1], a[1, 1], a[2, 1], b[1])
+        r2 = (a[0, 2], a[1, 2], a[2, 2], b[2])
+    else:
+        r0 = (a[0, 0], a[0, 1], a[0, 2], b[0])
+        r1 = (a[1, 0], a[1, 1], a[1, 2], b[1])
+        r2 = (a[2, 0], a[2, 1], a[2, 2], b[2])
+    # column 0: the first row of largest magnitude is the pivot
+    if abs(r1[0]) > abs(r0[0]):
+        if abs(r2[0]) > abs(r1[0]):
+            r0, r2 = r2, r0
+        else:
+            r0, r1 = r1, r0
+    elif abs(r2[0]) > abs(r0[0]):
+        r0, r2 = r2, r0
+    f1, f2 = r1[0] / r0[0], r2[0] / r0[0]
+    r1 = (0.0, r1[1] - f1 * r0[1], r1[2] - f1 * r0[2], r1[3] - f1 * r0[3])
+    r2 = (0.0, r2[1] - f2 * r0[1], r2[2] - f2 * r0[2], r2[3] - f2 * r0[3])
+    if abs(r2[1]) > abs(r1[1]):
+        r1, r2 = r2, r1
+    f2 = r2[1] / r1[1]
+    r2 = (0.0, 0.0, r2[2] - f2 * r1[2], r2[3] - f2 * r1[3])
+    x2 = r2[3] / r2[2]
+    x1 = (r1[3] - r1[2] * x2) / r1[1]
+    x0 = (r0[3] - r0[1] * x1 - r0[2] * x2) / r0[0]
+    return x0, x1, x2
 
 
 @_jit
@@ -118,7 +124,7 @@ def solve_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x[i] = a[i]⁻¹ b[i] for stacks of 3 × 3 systems."""
     out = np.empty((a.shape[0], 3))
     for i in range(a.shape[0]):
-        out[i] = _solve3(a[i], b[i])
+        out[i, 0], out[i, 1], out[i, 2] = _solve3(a[i], b[i])
     return out
 
 
@@ -139,7 +145,7 @@ def tiptoe_force(q: np.ndarray, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
     rhs = tau - spring_h(q, g)
     out = np.empty((q.shape[0], 3))
     for i in range(q.shape[0]):
-        out[i] = _solve3(jac[i].T.copy(), rhs[i])
+        out[i, 0], out[i, 1], out[i, 2] = _solve3(jac[i], rhs[i], True)
     return out
 
 
@@ -214,24 +220,31 @@ def body_state(
     omega: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Tiptoes in the body frame (4, 3) and the body's velocity in the level world frame (3,), from the
-    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs."""
+    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs.
+    (Products written out: numba's ``@`` on 3-vectors costs more than the arithmetic.)"""
     p_leg = fk(q, g)
     jac = jacobian(q, g)
     p_body = np.empty((4, 3))
     velocity = np.zeros(3)
     for i in range(4):
-        v_leg = jac[i] @ dq[i]
-        p = hip_pos[i] + hip_rot[i] @ p_leg[i]
-        p_body[i] = p
-        v = hip_rot[i] @ v_leg
-        w = np.array(
-            [
-                omega[1] * p[2] - omega[2] * p[1],
-                omega[2] * p[0] - omega[0] * p[2],
-                omega[0] * p[1] - omega[1] * p[0],
-            ]
-        )
-        velocity -= rot_b @ (w + v)
+        v_leg0 = jac[i, 0, 0] * dq[i, 0] + jac[i, 0, 1] * dq[i, 1] + jac[i, 0, 2] * dq[i, 2]
+        v_leg1 = jac[i, 1, 0] * dq[i, 0] + jac[i, 1, 1] * dq[i, 1] + jac[i, 1, 2] * dq[i, 2]
+        v_leg2 = jac[i, 2, 0] * dq[i, 0] + jac[i, 2, 1] * dq[i, 1] + jac[i, 2, 2] * dq[i, 2]
+        for r in range(3):
+            p_body[i, r] = hip_pos[i, r] + (
+                hip_rot[i, r, 0] * p_leg[i, 0]
+                + hip_rot[i, r, 1] * p_leg[i, 1]
+                + hip_rot[i, r, 2] * p_leg[i, 2]
+            )
+        px, py, pz = p_body[i, 0], p_body[i, 1], p_body[i, 2]
+        w0 = omega[1] * pz - omega[2] * py
+        w1 = omega[2] * px - omega[0] * pz
+        w2 = omega[0] * py - omega[1] * px
+        u0 = w0 + (hip_rot[i, 0, 0] * v_leg0 + hip_rot[i, 0, 1] * v_leg1 + hip_rot[i, 0, 2] * v_leg2)
+        u1 = w1 + (hip_rot[i, 1, 0] * v_leg0 + hip_rot[i, 1, 1] * v_leg1 + hip_rot[i, 1, 2] * v_leg2)
+        u2 = w2 + (hip_rot[i, 2, 0] * v_leg0 + hip_rot[i, 2, 1] * v_leg1 + hip_rot[i, 2, 2] * v_leg2)
+        for r in range(3):
+            velocity[r] -= rot_b[r, 0] * u0 + rot_b[r, 1] * u1 + rot_b[r, 2] * u2
     return p_body, velocity / 4.0
 
 
@@ -248,10 +261,12 @@ def references(
     p_leg = np.empty((4, 3))
     v_leg = np.empty((4, 3))
     for i in range(4):
-        rel = world_tiptoes[i].copy()
-        rel[2] -= z_ref
-        p_leg[i] = hip_rot[i].T @ (rel - hip_pos[i])
-        v_leg[i] = hip_rot[i].T @ np.array([0.0, 0.0, -vz_ref])
+        d0 = world_tiptoes[i, 0] - hip_pos[i, 0]
+        d1 = world_tiptoes[i, 1] - hip_pos[i, 1]
+        d2 = world_tiptoes[i, 2] - z_ref - hip_pos[i, 2]
+        for r in range(3):  # R_iᵀ (P − hip) and R_iᵀ (0, 0, −v_z)
+            p_leg[i, r] = hip_rot[i, 0, r] * d0 + hip_rot[i, 1, r] * d1 + hip_rot[i, 2, r] * d2
+            v_leg[i, r] = -hip_rot[i, 2, r] * vz_ref
     q_ref, ok = ik(p_leg, g, 1)
     if not ok:
         return q_ref, np.zeros((4, 3)), False
@@ -265,5 +280,6 @@ def vertical_force_torques(
     """Eq. 14 for tiptoes pushing straight down (body frame) with the ground's vertical forces ``forces``."""
     f_leg = np.empty((4, 3))
     for i in range(4):
-        f_leg[i] = hip_rot[i].T @ np.array([0.0, 0.0, -forces[i]])
+        for r in range(3):  # R_iᵀ (0, 0, −F_i)
+            f_leg[i, r] = -hip_rot[i, 2, r] * forces[i]
     return joint_torque(q, f_leg, g)

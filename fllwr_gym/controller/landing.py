@@ -121,6 +121,7 @@ class LandingController:
         self.height_estimate = math.nan
         self.velocity_estimate = self.body.initial_vertical_velocity
         self.virtual_force = np.zeros((4, 3))
+        self.unreachable = False  # a planned reference left a tiptoe's workspace: the landing cannot go on
 
     # --- the parts --------------------------------------------------------------------------------------
 
@@ -183,7 +184,8 @@ class LandingController:
             self.world_tiptoes, z_ref, vz_ref, self.hip_pos, self.hip_rot, self.geometry
         )
         if not reachable:
-            raise ValueError(f"planned body height {z_ref:.4f} m puts a recorded tiptoe out of reach")
+            self.unreachable = True
+            return
         self.q_ref, self.dq_ref = q_ref, dq_ref
 
         rotation = C.rotation(s.roll, s.pitch)
@@ -218,6 +220,8 @@ class LandingController:
             self._detect_touchdown(t, s)
         if self.body_phase == BodyPhase.FULL_SUPPORT:
             self._plan_full_support(t, s)
+            if self.unreachable:
+                return np.zeros((4, 3))  # void: the caller ends the landing on ``unreachable``
         p = self.params
         stiffness = np.empty((4, 3))
         damping = np.empty((4, 3))
