@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from fllwr_gym.metrics import BOUNCE_LIMIT
 from fllwr_gym.params import IDU_TORQUE_LIMIT
 from fllwr_gym.provenance import param, validate
+from fllwr_gym.simulate import TIP_OVER_ANGLE as _TIP_OVER_ANGLE_RAD
 
 __all__ = [
     "CONSTRAINT_NAMES",
@@ -57,9 +58,8 @@ __all__ = [
     "total_reward",
 ]
 
-TIP_OVER_ANGLE = 45.0
-"""Roll or pitch past which the robot has tipped over [deg] (the tip-over stop of ``simulate_landing``,
-``fllwr_gym/simulate.py``)."""
+TIP_OVER_ANGLE = math.degrees(_TIP_OVER_ANGLE_RAD)
+"""Roll or pitch past which the robot has tipped over [deg] (the tip-over stop of ``simulate_landing``)."""
 
 CONSTRAINT_NAMES = ("torque", "clearance", "bounce", "tip_over", "failure")
 """Keys of :func:`landing_constraints`, in order."""

@@ -31,7 +31,13 @@ from fllwr_gym.params import (
     RobotParams,
 )
 from fllwr_gym.provenance import param_info
-from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model, simulate_landing
+from fllwr_gym.simulate import (
+    LandingResult,
+    SimulationOptions,
+    initial_state,
+    landing_model,
+    simulate_landing,
+)
 
 __all__ = [
     "DEFAULT_CONDITION_RANGES",
@@ -556,15 +562,9 @@ class _Replay:
             self.camera.lookat[:] = (x, y, VIEW_HEIGHT)
 
     def initial_qpos(self) -> NDArray[np.float64]:
-        """The landing's start: its first recorded tick (a 0.25 ms step in), from a one-tick simulation."""
-        first = simulate_landing(
-            self.conditions,
-            robot=self.robot,
-            options=self.options,
-            duration_after_touchdown=1.0 / self.options.control_rate,
-            early_stop=False,
-        )
-        return first.qpos[0] if len(first.qpos) else self.data.qpos.copy()
+        """The landing's start (:func:`fllwr_gym.simulate.initial_state`: the state before the first tick)."""
+        initial_state(self.model, self.data, self.robot, self.conditions, self.options)
+        return self.data.qpos.copy()
 
     def frame(self, qpos: NDArray[np.float64]) -> NDArray[np.uint8]:
         self.data.qpos[:] = qpos
