@@ -11,10 +11,12 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import optuna
 import pytest
 from optuna.trial import TrialState
 
+import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
 from fllwr_gym.io import load_conditions, load_options, load_param_sets, load_params, save_params
 from fllwr_gym.objectives import CONSTRAINT_NAMES
 from fllwr_gym.parameter_space import DEFAULT_TUNED
@@ -117,6 +119,11 @@ def test_reward_objective_and_cmaes(tmp_path):
     assert len(study.trials) == 3 and len(study.directions) == 1
     for trial in study.trials:
         assert trial.value == pytest.approx(sum(trial.user_attrs["reward_terms"].values()), abs=1e-12)
+    # the objective is the env's reward: trial 0 (the baseline, action 0 exactly) scores the same in the env
+    env = gym.make("FLLWRLanding-v0", sim_options=spec.options)
+    env.reset(seed=0, options={"conditions": spec.conditions})
+    _, reward, terminated, _, _ = env.step(env.unwrapped.params_to_action(BASELINE_PARAMS))
+    assert terminated and reward == study.trials[0].value
     with pytest.raises(ValueError, match="single-objective"):
         optimize("c2", SPEC, quiet(storage=str(tmp_path / "j.log"), sampler="cmaes"), 1)
 
@@ -218,7 +225,7 @@ def test_sigkilled_worker_loses_no_trial_and_its_trial_is_retried_on_journal(tmp
     assert by_number[killed.number].state == TrialState.FAIL
     retries = [t for t in study.trials if t.system_attrs.get("failed_trial") == killed.number]
     assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
-    assert retries[0].params == killed.params
+    assert killed.params.items() <= retries[0].params.items()  # a kill inside suggest leaves fewer params
 
 
 def test_atlas_warm_starts_from_neighbours_and_tops_up(tmp_path):

@@ -57,9 +57,8 @@ def test_sigkilled_worker_trial_is_failed_by_heartbeat_and_retried(url):
         )
     assert by_number[killed.number].state == TrialState.FAIL
     retries = [t for t in result.trials if t.system_attrs.get("failed_trial") == killed.number]
-    assert (
-        len(retries) == 1 and retries[0].state == TrialState.COMPLETE and retries[0].params == killed.params
-    )
+    assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
+    assert killed.params.items() <= retries[0].params.items()  # a kill inside suggest leaves fewer params
     optuna.delete_study(study_name=study, storage=storage)
 
 

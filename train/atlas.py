@@ -1,9 +1,10 @@
 """The atlas: an Optuna sweep per descent condition of a grid, warm-started from its neighbours.
 
-    python -m train.atlas --out runs/atlas                     # the 3 × 2 × 2 default grid, 40 trials each
+    python -m train.atlas --out runs/atlas       # the 3 × 2 × 2 default grid, 40 trials each, ~6 min
     python -m train.atlas --vz -1.5 -2.1 -2.7 --vx 0 0.4 --payload 100 140 --n-trials 40 --n-workers 2
 
-One study per cell (vertical velocity × horizontal velocity × payload), all in one storage, named
+One study per cell (vertical velocity × horizontal velocity × payload), all in one storage (by default
+OUT/journal.log), named
 PREFIX/vz=.../vx=.../m=...; a cell starts from the baseline and its finished neighbours' best feasible
 sets. Rerunning tops each study up to --n-trials. Writes OUT/atlas.json (condition -> best parameters
 and margins, or "no safe set found"), OUT/atlas_parameters.png (001 Fig. 2: chosen parameters against
@@ -33,7 +34,6 @@ from fllwr_gym.tuning.atlas import (
     safe_intervals,
 )
 from fllwr_gym.tuning.cli import field, parse
-from fllwr_gym.tuning.storage import DEFAULT_JOURNAL
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 
 _GRID = AtlasGrid()
@@ -54,7 +54,7 @@ class Args:
     warm_per_neighbour: int = field(5, "best feasible sets taken from each finished neighbour")
     tune: tuple[str, ...] = field(DEFAULT_TUNED, "ComplianceParams fields to tune")
     duration: float = field(3.0, "simulated seconds after touchdown at most")
-    storage: str | None = field(None, f"journal path or postgresql:// URL; default {DEFAULT_JOURNAL}")
+    storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
     out: Path = field(Path("runs/atlas"), "output folder")  # noqa: RUF009 (an immutable Path)
@@ -63,6 +63,7 @@ class Args:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
+    storage = args.storage or str(args.out / "journal.log")
     grid = AtlasGrid(vertical=args.vz, horizontal=args.vx, payload=args.payload)
     template = SweepSpec(
         conditions=grid.base,
@@ -75,11 +76,11 @@ def main(argv: list[str] | None = None) -> None:
         seed=args.seed,
         n_startup_trials=args.n_startup_trials,
         n_workers=args.n_workers,
-        storage=args.storage,
+        storage=storage,
         progress=args.progress,
     )
     studies = run_atlas(args.prefix, grid, template, settings, args.n_trials, args.warm_per_neighbour)
-    atlas = atlas_document(args.prefix, grid, studies, template, args.storage)
+    atlas = atlas_document(args.prefix, grid, studies, template, storage)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "atlas.json").write_text(json.dumps(atlas, indent=2) + "\n")
     print(f"wrote {args.out / 'atlas.json'} and {plot_parameters(atlas, args.out / 'atlas_parameters.png')}")

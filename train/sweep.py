@@ -123,12 +123,12 @@ def main(argv: list[str] | None = None) -> None:
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
     out = args.out or Path("runs/sweeps") / name
     written = export(study, out, args.storage, plots=args.plots)
-    baseline = study.trials[0]
+    baseline = study.trials[0] if study.trials and study.trials[0].state.is_finished() else None
     print(
         f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
         f"{len(feasible_trials(study))} feasible"
     )
-    print(f"  baseline  {margins_summary(baseline)}")
+    print(f"  baseline  {margins_summary(baseline) if baseline else 'not run yet'}")
     print(f"  best      {margins_summary(best_trial(study))}")
     for key, path in written.items():
         print(f"  {key}: {path}")

@@ -7,7 +7,7 @@ Here, for the FLLWR:
 * :func:`run_atlas`: one study per cell of an :class:`AtlasGrid` (vertical speed × horizontal speed ×
   payload), all in one storage, named ``PREFIX/vz=-2.10/vx=+0.40/m=140``. Cells run in grid order; a new
   cell's study starts with the baseline and the best feasible sets (up to ``warm_per_neighbour`` of each
-  Pareto front, by reward) of its finished neighbours (cells one grid step away along one axis) as
+  Pareto front, by weakest margin) of its finished neighbours (cells one grid step away along one axis) as
   enqueued trials. Rerunning tops each study up to ``n_trials``, so an interrupted atlas resumes.
 * the atlas document (:func:`atlas_document`): per cell, the best set (:func:`~fllwr_gym.tuning.sweep.
   best_trial`) with its margins, or ``"no safe set found"``; :func:`atlas_lookup` picks the set of the
@@ -48,7 +48,7 @@ from fllwr_gym.tuning.sweep import (
     pareto_front,
     trial_metrics,
     trial_params,
-    trial_reward,
+    weakest_margin,
 )
 
 __all__ = [
@@ -144,8 +144,10 @@ class AtlasGrid:
 
 
 def _warm_sets(study: optuna.Study, limit: int) -> list[tuple[ComplianceParams, str]]:
-    front = pareto_front(study) if len(study.directions) > 1 else feasible_trials(study)
-    front = sorted(front, key=lambda t: (-trial_reward(t), t.number))[:limit]
+    if len(study.directions) > 1:
+        front = sorted(pareto_front(study), key=lambda t: (-weakest_margin(t), t.number))[:limit]
+    else:
+        front = sorted(feasible_trials(study), key=lambda t: (-t.value, t.number))[:limit]
     return [(trial_params(study, t), f"{study.study_name}#{t.number}") for t in front]
 
 

@@ -2,7 +2,8 @@
 
 * No ``--storage`` (or a file path): an embedded journal file, :data:`DEFAULT_JOURNAL`
   (``JournalStorage(JournalFileBackend(path))``): no server, safe for several worker processes on one
-  machine (the file is locked for each append). Keep it on a local disk, not NFS.
+  machine (the file is locked for each append; a lock left by a killed worker is broken after
+  :data:`JOURNAL_LOCK_GRACE` seconds). Keep it on a local disk, not NFS.
 * ``postgresql://user:password@host:port/db`` (or any SQLAlchemy URL): ``RDBStorage`` with heartbeats
   (``heartbeat_interval``, ``grace_period``) and ``RetryHeartbeatStaleTrialCallback``: a trial whose
   worker stopped beating for ``grace_period`` seconds is failed by the next worker that starts a trial,
@@ -29,7 +30,7 @@ from pathlib import Path
 import optuna
 from optuna.exceptions import UpdateFinishedTrialError
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import TrialState
 
 __all__ = [
@@ -46,6 +47,9 @@ __all__ = [
 
 DEFAULT_JOURNAL = Path("runs/sweeps/journal.log")
 """The embedded default storage: one journal file for every sweep and atlas study."""
+JOURNAL_LOCK_GRACE = 5
+"""Seconds after which a journal lock is taken as left by a dead worker and broken (Optuna's default is
+30 s; an append holds the lock for milliseconds, and a worker SIGKILLed while appending leaves it)."""
 WORKER_ATTR = "worker"
 """User attribute of each trial: ``{"host", "pid", "start"}`` of the process that runs it."""
 RECOVERED_ATTR = "recovered"
@@ -75,7 +79,8 @@ def open_storage(
     if not _is_url(target):
         path = Path(target)
         path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
+        lock = JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)
+        return JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: "experimental"
         return RDBStorage(

@@ -72,6 +72,7 @@ __all__ = [
     "trial_metrics",
     "trial_params",
     "trial_reward",
+    "weakest_margin",
 ]
 
 Objective = Literal["margins", "reward"]
@@ -376,13 +377,22 @@ def pareto_front(study: optuna.Study) -> list[FrozenTrial]:
     return list(unique.values())
 
 
+def weakest_margin(trial: FrozenTrial) -> float:
+    """min(torque margin, height margin) of a trial's landing: how close it came to either limit."""
+    return min(trial.user_attrs["torque_margin"], trial.user_attrs["height_margin"])
+
+
 def best_trial(study: optuna.Study) -> FrozenTrial | None:
-    """The feasible trial of highest env reward (single objective: its value; two objectives: the
-    Pareto set's member with the highest reward, which weighs both margins equally); None if none."""
-    candidates = pareto_front(study) if len(study.directions) > 1 else feasible_trials(study)
+    """The feasible trial chosen as "best"; None if there is none. One objective: the highest value.
+    Two: the Pareto set's member with the largest weakest margin (:func:`weakest_margin`, ties: higher
+    reward): the set that stays farthest from both the torque limit and the clearance."""
+    if len(study.directions) == 1:
+        candidates = feasible_trials(study)
+        return max(candidates, key=lambda t: (t.value, -t.number)) if candidates else None
+    candidates = pareto_front(study)
     if not candidates:
         return None
-    return max(candidates, key=lambda t: (trial_reward(t), -t.number))
+    return max(candidates, key=lambda t: (weakest_margin(t), trial_reward(t), -t.number))
 
 
 # --- outputs ---------------------------------------------------------------------------------------
