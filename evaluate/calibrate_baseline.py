@@ -5,7 +5,7 @@ body height, when they happen and (parabolic) the pitch peak, but no K, B, trans
 gain. This script searches those with Optuna (multivariate TPE, seeded) to match the published numbers,
 and writes the best set as JSON (``fllwr_gym.params.BASELINE_PARAMS`` records the result):
 
-    python -m evaluate.calibrate_baseline --trials 200 --out runs/calibration
+    python -m evaluate.calibrate_baseline --trials 1500 --out runs/calibration
 
 The landings start at touchdown with the speed the paper's release from 2.25 m gives (free fall, 2.20
 m/s), which is the release start mode's touchdown state; event times are taken from touchdown. The study
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import optuna
 
-from fllwr_gym.params import NOZZLE_CLEARANCE, PAPER_CASES, TABLE1_TIPTOES, ComplianceParams, RobotParams
+from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, TABLE1_TIPTOES, ComplianceParams, RobotParams
 from fllwr_gym.simulate import simulate_landing
 
 PAPER_TOUCHDOWN = 1.367  # s, 000 Sec. 5
@@ -50,12 +50,21 @@ SEARCH_SPACE = {
     "kp_attitude": (1.0, 600.0, True),
     "kd_attitude": (0.5, 80.0, True),
 }
+TOLERANCES = {"peak": 0.10, "lowest": 0.05, "pitch": 0.30, "peak_time": 0.20, "lowest_time": 0.20}
+"""Relative error each published figure may have (issue 3's acceptance bands; the event times, which it
+does not bound, at 20 %); each loss term is the error in units of its band, so a loss term under 1 is a
+figure inside its band."""
+RERANKED = 12
+"""The search runs the fast touchdown start; its best trials are re-ranked by the same loss on the
+paper's own timeline (release from 2.25 m). Where two torque peaks (impact, compression) are nearly
+equal, the start mode can decide which is the larger, and with it the peak's time."""
 FAILURE_PENALTY = 10.0
+"""Added for a landing that fails, saturated IDUs included (a saturated peak hides how far it is off)."""
 
 
 @dataclass(frozen=True)
 class Args:
-    trials: int = 200
+    trials: int = 1500
     out: Path = Path("runs/calibration")
     study: str = "baseline-calibration"
     seed: int = 0
@@ -83,28 +92,26 @@ def release_touchdown_speed() -> float:
     return math.sqrt(2.0 * case.gravity * gap)
 
 
-def case_loss(name: str, params: ComplianceParams, speed: float) -> tuple[float, dict]:
+def case_loss(
+    name: str, params: ComplianceParams, speed: float, start: str = "touchdown"
+) -> tuple[float, dict]:
     conditions = dataclasses.replace(PAPER_CASES[name], vertical_velocity=-speed)
-    metrics = simulate_landing(conditions, params, duration_after_touchdown=1.2).metrics
+    metrics = simulate_landing(conditions, params, start=start, duration_after_touchdown=1.2).metrics
     peak, peak_time, lowest, lowest_time, pitch = TARGETS[name]
     touchdown = metrics["touchdown_time"]
-    terms = {
+    errors = {
         "peak": (metrics["peak_torque"] - peak) / peak,
-        "lowest": (metrics["min_body_height"] - lowest) / (lowest - NOZZLE_CLEARANCE),
-        "peak_time": 0.5
-        * ((metrics["peak_torque_time"] - touchdown) - (peak_time - PAPER_TOUCHDOWN))
+        "lowest": (metrics["min_body_height"] - lowest) / lowest,
+        "peak_time": ((metrics["peak_torque_time"] - touchdown) - (peak_time - PAPER_TOUCHDOWN))
         / (peak_time - PAPER_TOUCHDOWN),
-        "lowest_time": 0.5
-        * ((metrics["min_body_height_time"] - touchdown) - (lowest_time - PAPER_TOUCHDOWN))
+        "lowest_time": ((metrics["min_body_height_time"] - touchdown) - (lowest_time - PAPER_TOUCHDOWN))
         / (lowest_time - PAPER_TOUCHDOWN),
     }
     if pitch is not None:
-        terms["pitch"] = 0.5 * (metrics["max_pitch_deg"] - pitch) / pitch
-    loss = sum(v * v for v in terms.values())
-    if not metrics["success"] and metrics["failure_reason"] != "torque_saturated":
+        errors["pitch"] = (metrics["max_pitch_deg"] - pitch) / pitch
+    loss = sum((error / TOLERANCES[name]) ** 2 for name, error in errors.items())
+    if not metrics["success"]:
         loss += FAILURE_PENALTY
-    if metrics["peak_command_torque"] > 200.0:
-        loss += (metrics["peak_command_torque"] - 200.0) / 200.0
     return loss, metrics
 
 
@@ -130,15 +137,23 @@ def main() -> None:
     )
     sampler = optuna.samplers.TPESampler(seed=args.seed, multivariate=True, n_startup_trials=30)
     study = optuna.create_study(study_name=args.study, storage=storage, sampler=sampler, load_if_exists=True)
-    if not study.trials:
-        study.enqueue_trial({k: getattr(ComplianceParams(), k) for k in SEARCH_SPACE})
+    if not study.trials:  # start from the documented baseline
+        study.enqueue_trial({k: getattr(BASELINE_PARAMS, k) for k in SEARCH_SPACE})
     speed = release_touchdown_speed()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study.optimize(lambda t: objective(t, speed), n_trials=args.trials, show_progress_bar=True)
-    best = study.best_trial
+    finished = sorted((t for t in study.trials if t.value is not None), key=lambda t: t.value)
+    print(f"re-ranking the {RERANKED} best of {len(study.trials)} trials on the release timeline:")
+    ranked = []
+    for trial in finished[:RERANKED]:
+        params = dataclasses.replace(ComplianceParams(), **trial.params)
+        loss = sum(case_loss(name, params, speed, start="release")[0] for name in TARGETS)
+        ranked.append((loss, trial))
+        print(f"  trial {trial.number}: search loss {trial.value:.3f}, release loss {loss:.3f}")
+    loss, best = min(ranked, key=lambda pair: pair[0])
     params = dataclasses.asdict(dataclasses.replace(ComplianceParams(), **best.params))
     (args.out / "baseline.json").write_text(json.dumps(params, indent=2))
-    print(f"best loss {best.value:.4f} (trial {best.number} of {len(study.trials)})")
+    print(f"chosen: trial {best.number} (search loss {best.value:.4f}, release loss {loss:.4f})")
     for key, value in sorted(best.user_attrs.items()):
         print(f"  {key}: {value}")
     print(json.dumps(params, indent=2))

@@ -502,23 +502,25 @@ PAPER_CASES: dict[str, DescentConditions] = {
 
 
 BASELINE_PARAMS = ComplianceParams(
-    k0=1187.143685,
-    b0=1.629433,
-    k2=556.496997,
-    b2=9.474562,
-    b3=170.2074,
-    transition1_duration=0.002866,
-    transition2_duration=0.058941,
-    transition3_start=0.096773,
-    transition3_duration=0.03536,
-    compression=-0.336743,
-    compression_duration=0.70823,
-    kp_height=244.067382,
-    kd_height=49.354374,
-    kp_attitude=150.963523,
-    kd_attitude=3.870979,
+    k0=985.0625,
+    b0=10.40441,
+    k2=153.7314,
+    b2=6.194316,
+    b3=243.659,
+    transition1_duration=0.002315624,
+    transition2_duration=0.05214648,
+    transition3_start=0.1065316,
+    transition3_duration=0.06210289,
+    compression=-0.3276315,
+    compression_duration=0.7603937,
+    kp_height=95.58005,
+    kd_height=13.65984,
+    kp_attitude=7.187875,
+    kd_attitude=0.6670948,
 )
 """The documented baseline that ``simulate_landing(params=None)`` uses. Calibrated: the 15 values above
-are trial 189 of 220 of ``python -m evaluate.calibrate_baseline --trials 220`` (TPE, seed 0), fitted to
-000 Sec. 5's peak torques, lowest heights, their times and the parabolic pitch peak; the others keep
-ComplianceParams' assumed defaults. Measured against the paper: README, "Paper reproduction"."""
+(7 significant digits) are trial 1437 of ``python -m evaluate.calibrate_baseline --trials 1500`` (TPE,
+seed 0, started from the previous baseline), fitted to 000 Sec. 5's peak torques, lowest heights, their
+times and the parabolic pitch peak in units of each figure's acceptance band, and chosen among the 12
+best by the same loss on the release timeline; the others keep ComplianceParams' assumed defaults.
+Measured against the paper: README, "Paper reproduction"."""

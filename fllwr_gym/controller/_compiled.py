@@ -245,7 +245,9 @@ def body_state(
         u2 = w2 + (hip_rot[i, 2, 0] * v_leg0 + hip_rot[i, 2, 1] * v_leg1 + hip_rot[i, 2, 2] * v_leg2)
         for r in range(3):
             velocity[r] -= rot_b[r, 0] * u0 + rot_b[r, 1] * u1 + rot_b[r, 2] * u2
-    return p_body, velocity / 4.0
+    for r in range(3):
+        velocity[r] /= 4.0
+    return p_body, velocity
 
 
 @_jit

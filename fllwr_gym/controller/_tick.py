@@ -263,8 +263,7 @@ def _read_sensors(c, s, sensordata: np.ndarray) -> None:
 
 @_jit
 def _body_state(c, s, rotation: np.ndarray):
-    omega = np.zeros(3)  # (an array literal would build a list first: ~2 µs in numba)
-    omega[0], omega[1] = s.roll_rate, s.pitch_rate
+    omega = (s.roll_rate, s.pitch_rate, 0.0)  # a tuple: no allocation (an array literal costs ~2 µs)
     return C.body_state(s.joint_angle, s.joint_speed, c.hip_pos, c.hip_rot, c.geometry, rotation, omega)
 
 
