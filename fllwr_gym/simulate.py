@@ -127,17 +127,32 @@ def landing_model(
     options: SimulationOptions | None = None,
 ) -> mujoco.MjModel:
     """The MuJoCo model a landing of ``conditions`` runs on (payload, gravity, ground, terrain and the
-    control-rate timestep applied); a fresh copy each call. Replaying ``LandingResult.qpos`` on it
-    (``mj_kinematics``) shows the landing, e.g. for rendering."""
+    control-rate timestep applied); a fresh copy each call, the caller's to change. Replaying
+    ``LandingResult.qpos`` on it (``mj_kinematics``) shows the landing, e.g. for rendering."""
     conditions = conditions or DescentConditions()
     robot = robot or RobotParams()
     options = options or SimulationOptions()
+    return copy.deepcopy(_shared_model(robot, _model_key(conditions), options.control_rate))
+
+
+def _model_key(conditions: DescentConditions) -> tuple:
+    """The fields of the conditions that shape the model (the others set the initial state)."""
+    c = conditions
+    return (c.gravity, c.payload, c.ground, c.slope, c.slope_direction, tuple(c.foot_offsets))
+
+
+@functools.lru_cache(maxsize=64)
+def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco.MjModel:
+    """One prepared model per (robot, model-shaping conditions, rate), shared read-only by every landing
+    on it: a sweep lands one condition thousands of times, and the copy and setters cost ~5 ms a landing.
+    Nothing in :func:`simulate_landing` writes to a model (each landing has its own ``MjData``)."""
+    gravity, payload, ground, slope, slope_direction, foot_offsets = key
     model = copy.deepcopy(_base_model(robot))
-    model.opt.timestep = 1.0 / options.control_rate
-    set_gravity(model, conditions.gravity)
-    set_payload(model, conditions.payload)
-    set_ground(model, conditions.ground)
-    set_terrain(model, conditions.slope, conditions.slope_direction, conditions.foot_offsets)
+    model.opt.timestep = 1.0 / control_rate
+    set_gravity(model, gravity)
+    set_payload(model, payload)
+    set_ground(model, ground)
+    set_terrain(model, slope, slope_direction, foot_offsets)
     return model
 
 
@@ -215,7 +230,7 @@ def simulate_landing(
             raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
     options = dataclasses.replace(options or SimulationOptions(), **option_overrides)
 
-    model = landing_model(conditions, robot, options)
+    model = _shared_model(robot, _model_key(conditions), options.control_rate)
     data = mujoco.MjData(model)
     initial_state(model, data, robot, conditions, options)
     index = ModelIndex(model)
@@ -233,25 +248,14 @@ def simulate_landing(
     loop_state = np.zeros(1, LOOP_STATE_DTYPE)
     loop_state[0]["first_contact"] = math.nan
     records = np.empty((max_steps, record_width(model.nq)))
-    views = (data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl, data.warning.number, records)
     reference = (
         _ReferenceController(model, robot, params, body, options, imu_period, state)
-        if (options.controller == "reference")
+        if options.controller == "reference"
         else None
     )
-    energy_at_touchdown = math.nan
-    stop = 0
-    for k in range(max_steps + 1):
-        code = loop_tick(k, data.time, config, state, loop_config, loop_state, *views, reference is None)
-        if reference is not None and not code >> 1:
-            code |= reference.tick(data) << 1
-        if code:
-            if code & 1:
-                energy_at_touchdown = _mechanical_energy(model, data)
-            stop = code >> 1
-            if stop:
-                break
-        mujoco.mj_step(model, data)
+    k, stop, energy_at_touchdown = _run_loop(
+        model, data, max_steps, (config, state, loop_config, loop_state), records, reference
+    )
     failure = STOP_REASONS[stop] if STOP_REASONS[stop] != "done" else ""
     recorded = k - 1 if failure == "diverged" else min(k, max_steps)
     energy_end = _mechanical_energy(model, data) if failure != "diverged" else math.nan
@@ -267,6 +271,32 @@ def simulate_landing(
         full_support_time=float(final["full_support_time"]),
     )
     return result
+
+
+def _run_loop(model, data, max_steps, records_in, records, reference):
+    """Alternate ``loop_tick`` and ``mj_step`` until a stop; returns the last call's index, the stop reason
+    code and the mechanical energy at the first contact. The compiled path is kept to the bare minimum of
+    Python per tick (locals only), since it runs 4000 times per simulated second."""
+    config, state, loop_config, loop_state = records_in
+    qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
+    warnings = data.warning.number
+    tick, step = loop_tick, mujoco.mj_step
+    energy_at_touchdown = math.nan
+    compiled = reference is None
+    for k in range(max_steps + 1):
+        code = tick(
+            k, data.time, config, state, loop_config, loop_state, qpos, qvel, sensordata, site_xpos, ctrl,
+            warnings, records, compiled,
+        )  # fmt: skip
+        if not compiled and not code >> 1:
+            code |= reference.tick(data) << 1
+        if code:
+            if code & 1:
+                energy_at_touchdown = _mechanical_energy(model, data)
+            if code >> 1:
+                return k, code >> 1, energy_at_touchdown
+        step(model, data)
+    raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
 
 
 TIP_OVER_ANGLE = math.radians(45.0)

@@ -270,3 +270,18 @@ def test_tilted_landing_rotates_back_towards_level(tilted: LandingResult) -> Non
 def test_tilted_landing_ends_level(tilted: LandingResult) -> None:
     # The paper's parabolic case returns to level within ~3 s (000 Sec. 5); 2.5 s of a 4.6° start is ample.
     assert np.abs(tilted.rpy[-1, :2]).max() < LEVEL_TOLERANCE
+
+
+def test_landings_share_a_prepared_model_without_changing_it() -> None:
+    conditions = DescentConditions(payload=60.0, slope=0.05, foot_offsets=(0.02, 0.0, 0.0, 0.0))
+    first = simulate_landing(conditions, **FAST)
+    shared = simulate_module._shared_model(
+        RobotParams(), simulate_module._model_key(conditions), CONTROL_RATE
+    )
+    before = {name: getattr(shared, name).copy() for name in ("body_mass", "geom_pos", "pair_solref")}
+    mine = simulate_module.landing_model(conditions)
+    mine.body_mass[:] = 1.0  # a caller's copy is its own
+    again = simulate_landing(conditions, **FAST)
+    for name, value in before.items():
+        np.testing.assert_array_equal(getattr(shared, name), value, err_msg=name)
+    np.testing.assert_array_equal(first.qpos, again.qpos)
