@@ -1,11 +1,16 @@
 """Compiled (numba) twins of the kinematics and force-distribution functions the 4 kHz loop calls.
 
-Each function computes exactly what its numpy reference in :mod:`fllwr_gym.kinematics` or
+Each function computes what its numpy reference in :mod:`fllwr_gym.kinematics` or
 :mod:`fllwr_gym.controller.force_distribution` computes, for the four legs at once, without the
-per-call overhead of small numpy operations (≈ 1 µs instead of ≈ 20-60 µs per call);
-``tests/test_compiled.py`` checks every pair agrees to round-off. Geometry is passed as a float array
-``[L_t, L_s, L_l, L_r, K_ps, L_ps0]`` (see :func:`geometry_array`). Unreachable IK targets are reported
-through the returned flag instead of an exception (numba's ``nopython`` mode), and the caller raises.
+per-call overhead of small numpy operations; ``tests/test_compiled.py`` checks every pair agrees to
+round-off. Geometry is passed as a float array ``[L_t, L_s, L_l, L_r, K_ps, L_ps0]`` (see
+:func:`geometry_array`). Unreachable IK targets are reported through the returned flag instead of an
+exception (numba's ``nopython`` mode), and the caller decides.
+
+The work is done per leg on scalars and tuples (``_leg_*``), which numba keeps off the heap; the
+``*_into`` forms write into arrays the caller owns, so the compiled control tick allocates next to
+nothing (each small heap array costs ~0.1 µs, and a tick needs dozens). The array-returning forms wrap
+them for the reference controller and the tests.
 """
 
 from __future__ import annotations
@@ -18,15 +23,25 @@ import numpy as np
 from fllwr_gym.kinematics import LegGeometry
 
 __all__ = [
+    "body_state",
+    "body_state_into",
     "fk",
     "geometry_array",
     "ik",
     "jacobian",
     "joint_torque",
+    "references",
+    "references_into",
+    "rotation",
+    "rotation_into",
     "solve_rows",
     "spring_h",
     "tiptoe_force",
+    "tiptoe_force_into",
+    "vertical_force_torques",
+    "vertical_force_torques_into",
     "vtlsa",
+    "vtlsa_into",
 ]
 
 _jit = numba.njit(cache=True, fastmath=False, nogil=True)
@@ -45,60 +60,58 @@ def geometry_array(leg: LegGeometry) -> np.ndarray:
     )
 
 
-@_jit
-def fk(q: np.ndarray, g: np.ndarray) -> np.ndarray:
-    out = np.empty((q.shape[0], 3))
-    for i in range(q.shape[0]):
-        up = g[0] * math.sin(q[i, 1]) - g[1] * math.sin(q[i, 2])
-        out[i, 0] = g[0] * math.cos(q[i, 1]) - g[1] * math.cos(q[i, 2])
-        out[i, 1] = math.cos(q[i, 0]) * up
-        out[i, 2] = math.sin(q[i, 0]) * up
-    return out
+# --- one leg, on scalars ---------------------------------------------------------------------------------
 
 
 @_jit
-def jacobian(q: np.ndarray, g: np.ndarray) -> np.ndarray:
-    out = np.zeros((q.shape[0], 3, 3))
-    for i in range(q.shape[0]):
-        cs, ss = math.cos(q[i, 0]), math.sin(q[i, 0])
-        ct, st = math.cos(q[i, 1]), math.sin(q[i, 1])
-        cr, sr = math.cos(q[i, 2]), math.sin(q[i, 2])
-        up = g[0] * st - g[1] * sr
-        out[i, 0, 1] = -g[0] * st
-        out[i, 0, 2] = g[1] * sr
-        out[i, 1, 0] = -ss * up
-        out[i, 1, 1] = g[0] * cs * ct
-        out[i, 1, 2] = -g[1] * cs * cr
-        out[i, 2, 0] = cs * up
-        out[i, 2, 1] = g[0] * ss * ct
-        out[i, 2, 2] = -g[1] * ss * cr
-    return out
+def _leg_fk(q0: float, q1: float, q2: float, g: np.ndarray) -> tuple[float, float, float]:
+    up = g[0] * math.sin(q1) - g[1] * math.sin(q2)
+    return g[0] * math.cos(q1) - g[1] * math.cos(q2), math.cos(q0) * up, math.sin(q0) * up
 
 
 @_jit
-def spring_h(q: np.ndarray, g: np.ndarray) -> np.ndarray:
-    out = np.zeros((q.shape[0], 3))
-    for i in range(q.shape[0]):
-        length = math.sqrt(g[3] ** 2 + g[2] ** 2 - 2.0 * g[2] * g[3] * math.cos(math.pi - q[i, 1] + q[i, 2]))
-        h = -g[4] * (length - g[5]) * g[2] * g[3] * math.sin(q[i, 1] - q[i, 2]) / length
-        out[i, 1] = h
-        out[i, 2] = -h
-    return out
+def _leg_jacobian(q0: float, q1: float, q2: float, g: np.ndarray):
+    """Rows of the 3 × 3 Jacobian, each a 3-tuple."""
+    cs, ss = math.cos(q0), math.sin(q0)
+    ct, st = math.cos(q1), math.sin(q1)
+    cr, sr = math.cos(q2), math.sin(q2)
+    up = g[0] * st - g[1] * sr
+    return (
+        (0.0, -g[0] * st, g[1] * sr),
+        (-ss * up, g[0] * cs * ct, -g[1] * cs * cr),
+        (cs * up, g[0] * ss * ct, -g[1] * ss * cr),
+    )
 
 
 @_jit
-def _solve3(a: np.ndarray, b: np.ndarray, transpose: bool = False) -> tuple[float, float, float]:
-    """x with a x = b (aᵀ x = b if ``transpose``) for a 3 × 3 ``a``, by Gaussian elimination with partial
-    pivoting; on scalars, so that the 4 kHz loop allocates nothing here."""
-    if transpose:
-        r0 = (a[0, 0], a[1, 0], a[2, 0], b[0])
-        r1 = (a[0, 1], a[1, 1], a[2, 1], b[1])
-        r2 = (a[0, 2], a[1, 2], a[2, 2], b[2])
-    else:
-        r0 = (a[0, 0], a[0, 1], a[0, 2], b[0])
-        r1 = (a[1, 0], a[1, 1], a[1, 2], b[1])
-        r2 = (a[2, 0], a[2, 1], a[2, 2], b[2])
-    # column 0: the first row of largest magnitude is the pivot
+def _leg_spring_h(q1: float, q2: float, g: np.ndarray) -> float:
+    """H = (0, h, −h): the spring's torque correction on the thigh and rocker IDUs."""
+    length = math.sqrt(g[3] ** 2 + g[2] ** 2 - 2.0 * g[2] * g[3] * math.cos(math.pi - q1 + q2))
+    return -g[4] * (length - g[5]) * g[2] * g[3] * math.sin(q1 - q2) / length
+
+
+@_jit
+def _leg_ik(x: float, y: float, z: float, g: np.ndarray, knee: int) -> tuple[bool, float, float, float]:
+    lt, ls = g[0], g[1]
+    side = math.atan2(z, y)
+    if side > math.pi / 2:
+        side -= math.pi
+    elif side < -math.pi / 2:
+        side += math.pi
+    up = y * math.cos(side) + z * math.sin(side)
+    cos_knee = (lt * lt + ls * ls - x * x - up * up) / (2.0 * lt * ls)
+    if not abs(cos_knee) < 1.0 or (y == 0.0 and z == 0.0):
+        return False, math.nan, math.nan, math.nan
+    knee_angle = knee * math.acos(cos_knee)
+    thigh = math.atan2(up, x) - math.atan2(ls * math.sin(knee_angle), lt - ls * math.cos(knee_angle))
+    thigh = (thigh + math.pi) % (2.0 * math.pi) - math.pi
+    return True, side, thigh, thigh - knee_angle
+
+
+@_jit
+def _solve_augmented(r0, r1, r2) -> tuple[float, float, float]:
+    """x of the 3 × 3 system whose augmented rows [a_i0, a_i1, a_i2, b_i] are r0..r2, by Gaussian
+    elimination with partial pivoting (the first row of largest magnitude is the pivot)."""
     if abs(r1[0]) > abs(r0[0]):
         if abs(r2[0]) > abs(r1[0]):
             r0, r2 = r2, r0
@@ -120,6 +133,62 @@ def _solve3(a: np.ndarray, b: np.ndarray, transpose: bool = False) -> tuple[floa
 
 
 @_jit
+def _solve3(a: np.ndarray, b: np.ndarray, transpose: bool = False) -> tuple[float, float, float]:
+    """x with a x = b (aᵀ x = b if ``transpose``) for a 3 × 3 array ``a``."""
+    if transpose:
+        return _solve_augmented(
+            (a[0, 0], a[1, 0], a[2, 0], b[0]),
+            (a[0, 1], a[1, 1], a[2, 1], b[1]),
+            (a[0, 2], a[1, 2], a[2, 2], b[2]),
+        )
+    return _solve_augmented(
+        (a[0, 0], a[0, 1], a[0, 2], b[0]),
+        (a[1, 0], a[1, 1], a[1, 2], b[1]),
+        (a[2, 0], a[2, 1], a[2, 2], b[2]),
+    )
+
+
+@_jit
+def _jacobian_transpose_times(j, f0: float, f1: float, f2: float) -> tuple[float, float, float]:
+    return (
+        j[0][0] * f0 + j[1][0] * f1 + j[2][0] * f2,
+        j[0][1] * f0 + j[1][1] * f1 + j[2][1] * f2,
+        j[0][2] * f0 + j[1][2] * f1 + j[2][2] * f2,
+    )
+
+
+# --- four legs, arrays -----------------------------------------------------------------------------------
+
+
+@_jit
+def fk(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    out = np.empty((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = _leg_fk(q[i, 0], q[i, 1], q[i, 2], g)
+    return out
+
+
+@_jit
+def jacobian(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    out = np.empty((q.shape[0], 3, 3))
+    for i in range(q.shape[0]):
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        for r in range(3):
+            out[i, r, 0], out[i, r, 1], out[i, r, 2] = j[r]
+    return out
+
+
+@_jit
+def spring_h(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    out = np.zeros((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        h = _leg_spring_h(q[i, 1], q[i, 2], g)
+        out[i, 1] = h
+        out[i, 2] = -h
+    return out
+
+
+@_jit
 def solve_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x[i] = a[i]⁻¹ b[i] for stacks of 3 × 3 systems."""
     out = np.empty((a.shape[0], 3))
@@ -130,22 +199,33 @@ def solve_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @_jit
 def joint_torque(q: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
-    jac = jacobian(q, g)
-    out = spring_h(q, g)
+    """Eq. 14: τ = Jᵀ F + H, per leg."""
+    out = np.empty((q.shape[0], 3))
     for i in range(q.shape[0]):
-        for j in range(3):
-            for k in range(3):
-                out[i, j] += jac[i, k, j] * f[i, k]
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        h = _leg_spring_h(q[i, 1], q[i, 2], g)
+        t0, t1, t2 = _jacobian_transpose_times(j, f[i, 0], f[i, 1], f[i, 2])
+        out[i, 0], out[i, 1], out[i, 2] = t0, t1 + h, t2 - h
     return out
 
 
 @_jit
-def tiptoe_force(q: np.ndarray, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
-    jac = jacobian(q, g)
-    rhs = tau - spring_h(q, g)
-    out = np.empty((q.shape[0], 3))
+def tiptoe_force_into(q: np.ndarray, tau: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
+    """Eq. 20: F = (Jᵀ)⁻¹ (τ − H), per leg, into ``out``."""
     for i in range(q.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = _solve3(jac[i], rhs[i], True)
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        h = _leg_spring_h(q[i, 1], q[i, 2], g)
+        out[i, 0], out[i, 1], out[i, 2] = _solve_augmented(
+            (j[0][0], j[1][0], j[2][0], tau[i, 0]),
+            (j[0][1], j[1][1], j[2][1], tau[i, 1] - h),
+            (j[0][2], j[1][2], j[2][2], tau[i, 2] + h),
+        )
+
+
+@_jit
+def tiptoe_force(q: np.ndarray, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
+    out = np.empty((q.shape[0], 3))
+    tiptoe_force_into(q, tau, g, out)
     return out
 
 
@@ -153,88 +233,80 @@ def tiptoe_force(q: np.ndarray, tau: np.ndarray, g: np.ndarray) -> np.ndarray:
 def ik(p: np.ndarray, g: np.ndarray, knee: int) -> tuple[np.ndarray, bool]:
     """Inverse kinematics of every row of p; the flag is False if any target is unreachable."""
     out = np.empty((p.shape[0], 3))
-    lt, ls = g[0], g[1]
     ok = True
     for i in range(p.shape[0]):
-        x, y, z = p[i, 0], p[i, 1], p[i, 2]
-        side = math.atan2(z, y)
-        if side > math.pi / 2:
-            side -= math.pi
-        elif side < -math.pi / 2:
-            side += math.pi
-        up = y * math.cos(side) + z * math.sin(side)
-        cos_knee = (lt * lt + ls * ls - x * x - up * up) / (2.0 * lt * ls)
-        if not abs(cos_knee) < 1.0 or (y == 0.0 and z == 0.0):
-            ok = False
-            out[i, :] = np.nan
-            continue
-        knee_angle = knee * math.acos(cos_knee)
-        thigh = math.atan2(up, x) - math.atan2(ls * math.sin(knee_angle), lt - ls * math.cos(knee_angle))
-        thigh = (thigh + math.pi) % (2.0 * math.pi) - math.pi
-        out[i, 0] = side
-        out[i, 1] = thigh
-        out[i, 2] = thigh - knee_angle
+        reachable, out[i, 0], out[i, 1], out[i, 2] = _leg_ik(p[i, 0], p[i, 1], p[i, 2], g, knee)
+        ok = ok and reachable
     return out, ok
 
 
-_GROUPS = np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]])
+_GROUPS = ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3))
+
+
+@_jit
+def vtlsa_into(xy: np.ndarray, demand: np.ndarray, forces: np.ndarray) -> None:
+    """Eq. 30-31 for tiptoes at xy (4, 2) relative to the centre of mass, into ``forces`` (4,)."""
+    forces[:] = 0.0
+    q0, q1, q2 = demand[0] / 4.0, demand[1] / 4.0, demand[2] / 4.0
+    for group in _GROUPS:
+        a, b, c = group
+        share = _solve_augmented(
+            (1.0, 1.0, 1.0, q0),
+            (xy[a, 1], xy[b, 1], xy[c, 1], q1),
+            (-xy[a, 0], -xy[b, 0], -xy[c, 0], q2),
+        )
+        forces[a] += share[0]
+        forces[b] += share[1]
+        forces[c] += share[2]
 
 
 @_jit
 def vtlsa(xy: np.ndarray, demand: np.ndarray) -> np.ndarray:
-    """Eq. 30-31 for tiptoes at xy (4, 2) relative to the centre of mass."""
-    forces = np.zeros(4)
-    quarter = demand / 4.0
-    a = np.empty((3, 3))
-    for group in range(4):
-        for col in range(3):
-            leg = _GROUPS[group, col]
-            a[0, col] = 1.0
-            a[1, col] = xy[leg, 1]
-            a[2, col] = -xy[leg, 0]
-        share = _solve3(a, quarter)
-        for col in range(3):
-            forces[_GROUPS[group, col]] += share[col]
+    forces = np.empty(4)
+    vtlsa_into(xy, demand, forces)
     return forces
 
 
 @_jit
-def rotation(roll: float, pitch: float) -> np.ndarray:
+def rotation_into(roll: float, pitch: float, out: np.ndarray) -> None:
     """R_b from roll and pitch (yaw 0), Z-Y-X convention."""
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    out = np.empty((3, 3))
     out[0, 0], out[0, 1], out[0, 2] = cp, sp * sr, sp * cr
     out[1, 0], out[1, 1], out[1, 2] = 0.0, cr, -sr
     out[2, 0], out[2, 1], out[2, 2] = -sp, cp * sr, cp * cr
+
+
+@_jit
+def rotation(roll: float, pitch: float) -> np.ndarray:
+    out = np.empty((3, 3))
+    rotation_into(roll, pitch, out)
     return out
 
 
 @_jit
-def body_state(
+def body_state_into(
     q: np.ndarray,
     dq: np.ndarray,
     hip_pos: np.ndarray,
     hip_rot: np.ndarray,
     g: np.ndarray,
     rot_b: np.ndarray,
-    omega: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+    omega,
+    p_body: np.ndarray,
+    velocity: np.ndarray,
+) -> None:
     """Tiptoes in the body frame (4, 3) and the body's velocity in the level world frame (3,), from the
-    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs.
-    (Products written out: numba's ``@`` on 3-vectors costs more than the arithmetic.)"""
-    p_leg = fk(q, g)
-    jac = jacobian(q, g)
-    p_body = np.empty((4, 3))
-    velocity = np.zeros(3)
+    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs."""
+    velocity[:] = 0.0
     for i in range(4):
-        v_leg0 = jac[i, 0, 0] * dq[i, 0] + jac[i, 0, 1] * dq[i, 1] + jac[i, 0, 2] * dq[i, 2]
-        v_leg1 = jac[i, 1, 0] * dq[i, 0] + jac[i, 1, 1] * dq[i, 1] + jac[i, 1, 2] * dq[i, 2]
-        v_leg2 = jac[i, 2, 0] * dq[i, 0] + jac[i, 2, 1] * dq[i, 1] + jac[i, 2, 2] * dq[i, 2]
+        p_leg = _leg_fk(q[i, 0], q[i, 1], q[i, 2], g)
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        v_leg0 = j[0][0] * dq[i, 0] + j[0][1] * dq[i, 1] + j[0][2] * dq[i, 2]
+        v_leg1 = j[1][0] * dq[i, 0] + j[1][1] * dq[i, 1] + j[1][2] * dq[i, 2]
+        v_leg2 = j[2][0] * dq[i, 0] + j[2][1] * dq[i, 1] + j[2][2] * dq[i, 2]
         for r in range(3):
             p_body[i, r] = hip_pos[i, r] + (
-                hip_rot[i, r, 0] * p_leg[i, 0]
-                + hip_rot[i, r, 1] * p_leg[i, 1]
-                + hip_rot[i, r, 2] * p_leg[i, 2]
+                hip_rot[i, r, 0] * p_leg[0] + hip_rot[i, r, 1] * p_leg[1] + hip_rot[i, r, 2] * p_leg[2]
             )
         px, py, pz = p_body[i, 0], p_body[i, 1], p_body[i, 2]
         w0 = omega[1] * pz - omega[2] * py
@@ -247,7 +319,56 @@ def body_state(
             velocity[r] -= rot_b[r, 0] * u0 + rot_b[r, 1] * u1 + rot_b[r, 2] * u2
     for r in range(3):
         velocity[r] /= 4.0
+
+
+@_jit
+def body_state(
+    q: np.ndarray,
+    dq: np.ndarray,
+    hip_pos: np.ndarray,
+    hip_rot: np.ndarray,
+    g: np.ndarray,
+    rot_b: np.ndarray,
+    omega,
+) -> tuple[np.ndarray, np.ndarray]:
+    p_body = np.empty((4, 3))
+    velocity = np.empty(3)
+    body_state_into(q, dq, hip_pos, hip_rot, g, rot_b, omega, p_body, velocity)
     return p_body, velocity
+
+
+@_jit
+def references_into(
+    world_tiptoes: np.ndarray,
+    z_ref: float,
+    vz_ref: float,
+    hip_pos: np.ndarray,
+    hip_rot: np.ndarray,
+    g: np.ndarray,
+    q_ref: np.ndarray,
+    dq_ref: np.ndarray,
+) -> bool:
+    """Joint references (and rates) that put the recorded tiptoes under a level body at height z_ref;
+    False (and the outputs untouched from the first unreachable leg on) if a tiptoe is out of reach."""
+    for i in range(4):
+        d0 = world_tiptoes[i, 0] - hip_pos[i, 0]
+        d1 = world_tiptoes[i, 1] - hip_pos[i, 1]
+        d2 = world_tiptoes[i, 2] - z_ref - hip_pos[i, 2]
+        # R_iᵀ (P − hip) and R_iᵀ (0, 0, −v_z)
+        x = hip_rot[i, 0, 0] * d0 + hip_rot[i, 1, 0] * d1 + hip_rot[i, 2, 0] * d2
+        y = hip_rot[i, 0, 1] * d0 + hip_rot[i, 1, 1] * d1 + hip_rot[i, 2, 1] * d2
+        z = hip_rot[i, 0, 2] * d0 + hip_rot[i, 1, 2] * d1 + hip_rot[i, 2, 2] * d2
+        reachable, s, t, r = _leg_ik(x, y, z, g, 1)
+        if not reachable:
+            return False
+        j = _leg_jacobian(s, t, r, g)
+        q_ref[i, 0], q_ref[i, 1], q_ref[i, 2] = s, t, r
+        dq_ref[i, 0], dq_ref[i, 1], dq_ref[i, 2] = _solve_augmented(
+            (j[0][0], j[0][1], j[0][2], -hip_rot[i, 2, 0] * vz_ref),
+            (j[1][0], j[1][1], j[1][2], -hip_rot[i, 2, 1] * vz_ref),
+            (j[2][0], j[2][1], j[2][2], -hip_rot[i, 2, 2] * vz_ref),
+        )
+    return True
 
 
 @_jit
@@ -259,29 +380,34 @@ def references(
     hip_rot: np.ndarray,
     g: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Joint references (and rates) that put the recorded tiptoes under a level body at height z_ref."""
-    p_leg = np.empty((4, 3))
-    v_leg = np.empty((4, 3))
+    q_ref = np.full((4, 3), np.nan)
+    dq_ref = np.zeros((4, 3))
+    ok = references_into(world_tiptoes, z_ref, vz_ref, hip_pos, hip_rot, g, q_ref, dq_ref)
+    return q_ref, dq_ref, ok
+
+
+@_jit
+def vertical_force_torques_into(
+    q: np.ndarray, forces: np.ndarray, hip_rot: np.ndarray, g: np.ndarray, out: np.ndarray
+) -> None:
+    """Eq. 14 for tiptoes pushing straight down (body frame) with the ground's vertical forces ``forces``:
+    F_leg = R_iᵀ (0, 0, −F_i)."""
     for i in range(4):
-        d0 = world_tiptoes[i, 0] - hip_pos[i, 0]
-        d1 = world_tiptoes[i, 1] - hip_pos[i, 1]
-        d2 = world_tiptoes[i, 2] - z_ref - hip_pos[i, 2]
-        for r in range(3):  # R_iᵀ (P − hip) and R_iᵀ (0, 0, −v_z)
-            p_leg[i, r] = hip_rot[i, 0, r] * d0 + hip_rot[i, 1, r] * d1 + hip_rot[i, 2, r] * d2
-            v_leg[i, r] = -hip_rot[i, 2, r] * vz_ref
-    q_ref, ok = ik(p_leg, g, 1)
-    if not ok:
-        return q_ref, np.zeros((4, 3)), False
-    return q_ref, solve_rows(jacobian(q_ref, g), v_leg), True
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        h = _leg_spring_h(q[i, 1], q[i, 2], g)
+        f0, f1, f2 = (
+            -hip_rot[i, 2, 0] * forces[i],
+            -hip_rot[i, 2, 1] * forces[i],
+            -hip_rot[i, 2, 2] * forces[i],
+        )
+        t0, t1, t2 = _jacobian_transpose_times(j, f0, f1, f2)
+        out[i, 0], out[i, 1], out[i, 2] = t0, t1 + h, t2 - h
 
 
 @_jit
 def vertical_force_torques(
     q: np.ndarray, forces: np.ndarray, hip_rot: np.ndarray, g: np.ndarray
 ) -> np.ndarray:
-    """Eq. 14 for tiptoes pushing straight down (body frame) with the ground's vertical forces ``forces``."""
-    f_leg = np.empty((4, 3))
-    for i in range(4):
-        for r in range(3):  # R_iᵀ (0, 0, −F_i)
-            f_leg[i, r] = -hip_rot[i, 2, r] * forces[i]
-    return joint_torque(q, f_leg, g)
+    out = np.empty((4, 3))
+    vertical_force_torques_into(q, forces, hip_rot, g, out)
+    return out

@@ -128,6 +128,14 @@ STATE_DTYPE = np.dtype(
         ("command", np.float64, (4, 3)),  # before the IDU envelope
         ("delivered", np.float64, (4, 3)),  # after it
         ("unreachable", np.bool_),  # a planned reference left a tiptoe's workspace (the tick is void)
+        # work arrays of one tick, kept here so that a tick allocates nothing
+        ("rotation", np.float64, (3, 3)),
+        ("p_body", np.float64, (4, 3)),
+        ("body_velocity", np.float64, (3,)),
+        ("tau_virtual", np.float64, (4, 3)),
+        ("tiptoes_xy", np.float64, (4, 2)),
+        ("demand", np.float64, (3,)),
+        ("forces", np.float64, (4,)),
     ],
     align=True,
 )
@@ -262,18 +270,34 @@ def _read_sensors(c, s, sensordata: np.ndarray) -> None:
 
 
 @_jit
-def _body_state(c, s, rotation: np.ndarray):
-    omega = (s.roll_rate, s.pitch_rate, 0.0)  # a tuple: no allocation (an array literal costs ~2 µs)
-    return C.body_state(s.joint_angle, s.joint_speed, c.hip_pos, c.hip_rot, c.geometry, rotation, omega)
+def _body_state(c, s) -> None:
+    """C.body_state into ``s.p_body`` / ``s.body_velocity``, with ``s.rotation`` from the IMU."""
+    C.rotation_into(s.roll, s.pitch, s.rotation)
+    omega = (s.roll_rate, s.pitch_rate, 0.0)
+    C.body_state_into(
+        s.joint_angle,
+        s.joint_speed,
+        c.hip_pos,
+        c.hip_rot,
+        c.geometry,
+        s.rotation,
+        omega,
+        s.p_body,
+        s.body_velocity,
+    )
 
 
 @_jit
 def _start_full_support(c, s, t: float) -> None:
     s.full_support_time = t
-    rotation = C.rotation(s.roll, s.pitch)
-    p_body, _ = _body_state(c, s, rotation)
-    for leg in range(4):
-        s.world_tiptoes[leg] = rotation @ p_body[leg]
+    _body_state(c, s)
+    for leg in range(4):  # the level world frame at the body origin (Sec. 4.3)
+        for r in range(3):
+            s.world_tiptoes[leg, r] = (
+                s.rotation[r, 0] * s.p_body[leg, 0]
+                + s.rotation[r, 1] * s.p_body[leg, 1]
+                + s.rotation[r, 2] * s.p_body[leg, 2]
+            )
     v0 = s.velocity_estimate
     a0 = v0 * v0 / (2.0 * abs(c.compression)) if c.compression < 0.0 else 0.0
     # SepticProfile.plan from (0, v0, a0, 0) to (d, 0, 0, 0) over T.
@@ -360,15 +384,18 @@ def _nonnegative(a: np.ndarray, demand: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def _distribute(c, tiptoes_xy: np.ndarray, demand: np.ndarray) -> np.ndarray:
+def _distribute(c, s) -> None:
+    """Eq. 29's vertical forces for ``s.demand`` at ``s.tiptoes_xy``, into ``s.forces``."""
     if c.solver == _VTLSA:
-        return C.vtlsa(tiptoes_xy, demand)
+        C.vtlsa_into(s.tiptoes_xy, s.demand, s.forces)
+        return
     a = np.empty((3, 4))
     for leg in range(4):
-        a[0, leg], a[1, leg], a[2, leg] = 1.0, tiptoes_xy[leg, 1], -tiptoes_xy[leg, 0]
+        a[0, leg], a[1, leg], a[2, leg] = 1.0, s.tiptoes_xy[leg, 1], -s.tiptoes_xy[leg, 0]
     if c.solver == _PINV:
-        return a.T @ np.array(C._solve3(a @ a.T, demand))
-    return _nonnegative(a, demand)
+        s.forces[:] = a.T @ np.array(C._solve3(a @ a.T, s.demand))
+    else:
+        s.forces[:] = _nonnegative(a, s.demand)
 
 
 @_jit
@@ -391,32 +418,29 @@ def _plan_full_support(c, s, t: float) -> None:
         for leg in range(4):
             _switch_to(s.switch[_DAMPING, leg], t, c.b3, c.transition3_duration)
     z_ref, vz_ref, az_ref = _profile(s, t)
-    q_ref, dq_ref, reachable = C.references(s.world_tiptoes, z_ref, vz_ref, c.hip_pos, c.hip_rot, c.geometry)
-    if not reachable:
+    if not C.references_into(
+        s.world_tiptoes, z_ref, vz_ref, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref
+    ):
         s.unreachable = True
         return
-    s.q_ref[:] = q_ref
-    s.dq_ref[:] = dq_ref
-    rotation = C.rotation(s.roll, s.pitch)
-    p_body, body_velocity = _body_state(c, s, rotation)
+    _body_state(c, s)
     height = 0.0
     for leg in range(4):
         world_z = (
-            rotation[2, 0] * p_body[leg, 0]
-            + rotation[2, 1] * p_body[leg, 1]
-            + rotation[2, 2] * p_body[leg, 2]
+            s.rotation[2, 0] * s.p_body[leg, 0]
+            + s.rotation[2, 1] * s.p_body[leg, 1]
+            + s.rotation[2, 2] * s.p_body[leg, 2]
         )
         height += s.world_tiptoes[leg, 2] - world_z
     height /= 4.0
     s.height_estimate = height
-    s.velocity_estimate += (body_velocity[2] - s.velocity_estimate) * c.dt / VELOCITY_BLEND_TIME
+    s.velocity_estimate += (s.body_velocity[2] - s.velocity_estimate) * c.dt / VELOCITY_BLEND_TIME
     error = z_ref - height
     s.height_integral += error * c.dt
     z_accel = az_ref + (
         c.kp_height * error + c.ki_height * s.height_integral + c.kd_height * (vz_ref - s.velocity_estimate)
     )
-    demand = np.empty(3)
-    demand[0] = c.mass * (z_accel + c.gravity)
+    s.demand[0] = c.mass * (z_accel + c.gravity)
     errors = (-s.roll, -s.pitch)
     rates = (-s.roll_rate, -s.pitch_rate)
     for axis in range(2):
@@ -426,10 +450,12 @@ def _plan_full_support(c, s, t: float) -> None:
             + c.ki_attitude * s.attitude_integral[axis]
             + c.kd_attitude * rates[axis]
         )
-        demand[1 + axis] = c.inertia_xy[axis] * accel
-    tiptoes_xy = p_body[:, :2] - c.com_xy
-    forces = _distribute(c, tiptoes_xy, demand)
-    s.tau_ref[:] = C.vertical_force_torques(s.joint_angle, forces, c.hip_rot, c.geometry)  # Eq. 14
+        s.demand[1 + axis] = c.inertia_xy[axis] * accel
+    for leg in range(4):
+        s.tiptoes_xy[leg, 0] = s.p_body[leg, 0] - c.com_xy[0]
+        s.tiptoes_xy[leg, 1] = s.p_body[leg, 1] - c.com_xy[1]
+    _distribute(c, s)
+    C.vertical_force_torques_into(s.joint_angle, s.forces, c.hip_rot, c.geometry, s.tau_ref)  # Eq. 14
 
 
 @_jit
