@@ -13,6 +13,7 @@ from the same objects the Python controller takes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numba
@@ -47,28 +48,8 @@ _SYNERGY, _FULL = int(BodyPhase.SYNERGY_ADJUSTMENT), int(BodyPhase.FULL_SUPPORT)
 _ACTIVE, _T0, _DURATION, _START, _END, _RATE = range(6)
 _STIFFNESS, _DAMPING = 0, 1
 
-_PARAM_FIELDS = (
-    "k0",
-    "b0",
-    "k2",
-    "b2",
-    "b3",
-    "transition1_duration",
-    "transition2_duration",
-    "transition3_start",
-    "transition3_duration",
-    "compression",
-    "compression_duration",
-    "kp_height",
-    "ki_height",
-    "kd_height",
-    "kp_attitude",
-    "ki_attitude",
-    "kd_attitude",
-    "virtual_stiffness",
-    "virtual_damping",
-    "touchdown_threshold",
-)
+_PARAM_FIELDS = tuple(field.name for field in dataclasses.fields(ComplianceParams))
+"""Every ComplianceParams field is a float the controller reads; each becomes a configuration field."""
 
 CONFIG_DTYPE = np.dtype(
     [(name, np.float64) for name in _PARAM_FIELDS]
