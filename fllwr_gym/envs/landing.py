@@ -480,6 +480,7 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._close_viewer()
             self._viewer_data = mujoco.MjData(model)
             self._viewer = mujoco.viewer.launch_passive(model, self._viewer_data)
+            self._viewer.opt.geomgroup[:4] = 1  # the body box and feet (group 3) too
             self._viewer_model = model
             self._viewer_conditions = result.conditions
         start = time.perf_counter()
@@ -547,6 +548,9 @@ class _Replay:
         self.model = landing_model(conditions, robot, options)
         self.data = mujoco.MjData(self.model)
         self.renderer = mujoco.Renderer(self.model, height, width)
+        # The body box and the feet are geom group 3, which MuJoCo hides by default: show the whole robot.
+        self.scene_option = mujoco.MjvOption()
+        self.scene_option.geomgroup[:4] = 1
         self.base = ModelIndex(self.model).base_body
         if camera in VIEWS:
             azimuth, elevation, distance = VIEWS[camera]
@@ -570,7 +574,7 @@ class _Replay:
         self.data.qpos[:] = qpos
         mujoco.mj_fwdPosition(self.model, self.data)
         self._aim()
-        self.renderer.update_scene(self.data, camera=self.camera)
+        self.renderer.update_scene(self.data, camera=self.camera, scene_option=self.scene_option)
         return self.renderer.render().copy()
 
     def frames(self, result: LandingResult, fps: float) -> list[NDArray[np.uint8]]:
