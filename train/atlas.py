@@ -2,6 +2,7 @@
 
     python -m train.atlas --out runs/atlas       # the 3 × 2 × 2 default grid, 40 trials each, ~6 min
     python -m train.atlas --vz -1.5 -2.1 -2.7 --vx 0 0.4 --payload 100 140 --n-trials 40 --n-workers 2
+    python -m train.atlas --system impedance-leg --out runs/impedance_atlas     # 001's lander, via its env
 
 One study per cell (vertical velocity × horizontal velocity × payload), all in one storage (by default
 OUT/journal.log), named
@@ -10,6 +11,14 @@ sets. Rerunning tops each study up to --n-trials. Writes OUT/atlas.json (conditi
 and margins, or "no safe set found"), OUT/atlas_parameters.png (001 Fig. 2: chosen parameters against
 descent speed) and OUT/atlas_ranges.png + OUT/atlas_ranges.json (001 Fig. 3: the descent speeds each
 cell's set lands safely, at that cell's horizontal speed and payload).
+
+--system impedance-leg / impedance-tripod runs the same atlas on seed 001's lander through its env
+(ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0): the grid is release velocity (--vz, default -0.2 -0.4
+-0.8 -1.2 -1.6 m/s) × --gravity (default 1 mm/s²) × --ground-stiffness (default 10000 N/m); each cell
+maximises (torque margin, bounce margin) with 001 Sec. 4's criteria as constraints (--torque-limit 100 N·m
+on both joints, --bounce-limit 0.8 m), starting from Case A; atlas_parameters.png then also shows Fig. 2a's
+ratios k_fy/k_fx and b_fy/b_fx, and the ranges figure spans the env's -2 ... -0.1 m/s. --vx and --payload
+are FLLWR-only.
 """
 
 from __future__ import annotations
@@ -18,13 +27,12 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from fllwr_gym.io import params_from_dict
-from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas import (
     AtlasGrid,
+    ImpedanceGrid,
     atlas_document,
     plot_parameters,
     plot_ranges,
@@ -35,16 +43,32 @@ from fllwr_gym.tuning.atlas import (
 )
 from fllwr_gym.tuning.cli import field, parse
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
+from fllwr_gym.tuning.systems import EnvOptions, get_system
 
 _GRID = AtlasGrid()
+_IMPEDANCE_GRID = ImpedanceGrid()
 
 
 @dataclass(frozen=True)
 class Args:
+    system: Literal["fllwr", "impedance-leg", "impedance-tripod"] = field(
+        "fllwr", "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env"
+    )
     prefix: str = field("atlas", "study name prefix of the atlas's studies")
-    vz: tuple[float, ...] = field(_GRID.vertical, "vertical velocities at touchdown of the grid [m/s]")
+    vz: tuple[float, ...] = field(
+        (),
+        "vertical velocities of the grid [m/s]: at touchdown (fllwr, default "
+        f"{' '.join(map(str, _GRID.vertical))}) or at release (impedance, default "
+        f"{' '.join(map(str, _IMPEDANCE_GRID.velocity))})",
+    )
     vx: tuple[float, ...] = field(_GRID.horizontal, "horizontal velocities of the grid [m/s]")
     payload: tuple[float, ...] = field(_GRID.payload, "payloads of the grid [kg]")
+    gravity: tuple[float, ...] = field(_IMPEDANCE_GRID.gravity, "impedance: gravities of the grid [m/s²]")
+    ground_stiffness: tuple[float, ...] = field(
+        _IMPEDANCE_GRID.ground_stiffness, "impedance: ground stiffnesses K of the grid [N/m]"
+    )
+    torque_limit: float = field(100.0, "impedance: per-joint peak torque limit [N·m] (001 Sec. 4)")
+    bounce_limit: float = field(0.8, "impedance: limit of the main mass's bounce [m] (001 Sec. 4)")
     n_trials: int = field(40, "trials per cell (studies are topped up to this)")
     n_workers: int = field(1, "worker processes per cell's study (and for the range landings)")
     objective: Literal["margins", "reward"] = field("margins", "what each cell's study maximises")
@@ -52,8 +76,12 @@ class Args:
     seed: int = field(0, "sampler seed")
     n_startup_trials: int = field(10, "random trials before the sampler models the results")
     warm_per_neighbour: int = field(5, "best feasible sets taken from each finished neighbour")
-    tune: tuple[str, ...] = field(DEFAULT_TUNED, "ComplianceParams fields to tune")
-    duration: float = field(3.0, "simulated seconds after touchdown at most")
+    tune: tuple[str, ...] = field(
+        (), "fields to tune; none given: the system's set (fllwr: DEFAULT_TUNED, impedance: all six)"
+    )
+    duration: float | None = field(
+        None, "simulated seconds after touchdown at most (fllwr: default 3; impedance: SimOptions.window, 6)"
+    )
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
@@ -61,16 +89,41 @@ class Args:
     progress: bool = field(False, "progress bar per cell")
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = parse(Args, argv, __doc__)
-    storage = args.storage or str(args.out / "journal.log")
-    grid = AtlasGrid(vertical=args.vz, horizontal=args.vx, payload=args.payload)
+def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]:
+    if args.system == "fllwr":
+        grid: AtlasGrid | ImpedanceGrid = AtlasGrid(
+            vertical=args.vz or _GRID.vertical, horizontal=args.vx, payload=args.payload
+        )
+        duration = 3.0 if args.duration is None else args.duration
+        options: Any = SimulationOptions(duration_after_touchdown=duration)
+    else:
+        grid = ImpedanceGrid(
+            velocity=args.vz or _IMPEDANCE_GRID.velocity,
+            gravity=args.gravity,
+            ground_stiffness=args.ground_stiffness,
+            system=args.system,
+        )
+        options = EnvOptions()
+        sim = options.sim if args.duration is None else dataclasses.replace(options.sim, window=args.duration)
+        criteria = dataclasses.replace(
+            options.criteria, torque_limit=args.torque_limit, bounce_limit=args.bounce_limit
+        )
+        options = dataclasses.replace(options, sim=sim, criteria=criteria)
     template = SweepSpec(
         conditions=grid.base,
         objective=args.objective,
-        tuned=args.tune,
-        options=SimulationOptions(duration_after_touchdown=args.duration),
+        tuned=args.tune or None,
+        options=options,
+        system=args.system,
     )
+    return grid, template
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse(Args, argv, __doc__)
+    storage = args.storage or str(args.out / "journal.log")
+    grid, template = grid_and_template(args)
+    system = get_system(args.system)
     settings = RunSettings(
         sampler=args.sampler,
         seed=args.seed,
@@ -87,33 +140,25 @@ def main(argv: list[str] | None = None) -> None:
     if args.range_points <= 0:
         return
     speeds = range_velocities(grid, args.range_points, args.range_span)
+    first, *others = system.axes
     ranges = []
     for cell in atlas["cells"]:
         if cell["params"] is None:
             continue
-        base = grid.base
-        conditions = [
-            dataclasses.replace(
-                base,
-                vertical_velocity=v,
-                horizontal_velocity=cell["horizontal_velocity"],
-                payload=cell["payload"],
+        at = {k: cell[k] for k in system.axes}
+        conditions = [system.with_axes(grid.base, {**at, first: v}) for v in speeds]
+        params = system.params_from_dict(cell["params"])
+        rows = robustness(params, conditions, template.options, args.n_workers, system=args.system)
+        safe = safe_intervals([r[first] for r in rows], [r["safe"] for r in rows])
+        ranges.append({**at, "rows": rows, "safe_vz_intervals": safe})
+        if args.system == "fllwr":
+            print(
+                f"  set of vz {cell['vertical_velocity']:+.2f} vx {cell['horizontal_velocity']:g} "
+                f"m {cell['payload']:g}: safe vz intervals {safe}"
             )
-            for v in speeds
-        ]
-        rows = robustness(params_from_dict(cell["params"]), conditions, template.options, args.n_workers)
-        safe = safe_intervals([r["vertical_velocity"] for r in rows], [r["safe"] for r in rows])
-        ranges.append(
-            {
-                **{k: cell[k] for k in ("vertical_velocity", "horizontal_velocity", "payload")},
-                "rows": rows,
-                "safe_vz_intervals": safe,
-            }
-        )
-        print(
-            f"  set of vz {cell['vertical_velocity']:+.2f} vx {cell['horizontal_velocity']:g} "
-            f"m {cell['payload']:g}: safe vz intervals {safe}"
-        )
+        else:
+            where = ", ".join(f"{k} {cell[k]:g}" for k in others)
+            print(f"  set of release velocity {cell[first]:+.2f} ({where}): safe velocity intervals {safe}")
     (args.out / "atlas_ranges.json").write_text(json.dumps(ranges, indent=2) + "\n")
     print(f"wrote {args.out / 'atlas_ranges.json'} and {plot_ranges(ranges, args.out / 'atlas_ranges.png')}")
 

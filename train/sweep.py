@@ -4,6 +4,7 @@
     python -m train.sweep --study para-reward --objective reward --sampler cmaes
     python -m train.sweep --n-trials 100 --n-workers 2                   # two processes, one journal
     python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (README)
+    python -m train.sweep --system impedance-leg --vz -0.2 --n-trials 200  # 001's lander, via its env
 
 Each trial is one landing; objectives: ``margins`` (maximise torque margin and height margin, 000 Sec.
 5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
@@ -11,6 +12,15 @@ via trial.set_constraint; trial 0 is the baseline. The study resumes by name (ru
 again adds --n-trials trials). Writes OUT/best.json, OUT/pareto.json (two objectives) and the plots;
 best.json loads with fllwr_gym.io.load_params / load_conditions / load_options.
 Browse a study live: optuna-dashboard runs/sweeps/journal.log (or the PostgreSQL URL).
+
+--system impedance-leg / impedance-tripod sweeps the impedance filter of seed 001's lander instead, one
+trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gym.tuning.systems): the
+condition is 001 Sec. 5's (released from 10.85 m at --vz, default -0.4 m/s, on --gravity, default 1 mm/s²,
+--ground-stiffness, --ground-damping), objectives (torque margin, bounce margin) under Sec. 4's criteria
+(--torque-limit 100 N·m for both joints, --bounce-limit 0.8 m) as constraints, or the env's reward; trial
+0 is Case A; --preset, --vx, --vy, --payload, --slope and --start are FLLWR-only. Its best.json and
+pareto.json also name the system and hold each set's env action; fllwr_gym.tuning.systems.load_env_sets
+reads them.
 """
 
 from __future__ import annotations
@@ -18,10 +28,9 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from fllwr_gym.io import load_param_sets
-from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.cli import field, parse
@@ -35,22 +44,34 @@ from fllwr_gym.tuning.sweep import (
     margins_summary,
     optimize,
 )
+from fllwr_gym.tuning.systems import EnvOptions, get_system, load_env_sets
 
 _DEFAULT_OPTIONS = SimulationOptions()
 
 
 @dataclass(frozen=True)
 class Args:
-    study: str = field("", "study name, resumed if it exists (default: the preset's name)")
+    system: Literal["fllwr", "impedance-leg", "impedance-tripod"] = field(
+        "fllwr", "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env"
+    )
+    study: str = field("", "study name, resumed if it exists (default: the preset's or the system's name)")
     preset: Literal["parabolic", "vertical"] = field(
         "parabolic", "descent condition (000 Table 3) to start from"
     )
-    vz: float | None = field(None, "override: vertical velocity at touchdown [m/s], negative down")
+    vz: float | None = field(
+        None, "override: vertical velocity [m/s], negative down: at touchdown (fllwr), at release (impedance)"
+    )
     vx: float | None = field(None, "override: horizontal (forward) velocity at touchdown [m/s]")
     vy: float | None = field(None, "override: lateral velocity at touchdown [m/s]")
     payload: float | None = field(None, "override: payload [kg] (the robot itself is 40 kg)")
     gravity: float | None = field(None, "override: gravity [m/s²]")
     slope: float | None = field(None, "override: ground slope [rad]")
+    ground_stiffness: float | None = field(None, "impedance: override the ground stiffness K [N/m]")
+    ground_damping: float | None = field(None, "impedance: override the ground damping B [N·s/m]")
+    torque_limit: float | None = field(None, "impedance: per-joint peak torque limit [N·m] (001 Sec. 4: 100)")
+    bounce_limit: float | None = field(
+        None, "impedance: limit of the main mass's bounce [m] (001 Sec. 4: 0.8)"
+    )
     objective: Literal["margins", "reward"] = field(
         "margins", "what to maximise: (torque margin, height margin) or the env reward"
     )
@@ -62,11 +83,14 @@ class Args:
     seed: int = field(0, "sampler seed (same seed and study history -> same trials with one worker)")
     n_startup_trials: int = field(10, "random trials before TPE / GP / CMA-ES model the results")
     tune: tuple[str, ...] = field(
-        DEFAULT_TUNED, "ComplianceParams fields to tune (the rest stay at baseline)"
+        (),
+        "fields to tune, the rest stay at the base; none given: the system's set (fllwr: DEFAULT_TUNED, "
+        "impedance: m_fx m_fy b_fx b_fy k_fx k_fy)",
     )
-    duration: float = field(
-        _DEFAULT_OPTIONS.duration_after_touchdown,
-        "simulated seconds after touchdown at most (stops once settled)",
+    duration: float | None = field(
+        None,
+        f"simulated seconds after touchdown at most (fllwr: stops once settled, default "
+        f"{_DEFAULT_OPTIONS.duration_after_touchdown:g}; impedance: SimOptions.window, default 6)",
     )
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
     enqueue: tuple[Path, ...] = field((), "parameter-set JSON files to try first in a new study (warm start)")
@@ -98,15 +122,52 @@ def conditions_of(args: Args) -> DescentConditions:
     )
 
 
+def impedance_conditions_of(args: Args) -> Any:
+    """001 Sec. 5's conditions with the overrides of ``args``."""
+    base = get_system(args.system).default_conditions()
+    ground = base.ground
+    if args.ground_stiffness is not None:
+        ground = dataclasses.replace(ground, stiffness=args.ground_stiffness)
+    if args.ground_damping is not None:
+        ground = dataclasses.replace(ground, damping=args.ground_damping)
+    overrides = {"velocity": args.vz, "gravity": args.gravity}
+    return dataclasses.replace(base, ground=ground, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def impedance_options_of(args: Args) -> EnvOptions:
+    """The env options of ``args`` (window, torque and bounce limits; the rest at their defaults)."""
+    options = EnvOptions()
+    criteria = options.criteria
+    if args.torque_limit is not None:
+        criteria = dataclasses.replace(criteria, torque_limit=args.torque_limit)
+    if args.bounce_limit is not None:
+        criteria = dataclasses.replace(criteria, bounce_limit=args.bounce_limit)
+    sim = options.sim if args.duration is None else dataclasses.replace(options.sim, window=args.duration)
+    return dataclasses.replace(options, sim=sim, criteria=criteria)
+
+
+def spec_of(args: Args) -> SweepSpec:
+    if args.system == "fllwr":
+        duration = _DEFAULT_OPTIONS.duration_after_touchdown if args.duration is None else args.duration
+        return SweepSpec(
+            conditions=conditions_of(args),
+            objective=args.objective,
+            tuned=args.tune or None,
+            options=SimulationOptions(start=args.start, duration_after_touchdown=duration),
+        )
+    return SweepSpec(
+        conditions=impedance_conditions_of(args),
+        objective=args.objective,
+        tuned=args.tune or None,
+        options=impedance_options_of(args),
+        system=args.system,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
-    name = args.study or args.preset
-    spec = SweepSpec(
-        conditions=conditions_of(args),
-        objective=args.objective,
-        tuned=args.tune,
-        options=SimulationOptions(start=args.start, duration_after_touchdown=args.duration),
-    )
+    name = args.study or (args.preset if args.system == "fllwr" else args.system)
+    spec = spec_of(args)
     settings = RunSettings(
         sampler=args.sampler,
         seed=args.seed,
@@ -119,7 +180,8 @@ def main(argv: list[str] | None = None) -> None:
         stale_after=args.stale_after,
         progress=args.progress,
     )
-    warm = [(params, str(path)) for path in args.enqueue for params in load_param_sets(path)]
+    load = load_param_sets if args.system == "fllwr" else (lambda path: load_env_sets(path).params)
+    warm = [(params, str(path)) for path in args.enqueue for params in load(path)]
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
     out = args.out or Path("runs/sweeps") / name
     written = export(study, out, args.storage, plots=args.plots)
@@ -128,8 +190,8 @@ def main(argv: list[str] | None = None) -> None:
         f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
         f"{len(feasible_trials(study))} feasible"
     )
-    print(f"  baseline  {margins_summary(baseline) if baseline else 'not run yet'}")
-    print(f"  best      {margins_summary(best_trial(study))}")
+    print(f"  baseline  {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
+    print(f"  best      {margins_summary(best_trial(study), args.system)}")
     for key, path in written.items():
         print(f"  {key}: {path}")
 

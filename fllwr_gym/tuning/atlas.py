@@ -15,6 +15,10 @@ Here, for the FLLWR:
 * :func:`robustness`: lands one set over a list of conditions; :func:`safe_intervals` gives the ranges
   of descent speed it lands safely (001's "velocity that provides a soft landing is [-1.25, -0.55]").
 * :func:`plot_parameters` (Fig. 2 analogue) and :func:`plot_ranges` (Fig. 3 analogue).
+
+The same functions run the impedance lander of 001 itself (``SweepSpec.system`` ``"impedance-leg"`` /
+``"impedance-tripod"``, :mod:`fllwr_gym.tuning.systems`) on an :class:`ImpedanceGrid` (release
+velocity × gravity × ground stiffness): every landing is then one step of the env.
 """
 
 from __future__ import annotations
@@ -34,10 +38,9 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from fllwr_gym.io import conditions_to_dict, params_from_dict, params_to_dict
-from fllwr_gym.objectives import landing_constraints
+from fllwr_gym.io import conditions_to_dict
 from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.storage import describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
@@ -46,15 +49,18 @@ from fllwr_gym.tuning.sweep import (
     feasible_trials,
     optimize,
     pareto_front,
+    study_spec,
     trial_metrics,
     trial_params,
     weakest_margin,
 )
+from fllwr_gym.tuning.systems import get_system
 
 __all__ = [
     "ATLAS_FORMAT",
     "NO_SAFE_SET",
     "AtlasGrid",
+    "ImpedanceGrid",
     "atlas_document",
     "atlas_lookup",
     "plot_parameters",
@@ -66,18 +72,8 @@ __all__ = [
 
 ATLAS_FORMAT = "fllwr_gym.atlas/1"
 NO_SAFE_SET = "no safe set found"
-SUMMARY_METRICS = (
-    "torque_margin",
-    "height_margin",
-    "peak_torque",
-    "peak_command_torque",
-    "min_body_height",
-    "max_pitch_deg",
-    "max_roll_deg",
-    "bounce_height",
-    "foot_slip",
-    "settling_time",
-)
+SUMMARY_METRICS = get_system("fllwr").summary_metrics
+"""The FLLWR metrics an atlas cell and a robustness row keep (``get_system(name).summary_metrics``)."""
 Cell = tuple[int, int, int]
 
 
@@ -142,10 +138,88 @@ class AtlasGrid:
             "base": conditions_to_dict(self.base),
         }
 
+    system = "fllwr"
+    labels = {  # noqa: RUF012 (read-only)
+        "vertical_velocity": "descent speed |v_z| [m/s]",
+        "horizontal_velocity": "v_x [m/s]",
+        "payload": "payload [kg]",
+    }
+
+    def axis_values(self) -> dict[str, tuple[float, ...]]:
+        """The grid's values per condition field (the system's ``axes``)."""
+        return {
+            "vertical_velocity": self.vertical,
+            "horizontal_velocity": self.horizontal,
+            "payload": self.payload,
+        }
+
+    def cell_values(self, cell: Cell) -> dict[str, float]:
+        return get_system(self.system).axis_values(self.conditions(cell))
+
+
+@dataclass(frozen=True)
+class ImpedanceGrid:
+    """001's descent conditions ``base`` with release velocity, gravity and ground stiffness on a grid
+    (the atlas of the impedance systems; the interface of :class:`AtlasGrid`)."""
+
+    velocity: tuple[float, ...] = (-0.2, -0.4, -0.8, -1.2, -1.6)
+    gravity: tuple[float, ...] = (1.0e-3,)
+    ground_stiffness: tuple[float, ...] = (10000.0,)
+    base: Any = None
+    system: str = "impedance-leg"
+    labels = {  # noqa: RUF012 (read-only)
+        "velocity": "release speed |ẏ_b0| [m/s]",
+        "gravity": "g [m/s²]",
+        "ground_stiffness": "ground K [N/m]",
+    }
+
+    def __post_init__(self) -> None:
+        if get_system(self.system).name == "fllwr":
+            raise ValueError("ImpedanceGrid is for the impedance systems; use AtlasGrid for the FLLWR")
+        if self.base is None:
+            object.__setattr__(self, "base", get_system(self.system).default_conditions())
+        for name in ("velocity", "gravity", "ground_stiffness"):
+            values = tuple(float(v) for v in getattr(self, name))
+            if not values or len(set(values)) != len(values):
+                raise ValueError(f"ImpedanceGrid.{name} must hold distinct values, got {values}")
+            object.__setattr__(self, name, values)
+        for cell in self.cells():
+            self.conditions(cell)  # validates every grid point
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return len(self.velocity), len(self.gravity), len(self.ground_stiffness)
+
+    cells = AtlasGrid.cells
+    neighbours = AtlasGrid.neighbours
+    cell_values = AtlasGrid.cell_values
+
+    def axis_values(self) -> dict[str, tuple[float, ...]]:
+        return {"velocity": self.velocity, "gravity": self.gravity, "ground_stiffness": self.ground_stiffness}
+
+    def conditions(self, cell: Cell) -> Any:
+        values = {axis: self.axis_values()[axis][i] for axis, i in zip(self.axis_values(), cell, strict=True)}
+        return get_system(self.system).with_axes(self.base, values)
+
+    def study_name(self, prefix: str, cell: Cell) -> str:
+        v = self.cell_values(cell)
+        return f"{prefix}/v={v['velocity']:+.2f}/g={v['gravity']:g}/K={v['ground_stiffness']:g}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            **{axis: list(values) for axis, values in self.axis_values().items()},
+            "base": get_system(self.system).conditions_to_dict(self.base),
+            "system": self.system,
+        }
+
+
+Grid = AtlasGrid | ImpedanceGrid
+
 
 def _warm_sets(study: optuna.Study, limit: int) -> list[tuple[ComplianceParams, str]]:
     if len(study.directions) > 1:
-        front = sorted(pareto_front(study), key=lambda t: (-weakest_margin(t), t.number))[:limit]
+        names = study_spec(study).landing_system.margin_names
+        front = sorted(pareto_front(study), key=lambda t: (-weakest_margin(t, names), t.number))[:limit]
     else:
         front = sorted(feasible_trials(study), key=lambda t: (-t.value, t.number))[:limit]
     return [(trial_params(study, t), f"{study.study_name}#{t.number}") for t in front]
@@ -157,7 +231,7 @@ def _n_finished(study: optuna.Study) -> int:
 
 def run_atlas(
     prefix: str,
-    grid: AtlasGrid,
+    grid: Grid,
     template: SweepSpec,
     settings: RunSettings,
     n_trials: int,
@@ -165,6 +239,8 @@ def run_atlas(
     log: Any = print,
 ) -> dict[str, optuna.Study]:
     """Run (or top up to ``n_trials`` finished trials) the study of every cell; returns them by name."""
+    if template.system != grid.system:
+        raise ValueError(f"the grid is for system {grid.system!r}, the template for {template.system!r}")
     storage = settings.open_storage()
     existing = {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
     studies: dict[str, optuna.Study] = {}
@@ -181,39 +257,34 @@ def run_atlas(
         log(f"{name}: {done} trials done, {todo} to run, {len(warm)} warm-start sets from neighbours")
         study = optimize(name, spec, settings, todo, warm_start=warm)
         studies[name] = study
-        log(f"  {_summary(best_trial(study))}")
+        log(f"  {_summary(best_trial(study), spec.landing_system.margin_names)}")
     return studies
 
 
-def _summary(trial: optuna.trial.FrozenTrial | None) -> str:
+def _summary(trial: optuna.trial.FrozenTrial | None, names: Sequence[str]) -> str:
     if trial is None:
         return NO_SAFE_SET
-    m = trial.user_attrs
-    return (
-        f"best trial {trial.number}: torque margin {m['torque_margin']:.3f}, "
-        f"height margin {m['height_margin']:.3f}"
-    )
+    margins = ", ".join(f"{n.replace('_', ' ')} {trial.user_attrs[n]:.3f}" for n in names)
+    return f"best trial {trial.number}: {margins}"
 
 
 def atlas_document(
     prefix: str,
-    grid: AtlasGrid,
+    grid: Grid,
     studies: Mapping[str, optuna.Study],
     template: SweepSpec,
     storage: str | None,
 ) -> dict[str, Any]:
     """Condition → best set and margins (or ``"no safe set found"``), for every cell."""
+    system = get_system(grid.system)
     cells = []
     for cell in grid.cells():
         study = studies[grid.study_name(prefix, cell)]
-        c = grid.conditions(cell)
         complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         feasible = feasible_trials(study)
         best = best_trial(study)
         entry: dict[str, Any] = {
-            "vertical_velocity": c.vertical_velocity,
-            "horizontal_velocity": c.horizontal_velocity,
-            "payload": c.payload,
+            **grid.cell_values(cell),
             "study": study.study_name,
             "n_trials": len(complete),
             "n_feasible": len(feasible),
@@ -226,18 +297,22 @@ def atlas_document(
             entry.update(
                 trial=best.number,
                 source=best.user_attrs.get("source", "sampled"),
-                params=params_to_dict(trial_params(study, best)),
-                metrics={k: metrics[k] for k in SUMMARY_METRICS},
+                params=system.params_to_dict(trial_params(study, best)),
+                metrics={k: metrics[k] for k in system.summary_metrics},
             )
+            if "action" in best.user_attrs:
+                entry["action"] = best.user_attrs["action"]
         cells.append(entry)
     return {
         "format": ATLAS_FORMAT,
+        "system": grid.system,
         "prefix": prefix,
         "storage": describe_storage(storage),
         "grid": grid.to_dict(),
+        "axes": {axis: list(values) for axis, values in grid.axis_values().items()},
         "objective": template.objective,
         "tuned": list(template.tuned),
-        "options": dataclasses.asdict(template.options),
+        "options": system.options_to_dict(template.options),
         "cells": cells,
     }
 
@@ -245,58 +320,69 @@ def atlas_document(
 def atlas_lookup(
     atlas: Mapping[str, Any] | str | Path, conditions: DescentConditions
 ) -> ComplianceParams | None:
-    """The best set of the safe cell nearest to ``conditions`` (distance in grid steps); None if none."""
+    """The best set of the safe cell nearest to ``conditions`` (distance in units of each axis's span);
+    None if none."""
     if not isinstance(atlas, Mapping):
         atlas = json.loads(Path(atlas).read_text())
-    grid = atlas["grid"]
-    scales = {
-        key: (max(np.ptp(grid[axis]), 1e-9))
-        for key, axis in (
-            ("vertical_velocity", "vertical"),
-            ("horizontal_velocity", "horizontal"),
-            ("payload", "payload"),
-        )
-    }
+    system = get_system(atlas.get("system", "fllwr"))
+    if "axes" in atlas:
+        axes = atlas["axes"]
+    else:  # written before the atlas named its axes
+        grid = atlas["grid"]
+        axes = {"vertical_velocity": grid["vertical"], "horizontal_velocity": grid["horizontal"]}
+        axes["payload"] = grid["payload"]
+    scales = {key: max(np.ptp(values), 1e-9) for key, values in axes.items()}
+    wanted = system.axis_values(conditions)
     best, distance = None, math.inf
     for cell in atlas["cells"]:
         if cell["params"] is None:
             continue
-        d = math.fsum(((cell[k] - getattr(conditions, k)) / s) ** 2 for k, s in scales.items())
+        d = math.fsum(((cell[k] - wanted[k]) / s) ** 2 for k, s in scales.items())
         if d < distance:
             best, distance = cell, d
-    return None if best is None else params_from_dict(best["params"])
+    return None if best is None else system.params_from_dict(best["params"])
 
 
 # --- robustness ------------------------------------------------------------------------------------
 
 
-def _land(job: tuple[DescentConditions, ComplianceParams, SimulationOptions]) -> dict[str, Any]:
-    conditions, params, options = job
-    metrics = simulate_landing(conditions, params, options=options).metrics
-    safe = all(v <= 0.0 for v in landing_constraints(metrics).values())
+def _row(system_name: str, conditions: Any, landing: Any) -> dict[str, Any]:
+    system = get_system(system_name)
+    metrics = landing.metrics
     return {
-        "vertical_velocity": conditions.vertical_velocity,
-        "horizontal_velocity": conditions.horizontal_velocity,
-        "payload": conditions.payload,
-        "safe": safe,
+        **system.axis_values(conditions),
+        "safe": all(v <= 0.0 for v in landing.constraints.values()),
         "failure_reason": metrics["failure_reason"],
-        **{k: metrics[k] for k in SUMMARY_METRICS},
+        **{k: metrics[k] for k in system.summary_metrics},
     }
 
 
+def _land_all(job: tuple[str, Sequence[Any], Any, Any]) -> list[dict[str, Any]]:
+    system_name, conditions, params, options = job
+    land = get_system(system_name).lander(options)
+    return [_row(system_name, c, land(c, params)) for c in conditions]
+
+
 def robustness(
-    params: ComplianceParams,
-    conditions: Sequence[DescentConditions],
-    options: SimulationOptions | None = None,
+    params: ComplianceParams | Any,
+    conditions: Sequence[DescentConditions | Any],
+    options: SimulationOptions | Any | None = None,
     n_workers: int = 1,
+    system: str = "fllwr",
 ) -> list[dict[str, Any]]:
     """Land ``params`` in each of ``conditions`` (``n_workers`` processes); one row per landing: the
-    condition, ``safe`` (every constraint ≤ 0) and the summary metrics."""
-    jobs = [(c, params, options or SimulationOptions()) for c in conditions]
-    if n_workers <= 1 or len(jobs) <= 1:
-        return [_land(job) for job in jobs]
+    condition (the system's axes), ``safe`` (every constraint ≤ 0) and the summary metrics. ``system``:
+    :data:`~fllwr_gym.tuning.systems.SYSTEM_NAMES` (an impedance set lands through its env)."""
+    options = get_system(system).default_options() if options is None else options
+    if n_workers <= 1 or len(conditions) <= 1:
+        return _land_all((system, list(conditions), params, options))
+    chunks = [list(conditions[i::n_workers]) for i in range(n_workers)]
     with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_land, jobs))
+        parts = list(pool.map(_land_all, [(system, chunk, params, options) for chunk in chunks if chunk]))
+    rows: list[dict[str, Any]] = [{}] * len(conditions)
+    for i, part in enumerate(parts):
+        rows[i::n_workers] = part
+    return rows
 
 
 def safe_intervals(values: Sequence[float], safe: Sequence[bool]) -> list[tuple[float, float]]:
@@ -315,62 +401,102 @@ def safe_intervals(values: Sequence[float], safe: Sequence[bool]) -> list[tuple[
     return runs
 
 
-def range_velocities(grid: AtlasGrid, points: int, span: float) -> tuple[float, ...]:
-    """``points`` vertical velocities from the grid's fastest − ``span`` to its slowest + ``span``
-    (within DescentConditions' admissible −6 … −0.05 m/s)."""
-    low = max(min(grid.vertical) - span, -6.0)
-    high = min(max(grid.vertical) + span, -0.05)
+def range_velocities(grid: Grid, points: int, span: float) -> tuple[float, ...]:
+    """``points`` descent velocities from the grid's fastest − ``span`` to its slowest + ``span``
+    (within the system's admissible velocities: −6 … −0.05 m/s for the FLLWR, the env's −2 … −0.1 m/s
+    for the impedance systems)."""
+    velocities = next(iter(grid.axis_values().values()))
+    lowest, highest = get_system(grid.system).velocity_limits()
+    low = max(min(velocities) - span, lowest)
+    high = min(max(velocities) + span, highest)
     return tuple(float(v) for v in np.round(np.linspace(low, high, points), 6))
 
 
 # --- plots -----------------------------------------------------------------------------------------
 
 
+_GROUP_LABELS = {
+    "horizontal_velocity": "v_x {:g} m/s",
+    "payload": "{:g} kg",
+    "gravity": "g {:g} m/s²",
+    "ground_stiffness": "K {:g} N/m",
+}
+_RATIOS = (("k_fy", "k_fx"), ("b_fy", "b_fx"))
+"""001 Fig. 2a plots these ratios of the impedance parameters against the descent velocity."""
+
+
+def _axis_keys(atlas: Mapping[str, Any]) -> list[str]:
+    return list(atlas["axes"]) if "axes" in atlas else ["vertical_velocity", "horizontal_velocity", "payload"]
+
+
 def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
-    """001 Fig. 2 analogue: each tuned parameter of the best set against descent speed |v_z|, one line
-    per (v_x, payload); cells with no safe set are marked on the horizontal axis."""
+    """001 Fig. 2 analogue: each tuned parameter of the best set against descent speed, one line per
+    value of the other axes ((v_x, payload) for the FLLWR, (g, K) for the impedance systems, which
+    also get Fig. 2a's ratios k_fy / k_fx and b_fy / b_fx); cells with no safe set are marked × on the
+    horizontal axis."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fllwr_gym.parameter_space import ParameterSpace
-
-    names = atlas["tuned"]
-    space = ParameterSpace(tuple(names))
+    system = get_system(atlas.get("system", "fllwr"))
+    names = list(atlas["tuned"])
+    space = system.space(tuple(names), system.default_base())
+    panels: list[tuple[str, Any, tuple[float, float, bool]]] = [
+        (name, (lambda p, name=name: p[name]), space.bounds(name)) for name in names
+    ]
+    if system.name != "fllwr":
+        for top, bottom in _RATIOS:
+            lo_t, hi_t, _ = space.bounds(top)
+            lo_b, hi_b, _ = space.bounds(bottom)
+            panels.append(
+                (
+                    f"{top} / {bottom}",
+                    (lambda p, t=top, b=bottom: p[t] / p[b]),
+                    (lo_t / hi_b, hi_t / lo_b, True),
+                )
+            )
+    first, *others = _axis_keys(atlas)
+    x_label = {"vertical_velocity": "descent speed |v_z| [m/s]", "velocity": "release speed |ẏ_b0| [m/s]"}
     cols = 4
-    rows = math.ceil(len(names) / cols)
+    rows = math.ceil(len(panels) / cols)
     figure, axes = plt.subplots(rows, cols, figsize=(4.0 * cols, 3.0 * rows), squeeze=False)
-    groups = sorted({(c["horizontal_velocity"], c["payload"]) for c in atlas["cells"]})
-    for n, name in enumerate(names):
+    groups = sorted({tuple(c[k] for k in others) for c in atlas["cells"]})
+    for n, (name, value, (low, high, log)) in enumerate(panels):
         ax = axes.flat[n]
-        low, high, log = space.bounds(name)
-        for vx, payload in groups:
+        for group in groups:
             cells = sorted(
-                (c for c in atlas["cells"] if (c["horizontal_velocity"], c["payload"]) == (vx, payload)),
-                key=lambda c: -c["vertical_velocity"],
+                (c for c in atlas["cells"] if tuple(c[k] for k in others) == group),
+                key=lambda c: -c[first],
             )
             safe = [c for c in cells if c["params"] is not None]
             (line,) = ax.plot(
-                [-c["vertical_velocity"] for c in safe],
-                [c["params"][name] for c in safe],
+                [-c[first] for c in safe],
+                [value(c["params"]) for c in safe],
                 "o-",
-                label=f"v_x {vx:g} m/s, {payload:g} kg",
+                label=", ".join(_GROUP_LABELS[k].format(v) for k, v in zip(others, group, strict=True)),
             )
-            unsafe = [-c["vertical_velocity"] for c in cells if c["params"] is None]
+            unsafe = [-c[first] for c in cells if c["params"] is None]
             if unsafe:
                 ax.plot(unsafe, [low] * len(unsafe), "x", color=line.get_color(), markersize=9)
         ax.set_ylim(low, high)
         if log:
             ax.set_yscale("log")
         ax.set_title(name, fontsize=10)
-        ax.set_xlabel("descent speed |v_z| [m/s]")
+        ax.set_xlabel(x_label.get(first, first))
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(names) :]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="lower right", fontsize=9)
-    figure.suptitle("best safe set per descent condition (× : no safe set found)")
+    title = "best safe set per descent condition (× : no safe set found)"
+    if system.name != "fllwr":
+        criteria = atlas["options"]["criteria"]
+        title = (
+            f"{system.env_id}: best set per release velocity with τ1, τ2 < {criteria['torque_limit']:g} N·m "
+            f"and bounce < {criteria['bounce_limit']:g} m (× : none found; cf. 001 Fig. 2)"
+        )
+    figure.suptitle(title)
     figure.tight_layout()
     path = Path(path)
     figure.savefig(path, dpi=110)
@@ -387,9 +513,10 @@ def plot_ranges(ranges: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    first = "velocity" if ranges and "velocity" in ranges[0] else "vertical_velocity"
     figure, ax = plt.subplots(figsize=(9.0, 0.45 * len(ranges) + 1.6))
     for row, entry in enumerate(ranges):
-        speeds = [-r["vertical_velocity"] for r in entry["rows"]]
+        speeds = [-r[first] for r in entry["rows"]]
         safe = [r["safe"] for r in entry["rows"]]
         for lo, hi in safe_intervals(speeds, safe):
             ax.plot(
@@ -404,16 +531,21 @@ def plot_ranges(ranges: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
             "x",
             color="tab:red",
         )
-        ax.plot([-entry["vertical_velocity"]], [row], "|", color="black", markersize=16)
+        ax.plot([-entry[first]], [row], "|", color="black", markersize=16)
     ax.set_yticks(range(len(ranges)))
-    ax.set_yticklabels(
-        [
+    if first == "vertical_velocity":
+        labels = [
             f"set of vz {e['vertical_velocity']:+.2f}, vx {e['horizontal_velocity']:g}, {e['payload']:g} kg"
             for e in ranges
-        ],
-        fontsize=8,
-    )
-    ax.set_xlabel("descent speed |v_z| [m/s] (| : the speed the set was tuned for)")
+        ]
+        x_label = "descent speed |v_z| [m/s] (| : the speed the set was tuned for)"
+    else:
+        labels = [
+            f"set of v {e['velocity']:+.2f}, g {e['gravity']:g}, K {e['ground_stiffness']:g}" for e in ranges
+        ]
+        x_label = "release speed |ẏ_b0| [m/s] (| : the speed the set was tuned for)"
+    ax.set_yticklabels(labels, fontsize=8)
+    ax.set_xlabel(x_label)
     ax.set_title("range of descent speeds each atlas set lands safely (o safe, × not)")
     ax.grid(axis="x", alpha=0.3)
     figure.tight_layout()

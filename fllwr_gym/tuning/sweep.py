@@ -17,16 +17,21 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
 :func:`optimize` runs ``n_trials`` more trials in ``n_workers`` processes (one: in this process) on one
 storage (:mod:`fllwr_gym.tuning.storage`); :func:`export` writes the best and Pareto sets as
 parameter-set files (:mod:`fllwr_gym.io`) and the plots.
+
+``SweepSpec.system`` picks what is tuned (:mod:`fllwr_gym.tuning.systems`): ``"fllwr"`` (the default,
+all of the above), or ``"impedance-leg"`` / ``"impedance-tripod"``, where one trial is one step of
+``ImpedanceLegLanding-v0`` / ``ImpedanceTripodLanding-v0``: ``"margins"`` maximises (torque margin,
+bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"`` the env's reward; the base is
+001's Case A and the tuned parameters (m_f, b_f, k_f in x and y) span the env's action range.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -34,17 +39,9 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from fllwr_gym.io import (
-    conditions_from_dict,
-    conditions_to_dict,
-    options_from_dict,
-    save_param_sets,
-    save_params,
-)
-from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.io import save_param_sets, save_params
+from fllwr_gym.objectives import total_reward
+from fllwr_gym.params import ComplianceParams
 from fllwr_gym.tuning.storage import (
     WORKER_ATTR,
     describe_storage,
@@ -52,6 +49,7 @@ from fllwr_gym.tuning.storage import (
     recover_dead_workers,
     worker_identity,
 )
+from fllwr_gym.tuning.systems import Landing, System, get_system
 
 __all__ = [
     "OBJECTIVE_NAMES",
@@ -79,51 +77,91 @@ Objective = Literal["margins", "reward"]
 SamplerName = Literal["tpe", "gp", "nsga2", "random", "cmaes"]
 SAMPLERS: tuple[str, ...] = ("tpe", "gp", "nsga2", "random", "cmaes")
 OBJECTIVE_NAMES = {"margins": ("torque_margin", "height_margin"), "reward": ("reward",)}
-"""Names of each objective mode's values, in order (all maximised)."""
+"""Names of each objective mode's values, in order (all maximised), for the FLLWR
+(``get_system(name).objective_names`` for any system)."""
 SPEC_ATTR = "sweep_spec"
 SOURCE_ATTR = "source"
-NON_METRIC_ATTRS = frozenset({WORKER_ATTR, SOURCE_ATTR, "reward_terms"})
+LANDED_ATTR = "landed_params"
+ACTION_ATTR = "action"
+REWARD_ATTR = "reward"
+NON_METRIC_ATTRS = frozenset(
+    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR}
+)
 
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """What a study optimises (stored with it; a resumed study must have the same)."""
+    """What a study optimises (stored with it; a resumed study must have the same).
 
-    conditions: DescentConditions = field(default_factory=DescentConditions)
+    ``conditions``, ``tuned``, ``base`` and ``options`` left at None take the system's defaults (for the
+    FLLWR: ``DescentConditions()``, ``DEFAULT_TUNED``, ``BASELINE_PARAMS``, ``SimulationOptions()``; for
+    the impedance systems: 001 Sec. 5's conditions, all six parameters, Case A, ``EnvOptions()``).
+    """
+
+    conditions: Any = None
     objective: Objective = "margins"
-    tuned: tuple[str, ...] = DEFAULT_TUNED
-    base: ComplianceParams = BASELINE_PARAMS
-    options: SimulationOptions = field(default_factory=SimulationOptions)
+    tuned: tuple[str, ...] | None = None
+    base: Any = None
+    options: Any = None
+    system: str = "fllwr"
 
     def __post_init__(self) -> None:
-        if self.objective not in OBJECTIVE_NAMES:
-            raise ValueError(f"objective must be one of {sorted(OBJECTIVE_NAMES)}, got {self.objective!r}")
+        system = get_system(self.system)
+        for name, default in (
+            ("conditions", system.default_conditions),
+            ("tuned", system.default_tuned),
+            ("base", system.default_base),
+            ("options", system.default_options),
+        ):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default())
+        object.__setattr__(self, "tuned", tuple(self.tuned))
+        if self.objective not in system.objective_names:
+            raise ValueError(
+                f"objective must be one of {sorted(system.objective_names)}, got {self.objective!r}"
+            )
+        system.check(self.conditions, self.base, self.options)
         self.space()  # validates the tuned names and the base
 
-    def space(self) -> ParameterSpace:
-        return ParameterSpace(tuple(self.tuned), self.base)
+    @property
+    def landing_system(self) -> System:
+        return get_system(self.system)
+
+    def space(self) -> Any:
+        return self.landing_system.space(tuple(self.tuned), self.base)
+
+    @property
+    def objective_names(self) -> tuple[str, ...]:
+        return self.landing_system.objective_names[self.objective]
 
     @property
     def directions(self) -> list[str]:
-        return ["maximize"] * len(OBJECTIVE_NAMES[self.objective])
+        return ["maximize"] * len(self.objective_names)
 
     def to_attrs(self) -> dict[str, Any]:
-        return {
-            "conditions": conditions_to_dict(self.conditions),
+        system = self.landing_system
+        attrs = {
+            "conditions": system.conditions_to_dict(self.conditions),
             "objective": self.objective,
             "tuned": list(self.tuned),
-            "base": dataclasses.asdict(self.base),
-            "options": dataclasses.asdict(self.options),
+            "base": system.params_to_dict(self.base),
+            "options": system.options_to_dict(self.options),
         }
+        if self.system != "fllwr":  # FLLWR studies keep the attributes they had before systems existed
+            attrs["system"] = self.system
+        return attrs
 
     @classmethod
     def from_attrs(cls, attrs: dict[str, Any]) -> SweepSpec:
+        name = attrs.get("system", "fllwr")
+        system = get_system(name)
         return cls(
-            conditions=conditions_from_dict(attrs["conditions"]),
+            conditions=system.conditions_from_dict(attrs["conditions"]),
             objective=attrs["objective"],
             tuned=tuple(attrs["tuned"]),
-            base=ComplianceParams(**attrs["base"]),
-            options=options_from_dict(attrs["options"]),
+            base=system.params_from_dict(attrs["base"]),
+            options=system.options_from_dict(attrs["options"]),
+            system=name,
         )
 
 
@@ -191,7 +229,7 @@ def open_study(
     spec: SweepSpec,
     storage: optuna.storages.BaseStorage,
     sampler: optuna.samplers.BaseSampler | None = None,
-    warm_start: Sequence[tuple[ComplianceParams, str]] = (),
+    warm_start: Sequence[tuple[Any, str]] = (),
 ) -> optuna.Study:
     """Create study ``name`` (the base as trial 0, then the ``(params, source)`` warm-start sets, each
     once, as enqueued trials) or load it and check it was created for the same ``spec``."""
@@ -220,29 +258,35 @@ def open_study(
 
 
 class LandingObjective:
-    """One trial = one landing of ``spec.conditions`` with the suggested parameters."""
+    """One trial = one landing of ``spec.conditions`` with the suggested parameters, through the
+    system's lander (``simulate_landing`` for the FLLWR, one ``reset`` + ``step`` of the env for the
+    impedance systems, which also record the landed set, its action and the env's reward)."""
 
     def __init__(self, spec: SweepSpec) -> None:
         self.spec = spec
         self.space = spec.space()
+        self.land = spec.landing_system.lander(spec.options)
 
-    def __call__(self, trial: optuna.Trial) -> float | tuple[float, float]:
+    def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         trial.set_user_attr(WORKER_ATTR, worker_identity())
         values = {}
         for name in self.space.names:
             low, high, log = self.space.bounds(name)
             values[name] = trial.suggest_float(name, low, high, log=log)
         params = self.space.from_values(values)
-        metrics = simulate_landing(self.spec.conditions, params, options=self.spec.options).metrics
-        for key, value in metrics.items():
+        landing: Landing = self.land(self.spec.conditions, params)
+        for key, value in landing.metrics.items():
             trial.set_user_attr(key, value)
-        terms = landing_reward(metrics)
-        trial.set_user_attr("reward_terms", terms)
-        for key, value in landing_constraints(metrics).items():
+        trial.set_user_attr("reward_terms", landing.reward_terms)
+        if self.spec.system != "fllwr":
+            trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.params_to_dict(landing.params))
+            trial.set_user_attr(ACTION_ATTR, landing.action)
+            trial.set_user_attr(REWARD_ATTR, landing.reward)
+        for key, value in landing.constraints.items():
             trial.set_constraint(key, value)
         if self.spec.objective == "reward":
-            return total_reward(terms)
-        return float(metrics["torque_margin"]), float(metrics["height_margin"])
+            return landing.reward
+        return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
 
 
 def _run_seed(seed: int, n_existing: int, worker: int) -> int:
@@ -288,7 +332,7 @@ def optimize(
     spec: SweepSpec,
     settings: RunSettings,
     n_trials: int,
-    warm_start: Sequence[tuple[ComplianceParams, str]] = (),
+    warm_start: Sequence[tuple[Any, str]] = (),
 ) -> optuna.Study:
     """Create or resume study ``name`` and run ``n_trials`` more trials, split over
     ``settings.n_workers`` worker processes (one worker: in this process). Returns the study."""
@@ -354,12 +398,24 @@ def trial_metrics(trial: FrozenTrial) -> dict[str, Any]:
 
 
 def trial_reward(trial: FrozenTrial) -> float:
+    """The reward of a trial's landing (the env's own value for the impedance systems)."""
+    if REWARD_ATTR in trial.user_attrs:
+        return float(trial.user_attrs[REWARD_ATTR])
     return total_reward(trial.user_attrs["reward_terms"])
 
 
-def trial_params(study: optuna.Study, trial: FrozenTrial) -> ComplianceParams:
-    """The full parameter set a trial landed with."""
-    return SweepSpec.from_attrs(study.user_attrs[SPEC_ATTR]).space().from_values(trial.params)
+def study_spec(study: optuna.Study) -> SweepSpec:
+    """The :class:`SweepSpec` a study was created for."""
+    return SweepSpec.from_attrs(study.user_attrs[SPEC_ATTR])
+
+
+def trial_params(study: optuna.Study, trial: FrozenTrial) -> ComplianceParams | Any:
+    """The full parameter set a trial landed with (impedance systems: as rounded through the env's
+    float32 action, which the trial recorded)."""
+    spec = study_spec(study)
+    if LANDED_ATTR in trial.user_attrs:
+        return spec.landing_system.params_from_dict(trial.user_attrs[LANDED_ATTR])
+    return spec.space().from_values(trial.params)
 
 
 def pareto_front(study: optuna.Study) -> list[FrozenTrial]:
@@ -377,9 +433,10 @@ def pareto_front(study: optuna.Study) -> list[FrozenTrial]:
     return list(unique.values())
 
 
-def weakest_margin(trial: FrozenTrial) -> float:
-    """min(torque margin, height margin) of a trial's landing: how close it came to either limit."""
-    return min(trial.user_attrs["torque_margin"], trial.user_attrs["height_margin"])
+def weakest_margin(trial: FrozenTrial, names: Sequence[str] = ("torque_margin", "height_margin")) -> float:
+    """min(torque margin, height margin) of a trial's landing: how close it came to either limit
+    (``names``: the system's margins, torque and bounce margin for the impedance systems)."""
+    return min(trial.user_attrs[name] for name in names)
 
 
 def best_trial(study: optuna.Study) -> FrozenTrial | None:
@@ -392,14 +449,15 @@ def best_trial(study: optuna.Study) -> FrozenTrial | None:
     candidates = pareto_front(study)
     if not candidates:
         return None
-    return max(candidates, key=lambda t: (weakest_margin(t), trial_reward(t), -t.number))
+    names = study_spec(study).landing_system.margin_names
+    return max(candidates, key=lambda t: (weakest_margin(t, names), trial_reward(t), -t.number))
 
 
 # --- outputs ---------------------------------------------------------------------------------------
 
 
 def _source(study: optuna.Study, storage: str, trial: FrozenTrial) -> dict[str, Any]:
-    names = OBJECTIVE_NAMES[study.user_attrs[SPEC_ATTR]["objective"]]
+    names = study_spec(study).objective_names
     return {
         "storage": storage,
         "study": study.study_name,
@@ -415,11 +473,13 @@ def export(
     torque margin) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    spec = SweepSpec.from_attrs(study.user_attrs[SPEC_ATTR])
+    spec = study_spec(study)
     where = describe_storage(storage)
     written: dict[str, Path] = {}
     best = best_trial(study)
-    if best is not None:
+    if spec.system != "fllwr":
+        written.update(_export_env_sets(study, spec, out, where, best))
+    elif best is not None:
         written["best"] = save_params(
             out / "best.json",
             trial_params(study, best),
@@ -428,7 +488,7 @@ def export(
             metrics=trial_metrics(best),
             source=_source(study, where, best),
         )
-    if len(study.directions) > 1:
+    if len(study.directions) > 1 and spec.system == "fllwr":
         front = pareto_front(study)
         written["pareto"] = save_param_sets(
             out / "pareto.json",
@@ -439,6 +499,33 @@ def export(
         )
     if plots:
         written.update(plot_study(study, out))
+    return written
+
+
+def _export_env_sets(
+    study: optuna.Study, spec: SweepSpec, out: Path, where: str, best: FrozenTrial | None
+) -> dict[str, Path]:
+    from fllwr_gym.tuning.systems import save_env_sets
+
+    written: dict[str, Path] = {}
+    if best is not None:
+        written["best"] = save_env_sets(
+            out / "best.json",
+            spec,
+            [(trial_params(study, best), best.user_attrs[ACTION_ATTR], trial_metrics(best), None)],
+            source=_source(study, where, best),
+            single=True,
+        )
+    if len(study.directions) > 1:
+        written["pareto"] = save_env_sets(
+            out / "pareto.json",
+            spec,
+            [
+                (trial_params(study, t), t.user_attrs[ACTION_ATTR], trial_metrics(t), {"trial": t.number})
+                for t in pareto_front(study)
+            ],
+            source={"storage": where, "study": study.study_name},
+        )
     return written
 
 
@@ -465,7 +552,7 @@ def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
     from optuna.visualization import matplotlib as vis
 
     out = Path(out)
-    names = OBJECTIVE_NAMES[study.user_attrs[SPEC_ATTR]["objective"]]
+    names = study_spec(study).objective_names
     complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     written: dict[str, Path] = {}
     if len(complete) < 2:
@@ -489,12 +576,7 @@ def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
     return written
 
 
-def margins_summary(trial: FrozenTrial | None) -> str:
+def margins_summary(trial: FrozenTrial | None, system: str = "fllwr") -> str:
     if trial is None:
         return "no safe set found"
-    m = trial.user_attrs
-    return (
-        f"trial {trial.number}: torque margin {100 * m['torque_margin']:.1f} %, height margin "
-        f"{100 * m['height_margin']:.1f} %, peak {m['peak_torque']:.1f} N·m, "
-        f"lowest {m['min_body_height']:.4f} m"
-    )
+    return f"trial {trial.number}: {get_system(system).summary(trial.user_attrs)}"
