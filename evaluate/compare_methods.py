@@ -1,0 +1,363 @@
+"""Compare ways of choosing compliance parameters on the same held-out landings.
+
+    python -m evaluate.compare_methods --heldout runs/policy/sac/heldout.json \\
+        --policy runs/policy/sac/model.zip --atlas runs/policy/atlas/atlas.json --out runs/policy/compare
+
+Methods, each landing every held-out condition once (same conditions, same simulation options):
+
+* ``baseline``: ``BASELINE_PARAMS`` everywhere;
+* ``policy``: a trained policy (``fllwr_gym.policy.policy_params``, its mean action);
+* ``atlas-nearest``: the set of the nearest safe atlas cell (``fllwr_gym.tuning.atlas.atlas_lookup``);
+* ``atlas-interp``: the tuned fields interpolated between the safe atlas cells around the condition
+  (trilinear weights over v_z, v_x, payload, renormalised over the safe corners; geometric for
+  log-scaled fields); outside the grid the nearest grid values are used;
+* ``optimum``: per condition, an Optuna study (``train.sweep``'s TPE, two margins, landing constraints)
+  of --optimum-trials trials, trial 0 the baseline and the atlas-nearest set warm-started: its best
+  feasible set (largest weakest margin), or, if it found none, its best-reward trial (a failure).
+  Only for the first --optimum-max conditions (0: all); rows say on how many conditions.
+
+Writes OUT/summary.csv, OUT/summary.json (the table and the settings), OUT/landings.csv (one row per
+landing) and OUT/margins_vs_vz.png (torque and height margins against |v_z|, per method, failures
+crossed); prints the table (markdown).
+"""
+
+from __future__ import annotations
+
+import bisect
+import csv
+import dataclasses
+import json
+import math
+import multiprocessing
+import time
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fllwr_gym.io import conditions_to_dict, params_from_dict, params_to_dict
+from fllwr_gym.objectives import landing_reward, total_reward
+from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
+from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.policy import load_condition_set, load_policy
+from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.tuning.cli import field, parse
+
+METHODS = ("baseline", "policy", "atlas-nearest", "atlas-interp", "optimum")
+AXES = (("vertical_velocity", "vertical"), ("horizontal_velocity", "horizontal"), ("payload", "payload"))
+
+
+@dataclass(frozen=True)
+class Args:
+    heldout: Path = field(Path("runs/policy/sac/heldout.json"), "held-out conditions file")  # noqa: RUF009
+    policy: Path | None = field(None, "trained policy (.zip, its config.json beside it); none: skip")  # noqa: RUF009
+    atlas: Path | None = field(None, "atlas.json of train.atlas; none: skip the atlas methods")  # noqa: RUF009
+    optimum_trials: int = field(30, "Optuna trials per condition for the optimum (0: skip it)")
+    optimum_max: int = field(0, "optimise only the first N held-out conditions (0: all)")
+    optimum_seed: int = field(0, "sampler seed of the per-condition studies")
+    duration: float | None = field(None, "simulated s after touchdown (default: the policy's, else 3.0)")
+    n_workers: int = field(2, "processes for the landings and the per-condition studies")
+    out: Path = field(Path("runs/policy/compare"), "output folder")  # noqa: RUF009 (an immutable Path)
+
+
+# --- parameter choices -----------------------------------------------------------------------------
+
+
+def _safe_cells(atlas: Mapping[str, Any]) -> list[dict[str, Any]]:
+    return [c for c in atlas["cells"] if c.get("params") is not None]
+
+
+def atlas_nearest(atlas: Mapping[str, Any], conditions: DescentConditions) -> ComplianceParams | None:
+    from fllwr_gym.tuning.atlas import atlas_lookup
+
+    return atlas_lookup(atlas, conditions)
+
+
+def atlas_interpolated(atlas: Mapping[str, Any], conditions: DescentConditions) -> ComplianceParams | None:
+    """Trilinear interpolation of the tuned fields between the safe corners of the grid box holding
+    ``conditions`` (module docstring); None if no corner is safe and no cell at all is safe."""
+    nearest = atlas_nearest(atlas, conditions)
+    if nearest is None:
+        return None
+    grid = atlas["grid"]
+    corners: list[list[tuple[float, float]]] = []  # per axis: (grid value, weight)
+    for key, axis in AXES:
+        values = sorted(float(v) for v in grid[axis])
+        x = float(getattr(conditions, key))
+        if len(values) == 1 or x <= values[0] or x >= values[-1]:
+            corners.append([(min(values, key=lambda v: abs(v - x)), 1.0)])
+            continue
+        j = bisect.bisect_right(values, x)
+        low, high = values[j - 1], values[j]
+        t = (x - low) / (high - low)
+        corners.append([(low, 1.0 - t), (high, t)])
+    cells = {tuple(float(c[k]) for k, _ in AXES): c for c in _safe_cells(atlas)}
+    picked: list[tuple[ComplianceParams, float]] = []
+    for (vz, wz), (vx, wx), (m, wm) in (
+        (a, b, c) for a in corners[0] for b in corners[1] for c in corners[2]
+    ):
+        cell = cells.get((vz, vx, m))
+        if cell is not None and wz * wx * wm > 0.0:
+            picked.append((params_from_dict(cell["params"]), wz * wx * wm))
+    if not picked:
+        return nearest
+    if len(picked) == 1:  # on a grid point (or a single safe corner): that set, bit for bit
+        return picked[0][0]
+    total = math.fsum(w for _, w in picked)
+    space = ParameterSpace(tuple(atlas.get("tuned", DEFAULT_TUNED)), BASELINE_PARAMS)
+    values = {}
+    for name in space.names:
+        _, _, log = space.bounds(name)
+        xs = [float(getattr(p, name)) for p, _ in picked]
+        if log and all(x > 0 for x in xs):
+            values[name] = math.exp(
+                math.fsum(w * math.log(x) for x, (_, w) in zip(xs, picked, strict=True)) / total
+            )
+        else:
+            values[name] = math.fsum(w * x for x, (_, w) in zip(xs, picked, strict=True)) / total
+    return dataclasses.replace(nearest, **values)
+
+
+# --- landings --------------------------------------------------------------------------------------
+
+
+def _land(job: tuple[DescentConditions, ComplianceParams, SimulationOptions]) -> dict[str, Any]:
+    conditions, params, options = job
+    metrics = simulate_landing(conditions, params, options=options).metrics
+    reward = total_reward(landing_reward(metrics))
+    return {
+        "success": bool(metrics["success"]),
+        "failure_reason": str(metrics["failure_reason"]),
+        "torque_margin": float(metrics["torque_margin"]),
+        "height_margin": float(metrics["height_margin"]),
+        "peak_torque": float(metrics["peak_torque"]),
+        "min_body_height": float(metrics["min_body_height"]),
+        "reward": float(reward),
+    }
+
+
+def _optimum(job: tuple[int, DescentConditions, ComplianceParams | None, SimulationOptions, int, int, str]):
+    """Per-condition study; returns (best params, how it was chosen, trials run, feasible count)."""
+    import optuna
+
+    from fllwr_gym.tuning.sweep import (
+        RunSettings,
+        SweepSpec,
+        best_trial,
+        feasible_trials,
+        optimize,
+        trial_params,
+        trial_reward,
+    )
+
+    index, conditions, warm, options, n_trials, seed, storage = job
+    spec = SweepSpec(conditions=conditions, objective="margins", tuned=DEFAULT_TUNED, options=options)
+    settings = RunSettings(seed=seed + index, n_workers=1, storage=storage, progress=False)
+    name = f"optimum/{index:03d}"
+    warm_start = [] if warm is None else [(warm, "atlas-nearest")]
+    existing = optuna.get_all_study_summaries(settings.open_storage(), include_best_trial=False)
+    done = 0
+    for summary in existing:
+        if summary.study_name == name:
+            done = summary.n_trials
+    study = optimize(name, spec, settings, max(0, n_trials - done), warm_start=warm_start)
+    best = best_trial(study)
+    chosen = "best feasible"
+    if best is None:
+        complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+        best = max(complete, key=trial_reward)
+        chosen = "no safe set found (best reward)"
+    return trial_params(study, best), chosen, len(study.trials), len(feasible_trials(study))
+
+
+def _pool_map(fn: Any, jobs: Sequence[Any], n_workers: int) -> list[Any]:
+    if n_workers <= 1 or len(jobs) <= 1:
+        return [fn(job) for job in jobs]
+    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(fn, jobs))
+
+
+# --- summary ---------------------------------------------------------------------------------------
+
+COLUMNS = (
+    "method",
+    "n",
+    "success_rate",
+    "torque_margin_mean",
+    "torque_margin_worst",
+    "height_margin_mean",
+    "height_margin_worst",
+    "reward_mean",
+    "failures",
+)
+
+
+def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Success rate, mean and worst margins, mean reward and failure reasons (counts) of ``rows``;
+    means over every landing, failed ones included."""
+    torque = np.array([r["torque_margin"] for r in rows])
+    height = np.array([r["height_margin"] for r in rows])
+    reasons = Counter(r["failure_reason"] for r in rows if not r["success"])
+    return {
+        "method": method,
+        "n": len(rows),
+        "success_rate": float(np.mean([r["success"] for r in rows])),
+        "torque_margin_mean": float(torque.mean()),
+        "torque_margin_worst": float(torque.min()),
+        "height_margin_mean": float(height.mean()),
+        "height_margin_worst": float(height.min()),
+        "reward_mean": float(np.mean([r["reward"] for r in rows])),
+        "failures": ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none",
+    }
+
+
+def markdown_table(summary: Sequence[Mapping[str, Any]]) -> str:
+    head = (
+        "| method | landings | success | torque m. mean | torque m. worst | height m. mean "
+        "| height m. worst | reward mean | failures |"
+    )
+    lines = [head, "| " + " | ".join(["---"] * 9) + " |"]
+    for s in summary:
+        lines.append(
+            f"| {s['method']} | {s['n']} | {100 * s['success_rate']:.1f} % "
+            f"| {100 * s['torque_margin_mean']:.1f} % | {100 * s['torque_margin_worst']:.1f} % "
+            f"| {100 * s['height_margin_mean']:.1f} % | {100 * s['height_margin_worst']:.1f} % "
+            f"| {s['reward_mean']:.3f} | {s['failures']} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_margins(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
+    for ax, key, label in (
+        (axes[0], "torque_margin", "torque margin"),
+        (axes[1], "height_margin", "height margin"),
+    ):
+        for k, method in enumerate(methods):
+            mine = [r for r in rows if r["method"] == method]
+            vz = np.array([abs(r["vertical_velocity"]) for r in mine]) + 0.012 * (k - len(methods) / 2)
+            ok = np.array([r["success"] for r in mine])
+            y = np.array([r[key] for r in mine])
+            colour = f"C{k}"
+            ax.scatter(vz[ok], y[ok], s=18, color=colour, label=method)
+            ax.scatter(vz[~ok], y[~ok], s=30, color=colour, marker="x")
+        ax.set_xlabel("descent speed |v_z| at touchdown [m/s]")
+        ax.set_ylabel(f"{label} [-]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(title="method (x: failed)", fontsize=8)
+    fig.suptitle("held-out landings: margins against descent speed")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+# --- main ------------------------------------------------------------------------------------------
+
+
+def compare(args: Args) -> list[dict[str, Any]]:
+    """Run the comparison ``args`` describes; returns the summary rows (also written to ``args.out``)."""
+    heldout = load_condition_set(args.heldout)
+    policy = load_policy(args.policy) if args.policy is not None else None
+    if args.duration is not None:
+        options = SimulationOptions(duration_after_touchdown=args.duration)
+    elif policy is not None:
+        options = policy.sim_options
+    else:
+        options = SimulationOptions()
+    atlas = json.loads(Path(args.atlas).read_text()) if args.atlas is not None else None
+    chosen: dict[str, list[ComplianceParams | None]] = {"baseline": [BASELINE_PARAMS] * len(heldout)}
+    if policy is not None:
+        chosen["policy"] = [policy.params(c) for c in heldout]
+    if atlas is not None:
+        chosen["atlas-nearest"] = [atlas_nearest(atlas, c) for c in heldout]
+        chosen["atlas-interp"] = [atlas_interpolated(atlas, c) for c in heldout]
+    args.out.mkdir(parents=True, exist_ok=True)
+    notes: dict[int, str] = {}
+    optimum_time = 0.0
+    if args.optimum_trials > 0:
+        count = len(heldout) if args.optimum_max <= 0 else min(args.optimum_max, len(heldout))
+        storage = str(args.out / "optimum.log")
+        warm = chosen.get("atlas-nearest", [None] * len(heldout))
+        jobs = [
+            (i, heldout[i], warm[i], options, args.optimum_trials, args.optimum_seed, storage)
+            for i in range(count)
+        ]
+        start = time.perf_counter()
+        results = _pool_map(_optimum, jobs, args.n_workers)
+        optimum_time = time.perf_counter() - start
+        chosen["optimum"] = [r[0] for r in results]
+        notes = {i: f"{r[1]}, {r[3]} of {r[2]} trials feasible" for i, r in enumerate(results)}
+    jobs, keys = [], []
+    for method in METHODS:
+        for i, params in enumerate(chosen.get(method, [])):
+            if params is not None:
+                jobs.append((heldout[i], params, options))
+                keys.append((method, i, params))
+    start = time.perf_counter()
+    results = _pool_map(_land, jobs, args.n_workers)
+    landing_time = time.perf_counter() - start
+    rows = []
+    for (method, i, params), result in zip(keys, results, strict=True):
+        c = heldout[i]
+        rows.append(
+            {
+                "method": method,
+                "condition": i,
+                **{k: v for k, v in conditions_to_dict(c).items() if k != "foot_offsets"},
+                **result,
+                "note": notes.get(i, "") if method == "optimum" else "",
+                "params": params_to_dict(params),
+            }
+        )
+    summary = [summarise(m, [r for r in rows if r["method"] == m]) for m in METHODS if m in chosen]
+    missing = {m: sum(p is None for p in chosen[m]) for m in chosen if any(p is None for p in chosen[m])}
+    with (args.out / "summary.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(summary)
+    with (args.out / "landings.csv").open("w", newline="") as f:
+        names = [k for k in rows[0] if k != "params"]
+        writer = csv.DictWriter(f, fieldnames=names, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    document = {
+        "heldout": str(args.heldout),
+        "n_conditions": len(heldout),
+        "policy": None if args.policy is None else str(args.policy),
+        "atlas": None if args.atlas is None else str(args.atlas),
+        "optimum_trials": args.optimum_trials,
+        "options": dataclasses.asdict(options),
+        "no_set": missing,
+        "wall_s": {"optimum": round(optimum_time, 1), "landings": round(landing_time, 1)},
+        "summary": summary,
+        "landings": rows,
+    }
+    (args.out / "summary.json").write_text(json.dumps(document, indent=2) + "\n")
+    plot_margins(rows, args.out / "margins_vs_vz.png")
+    print(markdown_table(summary))
+    if missing:
+        print(f"no parameter set (not landed): {missing}")
+    print(
+        f"{len(heldout)} held-out conditions; optimum studies {optimum_time:.0f} s, landings "
+        f"{landing_time:.0f} s; wrote {args.out}/summary.csv, summary.json, landings.csv, margins_vs_vz.png"
+    )
+    return summary
+
+
+def main(argv: list[str] | None = None) -> None:
+    compare(parse(Args, argv, __doc__))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,356 @@
+"""Trained Stable-Baselines3 policies as parameter maps: descent conditions → compliance parameters.
+
+A policy trained on ``FLLWRLanding-v0`` (``python -m train.policy``) reads the normalised descent
+condition and answers with a normalised action, which the env's :class:`~fllwr_gym.ParameterSpace` turns
+into a full :class:`~fllwr_gym.ComplianceParams`. Both maps depend on the env's configuration (the
+observed ``condition_ranges``, the ``tuned`` fields and their base), which training writes as
+``config.json`` beside the model; :func:`load_policy` reads both and checks that the model's spaces are the
+env's, so that a user does::
+
+    from fllwr_gym import PAPER_CASES, simulate_landing
+    from fllwr_gym.policy import load_policy, policy_params
+
+    policy = load_policy("runs/policy/sac/model.zip")  # config.json beside it
+    params = policy_params(policy, PAPER_CASES["parabolic"])
+    result = simulate_landing(PAPER_CASES["parabolic"], params, options=policy.sim_options)
+
+Also here: the JSON form of the env arguments (:func:`env_kwargs_to_json`, :func:`env_kwargs_from_json`),
+the held-out condition sets (:func:`heldout_conditions`, :func:`save_condition_set`,
+:func:`load_condition_set`) and :class:`FixedConditions`, the wrapper that lands a fixed list of
+conditions in turn (what the training's ``EvalCallback`` evaluates on).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from fllwr_gym.envs.landing import FLLWRLandingEnv
+from fllwr_gym.io import conditions_from_dict, conditions_to_dict, params_from_dict, params_to_dict
+from fllwr_gym.objectives import RewardWeights
+from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.simulate import SimulationOptions
+
+__all__ = [
+    "ALGORITHMS",
+    "CONDITION_SET_FORMAT",
+    "CONFIG_NAME",
+    "POLICY_FORMAT",
+    "FixedConditions",
+    "LandingPolicy",
+    "PolicyLoadError",
+    "algorithm_class",
+    "check_spaces",
+    "env_kwargs_from_json",
+    "env_kwargs_to_json",
+    "heldout_conditions",
+    "load_condition_set",
+    "load_policy",
+    "make_env",
+    "policy_params",
+    "save_condition_set",
+]
+
+POLICY_FORMAT = "fllwr_gym.policy/1"
+"""Value of the ``format`` key of a policy's ``config.json``."""
+CONDITION_SET_FORMAT = "fllwr_gym.conditions/1"
+"""Value of the ``format`` key of a held-out condition set file."""
+CONFIG_NAME = "config.json"
+"""The configuration file training writes beside its models (and checkpoints' parent folder)."""
+ALGORITHMS: tuple[str, ...] = ("SAC", "PPO", "TD3")
+"""The Stable-Baselines3 algorithms ``train.policy`` trains (SAC is the default)."""
+
+_ENV_KEYS = ("tuned", "base_params", "param_ranges", "condition_ranges", "base_conditions")
+_ENV_KEYS += ("sim_options", "reward_weights")
+
+
+class PolicyLoadError(ValueError):
+    """A model file that cannot be read, or whose spaces do not fit the env it is used with."""
+
+
+def algorithm_class(name: str) -> type:
+    """The Stable-Baselines3 class of ``name`` (one of :data:`ALGORITHMS`, any case)."""
+    import stable_baselines3
+
+    key = str(name).upper()
+    if key not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
+    return getattr(stable_baselines3, key)
+
+
+# --- env arguments as JSON -------------------------------------------------------------------------
+
+
+def env_kwargs_to_json(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """``FLLWRLanding-v0`` arguments as plain JSON values, every one resolved (defaults filled in), so the
+    file does not depend on the defaults of the version that reads it."""
+    unknown = sorted(set(env_kwargs) - set(_ENV_KEYS))
+    if unknown:
+        raise ValueError(f"env_kwargs: unsupported keys {unknown}; supported: {list(_ENV_KEYS)}")
+    env = FLLWRLandingEnv(**env_kwargs)
+    space = env.parameter_space
+    return {
+        "tuned": list(space.names),
+        "base_params": params_to_dict(space.base),
+        "param_ranges": {name: list(bounds) for name, bounds in space._ranges_mapping(space.ranges).items()},
+        "condition_ranges": {name: [low, high] for name, (low, high, _) in env.condition_ranges.items()},
+        "base_conditions": conditions_to_dict(env.base_conditions),
+        "sim_options": dataclasses.asdict(env.sim_options),
+        "reward_weights": dataclasses.asdict(env.reward_weights),
+    }
+
+
+def env_kwargs_from_json(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The inverse of :func:`env_kwargs_to_json` (missing keys keep the env's defaults)."""
+    unknown = sorted(set(values) - set(_ENV_KEYS))
+    if unknown:
+        raise ValueError(f"env configuration: unknown keys {unknown}; known: {list(_ENV_KEYS)}")
+    out: dict[str, Any] = {}
+    if "tuned" in values:
+        out["tuned"] = tuple(values["tuned"])
+    if "base_params" in values:
+        out["base_params"] = params_from_dict(values["base_params"])
+    if values.get("param_ranges"):
+        out["param_ranges"] = {k: tuple(v) for k, v in values["param_ranges"].items()}
+    if "condition_ranges" in values:
+        out["condition_ranges"] = {k: tuple(v) for k, v in values["condition_ranges"].items()}
+    if "base_conditions" in values:
+        base = values["base_conditions"]
+        out["base_conditions"] = base if isinstance(base, str) else conditions_from_dict(base)
+    if "sim_options" in values:
+        out["sim_options"] = SimulationOptions(**values["sim_options"])
+    if "reward_weights" in values:
+        out["reward_weights"] = RewardWeights(**values["reward_weights"])
+    return out
+
+
+def make_env(env_kwargs: Mapping[str, Any] | None = None) -> FLLWRLandingEnv:
+    """A bare ``FLLWRLandingEnv`` (no wrappers) with ``env_kwargs``."""
+    return FLLWRLandingEnv(**dict(env_kwargs or {}))
+
+
+# --- held-out conditions ---------------------------------------------------------------------------
+
+
+def heldout_conditions(env_kwargs: Mapping[str, Any] | None, n: int, seed: int) -> list[DescentConditions]:
+    """``n`` conditions drawn from the env's distribution with ``numpy.random.default_rng(seed)``: the same
+    arguments give the same list. Training streams come from the envs' own ``reset(seed=...)`` generators,
+    so a seed not used for training gives conditions the policy has not landed."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"n must be an int >= 1, got {n!r}")
+    env = make_env(env_kwargs)
+    rng = np.random.default_rng(seed)
+    return [env.sample_conditions(rng) for _ in range(n)]
+
+
+def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions], **header: Any) -> Path:
+    """Write conditions as ``{"format": ..., **header, "conditions": [{field: value}, ...]}``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    document = {"format": CONDITION_SET_FORMAT, **header}
+    document["conditions"] = [conditions_to_dict(c) for c in conditions]
+    path.write_text(json.dumps(document, indent=2) + "\n")
+    return path
+
+
+def load_condition_set(path: str | Path) -> list[DescentConditions]:
+    """The conditions of a file written by :func:`save_condition_set` (or a bare JSON list of dicts)."""
+    document = json.loads(Path(path).read_text())
+    items = document["conditions"] if isinstance(document, Mapping) else document
+    if not isinstance(items, list) or not items:
+        raise ValueError(f"{path}: expected a non-empty list of conditions")
+    return [conditions_from_dict(c) for c in items]
+
+
+class FixedConditions(gym.Wrapper):
+    """Lands ``conditions`` in turn, one per ``reset`` (cycling), whatever ``reset``'s options say; adds
+    ``info["is_success"]`` (what ``EvalCallback`` counts) after each step. ``n`` consecutive episodes land
+    every condition once, from whichever position the cycle is at."""
+
+    def __init__(self, env: gym.Env, conditions: Sequence[DescentConditions]) -> None:
+        super().__init__(env)
+        if not conditions:
+            raise ValueError("FixedConditions needs at least one condition")
+        self.conditions = list(conditions)
+        self.position = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        conditions = self.conditions[self.position % len(self.conditions)]
+        self.position += 1
+        return self.env.reset(seed=seed, options={"conditions": conditions})
+
+    def step(self, action: Any) -> Any:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["is_success"] = bool(info.get("success", False))
+        return obs, reward, terminated, truncated, info
+
+
+class SuccessInfo(gym.Wrapper):
+    """Adds ``info["is_success"]`` (from the landing's ``success``) after each step."""
+
+    def step(self, action: Any) -> Any:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["is_success"] = bool(info.get("success", False))
+        return obs, reward, terminated, truncated, info
+
+
+# --- loading and using a policy --------------------------------------------------------------------
+
+
+def _describe(space: gym.Space) -> str:
+    if isinstance(space, gym.spaces.Box):
+        low, high = space.low, space.high
+        return (
+            f"Box(shape={space.shape}, low={low.min():g}..{low.max():g}, high={high.min():g}..{high.max():g})"
+        )
+    return repr(space)
+
+
+def check_spaces(model: Any, env: gym.Env, what: str = "model") -> None:
+    """``PolicyLoadError`` unless ``model``'s observation and action spaces are ``env``'s (same shape,
+    bounds and dtype kind): a policy trained on other observed conditions or another tuned subset would
+    silently read or write the wrong fields."""
+    for name in ("observation_space", "action_space"):
+        mine, theirs = getattr(model, name), getattr(env, name)
+        same = (
+            isinstance(mine, gym.spaces.Box)
+            and isinstance(theirs, gym.spaces.Box)
+            and mine.shape == theirs.shape
+            and np.array_equal(mine.low, theirs.low)
+            and np.array_equal(mine.high, theirs.high)
+        )
+        if not same:
+            extra = ""
+            if name == "observation_space" and hasattr(env, "observation_names"):
+                extra = f" (the env observes {list(env.observation_names)})"
+            if name == "action_space" and hasattr(env, "parameter_space"):
+                extra = f" (the env tunes {list(env.parameter_space.names)})"
+            raise PolicyLoadError(
+                f"{what} was trained with {name} {_describe(mine)}, but the env has {_describe(theirs)}"
+                f"{extra}; use the env configuration it was trained with (its {CONFIG_NAME})"
+            )
+
+
+def _archive_algorithm(path: Path) -> str:
+    """The algorithm an SB3 archive was saved by (from its ``data`` entry); ``PolicyLoadError`` if the
+    file is not an SB3 archive."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        module = data["policy_class"]["__module__"]  # e.g. stable_baselines3.sac.policies
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError, TypeError) as error:
+        raise PolicyLoadError(
+            f"{path} is not a readable Stable-Baselines3 model archive ({type(error).__name__}: {error})"
+        ) from error
+    name = str(module).split(".")[1].upper() if "." in str(module) else ""
+    if name not in ALGORITHMS:
+        raise PolicyLoadError(f"{path} holds a {module} policy; supported algorithms: {ALGORITHMS}")
+    return name
+
+
+def _find_config(path: Path) -> Path | None:
+    for folder in (path.parent, path.parent.parent):
+        if (folder / CONFIG_NAME).is_file():
+            return folder / CONFIG_NAME
+    return None
+
+
+@dataclass
+class LandingPolicy:
+    """A loaded policy and the env configuration it was trained with; :meth:`params` maps conditions to
+    compliance parameters (deterministic: the mean action)."""
+
+    model: Any
+    env_kwargs: dict[str, Any]
+    config: dict[str, Any]
+    path: Path | None = None
+
+    def __post_init__(self) -> None:
+        self.env = make_env(self.env_kwargs)
+        check_spaces(self.model, self.env, str(self.path) if self.path else "model")
+
+    @property
+    def sim_options(self) -> SimulationOptions:
+        """The simulation options the policy was trained with (pass them to ``simulate_landing``)."""
+        return self.env.sim_options
+
+    def observation(self, conditions: DescentConditions | str) -> NDArray[np.float32]:
+        if isinstance(conditions, str):
+            conditions = PAPER_CASES[conditions]
+        return self.env.conditions_to_observation(conditions)
+
+    def action(self, conditions: DescentConditions | str) -> NDArray[np.float32]:
+        action, _ = self.model.predict(self.observation(conditions), deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+    def params(self, conditions: DescentConditions | str) -> ComplianceParams:
+        return self.env.action_to_params(np.clip(self.action(conditions), -1.0, 1.0))
+
+
+def load_policy(
+    path: str | Path,
+    *,
+    env_kwargs: Mapping[str, Any] | None = None,
+    algorithm: str | None = None,
+    device: str = "cpu",
+) -> LandingPolicy:
+    """Load an SB3 model file and the env configuration it was trained with: ``env_kwargs`` if given,
+    else the ``config.json`` beside the file (or one folder up, for checkpoints). ``PolicyLoadError``
+    (a ``ValueError``) names the problem when the file is missing, not an SB3 archive, of an algorithm
+    other than the configuration's, or has other observation/action spaces than the env."""
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyLoadError(f"no model file at {path}")
+    config: dict[str, Any] = {}
+    config_path = _find_config(path)
+    if config_path is not None:
+        config = json.loads(config_path.read_text())
+        if config.get("format") != POLICY_FORMAT:
+            raise PolicyLoadError(f"{config_path} is not a {POLICY_FORMAT} configuration")
+    found = _archive_algorithm(path)
+    wanted = (algorithm or config.get("algorithm") or found).upper()
+    if wanted != found:
+        raise PolicyLoadError(f"{path} holds a {found} model, not {wanted}")
+    if env_kwargs is None:
+        env_kwargs = env_kwargs_from_json(config.get("env", {}))
+        if config_path is None:
+            raise PolicyLoadError(
+                f"no {CONFIG_NAME} beside {path}: pass env_kwargs= (the env it was trained with)"
+            )
+    try:
+        model = algorithm_class(found).load(path, device=device)
+    except Exception as error:  # SB3 raises many kinds on a damaged archive
+        raise PolicyLoadError(
+            f"{path} could not be loaded as a {found} model ({type(error).__name__}: {error})"
+        ) from error
+    return LandingPolicy(model=model, env_kwargs=dict(env_kwargs), config=config, path=path)
+
+
+def policy_params(
+    model: LandingPolicy | str | Path | Any,
+    conditions: DescentConditions | str | Sequence[DescentConditions],
+    *,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> ComplianceParams | list[ComplianceParams]:
+    """The compliance parameters a policy chooses for ``conditions`` (one ``DescentConditions``, a
+    ``PAPER_CASES`` name, or a sequence of them → a list), ready for ``simulate_landing``. ``model``: a
+    :class:`LandingPolicy`, a model file path (:func:`load_policy`), or an SB3 model in memory together
+    with the ``env_kwargs`` it was trained with (default: the env's defaults), its spaces checked."""
+    if isinstance(model, str | Path):
+        policy = load_policy(model, env_kwargs=env_kwargs)
+    elif isinstance(model, LandingPolicy):
+        policy = model
+    else:
+        policy = LandingPolicy(model=model, env_kwargs=dict(env_kwargs or {}), config={})
+    if isinstance(conditions, DescentConditions | str):
+        return policy.params(conditions)
+    return [policy.params(c) for c in conditions]

@@ -1,0 +1,191 @@
+"""SB3 policies (train.policy, fllwr_gym.policy, evaluate.compare_methods): smoke train → save → reload →
+evaluate, resume, bit-identical retraining from a seed, and clear errors for bad model files."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evaluate import compare_methods
+from fllwr_gym.io import params_to_dict
+from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
+from fllwr_gym.policy import (
+    FixedConditions,
+    PolicyLoadError,
+    env_kwargs_from_json,
+    heldout_conditions,
+    load_condition_set,
+    load_policy,
+    make_env,
+    policy_params,
+)
+from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import build_parser
+from train import policy as train_policy
+
+# Short landings (0.3 s after touchdown) over a narrow distribution keep each landing ~20-40 ms.
+RANGES = ("vertical_velocity=-2.6:-1.6", "horizontal_velocity=0:0.4", "payload=80:140")
+
+
+def tiny_args(out: Path, **changes) -> train_policy.Args:
+    args = train_policy.Args(
+        total_timesteps=120,
+        seed=3,
+        n_envs=1,
+        vec_env="dummy",
+        ranges=RANGES,
+        duration=0.3,
+        n_heldout=4,
+        eval_freq=60,
+        checkpoint_freq=60,
+        learning_starts=40,
+        batch_size=32,
+        net_arch=(32, 32),
+        progress=False,
+        out=out,
+    )
+    return dataclasses.replace(args, **changes)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sac")
+    train_policy.train(tiny_args(out, total_timesteps=200))
+    return out
+
+
+def test_help_documents_every_flag():
+    text = build_parser(train_policy.Args).format_help()
+    for f in dataclasses.fields(train_policy.Args):
+        assert "--" + f.name.replace("_", "-") in text
+    assert "SAC" in text and "PPO" in text and "TD3" in text
+
+
+def test_smoke_train_save_reload_evaluate(trained, tmp_path):
+    config = json.loads((trained / "config.json").read_text())
+    assert config["algorithm"] == "SAC" and config["runs"][-1]["to_timesteps"] == 200
+    assert config["env"]["condition_ranges"]["payload"] == [80.0, 140.0]
+    assert config["observation_names"] == ["vertical_velocity", "horizontal_velocity", "payload"]
+    for name in ("model.zip", "best_model.zip", "heldout.json", "eval/evaluations.npz"):
+        assert (trained / name).is_file(), name
+    assert sorted(p.name for p in (trained / "checkpoints").glob("ckpt_*_steps.zip")) == [
+        "ckpt_120_steps.zip",
+        "ckpt_180_steps.zip",
+        "ckpt_60_steps.zip",
+    ]
+    evaluations = np.load(trained / "eval" / "evaluations.npz")
+    assert evaluations["results"].shape == (3, 4)  # 3 evaluations × every held-out condition once
+
+    policy = load_policy(trained / "model.zip")
+    heldout = load_condition_set(trained / "heldout.json")
+    params = policy_params(policy, heldout)
+    assert len(params) == 4 and all(isinstance(p, ComplianceParams) for p in params)
+    assert params[0] != BASELINE_PARAMS  # trained away from the zero action
+    # the same as the env would simulate for the policy's action
+    env = make_env(env_kwargs_from_json(config["env"]))
+    obs = env.conditions_to_observation(heldout[0])
+    action, _ = policy.model.predict(obs, deterministic=True)
+    assert params[0] == env.action_to_params(np.clip(action, -1, 1))
+    result = simulate_landing(heldout[0], params[0], options=policy.sim_options)
+    assert np.isfinite(result.metrics["torque_margin"])
+
+    atlas = {  # one safe cell holding the baseline: both atlas methods must land exactly as the baseline
+        "grid": {"vertical": [-2.1], "horizontal": [0.0], "payload": [140.0]},
+        "tuned": list(env.parameter_space.names),
+        "cells": [
+            {"vertical_velocity": -2.1, "horizontal_velocity": 0.0, "payload": 140.0,
+             "params": params_to_dict(BASELINE_PARAMS)}
+        ],
+    }  # fmt: skip
+    (tmp_path / "atlas.json").write_text(json.dumps(atlas))
+    cmp = compare_methods.Args(
+        heldout=trained / "heldout.json",
+        policy=trained / "model.zip",
+        atlas=tmp_path / "atlas.json",
+        optimum_trials=3,
+        optimum_max=1,
+        n_workers=1,
+        out=tmp_path / "cmp",
+    )
+    summary = {s["method"]: s for s in compare_methods.compare(cmp)}
+    assert set(summary) == set(compare_methods.METHODS)
+    assert summary["optimum"]["n"] == 1 and summary["baseline"]["n"] == 4
+    for method in ("atlas-nearest", "atlas-interp"):
+        same = {k: v for k, v in summary[method].items() if k != "method"}
+        assert same == {k: v for k, v in summary["baseline"].items() if k != "method"}
+    document = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    policy_rows = [r for r in document["landings"] if r["method"] == "policy"]
+    assert [r["params"] for r in policy_rows] == [params_to_dict(p) for p in params]
+    with (tmp_path / "cmp" / "summary.csv").open() as f:
+        assert [r["method"] for r in csv.DictReader(f)] == list(compare_methods.METHODS)
+    assert (tmp_path / "cmp" / "margins_vs_vz.png").stat().st_size > 10_000
+
+
+def test_resume_continues_from_a_checkpoint(trained, tmp_path):
+    args = tiny_args(
+        tmp_path / "resumed",
+        total_timesteps=240,
+        resume=trained / "checkpoints" / "ckpt_180_steps.zip",
+        eval_freq=0,
+    )
+    train_policy.train(args)
+    config = json.loads((tmp_path / "resumed" / "config.json").read_text())
+    assert config["runs"][-1]["from_timesteps"] == 180 and config["runs"][-1]["to_timesteps"] == 240
+    assert config["env"] == json.loads((trained / "config.json").read_text())["env"]
+    assert load_policy(tmp_path / "resumed" / "model.zip").model.num_timesteps == 240
+
+
+def test_same_seed_same_policy(tmp_path):
+    def run(name: str, seed: int) -> list[dict[str, float]]:
+        out = tmp_path / name
+        train_policy.train(
+            tiny_args(out, seed=seed, total_timesteps=64, eval_freq=0, checkpoint_freq=0, learning_starts=24)
+        )
+        policy = load_policy(out / "model.zip")
+        return [params_to_dict(p) for p in policy_params(policy, load_condition_set(out / "heldout.json"))]
+
+    first, again, other = run("a", 5), run("b", 5), run("c", 6)
+    assert first == again  # bit-identical floats
+    assert first != other
+
+
+def test_heldout_set_is_seeded_and_fixed_conditions_cycle():
+    kwargs = {"condition_ranges": train_policy.parse_ranges(RANGES)}
+    a, b = heldout_conditions(kwargs, 5, 7), heldout_conditions(kwargs, 5, 7)
+    assert a == b and heldout_conditions(kwargs, 5, 8) != a
+    env = FixedConditions(make_env(kwargs), a[:3])
+    seen = [env.reset()[1]["condition_vertical_velocity"] for _ in range(4)]
+    assert seen == [c.vertical_velocity for c in (a[0], a[1], a[2], a[0])]
+    with pytest.raises(ValueError, match="FIELD=LOW:HIGH"):
+        train_policy.parse_ranges(("payload=80-140",))
+
+
+def test_corrupt_and_mismatched_model_files(trained, tmp_path):
+    model = trained / "model.zip"
+    bad = tmp_path / "corrupt" / "model.zip"
+    bad.parent.mkdir()
+    (bad.parent / "config.json").write_text((trained / "config.json").read_text())
+    bad.write_bytes(b"not a zip archive at all")
+    with pytest.raises(PolicyLoadError, match="not a readable Stable-Baselines3 model archive"):
+        load_policy(bad)
+    bad.write_bytes(model.read_bytes()[: model.stat().st_size // 2])  # truncated
+    with pytest.raises(PolicyLoadError, match="not a readable Stable-Baselines3 model archive"):
+        load_policy(bad)
+    with pytest.raises(PolicyLoadError, match="no model file"):
+        load_policy(tmp_path / "missing.zip")
+    with pytest.raises(PolicyLoadError, match="holds a SAC model, not PPO"):
+        load_policy(model, algorithm="PPO")
+    # other observed conditions (the env's default 9) and another tuned subset
+    with pytest.raises(PolicyLoadError, match=r"observation_space .*shape=\(3,\).*shape=\(9,\)"):
+        load_policy(model, env_kwargs={})
+    ranges = train_policy.parse_ranges(RANGES)
+    with pytest.raises(PolicyLoadError, match=r"action_space .*the env tunes \['k0', 'b2'\]"):
+        load_policy(model, env_kwargs={"condition_ranges": ranges, "tuned": ("k0", "b2")})
+    loaded = load_policy(model).model  # an SB3 model in memory with the wrong env
+    with pytest.raises(PolicyLoadError, match="observation_space"):
+        policy_params(loaded, "vertical")
