@@ -13,7 +13,7 @@ import pytest
 
 from evaluate import compare_methods
 from fllwr_gym.io import params_to_dict
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
+from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.policy import (
     FixedConditions,
     PolicyLoadError,
@@ -189,3 +189,28 @@ def test_corrupt_and_mismatched_model_files(trained, tmp_path):
     loaded = load_policy(model).model  # an SB3 model in memory with the wrong env
     with pytest.raises(PolicyLoadError, match="observation_space"):
         policy_params(loaded, "vertical")
+
+
+def test_atlas_interpolation_between_safe_cells():
+    low = dataclasses.replace(BASELINE_PARAMS, k0=100.0, compression=-0.1)
+    high = dataclasses.replace(BASELINE_PARAMS, k0=400.0, compression=-0.3)
+    cell = {"horizontal_velocity": 0.0, "payload": 140.0}
+    atlas = {
+        "grid": {"vertical": [-1.0, -2.0, -3.0], "horizontal": [0.0], "payload": [140.0]},
+        "tuned": ["k0", "compression"],
+        "cells": [
+            {**cell, "vertical_velocity": -1.0, "params": params_to_dict(low)},
+            {**cell, "vertical_velocity": -2.0, "params": None},  # no safe set: not interpolated from
+            {**cell, "vertical_velocity": -3.0, "params": params_to_dict(high)},
+        ],
+    }
+    conditions = dataclasses.replace(PAPER_CASES["vertical"], vertical_velocity=-1.5, payload=140.0)
+    mid = compare_methods.atlas_interpolated(atlas, conditions)  # box [-2, -1]: only -1 is safe
+    assert mid == low
+    atlas["cells"][1]["params"] = params_to_dict(high)
+    mid = compare_methods.atlas_interpolated(atlas, conditions)  # halfway between -1 (low) and -2 (high)
+    assert mid.k0 == pytest.approx(200.0, rel=1e-12)  # log-scaled: geometric mean
+    assert mid.compression == pytest.approx(-0.2, rel=1e-12)  # linear: arithmetic mean
+    assert compare_methods.atlas_nearest(atlas, conditions) in (low, high)
+    far = dataclasses.replace(conditions, vertical_velocity=-0.5)  # outside the grid: the end cell
+    assert compare_methods.atlas_interpolated(atlas, far) == low
