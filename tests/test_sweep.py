@@ -163,7 +163,9 @@ def test_recovery_fails_only_dead_workers_trials_and_retries_each_once(tmp_path)
 
 
 def running_worker(storage: str, study: str, min_complete: int, extra: list[str]) -> subprocess.Popen:
-    """A ``python -m train.sweep`` worker process, once it has completed ``min_complete`` trials."""
+    """A ``python -m train.sweep`` worker process, caught inside a trial once it has completed
+    ``min_complete`` trials, in a trial that has recorded its worker (a trial takes ~0.1 s, most of it
+    inside the trial: the probe polls fast)."""
     command = [
         sys.executable,
         "-m",
@@ -178,15 +180,20 @@ def running_worker(storage: str, study: str, min_complete: int, extra: list[str]
     process = subprocess.Popen(
         [*command, *FAST, *extra], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
+    probe = open_storage(storage, **heartbeat(extra))
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
-        time.sleep(0.05)
         try:
-            s = optuna.load_study(study_name=study, storage=open_storage(storage, **heartbeat(extra)))
+            s = optuna.load_study(study_name=study, storage=probe)
         except KeyError:
+            time.sleep(0.05)
             continue
-        if len(s.get_trials(states=(TrialState.COMPLETE,))) >= min_complete:
+        trials = s.get_trials(deepcopy=False)
+        complete = sum(t.state == TrialState.COMPLETE for t in trials)
+        owned = any(t.state == TrialState.RUNNING and WORKER_ATTR in t.user_attrs for t in trials)
+        if complete >= min_complete and owned:  # inside a trial that says whose it is
             return process
+        time.sleep(0.005)
     process.kill()
     raise AssertionError("the worker completed no trials in 60 s")
 
