@@ -179,3 +179,29 @@ def test_bad_impedance_specs_are_refused(tmp_path):
         "gravity": 1.0e-3,
         "ground_stiffness": 1.0e4,
     }
+
+
+def test_robustness_with_a_varied_parameter_is_fig3(tmp_path):
+    """``atlas_robustness --vary k_fy`` (001 Fig. 3): Case A lands softly at −1.6 m/s with k_fy = 8 N/m
+    and not with 1000 N/m (a stiffer virtual spring absorbs less); each row is its env landing."""
+    from train import atlas_robustness
+
+    out = tmp_path / "rob"
+    atlas_robustness.main(
+        ["--system", "impedance-leg", "--case", "A", "--vary", "k_fy", "--values", "8", "1000",
+         "--vz", "-1.6", "-0.4", "--out", str(out)]
+    )  # fmt: skip
+    document = json.loads((out / "robustness.json").read_text())
+    soft = {entry["label"]: entry["soft"] for entry in document["summary"]}
+    assert soft == {"k_fy = 8": [[-1.6, -0.4]], "k_fy = 1000": [[-0.4, -0.4]]}
+    for label, rows in document["rows"].items():
+        params = dataclasses.replace(CASE_A, k_fy=float(label.split("= ")[1]))
+        for row in rows:
+            conditions = dataclasses.replace(PAPER_CONDITIONS, velocity=row["velocity"])
+            _, info = env_landing(conditions, params, EnvOptions())
+            assert row["safe"] == info["success"] and row["bounce_height"] == info["bounce_height"]
+    assert (out / "robustness.png").stat().st_size > 10_000
+    with pytest.raises(ValueError, match="together"):
+        atlas_robustness.main(
+            ["--system", "impedance-leg", "--case", "A", "--vary", "k_fy", "--out", str(out)]
+        )

@@ -9,6 +9,16 @@ at every (vz, vx, payload) of the grid, with the other conditions from --preset;
 landing constraint <= 0 (fllwr_gym.objectives). Prints the safe vertical-velocity intervals per (vx,
 payload) and writes OUT/robustness.json and OUT/robustness.png (per payload: vz × vx, colour the smaller
 margin where safe, × where not).
+
+--system impedance-leg / impedance-tripod lands a set of seed 001's lander through its env instead: --params
+is a file of an impedance sweep (best.json, pareto.json, an atlas's sets; conditions and options from it)
+or --case A / B (001 Table 2 on Sec. 5's conditions), --vz the release velocities (default -2.0 ... -0.1
+in 0.05 m/s steps); "safe" is both joint torques and the bounce within the criteria, "soft" the bounce
+alone. --vary NAME --values V... lands the set with NAME replaced by each value: with --vary k_fy that is
+001 Fig. 3 (the range of descent velocities against k_fy), written as OUT/robustness.png:
+
+    python -m train.atlas_robustness --system impedance-leg --case A --vary k_fy \\
+        --values 1 8 30 100 300 1000 --out runs/impedance_fig3
 """
 
 from __future__ import annotations
@@ -18,7 +28,7 @@ import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -27,19 +37,31 @@ from fllwr_gym.params import PAPER_CASES
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas import robustness, safe_intervals
 from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.systems import EnvOptions, get_system, load_env_sets
+
+IMPEDANCE_VZ = tuple(round(-2.0 + 0.05 * i, 2) for i in range(39))
+"""Default release velocities of an impedance robustness run: −2.0 … −0.1 m/s, the env's range."""
 
 
 @dataclass(frozen=True)
 class Args:
+    system: Literal["fllwr", "impedance-leg", "impedance-tripod"] = field(
+        "fllwr", "what lands: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env"
+    )
     params: Path = field(Path("runs/sweeps/parabolic/best.json"), "parameter-set JSON file to test")  # noqa: RUF009 (an immutable Path)
     index: int = field(0, "which set of a multi-set file (pareto.json)")
     preset: Literal["parabolic", "vertical"] = field("vertical", "conditions other than vz, vx, payload")
+    case: Literal["", "A", "B"] = field("", "impedance: land 001 Table 2's Case A or B instead of --params")
     vz: tuple[float, ...] = field(
-        (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2), "vertical velocities at touchdown [m/s]"
+        (),
+        "vertical velocities [m/s]: at touchdown (fllwr, default -0.8 -1.2 -1.6 -2.0 -2.4 -2.8 -3.2) or "
+        "at release (impedance, default -2.0 ... -0.1 in 0.05 steps)",
     )
     vx: tuple[float, ...] = field((0.0, 0.4, 0.8), "horizontal velocities [m/s]")
     payload: tuple[float, ...] = field((140.0,), "payloads [kg]")
-    duration: float = field(3.0, "simulated seconds after touchdown at most")
+    vary: str = field("", "impedance: a parameter (e.g. k_fy) replaced by each of --values, one row each")
+    values: tuple[float, ...] = field((), "impedance: the values of --vary (001 Fig. 3: k_fy)")
+    duration: float = field(3.0, "fllwr: simulated seconds after touchdown at most")
     n_workers: int = field(1, "landings in parallel processes")
     out: Path = field(Path("runs/robustness"), "output folder")  # noqa: RUF009 (an immutable Path)
 
@@ -78,8 +100,97 @@ def plot(rows: list[dict], args: Args, path: Path) -> Path:
     return path
 
 
+def impedance_set(args: Args) -> tuple[Any, Any, EnvOptions]:
+    """(params, base conditions, env options) of an impedance run: --case, or the file's."""
+    system = get_system(args.system)
+    if args.case:
+        from fllwr_gym.impedance_leg.params import CASE_A, CASE_B
+
+        return (CASE_A if args.case == "A" else CASE_B), system.default_conditions(), EnvOptions()
+    document = load_env_sets(args.params)
+    if not -len(document.params) <= args.index < len(document.params):
+        raise IndexError(f"{args.params} holds {len(document.params)} parameter sets, asked for {args.index}")
+    return document.params[args.index], document.conditions, document.options
+
+
+def plot_rows(table: dict[str, list[dict]], title: str, path: Path) -> Path:
+    """One row per set (label → rows over release velocity): safe (o), soft only, torques over (o,
+    orange), neither (×), with the safe intervals as bars (001 Fig. 3 with --vary k_fy)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, ax = plt.subplots(figsize=(9.0, 0.5 * len(table) + 2.0))
+    for n, rows in enumerate(table.values()):
+        v = [r["velocity"] for r in rows]
+        for lo, hi in safe_intervals(v, [r["safe"] for r in rows]):
+            ax.plot([lo, hi], [n, n], "-", color="tab:green", linewidth=7, alpha=0.35, solid_capstyle="round")
+        for group, style in (
+            ([r for r in rows if r["safe"]], dict(marker="o", color="tab:green", linestyle="")),
+            (
+                [r for r in rows if not r["safe"] and r["bounce_margin"] >= 0],
+                dict(marker="o", color="tab:orange", linestyle="", markersize=4),
+            ),
+            ([r for r in rows if r["bounce_margin"] < 0], dict(marker="x", color="tab:red", linestyle="")),
+        ):
+            ax.plot([r["velocity"] for r in group], [n] * len(group), **style)
+    ax.plot([], [], "o", color="tab:green", label="safe: τ1, τ2 and bounce within the limits")
+    ax.plot([], [], "o", color="tab:orange", markersize=4, label="soft (bounce within), torque over")
+    ax.plot([], [], "x", color="tab:red", label="bounces over the limit or fails")
+    ax.set_yticks(range(len(table)), list(table), fontsize=8)
+    ax.set_xlabel("release velocity ẏ_b0 [m/s]")
+    ax.set_title(title, fontsize=9)
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def impedance_main(args: Args) -> None:
+    system = get_system(args.system)
+    params, base, options = impedance_set(args)
+    if bool(args.vary) != bool(args.values):
+        raise ValueError("--vary and --values go together")
+    velocities = args.vz or IMPEDANCE_VZ
+    conditions = [system.with_axes(base, {"velocity": v}) for v in velocities]
+    sets = {"": params}
+    if args.vary:
+        sets = {f"{args.vary} = {v:g}": dataclasses.replace(params, **{args.vary: v}) for v in args.values}
+    table, summary = {}, []
+    for label, p in sets.items():
+        rows = robustness(p, conditions, options, args.n_workers, system=args.system)
+        table[label or "the set"] = rows
+        safe = safe_intervals([r["velocity"] for r in rows], [r["safe"] for r in rows])
+        soft = safe_intervals([r["velocity"] for r in rows], [r["bounce_margin"] >= 0 for r in rows])
+        summary.append({"label": label, "params": dataclasses.asdict(p), "safe": safe, "soft": soft})
+        print(
+            f"{label or 'the set'}: safe velocity intervals {safe or 'none'}; "
+            f"soft (bounce only) {soft or 'none'}"
+        )
+    args.out.mkdir(parents=True, exist_ok=True)
+    source = f"Case {args.case}" if args.case else f"{args.params} [{args.index}]"
+    document = {"system": args.system, "params_source": source, "vary": args.vary, "summary": summary,
+                "rows": {k: v for k, v in table.items()}}  # fmt: skip
+    (args.out / "robustness.json").write_text(json.dumps(document, indent=2) + "\n")
+    c = options.criteria
+    title = (
+        f"{source} on {system.env_id}: release velocities landed within τ1, τ2 < {c.torque_limit:g} N·m and "
+        f"bounce < {c.bounce_limit:g} m" + (f", {args.vary} varied (cf. 001 Fig. 3)" if args.vary else "")
+    )
+    print(f"wrote {args.out / 'robustness.json'} and {plot_rows(table, title, args.out / 'robustness.png')}")
+
+
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
+    if args.system != "fllwr":
+        impedance_main(args)
+        return
+    if args.vary or args.values or args.case:
+        raise ValueError("--vary, --values and --case are for the impedance systems")
+    args = dataclasses.replace(args, vz=args.vz or (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2))
     params = load_params(args.params, args.index)
     base = PAPER_CASES[args.preset]
     conditions = [
