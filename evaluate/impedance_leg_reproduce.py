@@ -8,11 +8,20 @@ Prints the paper's numbers next to ours and writes, into ``--out``:
   that land softly, and of those that also meet the torque limit, against descent velocity (Fig. 2);
 * ``fig3_velocity_range_vs_kfy.png``: which descent velocities land softly as k_fy varies, the other
   parameters at Case A (Fig. 3);
+* ``fig2_atlas_parameters.png`` and ``atlas.json``: the Optuna atlas of the tuning tools on
+  ``ImpedanceLegLanding-v0`` (:mod:`fllwr_gym.tuning.atlas`, as ``python -m train.atlas --system
+  impedance-leg``): per release velocity of ``--atlas-velocities``, ``--atlas-trials`` TPE trials over all
+  six parameters (m_f included) with Sec. 4's criteria as constraints, and the best set found (Fig. 2 as
+  the paper defines it: both torques and the bounce under their limits); its studies are kept in
+  ``atlas_journal.log`` (a rerun tops them up), the sampler is seeded;
 * ``summary.json``: every number printed.
 
-The simulation is deterministic; nothing is random, so there is no seed to set. The defaults (about 600
-landings) take about 70 s on one core; each landing costs 0.05-0.5 s, so ``--grid-levels 3`` (405 grid
-landings instead of 80) or a longer ``--kfy`` list scale from there, and ``--workers`` divides the time.
+The simulation is deterministic and the sweeps sample nothing; only the atlas samples (TPE, seed 0, so
+a fresh run repeats it; with ``--workers`` > 1 its trials interleave and may differ). The defaults
+(about 600 sweep landings and 320 atlas trials) took 216 s on a shared 2-core machine; each landing
+costs 0.05-0.5 s, so ``--grid-levels 3`` (405 grid landings instead of 80), a longer ``--kfy`` list or
+more ``--atlas-trials`` scale from there (``--atlas-trials 0`` skips the atlas), and ``--workers``
+divides the time.
 
     python evaluate/impedance_leg_reproduce.py --out runs/impedance_leg
 """
@@ -89,6 +98,16 @@ def _args() -> argparse.Namespace:
     parser.add_argument("--torque-limit", type=float, default=100.0, help="Sec. 4 torque limit [N·m]")
     parser.add_argument("--bounce-limit", type=float, default=0.8, help="Sec. 4 bounce limit [m]")
     parser.add_argument("--workers", type=int, default=1, help="processes for the sweeps")
+    parser.add_argument(
+        "--atlas-velocities",
+        type=float,
+        nargs="+",
+        default=[-0.1, -0.15, -0.2, -0.25, -0.3, -0.4, -0.8, -1.2],
+        help="release velocities of the Optuna atlas (Fig. 2 with both criteria) [m/s]",
+    )
+    parser.add_argument(
+        "--atlas-trials", type=int, default=40, help="Optuna trials per atlas velocity (0: no atlas)"
+    )
     args = parser.parse_args()
     if args.velocity_step <= 0 or args.velocity_min >= args.velocity_max or args.velocity_max >= 0:
         parser.error("need velocity_min < velocity_max < 0 and velocity_step > 0")
@@ -307,14 +326,50 @@ def main() -> None:
     ]
     _plot_fig2(grid, criteria, args.out / "fig2_params_vs_velocity.png")
 
+    if args.atlas_trials > 0:
+        summary["atlas"] = _atlas(args, criteria)
+
     elapsed = time.perf_counter() - started
     summary["elapsed_s"] = elapsed
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
     print(
-        f"\nwrote cases.png, fig2_params_vs_velocity.png, fig3_velocity_range_vs_kfy.png, summary.json "
+        f"\nwrote cases.png, fig2_params_vs_velocity.png, fig3_velocity_range_vs_kfy.png, "
+        f"{'fig2_atlas_parameters.png, atlas.json, ' if args.atlas_trials > 0 else ''}summary.json "
         f"into {args.out}"
     )
     print(f"elapsed {elapsed:.0f} s")
+
+
+def _atlas(args: argparse.Namespace, criteria: Criteria) -> list[dict]:
+    """The tuning tools' atlas on ImpedanceLegLanding-v0 (one TPE study per velocity, through the env)."""
+    from fllwr_gym.tuning.atlas import ImpedanceGrid, atlas_document, plot_parameters, run_atlas
+    from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
+    from fllwr_gym.tuning.systems import EnvOptions
+
+    grid = ImpedanceGrid(velocity=tuple(args.atlas_velocities))
+    template = SweepSpec(system="impedance-leg", options=EnvOptions(criteria=criteria))
+    storage = str(args.out / "atlas_journal.log")
+    settings = RunSettings(storage=storage, n_workers=args.workers, progress=False)
+    studies = run_atlas("atlas", grid, template, settings, args.atlas_trials, log=lambda _: None)
+    atlas = atlas_document("atlas", grid, studies, template, storage)
+    (args.out / "atlas.json").write_text(json.dumps(atlas, indent=2, default=_json_default) + "\n")
+    plot_parameters(atlas, args.out / "fig2_atlas_parameters.png")
+    print(
+        f"\nOptuna atlas on ImpedanceLegLanding-v0 ({args.atlas_trials} trials per velocity, all six "
+        f"parameters, τ1, τ2 < {criteria.torque_limit:g} N·m and bounce < {criteria.bounce_limit:g} m):"
+    )
+    for cell in atlas["cells"]:
+        if cell["params"] is None:
+            print(f"  {cell['velocity']:+.2f} m/s: no safe set found in {cell['n_trials']} trials")
+            continue
+        p, m = cell["params"], cell["metrics"]
+        print(
+            f"  {cell['velocity']:+.2f} m/s: {cell['n_feasible']}/{cell['n_trials']} feasible; best m_f "
+            f"{p['m_fx']:.1f}/{p['m_fy']:.1f} kg, b_f {p['b_fx']:.1f}/{p['b_fy']:.1f} N·s/m, k_f "
+            f"{p['k_fx']:.1f}/{p['k_fy']:.1f} N/m: τ1/τ2 {m['peak_torque_hip']:.1f}/"
+            f"{m['peak_torque_knee']:.1f} N·m, bounce {1e3 * m['bounce_height']:.1f} mm"
+        )
+    return atlas["cells"]
 
 
 def _json_default(value: object) -> object:

@@ -177,8 +177,10 @@ def impedance_main(args: Args) -> None:
     (args.out / "robustness.json").write_text(json.dumps(document, indent=2) + "\n")
     c = options.criteria
     title = (
-        f"{source} on {system.env_id}: release velocities landed within τ1, τ2 < {c.torque_limit:g} N·m and "
-        f"bounce < {c.bounce_limit:g} m" + (f", {args.vary} varied (cf. 001 Fig. 3)" if args.vary else "")
+        f"{source} on {system.env_id}"
+        + (f", {args.vary} varied (cf. 001 Fig. 3)" if args.vary else "")
+        + f"\nrelease velocities landed within τ1, τ2 < {c.torque_limit:g} N·m and "
+        f"bounce < {c.bounce_limit:g} m"
     )
     print(f"wrote {args.out / 'robustness.json'} and {plot_rows(table, title, args.out / 'robustness.png')}")
 

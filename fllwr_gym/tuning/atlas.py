@@ -478,7 +478,7 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
             )
             unsafe = [-c[first] for c in cells if c["params"] is None]
             if unsafe:
-                ax.plot(unsafe, [low] * len(unsafe), "x", color=line.get_color(), markersize=9)
+                ax.plot(unsafe, [low] * len(unsafe), "x", color=line.get_color(), markersize=9, clip_on=False)
         ax.set_ylim(low, high)
         if log:
             ax.set_yscale("log")
@@ -487,8 +487,11 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="lower right", fontsize=9)
+    if len(panels) % cols:  # a free panel at the bottom right takes the legend
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        figure.legend(handles, labels, loc="lower right", fontsize=9)
+    else:
+        axes.flat[0].legend(fontsize=8)
     title = "best safe set per descent condition (× : no safe set found)"
     if system.name != "fllwr":
         criteria = atlas["options"]["criteria"]
