@@ -1,12 +1,16 @@
 # Two commands for a fresh machine (see README.md):
-#   make demo   set up .venv and run the main job (for now: the paper reproduction)
+#   make demo   set up .venv and run the main job: an Optuna sweep of the paper's parabolic landing on the
+#               embedded journal storage (runs/sweeps/), printing the best parameters against the baseline
 #   make test   set up .venv and run lint + the test suite (what CI runs)
+# and: make reproduce (the paper's two baseline landings, table + figures in runs/reproduce/)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 export MPLBACKEND := Agg
 
-.PHONY: setup demo test
+DEMO_TRIALS ?= 200
+
+.PHONY: setup demo reproduce test
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +22,9 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 demo: setup
+	$(PY) -m train.sweep --preset parabolic --n-trials $(DEMO_TRIALS)
+
+reproduce: setup
 	$(PY) -m evaluate.reproduce_paper --out runs/reproduce
 
 test: setup

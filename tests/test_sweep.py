@@ -23,6 +23,7 @@ from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
 from fllwr_gym.tuning import atlas as atlas_mod
+from fllwr_gym.tuning import sweep as sweep_mod
 from fllwr_gym.tuning.cli import build_parser
 from fllwr_gym.tuning.storage import (
     RECOVERED_ATTR,
@@ -324,3 +325,44 @@ def test_every_flag_is_documented(module):
     flags = [a for a in parser._actions if a.option_strings and a.dest != "help"]
     assert len(flags) == len(dataclasses.fields(module.Args))
     assert all(a.help and len(a.help) > 20 for a in flags)
+
+
+MARGINS = ("torque_margin", "height_margin")
+
+
+def test_best_set_improves_on_the_base_where_the_front_allows():
+    """Of a Pareto set, the pick keeps every margin the base had; only without such a member does it
+    fall back to the largest weakest margin."""
+    study = open_study("best", SPEC, optuna.storages.InMemoryStorage())
+    space = SPEC.space()
+    base_values = space.values(BASELINE_PARAMS)
+    distributions = {
+        name: optuna.distributions.FloatDistribution(*space.bounds(name)[:2], log=space.bounds(name)[2])
+        for name in base_values
+    }
+
+    def add(study: optuna.Study, torque: float, height: float, source: str | None = None) -> None:
+        attrs = {"torque_margin": torque, "height_margin": height, "reward": 0.0}
+        if source:
+            attrs["source"] = source
+        study.add_trial(
+            optuna.trial.create_trial(
+                values=[torque, height],
+                params=base_values,
+                distributions=distributions,
+                user_attrs=attrs,
+                system_attrs={"constraints": [-1.0] * len(CONSTRAINT_NAMES)},
+            )
+        )
+
+    add(study, 0.20, 0.55, source="base")
+    add(study, 0.30, 0.30)  # largest weakest margin, but gives up height margin
+    add(study, 0.22, 0.57)  # improves on both
+    add(study, 0.21, 0.60)  # improves on both, smaller weakest margin
+    assert sweep_mod.best_trial(study).values == [0.22, 0.57]
+    assert sweep_mod.improves_on(sweep_mod.best_trial(study), sweep_mod.base_trial(study), MARGINS)
+    worse = open_study("worse", SPEC, optuna.storages.InMemoryStorage())
+    add(worse, 0.20, 0.55, source="base")
+    add(worse, 0.30, 0.30)
+    add(worse, 0.10, 0.70)
+    assert sweep_mod.best_trial(worse).values == [0.30, 0.30]  # nothing beats the base: weakest margin

@@ -38,11 +38,14 @@ from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
     SweepSpec,
+    base_trial,
     best_trial,
     export,
     feasible_trials,
+    improves_on,
     margins_summary,
     optimize,
+    parameter_table,
 )
 from fllwr_gym.tuning.systems import EnvOptions, get_system, load_env_sets
 
@@ -185,13 +188,18 @@ def main(argv: list[str] | None = None) -> None:
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
     out = args.out or Path("runs/sweeps") / name
     written = export(study, out, args.storage, plots=args.plots)
-    baseline = study.trials[0] if study.trials and study.trials[0].state.is_finished() else None
+    baseline, best = base_trial(study), best_trial(study)
     print(
         f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
         f"{len(feasible_trials(study))} feasible"
     )
-    print(f"  baseline  {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
-    print(f"  best      {margins_summary(best_trial(study), args.system)}")
+    print(f"  base      {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
+    print(f"  best      {margins_summary(best, args.system)}")
+    if best is not None and best is not baseline:
+        margins = spec.landing_system.margin_names
+        better = baseline is not None and improves_on(best, baseline, margins)
+        print(f"  best {'improves on every margin of' if better else 'trades a margin against'} the base")
+        print(parameter_table(study, best, baseline))
     for key, path in written.items():
         print(f"  {key}: {path}")
 

@@ -42,6 +42,7 @@ from optuna.trial import FrozenTrial, TrialState
 from fllwr_gym.io import save_param_sets, save_params
 from fllwr_gym.objectives import total_reward
 from fllwr_gym.params import ComplianceParams
+from fllwr_gym.provenance import param_info
 from fllwr_gym.tuning.storage import (
     WORKER_ATTR,
     describe_storage,
@@ -57,14 +58,17 @@ __all__ = [
     "LandingObjective",
     "RunSettings",
     "SweepSpec",
+    "base_trial",
     "best_trial",
     "export",
     "feasible",
     "feasible_trials",
+    "improves_on",
     "make_sampler",
     "margins_summary",
     "open_study",
     "optimize",
+    "parameter_table",
     "pareto_front",
     "plot_study",
     "trial_metrics",
@@ -439,10 +443,27 @@ def weakest_margin(trial: FrozenTrial, names: Sequence[str] = ("torque_margin", 
     return min(trial.user_attrs[name] for name in names)
 
 
+def base_trial(study: optuna.Study) -> FrozenTrial | None:
+    """The completed trial of the study's base set (trial 0 of a new study), if there is one."""
+    for trial in study.trials:
+        if trial.user_attrs.get(SOURCE_ATTR) == "base" and trial.state == optuna.trial.TrialState.COMPLETE:
+            return trial
+    return None
+
+
+def improves_on(trial: FrozenTrial, base: FrozenTrial, names: Sequence[str]) -> bool:
+    """Every margin in ``names`` at least the base's, and one of them larger."""
+    mine = [trial.user_attrs[name] for name in names]
+    theirs = [base.user_attrs[name] for name in names]
+    return all(a >= b for a, b in zip(mine, theirs, strict=True)) and mine != theirs
+
+
 def best_trial(study: optuna.Study) -> FrozenTrial | None:
     """The feasible trial chosen as "best"; None if there is none. One objective: the highest value.
-    Two: the Pareto set's member with the largest weakest margin (:func:`weakest_margin`, ties: higher
-    reward): the set that stays farthest from both the torque limit and the clearance."""
+    Two: among the Pareto set's members that improve on a feasible base set (:func:`improves_on`), or
+    the whole Pareto set where none does, the one with the largest weakest margin
+    (:func:`weakest_margin`, ties: higher reward): the set that stays farthest from both limits without
+    giving up a margin the base had."""
     if len(study.directions) == 1:
         candidates = feasible_trials(study)
         return max(candidates, key=lambda t: (t.value, -t.number)) if candidates else None
@@ -450,7 +471,27 @@ def best_trial(study: optuna.Study) -> FrozenTrial | None:
     if not candidates:
         return None
     names = study_spec(study).landing_system.margin_names
+    base = base_trial(study)
+    if base is not None and feasible(base):
+        candidates = [t for t in candidates if improves_on(t, base, names)] or candidates
     return max(candidates, key=lambda t: (weakest_margin(t, names), trial_reward(t), -t.number))
+
+
+def parameter_table(study: optuna.Study, best: FrozenTrial, base: FrozenTrial | None) -> str:
+    """The tuned parameters of ``best`` beside those of ``base``, a line each with its unit."""
+    space = study_spec(study).space()
+    chosen = trial_params(study, best)
+    values = space.values(chosen)
+    reference = space.values(trial_params(study, base)) if base is not None else {}
+    lines = [f"  {'parameter':24s} {'unit':12s} {'base':>12s} {'best':>12s}"]
+    for name, value in values.items():
+        try:
+            unit = param_info(type(chosen), name).unit
+        except KeyError:
+            unit = ""
+        was = f"{reference[name]:12.5g}" if name in reference else f"{'-':>12s}"
+        lines.append(f"  {name:24s} {unit:12s} {was} {value:12.5g}")
+    return "\n".join(lines)
 
 
 # --- outputs ---------------------------------------------------------------------------------------
