@@ -50,6 +50,9 @@ class Args:
     out: Path = field(Path("runs/compare"), "folder of the journal and compare.json")  # noqa: RUF009 (a Path)
 
 
+MARGINS = ("torque_margin", "height_margin")
+
+
 def _run(sampler: str, args: Args) -> None:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     spec = SweepSpec(conditions=PAPER_CASES[CASE])
@@ -65,9 +68,10 @@ def _run(sampler: str, args: Args) -> None:
     study.optimize(LandingObjective(spec), n_trials=max(0, max(args.budgets) - done))
 
 
-def _summary(trials: list, budget: int) -> dict[str, Any]:
+def _summary(trials: list, budget: int, base: dict[str, float]) -> dict[str, Any]:
     first = trials[:budget]
     ok = [t for t in first if feasible(t)]
+    better = [t for t in ok if all(t.user_attrs[m] > base[m] for m in MARGINS)]
     feasible_at = next((i + 1 for i, t in enumerate(trials) if feasible(t)), None)
     row: dict[str, Any] = {"trials": len(first), "feasible": len(ok), "first_feasible": feasible_at}
     if ok:
@@ -76,6 +80,14 @@ def _summary(trials: list, budget: int) -> dict[str, Any]:
             best_torque_margin=max(t.user_attrs["torque_margin"] for t in ok),
             best_height_margin=max(t.user_attrs["height_margin"] for t in ok),
             best_set=(best.number, best.user_attrs["torque_margin"], best.user_attrs["height_margin"]),
+            better_than_baseline=len(better),
+        )
+    if better:
+        top = max(better, key=lambda t: (weakest_margin(t), -t.number))
+        row["best_better_set"] = (
+            top.number,
+            top.user_attrs["torque_margin"],
+            top.user_attrs["height_margin"],
         )
     return row
 
@@ -103,6 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     print(
         "sampler | budget | feasible | first feasible | best torque m. | best height m. | best set (tm, hm)"
+        " | sets better than the baseline on both margins (best)"
     )
     for sampler in args.samplers:
         study = optuna.load_study(
@@ -111,15 +124,18 @@ def main(argv: list[str] | None = None) -> None:
         trials = sorted(
             study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number
         )
-        rows = {budget: _summary(trials, budget) for budget in args.budgets}
+        rows = {budget: _summary(trials, budget, base) for budget in args.budgets}
         report["samplers"][sampler] = rows
         for budget, r in rows.items():
             if r["feasible"]:
                 n, tm, hm = r["best_set"]
                 cells = (
                     f"{100 * r['best_torque_margin']:.1f} % | {100 * r['best_height_margin']:.1f} % | "
-                    f"#{n}: {100 * tm:.1f} %, {100 * hm:.1f} %"
+                    f"#{n}: {100 * tm:.1f} %, {100 * hm:.1f} % | {r['better_than_baseline']}"
                 )
+                if "best_better_set" in r:
+                    n, tm, hm = r["best_better_set"]
+                    cells += f" (#{n}: {100 * tm:.1f} %, {100 * hm:.1f} %)"
             else:
                 cells = "- | - | no feasible set"
             print(f"{sampler} | {budget} | {r['feasible']}/{r['trials']} | {r['first_feasible']} | {cells}")
