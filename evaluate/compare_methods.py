@@ -191,6 +191,8 @@ COLUMNS = (
     "torque_margin_worst",
     "height_margin_mean",
     "height_margin_worst",
+    "torque_margin_mean_success",
+    "height_margin_mean_success",
     "reward_mean",
     "failures",
 )
@@ -198,9 +200,11 @@ COLUMNS = (
 
 def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Success rate, mean and worst margins, mean reward and failure reasons (counts) of ``rows``;
-    means over every landing, failed ones included."""
+    means over every landing, failed ones included (a failed landing stops early, at the failure, so
+    its height margin may be large), and the mean margins of the successful landings alone."""
     torque = np.array([r["torque_margin"] for r in rows])
     height = np.array([r["height_margin"] for r in rows])
+    ok = np.array([bool(r["success"]) for r in rows])
     reasons = Counter(r["failure_reason"] for r in rows if not r["success"])
     return {
         "method": method,
@@ -210,6 +214,8 @@ def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "torque_margin_worst": float(torque.min()),
         "height_margin_mean": float(height.mean()),
         "height_margin_worst": float(height.min()),
+        "torque_margin_mean_success": float(torque[ok].mean()) if ok.any() else math.nan,
+        "height_margin_mean_success": float(height[ok].mean()) if ok.any() else math.nan,
         "reward_mean": float(np.mean([r["reward"] for r in rows])),
         "failures": ", ".join(f"{k} {v}" for k, v in sorted(reasons.items())) or "none",
     }
@@ -218,14 +224,16 @@ def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 def markdown_table(summary: Sequence[Mapping[str, Any]]) -> str:
     head = (
         "| method | landings | success | torque m. mean | torque m. worst | height m. mean "
-        "| height m. worst | reward mean | failures |"
+        "| height m. worst | successes: torque m. / height m. mean | reward mean | failures |"
     )
-    lines = [head, "| " + " | ".join(["---"] * 9) + " |"]
+    lines = [head, "| " + " | ".join(["---"] * 10) + " |"]
     for s in summary:
         lines.append(
             f"| {s['method']} | {s['n']} | {100 * s['success_rate']:.1f} % "
             f"| {100 * s['torque_margin_mean']:.1f} % | {100 * s['torque_margin_worst']:.1f} % "
             f"| {100 * s['height_margin_mean']:.1f} % | {100 * s['height_margin_worst']:.1f} % "
+            f"| {100 * s['torque_margin_mean_success']:.1f} % / "
+            f"{100 * s['height_margin_mean_success']:.1f} % "
             f"| {s['reward_mean']:.3f} | {s['failures']} |"
         )
     return "\n".join(lines)
