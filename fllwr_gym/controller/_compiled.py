@@ -34,7 +34,6 @@ __all__ = [
     "references_into",
     "rotation",
     "rotation_into",
-    "solve_rows",
     "spring_h",
     "tiptoe_force",
     "tiptoe_force_into",
@@ -185,15 +184,6 @@ def spring_h(q: np.ndarray, g: np.ndarray) -> np.ndarray:
         h = _leg_spring_h(q[i, 1], q[i, 2], g)
         out[i, 1] = h
         out[i, 2] = -h
-    return out
-
-
-@_jit
-def solve_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x[i] = a[i]⁻¹ b[i] for stacks of 3 × 3 systems."""
-    out = np.empty((a.shape[0], 3))
-    for i in range(a.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = _solve3(a[i], b[i])
     return out
 
 
