@@ -1,12 +1,13 @@
 """Cost of one landing against bare physics, measured in one run (the machine is shared and noisy).
 
 Prints, for the paper's vertical landing simulated for a fixed time (no early stop): the wall time of
-``simulate_landing`` divided by the wall time of bare ``mj_step`` on the same model, from the same state,
-for the same number of steps (median of ``--repeats`` interleaved runs), and the non-physics cost per
-control tick (sensors, controller, IDU envelope, recording, checks). The bare loop replays the landing's
-delivered IDU torques, so it steps through the same contacts as the landing (a limp robot would not); a
-row of ``ctrl`` is copied per step, as any Python loop driving MuJoCo must. Both controllers are timed:
-the compiled one ``simulate_landing`` uses and the Python reference (``controller="reference"``).
+``simulate_landing`` divided by the wall time of bare ``mj_step`` on the same model, from the same
+state, for the same number of steps (median, and minimum, of ``--repeats`` interleaved runs), and the
+non-physics cost per control tick (sensors, controller, IDU envelope, recording, checks). The bare
+loop replays the landing's delivered IDU torques, so it steps through the same contacts as the landing
+(a limp robot would not); a row of ``ctrl`` is copied per step, as any Python loop driving MuJoCo
+must. Both controllers are timed: the compiled one ``simulate_landing`` uses and the Python reference
+(``controller="reference"``).
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -113,7 +114,11 @@ def main() -> None:
         f"full landing: {t_full * 1e3:.1f} ms  reference controller: {t_python * 1e3:.1f} ms  bare mj_step: "
         f"{t_bare * 1e3:.1f} ms ({t_bare / steps * 1e6:.1f} µs/step)"
     )
-    print(f"ratio full / bare: {t_full / t_bare:.2f}  (target <= {TARGET_RATIO})")
+    print(f"ratio full / bare: {t_full / t_bare:.2f}  (target <= {TARGET_RATIO}; medians)")
+    print(
+        f"ratio of the fastest runs: {min(full) / min(bare):.2f}  (the shared machine's noise only adds "
+        "time, so the minima are the steadier estimate)"
+    )
     print(f"ratio reference controller / bare: {t_python / t_bare:.2f}")
     print(
         f"non-physics cost per tick: {(t_full - t_bare) / steps * 1e6:.1f} µs compiled, "
