@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
+from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.policy import (
     CONFIG_NAME,
@@ -73,6 +74,9 @@ class Args:
     )
     tune: tuple[str, ...] = field(DEFAULT_TUNED, "ComplianceParams fields of the action")
     duration: float = field(3.0, "simulated seconds after touchdown at most")
+    clearance_weight: float = field(
+        1.0, "weight of the height margin in the env reward (RewardWeights.clearance)"
+    )
     n_heldout: int = field(48, "held-out evaluation conditions (drawn with --heldout-seed)")
     heldout_seed: int = field(20_000, "seed of the held-out conditions (not a training env's seed)")
     heldout: Path | None = field(None, "held-out conditions file instead (fllwr_gym.policy format)")  # noqa: RUF009
@@ -115,6 +119,7 @@ def env_kwargs_of(args: Args) -> dict[str, Any]:
         "condition_ranges": parse_ranges(args.ranges),
         "base_conditions": args.base_conditions,
         "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
+        "reward_weights": RewardWeights(clearance=args.clearance_weight),
     }
 
 
