@@ -93,6 +93,11 @@ class SimulationOptions:
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"control_rate / imu_rate must be a whole number >= 1, got {ratio!r}")
 
+    @property
+    def imu_period(self) -> int:
+        """Control ticks between two IMU samples."""
+        return round(self.control_rate / self.imu_rate)
+
 
 @dataclass
 class LandingResult:
@@ -235,7 +240,6 @@ def simulate_landing(
     initial_state(model, data, robot, conditions, options)
     index = ModelIndex(model)
     body = nominal_body(model, data, conditions)
-    imu_period = round(options.control_rate / options.imu_rate)
     config = controller_config(model, robot, params, body, options)
     state = make_state(config)
     fall = (
@@ -249,7 +253,7 @@ def simulate_landing(
     loop_state[0]["first_contact"] = math.nan
     records = np.empty((max_steps, record_width(model.nq)))
     reference = (
-        _ReferenceController(model, robot, params, body, options, imu_period, state)
+        _ReferenceController(model, robot, params, body, options, state)
         if options.controller == "reference"
         else None
     )
@@ -331,8 +335,7 @@ def controller_config(
         "gyro": index.imu_gyro_sensor.start,
         "accel": index.imu_accel_sensor.start,
     }
-    imu_period = round(options.control_rate / options.imu_rate)
-    return make_config(robot, params, body, model.opt.timestep, options.solver, addresses, imu_period)
+    return make_config(robot, params, body, model.opt.timestep, options.solver, addresses, options.imu_period)
 
 
 def _loop_config(index: ModelIndex, options: SimulationOptions, max_steps: int) -> np.ndarray:
@@ -362,8 +365,8 @@ class _ReferenceController:
     """The Python :class:`LandingController` in the loop's place (``SimulationOptions.controller =
     "reference"``): it fills the compiled loop's state as the compiled controller would."""
 
-    def __init__(self, model, robot, params, body, options, imu_period, state) -> None:
-        self.readout = SensorReadout(model, imu_period)
+    def __init__(self, model, robot, params, body, options, state) -> None:
+        self.readout = SensorReadout(model, options.imu_period)
         self.controller = LandingController(robot, params, body, model.opt.timestep, options.solver)
         self.actuators = ModelIndex(model).actuators.ravel()
         self.robot, self.state = robot, state

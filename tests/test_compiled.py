@@ -99,7 +99,7 @@ def test_compiled_controller_matches_reference_over_a_landing(solver: str) -> No
     body = nominal_body(model, data, conditions)
     config = controller_config(model, ROBOT, BASELINE_PARAMS, body, options)
     state = make_state(config)
-    readout = SensorReadout(model, round(options.control_rate / options.imu_rate))
+    readout = SensorReadout(model, options.imu_period)
     reference = LandingController(ROBOT, BASELINE_PARAMS, body, model.opt.timestep, solver)
     actuators = ModelIndex(model).actuators.ravel()
     worst = 0.0
