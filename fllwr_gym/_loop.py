@@ -16,6 +16,7 @@ import math
 import numba
 import numpy as np
 
+from fllwr_gym.controller._compiled import roll_pitch
 from fllwr_gym.controller._tick import controller_tick
 from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.model import FOOT_CONTACTS_SENSED
@@ -134,9 +135,7 @@ def loop_tick(
         for i in range(3):
             row[_BODY_POS + i] = qpos[i]
             row[_BODY_VEL + i] = qvel[i]
-        w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]  # sensors.roll_pitch_from_quat
-        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        roll, pitch = roll_pitch(qpos, 3)  # the free joint's orientation
         row[_RPY], row[_RPY + 1], row[_RPY + 2] = roll, pitch, 0.0
         touching = False
         for leg in range(4):

@@ -15,7 +15,7 @@ from fllwr_gym.controller.landing import LandingController
 from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.model import ModelIndex, table1_joint_angles
 from fllwr_gym.params import BASELINE_PARAMS, TABLE1_TIPTOES, DescentConditions, RobotParams
-from fllwr_gym.sensors import SensorReadout
+from fllwr_gym.sensors import SensorReadout, roll_pitch_from_quat
 from fllwr_gym.simulate import (
     SimulationOptions,
     controller_config,
@@ -142,3 +142,12 @@ def test_numba_cache_guard_drops_caches_of_changed_sources(tmp_path) -> None:
     source.write_text("x = 2\n")
     drop_stale_numba_caches([source])
     assert not any(p.exists() for p in cached)
+
+
+def test_roll_pitch_kernel_matches_the_sensor_readout():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        stored = np.concatenate([rng.normal(size=3), quat])
+        assert C.roll_pitch(stored, 3) == pytest.approx(roll_pitch_from_quat(quat), abs=1e-15)

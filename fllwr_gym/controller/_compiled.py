@@ -32,6 +32,7 @@ __all__ = [
     "joint_torque",
     "references",
     "references_into",
+    "roll_pitch",
     "rotation",
     "rotation_into",
     "spring_h",
@@ -255,6 +256,16 @@ def vtlsa(xy: np.ndarray, demand: np.ndarray) -> np.ndarray:
     forces = np.empty(4)
     vtlsa_into(xy, demand, forces)
     return forces
+
+
+@_jit
+def roll_pitch(quat: np.ndarray, first: int) -> tuple[float, float]:
+    """:func:`fllwr_gym.sensors.roll_pitch_from_quat` of the unit quaternion (w, x, y, z) stored at
+    ``quat[first:first + 4]``."""
+    w, x, y, z = quat[first], quat[first + 1], quat[first + 2], quat[first + 3]
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch
 
 
 @_jit

@@ -229,10 +229,7 @@ def _read_sensors(c, s, sensordata: np.ndarray) -> None:
             s.joint_angle[leg, j] = sensordata[c.angle_sensor + 3 * leg + j]
             s.joint_speed[leg, j] = sensordata[c.speed_sensor + 3 * leg + j]
     if s.tick % c.imu_period == 0:
-        q = c.quat_sensor
-        w, x, y, z = sensordata[q], sensordata[q + 1], sensordata[q + 2], sensordata[q + 3]
-        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        roll, pitch = C.roll_pitch(sensordata, c.quat_sensor)
         wx, wy, wz = sensordata[c.gyro_sensor], sensordata[c.gyro_sensor + 1], sensordata[c.gyro_sensor + 2]
         s.roll, s.pitch = roll, pitch
         s.roll_rate = wx + (wy * math.sin(roll) + wz * math.cos(roll)) * math.tan(pitch)
