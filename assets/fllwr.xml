@@ -26,7 +26,7 @@
         <geom type="capsule" size="0.025" rgba="0.75 0.75 0.78 1"/>
       </default>
       <default class="foot">
-        <geom type="sphere" size="0.02" rgba="0.15 0.15 0.15 1" group="3"/>
+        <geom type="sphere" size="0.02" rgba="0.15 0.15 0.15 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
       </default>
       <default class="spring">
         <tendon stiffness="8000.0" springlength="0.1868" width="0.008" rgba="0.9 0.6 0.1 1"/>
@@ -38,7 +38,7 @@
     <body name="base" pos="0 0 2.25" childclass="fllwr">
       <freejoint name="root"/>
       <inertial pos="0.0 0.0 0.12125" mass="21.6" diaginertia="0.8780512500000001 0.8780512500000001 1.296"/>
-      <geom name="body" type="box" pos="0.0 0.0 0.12125" size="0.3 0.3 0.17875" rgba="0.8 0.68 0.3 1" group="3"/>
+      <geom name="body" type="box" pos="0.0 0.0 0.12125" size="0.3 0.3 0.17875" rgba="0.8 0.68 0.3 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001"/>
       <site name="imu" pos="0 0 0"/>
       <body name="payload">
         <inertial pos="0 0 0" mass="140.0" diaginertia="1.9833333333333336 1.9833333333333336 3.7333333333333343"/>
@@ -225,10 +225,10 @@
     <framequat name="imu_quat" objtype="site" objname="imu"/>
     <gyro name="imu_gyro" site="imu"/>
     <accelerometer name="imu_accel" site="imu"/>
-    <contact name="leg1_foot_contact" geom1="leg1_foot" data="force" reduce="maxforce" num="2"/>
-    <contact name="leg2_foot_contact" geom1="leg2_foot" data="force" reduce="maxforce" num="2"/>
-    <contact name="leg3_foot_contact" geom1="leg3_foot" data="force" reduce="maxforce" num="2"/>
-    <contact name="leg4_foot_contact" geom1="leg4_foot" data="force" reduce="maxforce" num="2"/>
+    <contact name="leg1_foot_contact" geom1="leg1_foot" data="force" reduce="maxforce" num="3"/>
+    <contact name="leg2_foot_contact" geom1="leg2_foot" data="force" reduce="maxforce" num="3"/>
+    <contact name="leg3_foot_contact" geom1="leg3_foot" data="force" reduce="maxforce" num="3"/>
+    <contact name="leg4_foot_contact" geom1="leg4_foot" data="force" reduce="maxforce" num="3"/>
     <contact name="body_contact" geom1="body" data="found"/>
   </sensor>
 </mujoco>

@@ -22,10 +22,10 @@
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>
-    <geom name="leg1_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -5.0" material="regolith" contype="0" conaffinity="0"/>
-    <geom name="leg2_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -5.0" material="regolith" contype="0" conaffinity="0"/>
-    <geom name="leg3_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -5.0" material="regolith" contype="0" conaffinity="0"/>
-    <geom name="leg4_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -5.0" material="regolith" contype="0" conaffinity="0"/>
+    <geom name="leg1_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>
+    <geom name="leg2_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>
+    <geom name="leg3_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>
+    <geom name="leg4_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>
     <camera name="side" pos="0 -5.5 1.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
     <camera name="front" pos="5.5 0 1.2" xyaxes="0 1 0 -0.2 0 1" mode="trackcom"/>
   </worldbody>
@@ -36,9 +36,9 @@
     <pair name="leg3_ground" geom1="leg3_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
     <pair name="leg4_ground" geom1="leg4_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
     <pair name="leg1_step" geom1="leg1_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg2_step" geom1="leg2_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg3_step" geom1="leg3_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg4_step" geom1="leg4_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg2_step" geom1="leg2_foot" geom2="leg2_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg3_step" geom1="leg3_foot" geom2="leg3_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg4_step" geom1="leg4_foot" geom2="leg4_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
     <pair name="body_ground" geom1="body" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001"/>
   </contact>
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fllwr_gym.params import LEG_NAMES, NOZZLE_CLEARANCE, RobotParams
+from fllwr_gym.terrain import Terrain
 
 if TYPE_CHECKING:
     from fllwr_gym.simulate import LandingResult
@@ -28,10 +29,6 @@ SETTLE_HEIGHT_TOLERANCE = 0.005
 """Body height band around its final value within which the landing counts as settled [m] (assumed)."""
 NEVER = -1.0
 JOINTS = ("side", "thigh", "rocker")
-
-
-def _ground_plane_height(xy: np.ndarray, slope: float, direction: float) -> np.ndarray:
-    return -math.tan(slope) * (xy[..., 0] * math.cos(direction) + xy[..., 1] * math.sin(direction))
 
 
 def landing_metrics(
@@ -63,7 +60,8 @@ def landing_metrics(
         metrics.update(peak_torque=0.0, peak_torque_time=NEVER, peak_torque_joint="", peak_command_torque=0.0)
     metrics["torque_margin"] = 1.0 - metrics["peak_torque"] / limit
 
-    height = result.body_pos[:, 2] - _ground_plane_height(result.body_pos[:, :2], c.slope, c.slope_direction)
+    # Nozzle clearance: the body origin above the ground straight below it (plane, step or rock).
+    height = result.body_pos[:, 2] - Terrain.from_conditions(c).height(result.body_pos[:, :2])
     if touched and after.any():
         k = int(np.argmin(np.where(after, height, np.inf)))
         metrics["min_body_height"] = float(height[k])

@@ -36,6 +36,7 @@ from fllwr_gym.params import (
     GroundParams,
     RobotParams,
 )
+from fllwr_gym.terrain import HIDDEN_Z, STEP_HALF_SIZE, Terrain
 
 __all__ = [
     "CONTACT_IMPEDANCE",
@@ -44,7 +45,6 @@ __all__ = [
     "RELEASE_HEIGHT",
     "ModelIndex",
     "assets_dir",
-    "ground_height",
     "ground_normal_inverse_inertia",
     "load_model",
     "robot_xml",
@@ -71,12 +71,11 @@ LINK_RADIUS = 0.025
 HIP_LINK_RADIUS = 0.08
 """Radius of the sphere that stands for the hip link's inertia and look [m] (assumed)."""
 
-STEP_HALF_SIZE = (0.30, 0.30, 0.20)
-"""Half extents of the box under each foot that raises its ground (DescentConditions.foot_offsets) [m]."""
-HIDDEN_STEP_Z = -5.0
-"""Where an unused step box waits, out of every foot's reach [m]."""
-FOOT_CONTACTS_SENSED = 2
-"""Contacts per foot its ground-truth sensor reports (a sphere touches the floor and a step edge at most)."""
+FOOT_CONTACTS_SENSED = 3
+"""Contacts per foot its ground-truth sensor reports (a sphere between the floor, a step edge and a rock)."""
+ROCK_COLLISION_BIT = 2
+"""contype/conaffinity bit by which feet and the body collide with rocks (MuJoCo's broadphase finds those
+contacts; floor and steps use explicit pairs)."""
 
 _SCENE_FILE = "scene.xml"
 _ROBOT_FILE = "fllwr.xml"
@@ -109,9 +108,19 @@ def table1_joint_angles(robot: RobotParams) -> np.ndarray:
     return inverse_kinematics(p_leg, robot.leg)
 
 
-def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD) -> str:
-    """MJCF of the robot (``fllwr.xml``): body, payload, four legs, spring and rocker tendons, IDUs, sensors."""
+def robot_xml(
+    robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD, ground: GroundParams | None = None
+) -> str:
+    """MJCF of the robot (``fllwr.xml``): body, payload, four legs, spring and rocker tendons, IDUs, sensors.
+
+    The feet and the body box collide with rocks through MuJoCo's broadphase (bit
+    :data:`ROCK_COLLISION_BIT`), with the same Kelvin-Voigt law as the floor pairs (``ground``)."""
     robot = robot or RobotParams()
+    ground = ground or GroundParams()
+    return _robot_xml(robot, payload, ground.friction, _ground_solref(robot, ground, payload))
+
+
+def _robot_xml(robot: RobotParams, payload: float, mu: float, foot_solref: tuple[float, float]) -> str:
     lt, ls = robot.thigh_length, robot.shank_length
     half_body_height = 0.5 * (robot.body_top + robot.body_bottom)
     body_centre_z = 0.5 * (robot.body_top - robot.body_bottom)
@@ -213,7 +222,7 @@ def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD
         <geom type="capsule" size="{_f(LINK_RADIUS)}" rgba="0.75 0.75 0.78 1"/>
       </default>
       <default class="foot">
-        <geom type="sphere" size="{_f(robot.foot_radius)}" rgba="0.15 0.15 0.15 1" group="3"/>
+        <geom type="sphere" size="{_f(robot.foot_radius)}" rgba="0.15 0.15 0.15 1" group="3" contype="{ROCK_COLLISION_BIT}" condim="3" friction="{_f(mu, 0.005, 0.0001)}" solref="{_f(*foot_solref)}" solimp="{_f(*_flat_solimp())}"/>
       </default>
       <default class="spring">
         <tendon stiffness="{_f(robot.spring_stiffness)}" springlength="{_f(robot.spring_rest_length)}" width="0.008" rgba="0.9 0.6 0.1 1"/>
@@ -225,7 +234,7 @@ def robot_xml(robot: RobotParams | None = None, payload: float = DEFAULT_PAYLOAD
     <body name="base" pos="0 0 {_f(RELEASE_HEIGHT)}" childclass="fllwr">
       <freejoint name="root"/>
       <inertial pos="{_f(0, 0, body_centre_z)}" mass="{_f(robot.body_mass)}" diaginertia="{_f(*_box_inertia(robot.body_mass, body_half))}"/>
-      <geom name="body" type="box" pos="{_f(0, 0, body_centre_z)}" size="{_f(*body_half)}" rgba="0.8 0.68 0.3 1" group="3"/>
+      <geom name="body" type="box" pos="{_f(0, 0, body_centre_z)}" size="{_f(*body_half)}" rgba="0.8 0.68 0.3 1" group="3" contype="{ROCK_COLLISION_BIT}" condim="3" friction="{_f(mu, 0.005, 0.0001)}"/>
       <site name="imu" pos="0 0 0"/>
       <body name="payload">
         <inertial pos="0 0 0" mass="{_f(max(payload, 0.0))}" diaginertia="{_f(*payload_inertia)}"/>
@@ -266,16 +275,17 @@ def scene_xml(
     mu = ground.friction
     pairs = "".join(
         f"""
-    <pair name="{name}_{surface}" geom1="{name}_foot" geom2="{geom}" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}" solref="{_f(*solref)}" solimp="{_f(*_flat_solimp())}"/>"""
-        for surface, geom in (("ground", "floor"), ("step", None))
+    <pair name="{name}_{surface}" geom1="{name}_foot" geom2="{surface_geom}" condim="3" friction="{_f(mu, mu, 0.005, 0.0001, 0.0001)}" solref="{_f(*solref)}" solimp="{_f(*_flat_solimp())}"/>"""
+        for surface in ("ground", "step")
         for name in LEG_NAMES
-        for geom in [geom or f"{name}_step"]
+        for surface_geom in ["floor" if surface == "ground" else f"{name}_step"]
     )
     steps = "".join(
         f"""
-    <geom name="{name}_step" type="box" size="{_f(*STEP_HALF_SIZE)}" pos="{_f(0, 0, HIDDEN_STEP_Z)}" material="regolith" contype="0" conaffinity="0"/>"""
+    <geom name="{name}_step" type="box" size="{_f(*STEP_HALF_SIZE)}" pos="{_f(0, 0, HIDDEN_Z)}" material="regolith" contype="0" conaffinity="0"/>"""
         for name in LEG_NAMES
     )
+
     angles = paper_to_mujoco_angles(table1_joint_angles(robot))
     release_qpos = _f(0.0, 0.0, RELEASE_HEIGHT, 1.0, 0.0, 0.0, 0.0, *angles.ravel())
     return f"""<!-- FLLWR on a Kelvin-Voigt lunar ground. Written by fllwr_gym.model.scene_xml; see assets/README.md.
@@ -328,7 +338,7 @@ def ground_normal_inverse_inertia(model: mujoco.MjModel) -> np.ndarray:
 
 
 def _robot_only_inverse_inertia(robot: RobotParams, payload: float) -> np.ndarray:
-    model = mujoco.MjModel.from_xml_string(robot_xml(robot, payload))
+    model = mujoco.MjModel.from_xml_string(_robot_xml(robot, payload, 1.0, (0.02, 1.0)))
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{name}_foot") for name in LEG_NAMES]
     return model.body_invweight0[ids, 0]
 
@@ -370,6 +380,10 @@ class ModelIndex:
         return self._ids(mujoco.mjtObj.mjOBJ_BODY, [f"{n}_foot" for n in LEG_NAMES])
 
     @cached_property
+    def body_geom(self) -> int:
+        return int(self._ids(mujoco.mjtObj.mjOBJ_GEOM, ["body"])[0])
+
+    @cached_property
     def foot_geoms(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_GEOM, [f"{n}_foot" for n in LEG_NAMES])
 
@@ -388,6 +402,14 @@ class ModelIndex:
     @cached_property
     def step_geoms(self) -> np.ndarray:
         return self._ids(mujoco.mjtObj.mjOBJ_GEOM, [f"{n}_step" for n in LEG_NAMES])
+
+    @cached_property
+    def rock_geoms(self) -> np.ndarray:
+        """The rocks' geoms (a model built with rocks has ``rock0``, ``rock1`` ...; others have none)."""
+        ids = []
+        while (geom := mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"rock{len(ids)}")) >= 0:
+            ids.append(geom)
+        return np.array(ids, dtype=int)
 
     @cached_property
     def floor_geom(self) -> int:
@@ -487,50 +509,23 @@ def set_ground(model: mujoco.MjModel, ground: GroundParams) -> None:
     """Set the ground's stiffness, damping and friction on the four foot pairs, in place."""
     index = ModelIndex(model)
     inv = ground_normal_inverse_inertia(model)
+    if not np.allclose(inv, inv[0], rtol=1e-9):
+        raise RuntimeError(f"legs are not identical: foot inverse inertias {inv}")
+    solref = (-ground.stiffness * inv[0], -ground.damping * inv[0])
     for pairs in (index.ground_pairs, index.step_pairs):
-        for pair, a_hat in zip(pairs, inv, strict=True):
-            model.pair_solref[pair] = (-ground.stiffness * a_hat, -ground.damping * a_hat)
+        for pair in pairs:
+            model.pair_solref[pair] = solref
             model.pair_friction[pair, :2] = ground.friction
+    # Rock contacts mix the two geoms' solref and take the larger friction: both carry the pairs' values.
+    for geoms in (index.foot_geoms, index.rock_geoms):
+        model.geom_solref[geoms] = solref
+        model.geom_friction[geoms, 0] = ground.friction
+    model.geom_friction[index.body_geom, 0] = ground.friction
 
 
-def set_terrain(
-    model: mujoco.MjModel,
-    slope: float = 0.0,
-    slope_direction: float = 0.0,
-    foot_offsets: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0),
-    foot_xy: np.ndarray | None = None,
-) -> None:
-    """Tilt the floor by ``slope`` [rad] (falling towards ``slope_direction`` from +x) and raise the ground
-    under each foot by ``foot_offsets`` [m] with a step box centred at ``foot_xy`` (4, 2) (default: the
-    Table 1 tiptoes), in place. A zero offset hides that foot's box."""
-    index = ModelIndex(model)
-    if foot_xy is None:
-        foot_xy = TABLE1_TIPTOES[:, :2]
-    axis = np.array([-math.sin(slope_direction), math.cos(slope_direction), 0.0])
-    quat = np.empty(4)
-    mujoco.mju_axisAngle2Quat(quat, axis, slope)
-    model.geom_quat[index.floor_geom] = quat
-    for geom, offset, (x, y) in zip(index.step_geoms, foot_offsets, foot_xy, strict=True):
-        if not (math.isfinite(offset) and offset >= 0.0):
-            raise ValueError(f"foot offsets must be finite heights >= 0 m, got {tuple(foot_offsets)}")
-        top = offset if offset > 0.0 else HIDDEN_STEP_Z
-        model.geom_pos[geom] = (x, y, top - STEP_HALF_SIZE[2])
-        model.geom_quat[geom] = (1.0, 0.0, 0.0, 0.0)
-
-
-def ground_height(model: mujoco.MjModel, xy: np.ndarray) -> np.ndarray:
-    """Height of the ground surface (floor plane or raised step, whichever is higher) under points xy (n, 2)."""
-    index = ModelIndex(model)
-    xy = np.atleast_2d(xy)
-    normal = np.empty(9)
-    mujoco.mju_quat2Mat(normal, model.geom_quat[index.floor_geom])
-    n = normal.reshape(3, 3)[:, 2]
-    heights = -(n[0] * xy[:, 0] + n[1] * xy[:, 1]) / n[2]
-    for geom in index.step_geoms:
-        centre, half = model.geom_pos[geom], STEP_HALF_SIZE
-        inside = (np.abs(xy[:, 0] - centre[0]) <= half[0]) & (np.abs(xy[:, 1] - centre[1]) <= half[1])
-        heights = np.where(inside, np.maximum(heights, centre[2] + half[2]), heights)
-    return heights
+def set_terrain(model: mujoco.MjModel, terrain: Terrain) -> None:
+    """Write ``terrain`` (slope, steps, rocks; :class:`fllwr_gym.terrain.Terrain`) into ``model``, in place."""
+    terrain.apply(model)
 
 
 def set_gravity(model: mujoco.MjModel, gravity: float) -> None:
@@ -551,14 +546,30 @@ def load_model(
     gravity: float = LUNAR_GRAVITY,
     payload: float = DEFAULT_PAYLOAD,
     timestep: float = DEFAULT_TIMESTEP,
+    rocks: np.ndarray | None = None,
 ) -> mujoco.MjModel:
     """The compiled scene. With the default ``robot`` the shipped ``assets/scene.xml`` is loaded; a custom
-    one is written in memory. Ground, gravity, payload and timestep are then applied to the model."""
+    one is written in memory. ``rocks`` (n, 4: centre x, y, z and radius [m], from
+    :class:`fllwr_gym.terrain.Terrain`) adds them as world geoms ``rock0`` ... before compiling: MuJoCo
+    builds its broadphase tree of the world's geoms at compile time, so rocks cannot be moved in later.
+    Ground, gravity, payload and timestep are then applied to the model."""
     if robot is None or robot == RobotParams():
-        model = mujoco.MjModel.from_xml_path(str(assets_dir() / _SCENE_FILE))
+        spec = mujoco.MjSpec.from_file(str(assets_dir() / _SCENE_FILE))
     else:
-        assets = {_ROBOT_FILE: robot_xml(robot).encode()}
-        model = mujoco.MjModel.from_xml_string(scene_xml(robot), assets)
+        spec = mujoco.MjSpec.from_string(scene_xml(robot), {_ROBOT_FILE: robot_xml(robot).encode()})
+    for i, (x, y, z, radius) in enumerate(np.zeros((0, 4)) if rocks is None else rocks):
+        spec.worldbody.add_geom(
+            name=f"rock{i}",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[radius, 0.0, 0.0],
+            pos=[x, y, z],
+            contype=0,
+            conaffinity=ROCK_COLLISION_BIT,
+            condim=3,
+            solimp=list(_flat_solimp()),
+            rgba=[0.5, 0.48, 0.45, 1.0],
+        )
+    model = spec.compile()
     if not (math.isfinite(timestep) and timestep > 0.0):
         raise ValueError(f"timestep must be a finite number > 0 s, got {timestep!r}")
     model.opt.timestep = timestep

@@ -447,7 +447,12 @@ class DescentConditions:
         0.8, unit="-", source="assumed (see GroundParams)", doc="Coulomb coefficient", positive=True, high=3.0
     )
     slope: float = param(
-        0.0, unit="rad", source="assumed (flat in 000)", doc="ground slope angle", low=0.0, high=0.35
+        0.0,
+        unit="rad",
+        source="assumed (flat in 000)",
+        doc="ground slope angle (tilts the contact normal)",
+        low=0.0,
+        high=0.35,
     )
     slope_direction: float = param(
         0.0,
@@ -461,9 +466,33 @@ class DescentConditions:
         (0.0, 0.0, 0.0, 0.0),
         unit="m",
         source="assumed (uneven terrain, 000 Sec. 4.2)",
-        doc="height above z = 0 of a step under each foot (legs 1-4; 0 = no step)",
+        doc="height of a step under each foot above the (sloped) ground (legs 1-4; 0 = no step)",
         low=0.0,
         high=0.3,
+    )
+    rock_density: float = param(
+        0.0,
+        unit="1/m²",
+        source="assumed (000 lands on even ground; fllwr_gym.terrain: a Poisson field of half-buried rocks)",
+        doc="rocks per square metre around the touchdown point (0 = none)",
+        low=0.0,
+        high=10.0,
+    )
+    rock_size: float = param(
+        0.1,
+        unit="m",
+        source="assumed (decimetre rocks; each rock's diameter is this × U(0.5, 1.5))",
+        doc="mean rock diameter (half of it stands above the ground)",
+        low=0.01,
+        high=0.4,
+    )
+    terrain_seed: int = param(
+        0,
+        unit="-",
+        source="assumed",
+        doc="seed of the rock field (same seed, same rocks)",
+        low=0,
+        high=2**31 - 1,
     )
     roll: float = param(
         0.0, unit="rad", source="assumed (0 in 000)", doc="body roll at the start", low=-0.5, high=0.5
@@ -485,6 +514,8 @@ class DescentConditions:
             raise ValueError(
                 f"DescentConditions.foot_offsets must be a tuple of 4 heights, got {self.foot_offsets!r}"
             )
+        if isinstance(self.terrain_seed, bool) or not isinstance(self.terrain_seed, int | np.integer):
+            raise ValueError(f"DescentConditions.terrain_seed must be an int, got {self.terrain_seed!r}")
         validate(self)
 
     @property

@@ -34,7 +34,6 @@ from fllwr_gym.kinematics import paper_to_mujoco_angles
 from fllwr_gym.metrics import landing_metrics
 from fllwr_gym.model import (
     ModelIndex,
-    ground_height,
     load_model,
     set_gravity,
     set_ground,
@@ -51,6 +50,7 @@ from fllwr_gym.params import (
     RobotParams,
 )
 from fllwr_gym.sensors import SensorReadout
+from fllwr_gym.terrain import Terrain
 
 __all__ = [
     "SERIES_NAMES",
@@ -63,6 +63,9 @@ __all__ = [
 
 START_GAP = 0.002
 """Touchdown start mode: the lowest foot starts this far above its ground [m] (assumed: ~1 ms of fall)."""
+FALL_MARGIN = 0.05
+"""Simulated time allowed beyond the predicted fall to the first contact [s] (assumed: covers a start
+tilted by roll/pitch, whose lowest foot is found by the same prediction)."""
 
 StartMode = Literal["touchdown", "release"]
 ControllerKind = Literal["compiled", "reference"]
@@ -122,8 +125,10 @@ class LandingResult:
 
 
 @functools.lru_cache(maxsize=8)
-def _base_model(robot: RobotParams) -> mujoco.MjModel:
-    return load_model(robot=None if robot == RobotParams() else robot)
+def _base_model(robot: RobotParams, rocks: bytes = b"") -> mujoco.MjModel:
+    """The compiled scene of ``robot`` with ``rocks`` (a (n, 4) float array's bytes) in it."""
+    rock_array = np.frombuffer(rocks, dtype=float).reshape(-1, 4)
+    return load_model(robot=None if robot == RobotParams() else robot, rocks=rock_array)
 
 
 def landing_model(
@@ -143,7 +148,8 @@ def landing_model(
 def _model_key(conditions: DescentConditions) -> tuple:
     """The fields of the conditions that shape the model (the others set the initial state)."""
     c = conditions
-    return (c.gravity, c.payload, c.ground, c.slope, c.slope_direction, tuple(c.foot_offsets))
+    terrain = (c.slope, c.slope_direction, tuple(c.foot_offsets), c.rock_density, c.rock_size, c.terrain_seed)
+    return (c.gravity, c.payload, c.ground, terrain)
 
 
 @functools.lru_cache(maxsize=64)
@@ -151,13 +157,23 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
     """One prepared model per (robot, model-shaping conditions, rate), shared read-only by every landing
     on it: a sweep lands one condition thousands of times, and the copy and setters cost ~5 ms a landing.
     Nothing in :func:`simulate_landing` writes to a model (each landing has its own ``MjData``)."""
-    gravity, payload, ground, slope, slope_direction, foot_offsets = key
-    model = copy.deepcopy(_base_model(robot))
+    gravity, payload, ground, (slope, direction, offsets, density, size, seed) = key
+    terrain = Terrain.from_conditions(
+        DescentConditions(
+            slope=slope,
+            slope_direction=direction,
+            foot_offsets=offsets,
+            rock_density=density,
+            rock_size=size,
+            terrain_seed=seed,
+        )
+    )
+    model = copy.deepcopy(_base_model(robot, terrain.rocks.tobytes()))
     model.opt.timestep = 1.0 / control_rate
     set_gravity(model, gravity)
     set_payload(model, payload)
     set_ground(model, ground)
-    set_terrain(model, slope, slope_direction, foot_offsets)
+    set_terrain(model, terrain)
     return model
 
 
@@ -191,7 +207,14 @@ def initial_state(
     robot: RobotParams,
     conditions: DescentConditions,
     options: SimulationOptions,
-) -> None:
+) -> float:
+    """Put the robot at the start of the landing; returns the time to the first contact [s].
+
+    Touchdown start: the lowest foot :data:`START_GAP` above its ground (less for touchdowns too slow to
+    fall that far), moving so that it meets the ground at ``conditions.vertical_velocity``. Release
+    start: at rest vertically at ``release_height``, placed upstream of the origin by its horizontal
+    velocity times the fall time, so that it touches down over the terrain as laid out (steps under the
+    feet, rocks around the origin) whatever its drift."""
     index = ModelIndex(model)
     mujoco.mj_resetData(model, data)
     data.qpos[index.leg_qpos] = paper_to_mujoco_angles(table1_joint_angles(robot))
@@ -201,16 +224,29 @@ def initial_state(
     data.qpos[2] = 0.0
     mujoco.mj_kinematics(model, data)
     feet = data.site_xpos[index.tiptoe_sites]
-    clearance = feet[:, 2] - robot.foot_radius - ground_height(model, feet[:, :2])  # with the body at z = 0
+    gap_at_zero = float(Terrain.from_conditions(conditions).vertical_gap(feet, robot.foot_radius)[0].min())
     g = conditions.gravity
+    horizontal = np.array([conditions.horizontal_velocity, conditions.lateral_velocity])
     if options.start == "release":
+        fall = conditions.release_height + gap_at_zero
+        if fall <= 0.0:
+            raise ValueError(
+                f"DescentConditions.release_height = {conditions.release_height!r} m starts a foot "
+                f"{-fall:.4f} m inside the ground; it must exceed {-gap_at_zero:.4f} m on this terrain"
+            )
+        time_to_contact = math.sqrt(2.0 * fall / g)
+        data.qpos[:2] = -horizontal * time_to_contact
         data.qpos[2] = conditions.release_height
         vz = 0.0
     else:
-        data.qpos[2] = START_GAP - clearance.min()
-        vz = -math.sqrt(conditions.vertical_velocity**2 - 2.0 * g * START_GAP)
-    data.qvel[:3] = (conditions.horizontal_velocity, conditions.lateral_velocity, vz)
+        v = abs(conditions.vertical_velocity)
+        gap = min(START_GAP, 0.25 * v * v / g)  # the fall to contact adds at most half of v²
+        data.qpos[2] = gap - gap_at_zero
+        vz = -math.sqrt(v * v - 2.0 * g * gap)
+        time_to_contact = (v - abs(vz)) / g
+    data.qvel[:3] = (horizontal[0], horizontal[1], vz)
     mujoco.mj_forward(model, data)
+    return time_to_contact
 
 
 def simulate_landing(
@@ -237,16 +273,12 @@ def simulate_landing(
 
     model = _shared_model(robot, _model_key(conditions), options.control_rate)
     data = mujoco.MjData(model)
-    initial_state(model, data, robot, conditions, options)
+    time_to_contact = initial_state(model, data, robot, conditions, options)
     index = ModelIndex(model)
     body = nominal_body(model, data, conditions)
     config = controller_config(model, robot, params, body, options)
     state = make_state(config)
-    fall = (
-        math.sqrt(2.0 * max(conditions.release_height - 1.0, 0.0) / conditions.gravity) + 1.0
-        if options.start == "release"
-        else 0.05
-    )
+    fall = time_to_contact + FALL_MARGIN
     max_steps = math.ceil((fall + options.duration_after_touchdown) * options.control_rate)
     loop_config = _loop_config(index, options, max_steps)
     loop_state = np.zeros(1, LOOP_STATE_DTYPE)

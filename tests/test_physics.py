@@ -18,7 +18,15 @@ from fllwr_gym.model import (
     set_payload,
     set_terrain,
 )
-from fllwr_gym.params import IDU_SPEED_LIMIT, IDU_TORQUE_LIMIT, LUNAR_GRAVITY, GroundParams, RobotParams
+from fllwr_gym.params import (
+    IDU_SPEED_LIMIT,
+    IDU_TORQUE_LIMIT,
+    LUNAR_GRAVITY,
+    DescentConditions,
+    GroundParams,
+    RobotParams,
+)
+from fllwr_gym.terrain import Terrain
 
 ROBOT = RobotParams()
 
@@ -207,7 +215,10 @@ def test_contact_sensors_report_each_foots_normal_force_and_the_body_contact():
     """The ground-truth sensors the loop records equal mj_contactForce on sloped, stepped ground, through
     impact and sliding, and the body sensor counts the body's contacts."""
     model = load_model(payload=140.0)
-    set_terrain(model, 0.12, 0.7, (0.05, 0.0, 0.02, 0.0))
+    rough = DescentConditions(
+        slope=0.12, slope_direction=0.7, foot_offsets=(0.05, 0.0, 0.02, 0.0), rock_density=4.0, rock_size=0.2
+    )
+    set_terrain(model, Terrain.from_conditions(rough))
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("release").id)
     data.qpos[2] = 0.9
@@ -221,10 +232,7 @@ def test_contact_sensors_report_each_foots_normal_force_and_the_body_contact():
         expected, _ = foot_normal_forces(model, data)
         np.testing.assert_allclose(per_leg[:, :, 0].sum(axis=1), expected, rtol=1e-12, atol=1e-9)
         loaded_ticks += int(np.count_nonzero(expected))
-        body = sum(
-            index.floor_geom in (c.geom1, c.geom2) and model.geom("body").id in (c.geom1, c.geom2)
-            for c in data.contact
-        )
+        body = sum(index.body_geom in (c.geom1, c.geom2) for c in data.contact)
         assert data.sensordata[index.body_contact_sensor] == body
         body_contacts += body
     assert loaded_ticks > 1000 and body_contacts > 0
