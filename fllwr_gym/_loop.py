@@ -59,6 +59,9 @@ _SHAPES = (
     ("foot_pos", (4, 3)),
     ("leg_phase", (4,)),
     ("body_phase", ()),
+    ("stiffness", (4,)),
+    ("damping", (4,)),
+    ("height_reference", ()),
 )
 _starts = np.cumsum([0] + [int(np.prod(shape)) for _, shape in _SHAPES])
 RECORD_LAYOUT = {name: (int(start), shape) for (name, shape), start in zip(_SHAPES, _starts, strict=False)}
@@ -66,7 +69,7 @@ RECORD_LAYOUT = {name: (int(start), shape) for (name, shape), start in zip(_SHAP
 _T, _BODY_POS, _BODY_VEL, _RPY, _JOINT_TORQUE, _COMMAND, _JOINT_SPEED, _FOOT_FORCE, _FOOT_POS = (
     int(s) for s in _starts[:9]
 )
-_LEG_PHASE, _BODY_PHASE, _QPOS = (int(s) for s in _starts[9:12])
+_LEG_PHASE, _BODY_PHASE, _STIFFNESS, _DAMPING, _HEIGHT_REFERENCE, _QPOS = (int(s) for s in _starts[9:15])
 
 
 def record_width(nq: int) -> int:
@@ -145,12 +148,15 @@ def loop_tick(
             row[_FOOT_FORCE + leg] = force
             touching = touching or force != 0.0
             row[_LEG_PHASE + leg] = s.leg_phase[leg]
+            row[_STIFFNESS + leg] = s.stiffness[leg]
+            row[_DAMPING + leg] = s.damping[leg]
             for j in range(3):
                 row[_JOINT_TORQUE + 3 * leg + j] = sensordata[lc.torque_sensor + 3 * leg + j]
                 row[_COMMAND + 3 * leg + j] = s.command[leg, j]
                 row[_JOINT_SPEED + 3 * leg + j] = s.joint_speed[leg, j]
                 row[_FOOT_POS + 3 * leg + j] = site_xpos[lc.tiptoe_sites[leg], j]
         row[_BODY_PHASE] = s.body_phase
+        row[_HEIGHT_REFERENCE] = s.height_reference
         for i in range(qpos.shape[0]):
             row[_QPOS + i] = qpos[i]
         if math.isnan(ls.first_contact) and touching:

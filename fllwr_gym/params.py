@@ -392,16 +392,39 @@ class ComplianceParams:
     ki_attitude: float = param(10.0, unit="1/s³", source=_UNCALIBRATED, doc="k_i,θ of Eq. 28", low=0.0)
     kd_attitude: float = param(30.0, unit="1/s", source=_UNCALIBRATED, doc="k_d,θ of Eq. 28", low=0.0)
     virtual_stiffness: float = param(
-        3000.0, unit="N·m/rad", source=_UNCALIBRATED, doc="K_virtual of Eq. 19", positive=True
+        3000.0,
+        unit="N·m/rad",
+        source=_UNCALIBRATED,
+        doc="K_virtual of Eq. 19 (virtual_force detector)",
+        positive=True,
     )
     virtual_damping: float = param(
-        30.0, unit="N·m·s/rad", source=_UNCALIBRATED, doc="B_virtual of Eq. 19", low=0.0
+        30.0,
+        unit="N·m·s/rad",
+        source=_UNCALIBRATED,
+        doc="B_virtual of Eq. 19 (virtual_force detector)",
+        low=0.0,
     )
     touchdown_threshold: float = param(
         30.0,
         unit="N",
         source=_UNCALIBRATED,
-        doc="|F_virtual,z| that marks a touchdown (Sec. 4.2)",
+        doc="|F_virtual,z| that marks a touchdown (Sec. 4.2; touchdown_detector='virtual_force' only)",
+        positive=True,
+    )
+    touchdown_rise_ratio: float = param(
+        0.1,
+        unit="-",
+        source="assumed (between impacts' and body motion's one-sample rises, tests/test_touchdown.py)",
+        doc="rise of a tiptoe's speed towards the body within one joint sample, per unit descent speed, "
+        "that marks a touchdown (impact detector)",
+        positive=True,
+    )
+    touchdown_rise_floor: float = param(
+        0.01,
+        unit="m/s",
+        source="assumed (the rise a 1 mm/s-resolved speed cannot fake)",
+        doc="least one-sample rise of a tiptoe's speed towards the body for a touchdown (impact detector)",
         positive=True,
     )
 

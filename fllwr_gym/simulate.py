@@ -30,6 +30,7 @@ from fllwr_gym._loop import (
 from fllwr_gym.actuation import idu_torque
 from fllwr_gym.controller._tick import make_config, make_state
 from fllwr_gym.controller.landing import LandingController, NominalBody
+from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS
 from fllwr_gym.kinematics import paper_to_mujoco_angles
 from fllwr_gym.metrics import landing_metrics
 from fllwr_gym.model import (
@@ -79,6 +80,7 @@ class SimulationOptions:
     duration_after_touchdown: float = 3.0  # s simulated after the first touchdown at most
     early_stop: bool = True  # stop once settled (or failed)
     solver: str = "vtlsa"  # force distribution: "vtlsa", "pinv" or "nonnegative"
+    touchdown_detector: str = "impact"  # "impact" or the paper's "virtual_force" (controller.phases)
     imu_rate: float = IMU_RATE  # Hz
     control_rate: float = CONTROL_RATE  # Hz; also the physics rate (one mj_step per tick)
     controller: ControllerKind = "compiled"  # "reference": the Python LandingController (~10x slower)
@@ -86,6 +88,11 @@ class SimulationOptions:
     def __post_init__(self) -> None:
         if self.start not in ("touchdown", "release"):
             raise ValueError(f"start must be 'touchdown' or 'release', got {self.start!r}")
+        if self.touchdown_detector not in TOUCHDOWN_DETECTORS:
+            raise ValueError(
+                f"touchdown_detector must be one of {list(TOUCHDOWN_DETECTORS)}, "
+                f"got {self.touchdown_detector!r}"
+            )
         if self.controller not in ("compiled", "reference"):
             raise ValueError(f"controller must be 'compiled' or 'reference', got {self.controller!r}")
         for name in ("duration_after_touchdown", "imu_rate", "control_rate"):
@@ -120,6 +127,9 @@ class LandingResult:
     foot_pos: np.ndarray  # (T, 4, 3) tiptoe positions, world [m]
     leg_phase: np.ndarray  # (T, 4) LegPhase values
     body_phase: np.ndarray  # (T,) BodyPhase values
+    stiffness: np.ndarray  # (T, 4) commanded thigh/rocker stiffness of each leg (000 Sec. 4.4) [N·m/rad]
+    damping: np.ndarray  # (T, 4) commanded thigh/rocker damping of each leg [N·m·s/rad]
+    height_reference: np.ndarray  # (T,) planned body z relative to full support (Eq. 21; NaN before) [m]
     qpos: np.ndarray  # (T, nq) the full MuJoCo state's positions, for replay on landing_model(...)
     touchdown_detected: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))  # s, per leg
 
@@ -367,7 +377,16 @@ def controller_config(
         "gyro": index.imu_gyro_sensor.start,
         "accel": index.imu_accel_sensor.start,
     }
-    return make_config(robot, params, body, model.opt.timestep, options.solver, addresses, options.imu_period)
+    return make_config(
+        robot,
+        params,
+        body,
+        model.opt.timestep,
+        options.solver,
+        addresses,
+        options.imu_period,
+        options.touchdown_detector,
+    )
 
 
 def _loop_config(index: ModelIndex, options: SimulationOptions, max_steps: int) -> np.ndarray:
@@ -399,7 +418,9 @@ class _ReferenceController:
 
     def __init__(self, model, robot, params, body, options, state) -> None:
         self.readout = SensorReadout(model, options.imu_period)
-        self.controller = LandingController(robot, params, body, model.opt.timestep, options.solver)
+        self.controller = LandingController(
+            robot, params, body, model.opt.timestep, options.solver, options.touchdown_detector
+        )
         self.actuators = ModelIndex(model).actuators.ravel()
         self.robot, self.state = robot, state
 
@@ -414,6 +435,9 @@ class _ReferenceController:
         s["full_support_time"] = controller.full_support_time
         s["joint_speed"] = sensors.joint_speed
         s["command"] = command
+        s["stiffness"] = controller.commanded_stiffness
+        s["damping"] = controller.commanded_damping
+        s["height_reference"] = controller.height_reference
         if controller.unreachable:
             return STOP_REASONS.index("unreachable_reference")
         if not np.all(np.isfinite(command)):

@@ -214,11 +214,12 @@ def test_custom_robot_builds_in_memory():
 def test_contact_sensors_report_each_foots_normal_force_and_the_body_contact():
     """The ground-truth sensors the loop records equal mj_contactForce on sloped, stepped ground, through
     impact and sliding, and the body sensor counts the body's contacts."""
-    model = load_model(payload=140.0)
     rough = DescentConditions(
         slope=0.12, slope_direction=0.7, foot_offsets=(0.05, 0.0, 0.02, 0.0), rock_density=4.0, rock_size=0.2
     )
-    set_terrain(model, Terrain.from_conditions(rough))
+    terrain = Terrain.from_conditions(rough)
+    model = load_model(payload=140.0, rocks=terrain.rocks)
+    set_terrain(model, terrain)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("release").id)
     data.qpos[2] = 0.9

@@ -25,9 +25,11 @@ from fllwr_gym.kinematics import LegGeometry
 __all__ = [
     "body_state",
     "body_state_into",
+    "bounded_start_rate",
     "fk",
     "geometry_array",
     "ik",
+    "impact",
     "jacobian",
     "joint_torque",
     "references",
@@ -38,6 +40,8 @@ __all__ = [
     "spring_h",
     "tiptoe_force",
     "tiptoe_force_into",
+    "tiptoe_velocity",
+    "tiptoe_velocity_into",
     "vertical_force_torques",
     "vertical_force_torques_into",
     "vtlsa",
@@ -58,6 +62,21 @@ def geometry_array(leg: LegGeometry) -> np.ndarray:
             leg.spring_rest_length,
         ]
     )
+
+
+@_jit
+def bounded_start_rate(start: float, end: float, duration: float, rate: float) -> float:
+    """The start rate a coefficient switch ``start`` → ``end`` over ``duration`` may inherit (Eq. 24).
+
+    The switch is a cubic Bézier with control points start, start + duration·rate/3, end, end, so it stays
+    within [start, end] (convex hull) exactly when the second point does: the inherited rate is kept where
+    it heads for ``end`` no faster than that, and clipped otherwise (a rate heading away becomes 0). Without
+    the clip, a leg grounded a few ms before full support passes transition 1's steep rate to transition 2,
+    whose curve then dips below zero stiffness."""
+    reach = 3.0 * (end - start) / duration
+    if reach >= 0.0:
+        return min(max(rate, 0.0), reach)
+    return max(min(rate, 0.0), reach)
 
 
 # --- one leg, on scalars ---------------------------------------------------------------------------------
@@ -198,6 +217,35 @@ def joint_torque(q: np.ndarray, f: np.ndarray, g: np.ndarray) -> np.ndarray:
         t0, t1, t2 = _jacobian_transpose_times(j, f[i, 0], f[i, 1], f[i, 2])
         out[i, 0], out[i, 1], out[i, 2] = t0, t1 + h, t2 - h
     return out
+
+
+@_jit
+def tiptoe_velocity_into(q: np.ndarray, dq: np.ndarray, g: np.ndarray, out: np.ndarray) -> None:
+    """J(q) q̇ per leg: each tiptoe's velocity relative to its hip, leg frame (y_l: the body's up), into
+    ``out``."""
+    for i in range(q.shape[0]):
+        j = _leg_jacobian(q[i, 0], q[i, 1], q[i, 2], g)
+        for r in range(3):
+            out[i, r] = j[r][0] * dq[i, 0] + j[r][1] * dq[i, 1] + j[r][2] * dq[i, 2]
+
+
+@_jit
+def tiptoe_velocity(q: np.ndarray, dq: np.ndarray, g: np.ndarray) -> np.ndarray:
+    out = np.empty((q.shape[0], 3))
+    tiptoe_velocity_into(q, dq, g, out)
+    return out
+
+
+@_jit
+def impact(rise: float, descent_speed: float, ratio: float, floor: float) -> bool:
+    """Whether a tiptoe's upward velocity relative to the body rose by ``rise`` [m/s] within one joint
+    sample as only an impact can: by more than ``ratio`` × the descent speed, and at least ``floor``.
+
+    Why: the ground stops a foot within a few samples (Kelvin-Voigt damping on a 0.1 kg foot), so its
+    speed towards the body jumps by a sizeable part of the descent speed at once; the body's own motion
+    (other legs' impacts rotating it) moves an aerial foot relative to the body smoothly, by a few
+    per cent of the descent speed per sample (measured: tests/test_touchdown.py)."""
+    return rise > max(ratio * abs(descent_speed), floor)
 
 
 @_jit

@@ -23,7 +23,7 @@ from fllwr_gym import kinematics as K
 from fllwr_gym.controller import _compiled as C
 from fllwr_gym.controller.force_distribution import SOLVERS
 from fllwr_gym.controller.landing import VELOCITY_BLEND_TIME, NominalBody
-from fllwr_gym.controller.phases import BodyPhase, LegPhase
+from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS, BodyPhase, LegPhase
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
 
 __all__ = [
@@ -43,6 +43,7 @@ _VTLSA, _PINV, _NONNEGATIVE = SOLVER_IDS["vtlsa"], SOLVER_IDS["pinv"], SOLVER_ID
 _AERIAL, _GROUNDED = int(LegPhase.AERIAL), int(LegPhase.GROUNDED)
 _PREPARATION = int(BodyPhase.LANDING_PREPARATION)
 _SYNERGY, _FULL = int(BodyPhase.SYNERGY_ADJUSTMENT), int(BodyPhase.FULL_SUPPORT)
+_IMPACT = TOUCHDOWN_DETECTORS.index("impact")
 
 # A coefficient switch is a row [active, t0, duration, start, end, start_rate]; inactive rows hold `start`.
 _ACTIVE, _T0, _DURATION, _START, _END, _RATE = range(6)
@@ -57,6 +58,7 @@ CONFIG_DTYPE = np.dtype(
         ("dt", np.float64),
         ("imu_period", np.int64),
         ("solver", np.int64),
+        ("detector", np.int64),  # TOUCHDOWN_DETECTORS index
         ("geometry", np.float64, (6,)),
         ("hip_pos", np.float64, (4, 3)),
         ("hip_rot", np.float64, (4, 3, 3)),
@@ -99,6 +101,8 @@ STATE_DTYPE = np.dtype(
         ("height_estimate", np.float64),
         ("velocity_estimate", np.float64),
         ("virtual_force", np.float64, (4, 3)),
+        ("tiptoe_velocity", np.float64, (4, 3)),  # J q̇ of the previous joint sample, leg frames
+        ("tiptoe_velocity_now", np.float64, (4, 3)),
         ("joint_angle", np.float64, (4, 3)),  # the latest readout
         ("joint_speed", np.float64, (4, 3)),
         ("roll", np.float64),  # the latest IMU sample, held between samples
@@ -106,6 +110,9 @@ STATE_DTYPE = np.dtype(
         ("roll_rate", np.float64),
         ("pitch_rate", np.float64),
         ("vertical_accel", np.float64),
+        ("stiffness", np.float64, (4,)),  # commanded thigh/rocker stiffness and damping of each leg
+        ("damping", np.float64, (4,)),
+        ("height_reference", np.float64),  # the compression plan's z (NaN before full support)
         ("command", np.float64, (4, 3)),  # before the IDU envelope
         ("delivered", np.float64, (4, 3)),  # after it
         ("unreachable", np.bool_),  # a planned reference left a tiptoe's workspace (the tick is void)
@@ -131,6 +138,7 @@ def make_config(
     solver: str,
     sensor_addresses: dict[str, int],
     imu_period: int,
+    detector: str = "impact",
 ) -> np.ndarray:
     """A configuration record from the Python controller's arguments and the sensordata addresses
     (keys ``angle``, ``speed``, ``quat``, ``gyro``, ``accel``: first index of each block)."""
@@ -143,6 +151,11 @@ def make_config(
     config["dt"] = control_period
     config["imu_period"] = imu_period
     config["solver"] = SOLVER_IDS[solver]
+    if detector not in TOUCHDOWN_DETECTORS:
+        raise ValueError(
+            f"unknown touchdown detector {detector!r}; choose one of {list(TOUCHDOWN_DETECTORS)}"
+        )
+    config["detector"] = TOUCHDOWN_DETECTORS.index(detector)
     config["geometry"] = C.geometry_array(leg)
     config["hip_pos"] = robot.hip_positions
     config["hip_rot"] = robot.hip_rotations
@@ -174,6 +187,9 @@ def make_state(config: np.ndarray) -> np.ndarray:
     s["switch"][_DAMPING, :, _START] = c["b0"]
     s["q_ref"] = c["q_table1"]
     s["height_estimate"] = np.nan
+    s["height_reference"] = np.nan
+    s["stiffness"] = c["k0"]
+    s["damping"] = c["b0"]
     s["velocity_estimate"] = c["initial_vertical_velocity"]
     return state
 
@@ -213,7 +229,8 @@ def _switch_rate(row: np.ndarray, t: float) -> float:
 
 @_jit
 def _switch_to(row: np.ndarray, t: float, target: float, duration: float) -> None:
-    start, rate = _switch_value(row, t), _switch_rate(row, t)
+    start = _switch_value(row, t)
+    rate = C.bounded_start_rate(start, target, duration, _switch_rate(row, t))
     row[_ACTIVE], row[_T0], row[_DURATION] = 1.0, t, duration
     row[_START], row[_END], row[_RATE] = start, target, rate
 
@@ -312,9 +329,16 @@ def _detect_touchdown(c, s, t: float) -> None:
         s.dq_ref - s.joint_speed
     )
     s.virtual_force[:] = C.tiptoe_force(s.joint_angle, tau_virtual, c.geometry)  # Eq. 20
+    C.tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
     grounded = 0
     for leg in range(4):
-        if s.leg_phase[leg] == _AERIAL and -s.virtual_force[leg, 1] > c.touchdown_threshold:
+        rise = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1] if s.tick > 1 else 0.0
+        s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
+        if c.detector == _IMPACT:
+            touching = C.impact(rise, s.velocity_estimate, c.touchdown_rise_ratio, c.touchdown_rise_floor)
+        else:
+            touching = -s.virtual_force[leg, 1] > c.touchdown_threshold
+        if s.leg_phase[leg] == _AERIAL and touching:
             s.leg_phase[leg] = _GROUNDED
             s.touchdown_time[leg] = t
             _switch_to(s.switch[_STIFFNESS, leg], t, 0.0, c.transition1_duration)  # transition 1
@@ -396,6 +420,7 @@ def _plan_full_support(c, s, t: float) -> None:
         for leg in range(4):
             _switch_to(s.switch[_DAMPING, leg], t, c.b3, c.transition3_duration)
     z_ref, vz_ref, az_ref = _profile(s, t)
+    s.height_reference = z_ref
     if not C.references_into(
         s.world_tiptoes, z_ref, vz_ref, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref
     ):
@@ -451,6 +476,7 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
     for leg in range(4):
         stiffness = _switch_value(s.switch[_STIFFNESS, leg], t)
         damping = _switch_value(s.switch[_DAMPING, leg], t)
+        s.stiffness[leg], s.damping[leg] = stiffness, damping
         for j in range(3):
             k, b = (c.k2, c.b3) if j == 0 else (stiffness, damping)  # side joints (Sec. 4.4)
             command = (

@@ -2,8 +2,9 @@
 
 Per control tick (4 kHz):
 
-1. **State switching** (Sec. 4.2, :mod:`.phases`): each aerial leg's virtual tiptoe force (Eq. 19-20,
-   high virtual K/B on the joint errors) is compared with the touchdown threshold; the body phase follows.
+1. **State switching** (Sec. 4.2, :mod:`.phases`): each aerial leg's touchdown is detected (by default
+   from the impact's jump of its tiptoe velocity; optionally the paper's virtual tiptoe force of Eq. 19-20
+   against the touchdown threshold); the body phase follows.
 2. **Trajectory planning** (Sec. 4.3, :mod:`.trajectory`): tiptoes hold Table 1 until full support. At
    full support a level world frame is placed at the body origin (yaw kept), the tiptoes are recorded in
    it, and the body is planned from z = 0 to z = d over T by Eq. 21, starting with the body's estimated
@@ -15,7 +16,9 @@ Per control tick (4 kHz):
    IDUs' net torque is 0 and the leg shrinks passively; the spring is left uncompensated, as the text
    describes the IDU torques going to 0 N·m); transition 2, at full support, to (K2, B2); transition 3,
    ``transition3_start`` later, to B3. A new switch starts from the current value and rate, so
-   overlapping transitions stay smooth. Side joints hold (K2, B3) throughout.
+   overlapping transitions stay smooth, with the rate clipped so that no switch leaves the interval
+   between the values it switches from and to (:func:`._compiled.bounded_start_rate`). Side joints hold
+   (K2, B3) throughout.
 4. **Height and attitude stabilizer** (Sec. 4.5, :mod:`.stabilizer`, :mod:`.force_distribution`): during
    full support, PIDs on the estimated height (leg kinematics from the recorded tiptoes; vertical velocity
    from the IMU's acceleration integrated from the navigation's touchdown velocity, pulled towards the
@@ -36,7 +39,13 @@ from fllwr_gym import kinematics as K
 from fllwr_gym.controller import _compiled as C
 from fllwr_gym.controller.compliance import CoefficientSwitch
 from fllwr_gym.controller.force_distribution import SOLVERS, distribute
-from fllwr_gym.controller.phases import BodyPhase, LegPhase, next_body_phase, touched_down
+from fllwr_gym.controller.phases import (
+    TOUCHDOWN_DETECTORS,
+    BodyPhase,
+    LegPhase,
+    next_body_phase,
+    touched_down,
+)
 from fllwr_gym.controller.stabilizer import PID, joint_impedance, stabilizer_demand
 from fllwr_gym.controller.trajectory import BoundaryState, SepticProfile
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
@@ -74,6 +83,7 @@ class _Coefficient:
 
     def switch_to(self, t: float, target: float, duration: float) -> None:
         start, rate = self.value(t), (0.0 if self._switch is None else self._switch.rate(t))
+        rate = C.bounded_start_rate(start, target, duration, rate)  # stay within [start, target]
         self._switch = CoefficientSwitch(t0=t, duration=duration, start=start, end=target, start_rate=rate)
 
 
@@ -87,9 +97,15 @@ class LandingController:
         body: NominalBody,
         control_period: float,
         solver: str = "vtlsa",
+        detector: str = "impact",
     ) -> None:
         if solver not in SOLVERS:
             raise ValueError(f"unknown force distribution solver {solver!r}; choose one of {sorted(SOLVERS)}")
+        if detector not in TOUCHDOWN_DETECTORS:
+            raise ValueError(
+                f"unknown touchdown detector {detector!r}; choose one of {list(TOUCHDOWN_DETECTORS)}"
+            )
+        self.detector = detector
         self.robot, self.params, self.body, self.dt, self.solver = robot, params, body, control_period, solver
         self.leg = robot.leg
         self.hip_pos, self.hip_rot = robot.hip_positions, robot.hip_rotations
@@ -119,8 +135,12 @@ class LandingController:
         self.dq_ref = np.zeros((4, 3))
         self.tau_ref = np.zeros((4, 3))
         self.height_estimate = math.nan
+        self.height_reference = math.nan  # the compression plan's z [m], NaN before full support
+        self.commanded_stiffness = np.full(4, p.k0)  # thigh/rocker K and B of each leg this tick
+        self.commanded_damping = np.full(4, p.b0)
         self.velocity_estimate = self.body.initial_vertical_velocity
         self.virtual_force = np.zeros((4, 3))
+        self.tiptoe_velocity: np.ndarray | None = None  # J q̇ of the previous joint sample, leg frames
         self.unreachable = False  # a planned reference left a tiptoe's workspace: the landing cannot go on
 
     # --- the parts --------------------------------------------------------------------------------------
@@ -131,9 +151,21 @@ class LandingController:
             self.dq_ref - s.joint_speed
         )
         self.virtual_force = C.tiptoe_force(s.joint_angle, tau_virtual, self.geometry)  # Eq. 20
-        new = touched_down(self.virtual_force[:, 1], p.touchdown_threshold) & (
-            self.leg_phase == LegPhase.AERIAL
+        # Confirmed by an impact: the tiptoe's speed towards the body jumps within one joint sample.
+        velocity = C.tiptoe_velocity(s.joint_angle, s.joint_speed, self.geometry)
+        rise = np.zeros(4) if self.tiptoe_velocity is None else velocity[:, 1] - self.tiptoe_velocity[:, 1]
+        self.tiptoe_velocity = velocity
+        struck = np.array(
+            [
+                C.impact(r, self.velocity_estimate, p.touchdown_rise_ratio, p.touchdown_rise_floor)
+                for r in rise
+            ]
         )
+        if self.detector == "impact":
+            touching = struck
+        else:
+            touching = touched_down(self.virtual_force[:, 1], p.touchdown_threshold)
+        new = touching & (self.leg_phase == LegPhase.AERIAL)
         for leg in np.flatnonzero(new):
             self.leg_phase[leg] = LegPhase.GROUNDED
             self.touchdown_time[leg] = t
@@ -180,6 +212,7 @@ class LandingController:
             for leg in range(4):
                 self.damping[leg].switch_to(t, p.b3, p.transition3_duration)
         z_ref, vz_ref, az_ref = self.profile(t)
+        self.height_reference = z_ref
         q_ref, dq_ref, reachable = C.references(
             self.world_tiptoes, z_ref, vz_ref, self.hip_pos, self.hip_rot, self.geometry
         )
@@ -227,8 +260,8 @@ class LandingController:
         damping = np.empty((4, 3))
         stiffness[:, 0], damping[:, 0] = p.k2, p.b3  # side joints (Sec. 4.4)
         for leg in range(4):
-            stiffness[leg, 1:] = self.stiffness[leg].value(t)
-            damping[leg, 1:] = self.damping[leg].value(t)
+            stiffness[leg, 1:] = self.commanded_stiffness[leg] = self.stiffness[leg].value(t)
+            damping[leg, 1:] = self.commanded_damping[leg] = self.damping[leg].value(t)
         return joint_impedance(
             self.tau_ref, stiffness, damping, self.q_ref, s.joint_angle, self.dq_ref, s.joint_speed
         )

@@ -1,8 +1,25 @@
 """State switching (000 Sec. 4.2): leg and body phases as Enums with explicit transitions.
 
-Each leg is AERIAL until its virtual tiptoe force (Eq. 19-20) exceeds the touchdown threshold, then
-GROUNDED for the rest of the landing. The body is in LANDING_PREPARATION while every leg is aerial,
-SYNERGY_ADJUSTMENT while some are grounded, FULL_SUPPORT once all are; it never goes back.
+Each leg is AERIAL until its touchdown is detected, then GROUNDED for the rest of the landing. Two
+detectors (:data:`TOUCHDOWN_DETECTORS`, ``SimulationOptions.touchdown_detector``):
+
+- ``"impact"`` (default): the tiptoe's velocity towards the body, J(q) q̇ from the encoders, rises within
+  one joint sample by more than ``touchdown_rise_ratio`` × the descent speed (and
+  ``touchdown_rise_floor``) (:func:`fllwr_gym.controller._compiled.impact`).
+- ``"virtual_force"`` (the paper's): the virtual tiptoe force of Eq. 19-20 (high virtual K/B on the joint
+  errors) pushes down harder than ``touchdown_threshold``.
+
+Why the default is not the paper's: an aerial leg with a soft K0 is swung towards the body when the first
+legs' impacts rotate the body; the virtual force of that swing passes the threshold before its foot
+lands. Measured over 960 legs (6 terrains × 8 K0 from 10 to 5000 × 5 B0 from 0.1 to 200, v_z −2.1 m/s):
+the virtual-force detector declared 97 touchdowns early (up to 150 ms); gating it with the impact
+criterion made 29 of 4320 legs (v_z −1, −2.1, −3 m/s, four grounds) two samples late; the impact criterion
+alone is never early and at most one control tick late on the whole grid (``tests/test_touchdown.py``).
+It needs nothing the robot lacks: the joint encoders the virtual force uses, and the descent speed the
+controller already estimates.
+
+The body is in LANDING_PREPARATION while every leg is aerial, SYNERGY_ADJUSTMENT while some are
+grounded, FULL_SUPPORT once all are; it never goes back.
 """
 
 from __future__ import annotations
@@ -12,7 +29,17 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["BODY_TRANSITIONS", "BodyPhase", "LegPhase", "next_body_phase", "touched_down"]
+__all__ = [
+    "BODY_TRANSITIONS",
+    "TOUCHDOWN_DETECTORS",
+    "BodyPhase",
+    "LegPhase",
+    "next_body_phase",
+    "touched_down",
+]
+
+TOUCHDOWN_DETECTORS = ("impact", "virtual_force")
+"""The touchdown detectors a landing may use (see the module docstring)."""
 
 
 class LegPhase(IntEnum):
