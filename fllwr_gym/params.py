@@ -412,19 +412,19 @@ class ComplianceParams:
         doc="|F_virtual,z| that marks a touchdown (Sec. 4.2; touchdown_detector='virtual_force' only)",
         positive=True,
     )
-    touchdown_rise_ratio: float = param(
+    touchdown_jump_ratio: float = param(
         0.1,
         unit="-",
-        source="assumed (between impacts' and body motion's one-sample rises, tests/test_touchdown.py)",
-        doc="rise of a tiptoe's speed towards the body within one joint sample, per unit descent speed, "
-        "that marks a touchdown (impact detector)",
+        source="assumed (between impacts' and body motion's one-sample jumps, tests/test_touchdown.py)",
+        doc="change of a tiptoe's velocity relative to the body within one joint sample, per unit descent "
+        "speed, that marks a touchdown (impact detector)",
         positive=True,
     )
-    touchdown_rise_floor: float = param(
+    touchdown_jump_floor: float = param(
         0.01,
         unit="m/s",
-        source="assumed (the rise a 1 mm/s-resolved speed cannot fake)",
-        doc="least one-sample rise of a tiptoe's speed towards the body for a touchdown (impact detector)",
+        source="assumed (a jump a 1 mm/s-resolved speed cannot fake)",
+        doc="least one-sample change of a tiptoe's velocity relative to the body for a touchdown (impact)",
         positive=True,
     )
 

@@ -237,15 +237,17 @@ def tiptoe_velocity(q: np.ndarray, dq: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def impact(rise: float, descent_speed: float, ratio: float, floor: float) -> bool:
-    """Whether a tiptoe's upward velocity relative to the body rose by ``rise`` [m/s] within one joint
-    sample as only an impact can: by more than ``ratio`` × the descent speed, and at least ``floor``.
+def impact(jump: float, descent_speed: float, ratio: float, floor: float) -> bool:
+    """Whether a tiptoe's velocity relative to the body changed by ``jump`` [m/s] (the norm of the change)
+    within one joint sample as only an impact can: by more than ``ratio`` × the descent speed, and at least
+    ``floor``.
 
     Why: the ground stops a foot within a few samples (Kelvin-Voigt damping on a 0.1 kg foot), so its
-    speed towards the body jumps by a sizeable part of the descent speed at once; the body's own motion
-    (other legs' impacts rotating it) moves an aerial foot relative to the body smoothly, by a few
-    per cent of the descent speed per sample (measured: tests/test_touchdown.py)."""
-    return rise > max(ratio * abs(descent_speed), floor)
+    velocity relative to the body jumps by a sizeable part of the descent speed at once, in whatever
+    direction the ground pushes (a rock's flank pushes it sideways); the body's own motion (other legs'
+    impacts rotating it) moves an aerial foot relative to the body smoothly, by a few per cent of the
+    descent speed per sample (measured: evaluate/touchdown_grid.py, tests/test_touchdown.py)."""
+    return jump > max(ratio * abs(descent_speed), floor)
 
 
 @_jit

@@ -332,10 +332,18 @@ def _detect_touchdown(c, s, t: float) -> None:
     C.tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
     grounded = 0
     for leg in range(4):
-        rise = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1] if s.tick > 1 else 0.0
+        jump = (
+            math.sqrt(
+                (s.tiptoe_velocity_now[leg, 0] - s.tiptoe_velocity[leg, 0]) ** 2
+                + (s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1]) ** 2
+                + (s.tiptoe_velocity_now[leg, 2] - s.tiptoe_velocity[leg, 2]) ** 2
+            )
+            if s.tick > 1
+            else 0.0
+        )
         s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
         if c.detector == _IMPACT:
-            touching = C.impact(rise, s.velocity_estimate, c.touchdown_rise_ratio, c.touchdown_rise_floor)
+            touching = C.impact(jump, s.velocity_estimate, c.touchdown_jump_ratio, c.touchdown_jump_floor)
         else:
             touching = -s.virtual_force[leg, 1] > c.touchdown_threshold
         if s.leg_phase[leg] == _AERIAL and touching:

@@ -151,14 +151,18 @@ class LandingController:
             self.dq_ref - s.joint_speed
         )
         self.virtual_force = C.tiptoe_force(s.joint_angle, tau_virtual, self.geometry)  # Eq. 20
-        # Confirmed by an impact: the tiptoe's speed towards the body jumps within one joint sample.
+        # An impact: the tiptoe's velocity relative to the body jumps within one joint sample.
         velocity = C.tiptoe_velocity(s.joint_angle, s.joint_speed, self.geometry)
-        rise = np.zeros(4) if self.tiptoe_velocity is None else velocity[:, 1] - self.tiptoe_velocity[:, 1]
+        jump = (
+            np.zeros(4)
+            if self.tiptoe_velocity is None
+            else np.sqrt(np.sum((velocity - self.tiptoe_velocity) ** 2, axis=1))
+        )
         self.tiptoe_velocity = velocity
         struck = np.array(
             [
-                C.impact(r, self.velocity_estimate, p.touchdown_rise_ratio, p.touchdown_rise_floor)
-                for r in rise
+                C.impact(r, self.velocity_estimate, p.touchdown_jump_ratio, p.touchdown_jump_floor)
+                for r in jump
             ]
         )
         if self.detector == "impact":

@@ -3,9 +3,9 @@
 Each leg is AERIAL until its touchdown is detected, then GROUNDED for the rest of the landing. Two
 detectors (:data:`TOUCHDOWN_DETECTORS`, ``SimulationOptions.touchdown_detector``):
 
-- ``"impact"`` (default): the tiptoe's velocity towards the body, J(q) q̇ from the encoders, rises within
-  one joint sample by more than ``touchdown_rise_ratio`` × the descent speed (and
-  ``touchdown_rise_floor``) (:func:`fllwr_gym.controller._compiled.impact`).
+- ``"impact"`` (default): the tiptoe's velocity relative to the body, J(q) q̇ from the encoders, changes
+  within one joint sample by more than ``touchdown_jump_ratio`` × the descent speed (and
+  ``touchdown_jump_floor``) (:func:`fllwr_gym.controller._compiled.impact`).
 - ``"virtual_force"`` (the paper's): the virtual tiptoe force of Eq. 19-20 (high virtual K/B on the joint
   errors) pushes down harder than ``touchdown_threshold``.
 

@@ -1,0 +1,151 @@
+"""Touchdown detection over a grid of terrains, compliance parameters and descents: early / late counts.
+
+    python -m evaluate.touchdown_grid                      # the CI grid (tests/test_touchdown.py)
+    python -m evaluate.touchdown_grid --wide               # 3 descent speeds x 4 grounds, 4320+ legs
+    python -m evaluate.touchdown_grid --detector virtual_force
+
+For every leg of every landing it compares the time the controller declared the leg grounded with the
+ground truth: the first control tick whose contact sensor reads a force on that foot. The joint sensors
+of a tick are those of the state one physics step earlier (MuJoCo computes a step's sensors before it
+integrates), so the earliest tick at which any joint sensor can show a contact is that first contact tick
+plus one: a detection is *early* before the first contact tick and *late* after the tick that follows it.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import itertools
+import sys
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from fllwr_gym.params import BASELINE_PARAMS, DescentConditions
+from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import field, parse
+
+_BASE = DescentConditions()
+TERRAINS: dict[str, DescentConditions] = {
+    "flat": _BASE,
+    "tilted start": dataclasses.replace(_BASE, roll=0.08, pitch=-0.06),
+    "slope 0.2 rad": dataclasses.replace(_BASE, slope=0.2, slope_direction=0.5),
+    "slope 0.35 rad": dataclasses.replace(_BASE, slope=0.35, slope_direction=-2.0),
+    "steps": dataclasses.replace(_BASE, foot_offsets=(0.06, 0.03, 0.0, 0.01)),
+    "steps on a slope": dataclasses.replace(
+        _BASE, slope=0.15, slope_direction=2.5, foot_offsets=(0.0, 0.1, 0.02, 0.05)
+    ),
+    "rocks": dataclasses.replace(_BASE, rock_density=6.0, rock_size=0.25, terrain_seed=4),
+    "rocks on a slope": dataclasses.replace(
+        _BASE, slope=0.1, slope_direction=1.0, rock_density=10.0, rock_size=0.3, terrain_seed=9
+    ),
+}
+"""Each kind of terrain the search visits (flat, tilted, sloped, stepped, rocky, combined)."""
+K0_VALUES = (0.0, 10.0, 100.0, 400.0, 1000.0, 5000.0)
+"""K0 from the low end of its admissible range (0) to the high (5000 N·m/rad)."""
+B0_VALUES = (0.0, 0.1, 10.0, 200.0)
+"""B0 from 0 to 200 N·m·s/rad."""
+TRANSITION1_VALUES = (0.001, 0.2)
+"""transition1_duration's range [s]: how fast a grounded leg goes limp (it sets the body's rotation)."""
+CI_DESCENTS = ((-1.0, 12000.0, 2000.0), (-3.0, 24000.0, 1000.0))
+"""(v_z [m/s], K_g [N/m], B_g [N·s/m]) of the CI grid: the ends of the env's v_z range, with the softest-
+damped ground of its range at the hardest descent."""
+WIDE_DESCENTS = tuple(
+    (vz, kg, bg)
+    for vz in (-1.0, -2.1, -3.0)
+    for kg, bg in ((6000.0, 1000.0), (12000.0, 2000.0), (24000.0, 4000.0), (24000.0, 1000.0))
+)
+"""The wide grid: the env's v_z range and the corners of its ground stiffness × damping ranges."""
+SIMULATED_AFTER_TOUCHDOWN = 0.6
+"""Seconds simulated after the first contact: every leg has landed by then on every terrain above (the
+last, on the 0.35 rad slope at −1 m/s, after 0.48 s) [s]."""
+
+
+@dataclass(frozen=True)
+class LegTouchdown:
+    terrain: str
+    vertical_velocity: float
+    ground_stiffness: float
+    ground_damping: float
+    k0: float
+    b0: float
+    transition1_duration: float
+    leg: int
+    first_contact: float  # s
+    detected: float  # s (NaN: never)
+    ticks_after_contact: float  # (detected − first_contact) / control period
+
+
+def touchdown_grid(
+    descents=CI_DESCENTS,
+    terrains: dict[str, DescentConditions] | None = None,
+    detector: str = "impact",
+) -> list[LegTouchdown]:
+    terrains = TERRAINS if terrains is None else terrains
+    rows = []
+    for (name, terrain), (vz, kg, bg), k0, b0, t1 in itertools.product(
+        terrains.items(), descents, K0_VALUES, B0_VALUES, TRANSITION1_VALUES
+    ):
+        conditions = dataclasses.replace(
+            terrain, vertical_velocity=vz, ground_stiffness=kg, ground_damping=bg
+        )
+        params = dataclasses.replace(BASELINE_PARAMS, k0=k0, b0=b0, transition1_duration=t1)
+        result = simulate_landing(
+            conditions,
+            params,
+            duration_after_touchdown=SIMULATED_AFTER_TOUCHDOWN,
+            early_stop=False,
+            touchdown_detector=detector,
+        )
+        period = result.t[1] - result.t[0]
+        for leg in range(4):
+            touching = result.foot_force[:, leg] > 0.0
+            first = float(result.t[np.argmax(touching)]) if touching.any() else float("nan")
+            detected = float(result.touchdown_detected[leg])
+            rows.append(
+                LegTouchdown(
+                    name, vz, kg, bg, k0, b0, t1, leg, first, detected, round((detected - first) / period, 6)
+                )
+            )
+    return rows
+
+
+def summary(rows: list[LegTouchdown]) -> dict[str, int]:
+    """Counts: legs, legs that never touched, detected early, on the first possible tick, one tick later
+    (the tick allowed), late, never detected."""
+    counts = collections.Counter(legs=len(rows))
+    for row in rows:
+        if np.isnan(row.first_contact):
+            counts["never touched"] += 1
+        elif np.isnan(row.detected):
+            counts["never detected"] += 1
+        elif row.ticks_after_contact < 0:
+            counts["early"] += 1
+        elif row.ticks_after_contact <= 1:
+            counts[f"{row.ticks_after_contact:g} tick(s) after first contact"] += 1
+        else:
+            counts["late"] += 1
+    return dict(counts)
+
+
+@dataclass(frozen=True)
+class Args:
+    wide: bool = field(False, "three descent speeds and four grounds instead of the CI grid's two descents")
+    detector: Literal["impact", "virtual_force"] = field("impact", "touchdown detector")
+    worst: int = field(5, "early or late legs to list")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(Args, argv, description=__doc__.split("\n\n")[0])
+    rows = touchdown_grid(WIDE_DESCENTS if args.wide else CI_DESCENTS, detector=args.detector)
+    for name, count in summary(rows).items():
+        print(f"{name:>36}: {count}")
+    bad = [r for r in rows if not np.isnan(r.first_contact) and not 0 <= r.ticks_after_contact <= 1]
+    for row in sorted(bad, key=lambda r: r.ticks_after_contact)[: args.worst]:
+        print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
