@@ -9,6 +9,13 @@
   worker stopped beating for ``grace_period`` seconds is failed by the next worker that starts a trial,
   and a copy of it (same parameters, ``system_attrs["failed_trial"]`` = the failed number) is queued.
 
+The journal file survives torn writes (:class:`SafeJournalFileBackend`): a record cut short (a worker
+killed mid-append, a full disk) is found when the journal is opened and before each append, and
+repaired: the damaged bytes go to ``JOURNAL.torn-<UTC time>`` next to it, every complete record stays
+(:func:`repair_journal`). An append that fails (``OSError``, e.g. errno 28, no space left) is cut back
+to the bytes before it and raises :class:`JournalWriteError` with a one-line message: what was written
+before stays readable.
+
 The journal storage has no heartbeat: a SIGKILLed worker leaves its trial RUNNING for ever. Every worker
 here records who runs a trial (:data:`WORKER_ATTR`: host, pid and the process's start time, so a reused
 pid does not pass for the dead worker) as the trial's first user attribute, and
@@ -22,10 +29,14 @@ queues the retry.
 from __future__ import annotations
 
 import datetime
+import json
 import os
 import socket
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import optuna
 from optuna.exceptions import UpdateFinishedTrialError
@@ -33,14 +44,19 @@ from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartb
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import TrialState
 
+from fllwr_gym.tuning.errors import UserError
+
 __all__ = [
     "DEFAULT_JOURNAL",
     "WORKER_ATTR",
+    "JournalWriteError",
+    "SafeJournalFileBackend",
     "describe_storage",
     "has_heartbeat",
     "open_storage",
     "process_alive",
     "recover_dead_workers",
+    "repair_journal",
     "retry_trial",
     "worker_identity",
 ]
@@ -54,6 +70,169 @@ WORKER_ATTR = "worker"
 """User attribute of each trial: ``{"host", "pid", "start"}`` of the process that runs it."""
 RECOVERED_ATTR = "recovered"
 """System attribute set on a trial failed by :func:`recover_dead_workers` (why, and by whom)."""
+
+
+TORN_SUFFIX = ".torn-"
+"""A repaired journal's damaged bytes go to ``JOURNAL.torn-<UTC time>`` beside it."""
+_RECORD_START = b'{"op_code"'
+"""Every journal record Optuna writes starts with these bytes (``json.dumps`` of a dict whose first key
+is ``op_code``)."""
+
+
+class JournalWriteError(UserError, OSError):
+    """An append to the journal failed (a full disk, a read-only file system); the records written
+    before it are intact. ``errno`` is the underlying error's."""
+
+
+def _record(line: bytes) -> bool:
+    """Is ``line`` (without its newline) one complete journal record?"""
+    try:
+        return isinstance(json.loads(line), dict)
+    except ValueError:  # JSONDecodeError and UnicodeDecodeError
+        return False
+
+
+def _split_damage(data: bytes) -> tuple[list[bytes], list[bytes]]:
+    """(complete records, damaged fragments) of a journal's bytes. A line that is not a record may be a
+    torn record with a complete one appended onto it: its longest tail that starts a record and parses
+    is kept; the rest of it, and a last line that is no record, are damage."""
+    kept: list[bytes] = []
+    damaged: list[bytes] = []
+    lines = data.split(b"\n")
+    for i, line in enumerate(lines):
+        last = i == len(lines) - 1
+        if last and not line:
+            break  # the file ends with a newline
+        if _record(line):
+            kept.append(line)
+            continue
+        start = line.find(_RECORD_START, 1)
+        while start != -1 and not _record(line[start:]):
+            start = line.find(_RECORD_START, start + 1)
+        if start == -1:
+            damaged.append(line)
+        else:
+            damaged.append(line[:start])
+            kept.append(line[start:])
+    return kept, damaged
+
+
+@contextmanager
+def _locked(lock: JournalFileSymlinkLock) -> Iterator[None]:
+    lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write all of ``data`` to ``fd`` (``os.write`` may write less than asked)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def repair_journal(path: str | Path, *, locked: bool = False) -> Path | None:
+    """Repair the journal file ``path`` if a record in it was cut short; returns the file the damaged
+    bytes were moved to (``path.torn-<UTC time>``, one fragment a line), or None where nothing was torn.
+
+    Every complete record is kept, in order, including one appended onto a torn line (that is what
+    other workers wrote, unaware of the torn bytes, which they skip). A torn last line is cut off in
+    place; damage inside the file rewrites it (a new file renamed over the old one). Takes the journal's
+    lock unless ``locked`` (the caller holds it)."""
+    path = Path(path)
+    if not locked:
+        with _locked(JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)):
+            return repair_journal(path, locked=True)
+    data = path.read_bytes() if path.exists() else b""
+    kept, damaged = _split_damage(data)
+    good = b"".join(line + b"\n" for line in kept)
+    if not damaged:
+        if data != good:  # a complete last record that lacks only its newline
+            with open(path, "ab") as f:
+                f.write(b"\n")
+                f.flush()
+                os.fsync(f.fileno())
+        return None
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    aside = path.with_name(path.name + TORN_SUFFIX + stamp)
+    with open(aside, "xb") as f:
+        f.write(b"\n".join(damaged) + b"\n")
+        f.flush()
+        os.fsync(f.fileno())
+    if data.startswith(good):  # only the last line was torn
+        os.truncate(path, len(good))
+    else:
+        tmp = path.with_name(path.name + ".repair")
+        with open(tmp, "wb") as f:
+            f.write(good)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    _fsync_dir(path.parent)
+    warnings.warn(
+        f"journal {path}: {len(damaged)} torn record(s) repaired, {len(kept)} complete records kept; "
+        f"the damaged bytes are in {aside}",
+        stacklevel=2,
+    )
+    return aside
+
+
+class SafeJournalFileBackend(JournalFileBackend):
+    """Optuna's ``JournalFileBackend`` that repairs a torn journal when opened and before each append
+    (:func:`repair_journal`), and leaves no torn record itself: an append that fails is cut back to the
+    journal's previous size and raises :class:`JournalWriteError`. ``repaired``: where the damage found
+    on opening went (None: there was none)."""
+
+    def __init__(self, file_path: str | Path, lock_obj: JournalFileSymlinkLock | None = None) -> None:
+        path = Path(file_path)
+        lock_obj = lock_obj or JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)
+        super().__init__(str(path), lock_obj=lock_obj)
+        self._path = path
+        with _locked(self._lock):
+            self.repaired = repair_journal(path, locked=True)
+
+    def _torn_tail(self) -> bool:
+        with open(self._path, "rb") as f:
+            if f.seek(0, os.SEEK_END) == 0:
+                return False
+            f.seek(-1, os.SEEK_END)
+            return f.read(1) != b"\n"
+
+    def append_logs(self, logs: list[dict[str, Any]]) -> None:
+        data = "".join(json.dumps(log, separators=(",", ":")) + "\n" for log in logs).encode("utf-8")
+        with _locked(self._lock):
+            if self._torn_tail():
+                repair_journal(self._path, locked=True)
+            fd = os.open(self._path, os.O_WRONLY | os.O_APPEND)
+            try:
+                size = os.fstat(fd).st_size
+                try:
+                    _write_all(fd, data)
+                    os.fsync(fd)
+                except OSError as error:
+                    try:
+                        os.ftruncate(fd, size)
+                    except OSError:
+                        pass  # still torn: the next open or append repairs it
+                    reason = os.strerror(error.errno) if error.errno else str(error)
+                    failure = JournalWriteError(
+                        f"journal {self._path}: {reason} (errno {error.errno}) while appending a "
+                        "record; every record before it is kept: free the disk and run again to resume"
+                    )
+                    failure.errno = error.errno
+                    raise failure from error
+            finally:
+                os.close(fd)
 
 
 def describe_storage(url: str | Path | None) -> str:
@@ -79,8 +258,7 @@ def open_storage(
     if not _is_url(target):
         path = Path(target)
         path.parent.mkdir(parents=True, exist_ok=True)
-        lock = JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)
-        return JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
+        return JournalStorage(SafeJournalFileBackend(path))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: "experimental"
         return RDBStorage(
