@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
-from fllwr_gym.provenance import param, param_info, validate
+from fllwr_gym.provenance import check_type, param, param_info, validate
 
 __all__ = ["DEFAULT_TUNED", "LOG_DECADE", "LogFloors", "ParameterSpace"]
 
@@ -186,7 +186,10 @@ class ParameterSpace:
             if len(item) != 3 or not isinstance(item[0], str):
                 raise ValueError(f"ranges must map field names to (low, high), got {ranges!r}")
             name, low, high = item
-            out[name] = (float(low), float(high))
+            out[name] = (
+                check_type(f"ranges[{name!r}]", float, low),
+                check_type(f"ranges[{name!r}]", float, high),
+            )
         return out
 
     def __len__(self) -> int:
@@ -208,10 +211,16 @@ class ParameterSpace:
     def to_params(self, action: Any) -> ComplianceParams:
         """The ``ComplianceParams`` of an action in [−1, 1]ⁿ (order ``names``); the rest is ``base``.
 
-        Raises ``ValueError`` for a wrong shape, or naming the first component that is not finite or
-        lies outside [−1, 1].
+        Raises ``TypeError`` for an action that is not real numbers (strings, bools, ``None``, complex),
+        ``ValueError`` for a wrong shape, or naming the first component that is not finite or lies outside
+        [−1, 1].
         """
-        a = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":
+            raise TypeError(
+                f"action must be {len(self.names)} real numbers, got {action!r} (dtype {raw.dtype})"
+            )
+        a = raw.astype(np.float64)
         if a.shape != (len(self.names),):
             raise ValueError(f"action must have shape ({len(self.names)},), got {a.shape}")
         values: dict[str, float] = {}

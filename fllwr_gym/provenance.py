@@ -1,8 +1,12 @@
 """Documented parameters: every physical value carries its unit and its source.
 
 A parameter dataclass declares each field with :func:`param`; :func:`validate` checks the values when
-the dataclass is created and names the offending field in a ``ValueError``; :func:`describe` prints the
-provenance table that the README and ``assets/README.md`` quote.
+the dataclass is created and names the offending field and value: a ``TypeError`` where the value is
+not of the field's declared type (a ``float`` field takes a real number: ``int``, ``float`` or a numpy
+real scalar, stored as ``float``; never ``bool``, ``str``, ``None``, ``complex`` or a list; a
+``tuple[float, ...]`` field a tuple of them, of the declared length), a ``ValueError`` where it is not
+finite or lies outside its range; :func:`describe` prints the provenance table that the README and
+``assets/README.md`` quote.
 
 Sources are written as "000 Sec. 5" (a section, table or equation of the seed paper
 ``000_226d4d20c6a43ca9.txt``), "assumed (why)" or "calibrated (how)".
@@ -11,11 +15,17 @@ Sources are written as "000 Sec. 5" (a section, table or equation of the seed pa
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import numbers
+import types
+import typing
 from collections.abc import Iterator
-from typing import Any
+from typing import Any, Literal
 
-__all__ = ["ParamInfo", "describe", "param", "param_info", "validate"]
+import numpy as np
+
+__all__ = ["ParamInfo", "check_type", "describe", "param", "param_info", "validate"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,12 +80,81 @@ def _numbers(value: Any) -> Iterator[float]:
             yield from _numbers(item)
 
 
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+def check_type(where: str, hint: Any, value: Any) -> Any:
+    """``value`` as the type ``hint`` declares (a real number as ``float``, a tuple of them as a tuple of
+    floats); ``TypeError`` naming ``where`` and the value where it is not of that type. Handles
+    ``float``, ``int``, ``bool``, ``str``, ``Literal[...]``, ``tuple[X, ...]``, ``tuple[X, Y]``,
+    ``X | None`` and dataclasses; any other hint passes the value through unchecked."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return check_type(where, inner[0], value)
+        return value
+    if hint is float:
+        if not _is_real(value):
+            raise TypeError(f"{where} must be a real number, got {value!r} ({type(value).__name__})")
+        return float(value)
+    if hint is int:
+        if not (isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)):
+            raise TypeError(f"{where} must be an integer, got {value!r} ({type(value).__name__})")
+        return int(value)
+    if hint is bool:
+        if not isinstance(value, bool | np.bool_):
+            raise TypeError(f"{where} must be True or False, got {value!r} ({type(value).__name__})")
+        return bool(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{where} must be a string, got {value!r} ({type(value).__name__})")
+        return value
+    if origin is Literal:
+        if not any(type(value) is type(choice) and value == choice for choice in args):
+            raise ValueError(f"{where} must be one of {list(args)}, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, tuple):
+            raise TypeError(f"{where} must be a tuple, got {value!r} ({type(value).__name__})")
+        if len(args) == 2 and args[1] is Ellipsis:
+            kinds = [args[0]] * len(value)
+        else:
+            if len(value) != len(args):
+                raise ValueError(f"{where} must hold {len(args)} values, got {len(value)}: {value!r}")
+            kinds = list(args)
+        pairs = enumerate(zip(kinds, value, strict=True))
+        return tuple(check_type(f"{where}[{i}]", kind, item) for i, (kind, item) in pairs)
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint) and not isinstance(value, hint):
+        raise TypeError(f"{where} must be a {hint.__name__}, got {value!r} ({type(value).__name__})")
+    return value
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    try:
+        return typing.get_type_hints(cls)
+    except (NameError, TypeError):  # an annotation that does not resolve: no type checks
+        return {}
+
+
 def validate(obj: Any) -> None:
-    """Raise ``ValueError`` naming the first field that is not finite or lies outside its range."""
+    """Check every field of the dataclass ``obj``: ``TypeError`` naming the first field whose value is
+    not of its declared type (:func:`check_type`; a real number is stored as ``float``), ``ValueError``
+    naming the first that is not finite or lies outside its range."""
     cls = type(obj).__name__
+    hints = _hints(type(obj))
     for field in dataclasses.fields(obj):
         info: ParamInfo | None = field.metadata.get("info")
         value = getattr(obj, field.name)
+        if field.name in hints:
+            checked = check_type(f"{cls}.{field.name}", hints[field.name], value)
+            if checked is not value:
+                object.__setattr__(obj, field.name, checked)
+                value = checked
         for number in _numbers(value):
             if not math.isfinite(number):
                 raise ValueError(f"{cls}.{field.name} must be finite, got {value!r}")

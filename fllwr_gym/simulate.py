@@ -50,9 +50,13 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
+from fllwr_gym.provenance import validate
 from fllwr_gym.sensors import SensorReadout
 
 __all__ = [
+    "CONTROL_RATE_RANGE",
+    "MIN_DURATION_AFTER_TOUCHDOWN",
+    "MIN_IMU_RATE",
     "SERIES_NAMES",
     "START_GAP",
     "LandingResult",
@@ -68,9 +72,29 @@ StartMode = Literal["touchdown", "release"]
 ControllerKind = Literal["compiled", "reference"]
 
 
+CONTROL_RATE_RANGE = (2000.0, 100_000.0)
+"""Admissible ``control_rate`` [Hz], also the physics rate. Low end: the paper's parabolic case at
+1 kHz saturates the IDUs (200 N·m, against 161.3 N·m at 000 Sec. 2.4's 4 kHz) and at 500 Hz the body
+hits the ground, while 2 kHz and 8 kHz agree with 4 kHz to 0.4 N·m and 0.1 mm (measured, baseline set):
+the ground contact and the joint impedance need a step of 0.5 ms or less. High end: 25 times the
+paper's loop, i.e. 25 times its time and memory per simulated second, with nothing left to gain."""
+MIN_IMU_RATE = 100.0
+"""Lowest admissible ``imu_rate`` [Hz] (000 Sec. 2.4: 500 Hz): the attitude loop holds each IMU sample
+until the next; at 100 Hz the paper's parabolic case peaks at 164.1 N·m, at 50 Hz at 169.8 N·m, against
+161.3 N·m at 500 Hz (measured)."""
+MIN_DURATION_AFTER_TOUCHDOWN = 0.1
+"""Shortest admissible ``duration_after_touchdown`` [s]: the compression time scale. The body reaches
+its lowest height 0.38 s after touchdown in the paper's vertical case (peak torque at 0.21 s) and 0.14 s
+after it at v_z = −6 m/s, the fastest admissible touchdown (measured); a shorter window judges a landing
+before its impact is over (``1e-9`` s reported ``success=True`` after 0.25 ms)."""
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
-    """How a landing is simulated (not what is landed)."""
+    """How a landing is simulated (not what is landed). Rates and durations are real numbers within
+    :data:`CONTROL_RATE_RANGE`, imu_rate from :data:`MIN_IMU_RATE` to control_rate, duration_after_touchdown
+    from :data:`MIN_DURATION_AFTER_TOUCHDOWN`; ``early_stop`` is a bool (``TypeError`` / ``ValueError``
+    naming the field otherwise)."""
 
     start: StartMode = "touchdown"
     duration_after_touchdown: float = 3.0  # s simulated after the first touchdown at most
@@ -85,10 +109,27 @@ class SimulationOptions:
             raise ValueError(f"start must be 'touchdown' or 'release', got {self.start!r}")
         if self.controller not in ("compiled", "reference"):
             raise ValueError(f"controller must be 'compiled' or 'reference', got {self.controller!r}")
+        validate(self)
         for name in ("duration_after_touchdown", "imu_rate", "control_rate"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"SimulationOptions.{name} must be a finite number > 0, got {value!r}")
+        low, high = CONTROL_RATE_RANGE
+        if not low <= self.control_rate <= high:
+            raise ValueError(
+                f"SimulationOptions.control_rate must lie in [{low:g}, {high:g}] Hz (the physics step; "
+                f"see CONTROL_RATE_RANGE), got {self.control_rate!r}"
+            )
+        if not MIN_IMU_RATE <= self.imu_rate <= self.control_rate:
+            raise ValueError(
+                f"SimulationOptions.imu_rate must lie in [{MIN_IMU_RATE:g} Hz, control_rate = "
+                f"{self.control_rate:g} Hz], got {self.imu_rate!r}"
+            )
+        if self.duration_after_touchdown < MIN_DURATION_AFTER_TOUCHDOWN:
+            raise ValueError(
+                f"SimulationOptions.duration_after_touchdown must be >= {MIN_DURATION_AFTER_TOUCHDOWN} s "
+                f"(the compression time scale), got {self.duration_after_touchdown!r}"
+            )
         ratio = self.control_rate / self.imu_rate
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(f"control_rate / imu_rate must be a whole number >= 1, got {ratio!r}")

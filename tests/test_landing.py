@@ -119,7 +119,7 @@ def both_start_modes() -> tuple[LandingResult, LandingResult]:
     The touchdown start puts the lowest foot START_GAP above the ground; the first recorded row is one
     semi-implicit Euler step later (z1 = z0 + v1 dt), which gives back the body height at which the lowest
     foot just touches, and from it the touchdown speed of a free fall from PAPER_RELEASE_HEIGHT."""
-    probe = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.01)
+    probe = simulate_landing(DescentConditions(), start="touchdown", duration_after_touchdown=0.1)
     touch_height = probe.body_pos[0, 2] - probe.body_vel[0, 2] * DT - START_GAP
     gap = PAPER_RELEASE_HEIGHT - touch_height
     conditions = DescentConditions(

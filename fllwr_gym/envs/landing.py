@@ -30,7 +30,7 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
-from fllwr_gym.provenance import param_info
+from fllwr_gym.provenance import check_type, param_info
 from fllwr_gym.simulate import (
     LandingResult,
     SimulationOptions,
@@ -101,10 +101,9 @@ def _coerce_ranges(ranges: Any) -> dict[str, tuple[float, float, bool]]:
             raise ValueError(
                 f"condition_ranges names unknown DescentConditions field {name!r}; known: {sorted(known)}"
             )
-        try:
-            low, high = (float(b) for b in bounds)
-        except (TypeError, ValueError):
-            raise ValueError(f"condition_ranges[{name!r}] must be (low, high), got {bounds!r}") from None
+        if not isinstance(bounds, tuple | list | np.ndarray) or len(bounds) != 2:
+            raise ValueError(f"condition_ranges[{name!r}] must be (low, high), got {bounds!r}")
+        low, high = (check_type(f"condition_ranges[{name!r}]", float, b) for b in bounds)
         info = param_info(DescentConditions, name)
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
             raise ValueError(
@@ -133,8 +132,8 @@ def _coerce_conditions(value: Any, base: DescentConditions) -> DescentConditions
         if unknown:
             raise ValueError(f"unknown DescentConditions fields {unknown}")
         fields = dict(value)
-        if "foot_offsets" in fields:
-            fields["foot_offsets"] = tuple(float(x) for x in fields["foot_offsets"])
+        if isinstance(fields.get("foot_offsets"), list | np.ndarray):
+            fields["foot_offsets"] = tuple(fields["foot_offsets"])
         return dataclasses.replace(base, **fields)
     raise ValueError(
         f"options['conditions'] must be a DescentConditions, a preset name or a dict, got {value!r}"
