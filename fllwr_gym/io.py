@@ -13,6 +13,16 @@ precision, so a set read back is bit-identical to the one simulated::
         params,
         options=load_options("runs/sweeps/parabolic/best.json"),
     )
+
+Reading checks the file against that layout and raises :class:`ParamFileError` (a ``ValueError``)
+naming the path and the offending key: an empty, truncated or damaged file, a document that is not an
+object, ``"params"``/``"conditions"``/``"options"`` that are not objects, ``"sets"`` that is not a
+non-empty list of them, an unknown field, a value of the wrong type (``null``, ``"nan"``, a bool or a
+string where a number belongs) or outside its range. A parameter set must name every
+:class:`ComplianceParams` field: a partial one (``{}`` included) is refused unless the caller passes
+``fill_from_baseline=True``, which takes the missing ones from :data:`BASELINE_PARAMS` (the
+``--fill-from-baseline`` flag of the commands that load sets). Conditions and options may leave fields
+out: those take the dataclass defaults, so that files written before a field existed still load.
 """
 
 from __future__ import annotations
@@ -20,15 +30,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import typing
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from fllwr_gym.params import ComplianceParams, DescentConditions
+from fllwr_gym.errors import UserError
+from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
 
 __all__ = [
     "FORMAT",
+    "ParamFileError",
     "conditions_from_dict",
     "conditions_to_dict",
     "load_conditions",
@@ -38,6 +51,7 @@ __all__ = [
     "options_from_dict",
     "params_from_dict",
     "params_to_dict",
+    "read_json",
     "save_param_sets",
     "save_params",
 ]
@@ -46,21 +60,48 @@ FORMAT = "fllwr_gym.param_sets/1"
 """Value of the ``format`` key of the files written here."""
 
 
-def _from_dict(cls: type, values: Mapping[str, Any], what: str) -> Any:
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(values) - names)
+class ParamFileError(UserError, ValueError):
+    """A parameter-set file that cannot be used: the message names the path and the offending key."""
+
+
+def _from_dict(cls: type, values: Any, what: str, *, complete: bool = False, fill: Any = None) -> Any:
+    """``cls(**values)`` with every problem named after ``what`` (the key path, e.g. ``sets[2].params``):
+    ``values`` not an object, unknown fields, and (``complete``, no ``fill``) missing ones; the fields'
+    own checks (types, ranges) name the field. ``fill``: an instance that supplies missing fields."""
+    if not isinstance(values, Mapping):
+        raise ValueError(f"{what} must be an object of {cls.__name__} fields, got {values!r}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(values) - set(names))
     if unknown:
-        raise ValueError(f"{what}: unknown {cls.__name__} fields {unknown}")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+        raise ValueError(f"{what}: unknown {cls.__name__} fields {unknown}; known: {names}")
+    missing = [name for name in names if name not in values]
+    if complete and missing and fill is None:
+        raise ValueError(
+            f"{what} is a partial set, missing {missing}: give every field, or fill the missing ones "
+            "from the baseline (fill_from_baseline=True, --fill-from-baseline)"
+        )
+    hints = typing.get_type_hints(cls)
+    fields = {
+        k: tuple(v) if isinstance(v, list) and typing.get_origin(hints[k]) is tuple else v
+        for k, v in values.items()
+    }
+    try:
+        return cls(**fields) if fill is None else dataclasses.replace(fill, **fields)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{what}: {error}") from None
 
 
 def params_to_dict(params: ComplianceParams) -> dict[str, float]:
     return dataclasses.asdict(params)
 
 
-def params_from_dict(values: Mapping[str, Any]) -> ComplianceParams:
-    """A :class:`ComplianceParams` from a dict of (some of) its fields; the others keep their defaults."""
-    return _from_dict(ComplianceParams, values, "params")
+def params_from_dict(
+    values: Mapping[str, Any], *, fill_from_baseline: bool = False, what: str = "params"
+) -> ComplianceParams:
+    """A :class:`ComplianceParams` from a dict of all its fields (``ValueError`` naming ``what`` and the
+    field otherwise); ``fill_from_baseline``: missing fields take :data:`BASELINE_PARAMS`' values."""
+    fill = BASELINE_PARAMS if fill_from_baseline else None
+    return _from_dict(ComplianceParams, values, what, complete=True, fill=fill)
 
 
 def conditions_to_dict(conditions: DescentConditions) -> dict[str, Any]:
@@ -69,12 +110,14 @@ def conditions_to_dict(conditions: DescentConditions) -> dict[str, Any]:
     return values
 
 
-def conditions_from_dict(values: Mapping[str, Any]) -> DescentConditions:
-    return _from_dict(DescentConditions, values, "conditions")
+def conditions_from_dict(values: Mapping[str, Any], what: str = "conditions") -> DescentConditions:
+    """A :class:`DescentConditions` from a dict of its fields (missing ones: the defaults)."""
+    return _from_dict(DescentConditions, values, what)
 
 
-def options_from_dict(values: Mapping[str, Any]) -> SimulationOptions:
-    return _from_dict(SimulationOptions, values, "options")
+def options_from_dict(values: Mapping[str, Any], what: str = "options") -> SimulationOptions:
+    """A :class:`SimulationOptions` from a dict of its fields (missing ones: the defaults)."""
+    return _from_dict(SimulationOptions, values, what)
 
 
 def _clean(value: Any) -> Any:
@@ -147,42 +190,94 @@ def save_param_sets(
     return _write(path, document)
 
 
+_HEADER_KEYS = ("format", "conditions", "options", "source", "metrics")
+
+
+def read_json(path: str | Path, error: type[Exception] = ValueError) -> Any:
+    """The JSON document of a file; ``error`` (a ``ValueError`` by default) naming the path where the
+    file is empty, truncated or otherwise not JSON; a missing file is a ``FileNotFoundError`` naming it."""
+    text = Path(path).read_text()
+    if not text.strip():
+        raise error(f"{path}: the file is empty (a JSON document was expected)")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as decode:
+        raise error(
+            f"{path}: not valid JSON, truncated or damaged ({decode.msg} at line {decode.lineno} "
+            f"column {decode.colno})"
+        ) from None
+
+
 def _read(path: str | Path) -> dict[str, Any]:
-    document = json.loads(Path(path).read_text())
+    """The JSON object of a parameter-set file (``ParamFileError`` naming the path otherwise)."""
+    document = read_json(path, ParamFileError)
     if not isinstance(document, dict):
-        raise ValueError(f"{path}: expected a JSON object, got {type(document).__name__}")
+        raise ParamFileError(f"{path}: expected a JSON object, got {type(document).__name__}")
+    if "format" in document and document["format"] != FORMAT:
+        raise ParamFileError(f"{path}: 'format' is {document['format']!r}, not {FORMAT!r}")
     return document
 
 
-def _entries(document: dict[str, Any], path: str | Path) -> list[dict[str, Any]]:
+def _entries(document: dict[str, Any], path: str | Path) -> list[tuple[str, Any]]:
+    """``(key path, params object)`` of each set of a file."""
     if "sets" in document:
-        return list(document["sets"])
+        sets = document["sets"]
+        if not isinstance(sets, list) or not sets:
+            raise ParamFileError(f"{path}: 'sets' must be a non-empty list of sets, got {sets!r}")
+        entries = []
+        for i, entry in enumerate(sets):
+            if not isinstance(entry, dict) or "params" not in entry:
+                raise ParamFileError(f"{path}: 'sets[{i}]' must be an object with 'params', got {entry!r}")
+            entries.append((f"sets[{i}].params", entry["params"]))
+        return entries
     if "params" in document:
-        return [document]
-    return [{"params": document}]  # a bare dict of ComplianceParams fields
+        return [("params", document["params"])]
+    header = [key for key in _HEADER_KEYS if key in document]
+    if header:
+        raise ParamFileError(f"{path}: holds {header} but no 'params' or 'sets'")
+    return [("params (the whole file)", document)]  # a bare dict of ComplianceParams fields
 
 
-def load_param_sets(path: str | Path) -> list[ComplianceParams]:
-    """Every parameter set of a file, in its order."""
-    document = _read(path)
-    return [params_from_dict(entry["params"]) for entry in _entries(document, path)]
+def _params(path: str | Path, what: str, values: Any, fill_from_baseline: bool) -> ComplianceParams:
+    try:
+        return params_from_dict(values, fill_from_baseline=fill_from_baseline, what=what)
+    except ValueError as error:
+        raise ParamFileError(f"{path}: {error}") from None
 
 
-def load_params(path: str | Path, index: int = 0) -> ComplianceParams:
+def load_param_sets(path: str | Path, *, fill_from_baseline: bool = False) -> list[ComplianceParams]:
+    """Every parameter set of a file, in its order (``fill_from_baseline``: see the module docstring)."""
+    entries = _entries(_read(path), path)
+    return [_params(path, what, values, fill_from_baseline) for what, values in entries]
+
+
+def load_params(path: str | Path, index: int = 0, *, fill_from_baseline: bool = False) -> ComplianceParams:
     """The ``index``-th parameter set of a file (the only one of a single-set file)."""
     sets = _entries(_read(path), path)
+    if isinstance(index, bool) or not isinstance(index, int):
+        raise TypeError(f"index must be an int, got {index!r}")
     if not -len(sets) <= index < len(sets):
         raise IndexError(f"{path} holds {len(sets)} parameter sets, asked for index {index}")
-    return params_from_dict(sets[index]["params"])
+    return _params(path, *sets[index], fill_from_baseline)
 
 
 def load_conditions(path: str | Path) -> DescentConditions | None:
     """The descent conditions a file's sets were measured on, or None if it records none."""
     document = _read(path)
-    return conditions_from_dict(document["conditions"]) if "conditions" in document else None
+    if "conditions" not in document:
+        return None
+    try:
+        return conditions_from_dict(document["conditions"])
+    except ValueError as error:
+        raise ParamFileError(f"{path}: {error}") from None
 
 
 def load_options(path: str | Path) -> SimulationOptions | None:
     """The simulation options a file's metrics were measured with, or None if it records none."""
     document = _read(path)
-    return options_from_dict(document["options"]) if "options" in document else None
+    if "options" not in document:
+        return None
+    try:
+        return options_from_dict(document["options"])
+    except ValueError as error:
+        raise ParamFileError(f"{path}: {error}") from None

@@ -35,7 +35,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.envs.landing import FLLWRLandingEnv
-from fllwr_gym.io import conditions_from_dict, conditions_to_dict, params_from_dict, params_to_dict
+from fllwr_gym.errors import UserError
+from fllwr_gym.io import (
+    conditions_from_dict,
+    conditions_to_dict,
+    options_from_dict,
+    params_from_dict,
+    params_to_dict,
+    read_json,
+)
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
@@ -73,8 +81,9 @@ _ENV_KEYS = ("tuned", "base_params", "param_ranges", "condition_ranges", "base_c
 _ENV_KEYS += ("sim_options", "reward_weights")
 
 
-class PolicyLoadError(ValueError):
-    """A model file that cannot be read, or whose spaces do not fit the env it is used with."""
+class PolicyLoadError(UserError, ValueError):
+    """A model file or its ``config.json`` that cannot be read (missing, empty, damaged, of the wrong
+    layout), or whose spaces do not fit the env it is used with; the message names the path."""
 
 
 def algorithm_class(name: str) -> type:
@@ -109,28 +118,68 @@ def env_kwargs_to_json(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
+def _json_object(values: Any, what: str) -> Mapping[str, Any]:
+    if not isinstance(values, Mapping):
+        raise ValueError(f"{what} must be an object, got {values!r}")
+    return values
+
+
+def _json_ranges(values: Any, what: str) -> dict[str, tuple[Any, ...]]:
+    out = {}
+    for name, bounds in _json_object(values, what).items():
+        if not isinstance(bounds, list | tuple) or len(bounds) != 2:
+            raise ValueError(f"{what}[{name!r}] must be [low, high], got {bounds!r}")
+        out[name] = tuple(bounds)
+    return out
+
+
 def env_kwargs_from_json(values: Mapping[str, Any]) -> dict[str, Any]:
-    """The inverse of :func:`env_kwargs_to_json` (missing keys keep the env's defaults)."""
+    """The inverse of :func:`env_kwargs_to_json` (missing keys keep the env's defaults); ``ValueError``
+    / ``TypeError`` naming the key whose value is of the wrong layout or type."""
+    values = _json_object(values, "env configuration")
     unknown = sorted(set(values) - set(_ENV_KEYS))
     if unknown:
         raise ValueError(f"env configuration: unknown keys {unknown}; known: {list(_ENV_KEYS)}")
     out: dict[str, Any] = {}
     if "tuned" in values:
-        out["tuned"] = tuple(values["tuned"])
+        tuned = values["tuned"]
+        if not isinstance(tuned, list | tuple) or not all(isinstance(n, str) for n in tuned):
+            raise ValueError(f"env.tuned must be a list of ComplianceParams field names, got {tuned!r}")
+        out["tuned"] = tuple(tuned)
     if "base_params" in values:
-        out["base_params"] = params_from_dict(values["base_params"])
+        out["base_params"] = params_from_dict(values["base_params"], what="env.base_params")
     if values.get("param_ranges"):
-        out["param_ranges"] = {k: tuple(v) for k, v in values["param_ranges"].items()}
+        out["param_ranges"] = _json_ranges(values["param_ranges"], "env.param_ranges")
     if "condition_ranges" in values:
-        out["condition_ranges"] = {k: tuple(v) for k, v in values["condition_ranges"].items()}
+        out["condition_ranges"] = _json_ranges(values["condition_ranges"], "env.condition_ranges")
     if "base_conditions" in values:
         base = values["base_conditions"]
-        out["base_conditions"] = base if isinstance(base, str) else conditions_from_dict(base)
+        out["base_conditions"] = (
+            base if isinstance(base, str) else conditions_from_dict(base, what="env.base_conditions")
+        )
     if "sim_options" in values:
-        out["sim_options"] = SimulationOptions(**values["sim_options"])
+        out["sim_options"] = options_from_dict(values["sim_options"], what="env.sim_options")
     if "reward_weights" in values:
-        out["reward_weights"] = RewardWeights(**values["reward_weights"])
+        weights = _json_object(values["reward_weights"], "env.reward_weights")
+        try:
+            out["reward_weights"] = RewardWeights(**weights)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"env.reward_weights: {error}") from None
     return out
+
+
+def _read_config(path: Path) -> dict[str, Any]:
+    """A policy's ``config.json`` (``PolicyLoadError`` naming the path if empty, damaged or not one)."""
+    try:
+        config = read_json(path, PolicyLoadError)
+    except OSError as error:
+        raise PolicyLoadError(f"{path}: cannot be read ({error})") from None
+    if not isinstance(config, dict) or config.get("format") != POLICY_FORMAT:
+        raise PolicyLoadError(f"{path} is not a {POLICY_FORMAT} configuration")
+    algorithm = config.get("algorithm")
+    if algorithm is not None and not isinstance(algorithm, str):
+        raise PolicyLoadError(f"{path}: 'algorithm' must be a string, got {algorithm!r}")
+    return config
 
 
 def make_env(env_kwargs: Mapping[str, Any] | None = None) -> FLLWRLandingEnv:
@@ -164,11 +213,11 @@ def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions]
 
 def load_condition_set(path: str | Path) -> list[DescentConditions]:
     """The conditions of a file written by :func:`save_condition_set` (or a bare JSON list of dicts)."""
-    document = json.loads(Path(path).read_text())
-    items = document["conditions"] if isinstance(document, Mapping) else document
+    document = read_json(path)
+    items = document.get("conditions") if isinstance(document, Mapping) else document
     if not isinstance(items, list) or not items:
         raise ValueError(f"{path}: expected a non-empty list of conditions")
-    return [conditions_from_dict(c) for c in items]
+    return [conditions_from_dict(c, what=f"{path}: conditions[{i}]") for i, c in enumerate(items)]
 
 
 class FixedConditions(gym.Wrapper):
@@ -313,26 +362,35 @@ def load_policy(
     config: dict[str, Any] = {}
     config_path = _find_config(path)
     if config_path is not None:
-        config = json.loads(config_path.read_text())
-        if config.get("format") != POLICY_FORMAT:
-            raise PolicyLoadError(f"{config_path} is not a {POLICY_FORMAT} configuration")
+        config = _read_config(config_path)
     found = _archive_algorithm(path)
     wanted = (algorithm or config.get("algorithm") or found).upper()
     if wanted != found:
         raise PolicyLoadError(f"{path} holds a {found} model, not {wanted}")
-    if env_kwargs is None:
-        env_kwargs = env_kwargs_from_json(config.get("env", {}))
+    from_config = env_kwargs is None
+    if from_config:
         if config_path is None:
             raise PolicyLoadError(
                 f"no {CONFIG_NAME} beside {path}: pass env_kwargs= (the env it was trained with)"
             )
+        try:
+            env_kwargs = env_kwargs_from_json(config.get("env", {}))
+        except (TypeError, ValueError) as error:
+            raise PolicyLoadError(f"{config_path}: {error}") from None
     try:
         model = algorithm_class(found).load(path, device=device)
     except Exception as error:  # SB3 raises many kinds on a damaged archive
         raise PolicyLoadError(
             f"{path} could not be loaded as a {found} model ({type(error).__name__}: {error})"
         ) from error
-    return LandingPolicy(model=model, env_kwargs=dict(env_kwargs), config=config, path=path)
+    try:
+        return LandingPolicy(model=model, env_kwargs=dict(env_kwargs), config=config, path=path)
+    except PolicyLoadError:
+        raise
+    except (TypeError, ValueError) as error:  # the env the configuration describes cannot be made
+        if not from_config:
+            raise
+        raise PolicyLoadError(f"{config_path}: env: {error}") from None
 
 
 def policy_params(

@@ -214,3 +214,36 @@ def test_atlas_interpolation_between_safe_cells():
     assert compare_methods.atlas_nearest(atlas, conditions) in (low, high)
     far = dataclasses.replace(conditions, vertical_velocity=-0.5)  # outside the grid: the end cell
     assert compare_methods.atlas_interpolated(atlas, far) == low
+
+
+def test_a_damaged_config_is_a_policy_load_error_naming_it(trained, tmp_path):
+    """An empty, truncated or ill-typed config.json raised JSONDecodeError, AttributeError or TypeError."""
+    good = json.loads((trained / "config.json").read_text())
+    text = (trained / "config.json").read_text()
+
+    def env_with(**changes):
+        return json.dumps({**good, "env": {**good["env"], **changes}})
+
+    damaged = {
+        "empty": "",
+        "truncated": text[: len(text) // 2],
+        "list": "[]",
+        "algorithm": json.dumps({**good, "algorithm": 3}),
+        "env-string": json.dumps({**good, "env": "abc"}),
+        "tuned-string": env_with(tuned="k0"),
+        "base-null": env_with(base_params={**good["env"]["base_params"], "k0": None}),
+        "base-partial": env_with(base_params={"k0": 100.0}),
+        "ranges-string": env_with(condition_ranges={"payload": "x"}),
+        "ranges-text": env_with(condition_ranges={"payload": ["80", "140"]}),
+        "options-bool": env_with(sim_options={**good["env"]["sim_options"], "early_stop": "no"}),
+        "weights-unknown": env_with(reward_weights={"w": 1.0}),
+        "weights-null": env_with(reward_weights={**good["env"]["reward_weights"], "failure": None}),
+    }
+    for name, content in damaged.items():
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "model.zip").write_bytes((trained / "model.zip").read_bytes())
+        (folder / "config.json").write_text(content)
+        with pytest.raises(PolicyLoadError) as caught:
+            load_policy(folder / "model.zip")
+        assert str(folder / "config.json") in str(caught.value), (name, str(caught.value))

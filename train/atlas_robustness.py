@@ -50,6 +50,9 @@ class Args:
     )
     params: Path = field(Path("runs/sweeps/parabolic/best.json"), "parameter-set JSON file to test")  # noqa: RUF009 (an immutable Path)
     index: int = field(0, "which set of a multi-set file (pareto.json)")
+    fill_from_baseline: bool = field(
+        False, "take the fields a partial --params set lacks from BASELINE_PARAMS (refused otherwise)"
+    )
     preset: Literal["parabolic", "vertical"] = field("vertical", "conditions other than vz, vx, payload")
     case: Literal["", "A", "B"] = field("", "impedance: land 001 Table 2's Case A or B instead of --params")
     vz: tuple[float, ...] = field(
@@ -193,7 +196,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.vary or args.values or args.case:
         raise ValueError("--vary, --values and --case are for the impedance systems")
     args = dataclasses.replace(args, vz=args.vz or (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2))
-    params = load_params(args.params, args.index)
+    params = load_params(args.params, args.index, fill_from_baseline=args.fill_from_baseline)
     base = PAPER_CASES[args.preset]
     conditions = [
         dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)

@@ -26,6 +26,7 @@ reads them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -97,6 +98,9 @@ class Args:
     )
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
     enqueue: tuple[Path, ...] = field((), "parameter-set JSON files to try first in a new study (warm start)")
+    fill_from_baseline: bool = field(
+        False, "take the fields a partial --enqueue set lacks from BASELINE_PARAMS (refused otherwise)"
+    )
     storage: str | None = field(
         None, f"journal file path or SQLAlchemy URL (postgresql://...); default {DEFAULT_JOURNAL}"
     )
@@ -183,7 +187,11 @@ def main(argv: list[str] | None = None) -> None:
         stale_after=args.stale_after,
         progress=args.progress,
     )
-    load = load_param_sets if args.system == "fllwr" else (lambda path: load_env_sets(path).params)
+    load = (
+        functools.partial(load_param_sets, fill_from_baseline=args.fill_from_baseline)
+        if args.system == "fllwr"
+        else (lambda path: load_env_sets(path).params)
+    )
     warm = [(params, str(path)) for path in args.enqueue for params in load(path)]
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
     out = args.out or Path("runs/sweeps") / name

@@ -44,7 +44,7 @@ from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartb
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 from optuna.trial import TrialState
 
-from fllwr_gym.tuning.errors import UserError
+from fllwr_gym.errors import UserError
 
 __all__ = [
     "DEFAULT_JOURNAL",

@@ -1,0 +1,176 @@
+"""Parameter-set files are checked: every error names the path and the offending key; a partial set is
+refused unless filled from the baseline on purpose."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from fllwr_gym.io import (
+    ParamFileError,
+    load_conditions,
+    load_options,
+    load_param_sets,
+    load_params,
+    params_to_dict,
+    save_param_sets,
+    save_params,
+)
+from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.simulate import SimulationOptions
+
+OPTIONS = SimulationOptions(duration_after_touchdown=0.3)
+
+
+def written(tmp_path: Path) -> Path:
+    return save_params(
+        tmp_path / "best.json", BASELINE_PARAMS, conditions=PAPER_CASES["parabolic"], options=OPTIONS
+    )
+
+
+def document_with(tmp_path: Path, name: str, change) -> Path:
+    document = json.loads(written(tmp_path).read_text())
+    change(document)
+    path = tmp_path / name
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_a_complete_file_loads_as_written(tmp_path):
+    path = written(tmp_path)
+    assert load_params(path) == BASELINE_PARAMS and load_param_sets(path) == [BASELINE_PARAMS]
+    assert load_conditions(path) == PAPER_CASES["parabolic"] and load_options(path) == OPTIONS
+
+
+@pytest.mark.parametrize("damage", ["empty", "blank", "truncated", "cut"])
+def test_empty_and_truncated_files_name_the_path(tmp_path, damage):
+    text = written(tmp_path).read_text()
+    path = tmp_path / f"{damage}.json"
+    path.write_text(
+        {"empty": "", "blank": " \n", "truncated": text[: len(text) // 2], "cut": text[:-3]}[damage]
+    )
+    for load in (load_params, load_param_sets, load_conditions, load_options):
+        with pytest.raises(ParamFileError) as caught:
+            load(path)
+        message = str(caught.value)
+        assert str(path) in message and ("empty" in message or "not valid JSON" in message), message
+        assert not isinstance(caught.value, json.JSONDecodeError)
+
+
+def test_a_missing_file_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"nothing\.json"):
+        load_params(tmp_path / "nothing.json")
+
+
+def test_empty_or_partial_sets_are_refused_unless_filled_from_the_baseline(tmp_path):
+    empty = tmp_path / "empty_set.json"
+    empty.write_text("{}")  # loaded as the uncalibrated ComplianceParams() before
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps({"params": {"k0": 1234.5, "b2": 7.0}}))
+    for path in (empty, partial):
+        for load in (load_params, load_param_sets):
+            with pytest.raises(ParamFileError, match="partial set, missing") as caught:
+                load(path)
+            assert str(path) in str(caught.value) and "fill_from_baseline" in str(caught.value)
+    assert load_params(empty, fill_from_baseline=True) == BASELINE_PARAMS
+    filled = dataclasses.replace(BASELINE_PARAMS, k0=1234.5, b2=7.0)
+    assert load_param_sets(partial, fill_from_baseline=True) == [filled] != [ComplianceParams()]
+    missing = str(caught.value).split("missing ")[1]
+    assert "'k0'" not in missing and "'b0'" in missing  # names exactly the fields it lacks
+
+
+@pytest.mark.parametrize(
+    ("change", "key", "shown"),
+    [
+        (lambda d: d["params"].update(k0=None), "k0", "None"),
+        (lambda d: d["params"].update(k0="nan"), "k0", "'nan'"),
+        (lambda d: d["params"].update(k0=float("nan")), "k0", "nan"),
+        (lambda d: d["params"].update(b0="5.0"), "b0", "'5.0'"),
+        (lambda d: d["params"].update(b2=True), "b2", "True"),
+        (lambda d: d["params"].update(k2=[1.0]), "k2", "[1.0]"),
+        (lambda d: d["params"].update(kk0=1.0), "kk0", "kk0"),
+        (lambda d: d.update(params="abc"), "params must be an object", "'abc'"),
+        (lambda d: d.update(params=[1.0, 2.0]), "params must be an object", "[1.0, 2.0]"),
+        (lambda d: d.update(format="something/2"), "'format'", "something/2"),
+    ],
+    ids=[
+        "null",
+        "nan-string",
+        "nan",
+        "string",
+        "bool",
+        "list",
+        "unknown",
+        "params-string",
+        "params-list",
+        "format",
+    ],
+)
+def test_bad_params_name_path_and_key(tmp_path, change, key, shown):
+    path = document_with(tmp_path, "bad.json", change)
+    with pytest.raises(ParamFileError) as caught:
+        load_params(path)
+    message = str(caught.value)
+    assert str(path) in message and key in message and shown in message, message
+
+
+def test_every_set_of_a_multi_set_file_is_checked_and_named(tmp_path):
+    sets = [(BASELINE_PARAMS, None, None), (BASELINE_PARAMS, None, None)]
+    path = save_param_sets(tmp_path / "pareto.json", sets, conditions=PAPER_CASES["vertical"])
+    document = json.loads(path.read_text())
+    document["sets"][1]["params"]["k0"] = None
+    path.write_text(json.dumps(document))
+    assert load_params(path, 0) == BASELINE_PARAMS
+    for load in (lambda: load_params(path, 1), lambda: load_param_sets(path)):
+        with pytest.raises(
+            ParamFileError, match=r"sets\[1\]\.params: ComplianceParams\.k0 must be a real number"
+        ):
+            load()
+    for sets_value, shown in (
+        ("x", "'sets' must be a non-empty list"),
+        ([], "'sets' must be"),
+        ([{"p": 1}], "sets[0]"),
+    ):
+        path.write_text(json.dumps({**document, "sets": sets_value}))
+        with pytest.raises(ParamFileError) as caught:
+            load_param_sets(path)
+        assert shown in str(caught.value) and str(path) in str(caught.value)
+    path.write_text(json.dumps({"conditions": document["conditions"]}))
+    with pytest.raises(ParamFileError, match="no 'params' or 'sets'"):
+        load_params(path)
+
+
+@pytest.mark.parametrize(
+    ("section", "key", "value", "loader"),
+    [
+        ("conditions", "pitch", None, load_conditions),
+        ("conditions", "payload", "100", load_conditions),
+        ("conditions", "payload", True, load_conditions),
+        ("conditions", "foot_offsets", [0, 0, 0, None], load_conditions),
+        ("conditions", "mass", 1.0, load_conditions),
+        ("options", "early_stop", "no", load_options),
+        ("options", "imu_rate", True, load_options),
+        ("options", "control_rate", None, load_options),
+    ],
+)
+def test_bad_conditions_and_options_name_path_and_key(tmp_path, section, key, value, loader):
+    path = document_with(tmp_path, "bad.json", lambda d: d[section].update({key: value}))
+    with pytest.raises(ParamFileError) as caught:
+        loader(path)
+    message = str(caught.value)
+    assert str(path) in message and f"{section}" in message and key in message, message
+    path = document_with(tmp_path, "not_object.json", lambda d: d.update({section: "abc"}))
+    with pytest.raises(ParamFileError, match=f"{section} must be an object"):
+        loader(path)
+
+
+def test_a_bare_dict_of_every_field_loads(tmp_path):
+    path = tmp_path / "baseline.json"  # what evaluate/calibrate_baseline.py writes
+    path.write_text(json.dumps(params_to_dict(BASELINE_PARAMS)))
+    assert load_params(path) == BASELINE_PARAMS
+    path.write_text(json.dumps({**params_to_dict(BASELINE_PARAMS), "k0": None}))
+    with pytest.raises(ParamFileError, match="k0 must be a real number"):
+        load_params(path)
