@@ -27,6 +27,7 @@ from fllwr_gym.controller.force_distribution import SOLVERS, distribute
 from fllwr_gym.model import ModelIndex
 from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
+from fllwr_gym.tuning.cli import cli_main
 
 TARGET_RATIO = 1.5
 """The issue's target for full episode / bare mj_step."""
@@ -78,6 +79,7 @@ def parse_args() -> Args:
     return Args(**vars(parser.parse_args()))
 
 
+@cli_main
 def main() -> None:
     args = parse_args()
     conditions = PAPER_CASES["vertical"]

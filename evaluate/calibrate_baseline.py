@@ -25,6 +25,7 @@ import optuna
 
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, TABLE1_TIPTOES, ComplianceParams, RobotParams
 from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import cli_main
 
 PAPER_TOUCHDOWN = 1.367  # s, 000 Sec. 5
 TARGETS = {
@@ -129,6 +130,7 @@ def objective(trial: optuna.Trial, speed: float) -> float:
     return total
 
 
+@cli_main
 def main() -> None:
     args = parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

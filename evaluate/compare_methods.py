@@ -45,7 +45,7 @@ from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.policy import load_condition_set, load_policy
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 METHODS = ("baseline", "policy", "atlas-nearest", "atlas-interp", "optimum")
 AXES = (("vertical_velocity", "vertical"), ("horizontal_velocity", "horizontal"), ("payload", "payload"))
@@ -363,8 +363,11 @@ def compare(args: Args) -> list[dict[str, Any]]:
     return summary
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
-    compare(parse(Args, argv, __doc__))
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values
+        args = parse(Args, argv, __doc__)
+    compare(args)
 
 
 if __name__ == "__main__":

@@ -19,12 +19,14 @@ import time
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
 from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import cli_main
 
 
 def _row(name: str, env_time: float, direct_time: float) -> str:
     return f"{name:<10} {1.0 / env_time:>17.2f} {1.0 / direct_time:>20.2f} {env_time / direct_time:>7.4f}"
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed landings per case and path")

@@ -52,6 +52,7 @@ from fllwr_gym.impedance_leg.params import (
 )
 from fllwr_gym.impedance_leg.search import SearchRow, grid_search, intervals, velocity_sweep
 from fllwr_gym.impedance_leg.simulate import LandingResult, simulate_impedance_landing
+from fllwr_gym.tuning.cli import cli_main
 
 PAPER = {
     "touchdown_time": "24.29 s",
@@ -230,6 +231,7 @@ def _plot_fig3(sweeps: dict[float, list[SearchRow]], criteria: Criteria, path: P
     plt.close(fig)
 
 
+@cli_main
 def main() -> None:
     args = _args()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ from fllwr_gym import kinematics as K
 from fllwr_gym.actuation import idu_torque
 from fllwr_gym.model import RELEASE_HEIGHT, ModelIndex, load_model, table1_joint_angles
 from fllwr_gym.params import LUNAR_GRAVITY, RobotParams
+from fllwr_gym.tuning.cli import cli_main
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,7 @@ def run(args: Args) -> dict[str, np.ndarray]:
     return log
 
 
+@cli_main
 def main() -> None:
     args = parse_args()
     log = run(args)

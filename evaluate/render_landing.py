@@ -23,11 +23,13 @@ import numpy as np
 
 from fllwr_gym.envs.landing import FLLWRLandingEnv, render_landing_frames, save_frame, save_video
 from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.tuning.cli import cli_main
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", choices=sorted(PAPER_CASES), default="parabolic")

@@ -47,6 +47,7 @@ from fllwr_gym.params import (
     RobotParams,
 )
 from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
+from fllwr_gym.tuning.cli import cli_main, report
 
 DURATION_AFTER_TOUCHDOWN = 3.5  # s: covers the paper's ~3 s return to level in the parabolic case
 JOINTS = ("side", "thigh", "rocker")
@@ -429,12 +430,13 @@ def _json_ready(value: object) -> object:
     return value
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> dict[str, object]:
     args = parse_args(argv)
     try:
         params = load_params(args.params)
     except (OSError, ValueError, TypeError) as error:  # bad file, bad JSON, unknown or invalid field
-        raise SystemExit(f"reproduce_paper: --params: {error}") from error
+        report(f"reproduce_paper: --params: {error}")
     args.out.mkdir(parents=True, exist_ok=True)
     results: dict[str, LandingResult] = {}
     values: dict[str, dict[str, object]] = {}

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.errors import UserError
 from fllwr_gym.io import (
+    ParamFileError,
     conditions_from_dict,
     conditions_to_dict,
     options_from_dict,
@@ -213,11 +214,14 @@ def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions]
 
 def load_condition_set(path: str | Path) -> list[DescentConditions]:
     """The conditions of a file written by :func:`save_condition_set` (or a bare JSON list of dicts)."""
-    document = read_json(path)
+    document = read_json(path, ParamFileError)
     items = document.get("conditions") if isinstance(document, Mapping) else document
     if not isinstance(items, list) or not items:
-        raise ValueError(f"{path}: expected a non-empty list of conditions")
-    return [conditions_from_dict(c, what=f"{path}: conditions[{i}]") for i, c in enumerate(items)]
+        raise ParamFileError(f"{path}: expected a non-empty list of conditions")
+    try:
+        return [conditions_from_dict(c, what=f"conditions[{i}]") for i, c in enumerate(items)]
+    except ValueError as error:
+        raise ParamFileError(f"{path}: {error}") from None
 
 
 class FixedConditions(gym.Wrapper):

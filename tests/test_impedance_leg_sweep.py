@@ -64,7 +64,7 @@ def assert_reproduces(path) -> None:
         assert {k: recorded[k] for k in METRIC_KEYS} == direct
 
 
-def test_impedance_sweep_writes_sets_that_reproduce_through_the_env(tmp_path):
+def test_impedance_sweep_writes_sets_that_reproduce_through_the_env(tmp_path, capsys):
     journal, out = tmp_path / "j.log", tmp_path / "out"
     sweep.main(
         ["--system", "impedance-leg", "--study", "s", "--storage", str(journal), "--out", str(out),
@@ -96,9 +96,10 @@ def test_impedance_sweep_writes_sets_that_reproduce_through_the_env(tmp_path):
     assert load_env_sets(out / "pareto.json").params
     assert_reproduces(out / "pareto.json")
     # resuming the study for another condition is refused, as for the FLLWR
-    with pytest.raises(ValueError, match="conditions"):
+    with pytest.raises(SystemExit) as caught:
         sweep.main(["--system", "impedance-leg", "--study", "s", "--storage", str(journal), "--out", str(out),
                     "--n-trials", "1", "--torque-limit", "1000", "--vz", "-0.8", *FAST])  # fmt: skip
+    assert caught.value.code == 2 and "differs in ['conditions']" in capsys.readouterr().err
 
 
 def test_paper_criteria_and_reward_objective_through_the_env(tmp_path):
@@ -181,7 +182,7 @@ def test_bad_impedance_specs_are_refused(tmp_path):
     }
 
 
-def test_robustness_with_a_varied_parameter_is_fig3(tmp_path):
+def test_robustness_with_a_varied_parameter_is_fig3(tmp_path, capsys):
     """``atlas_robustness --vary k_fy`` (001 Fig. 3): Case A lands softly at −1.6 m/s with k_fy = 8 N/m
     and not with 1000 N/m (a stiffer virtual spring absorbs less); each row is its env landing."""
     from train import atlas_robustness
@@ -201,7 +202,8 @@ def test_robustness_with_a_varied_parameter_is_fig3(tmp_path):
             _, info = env_landing(conditions, params, EnvOptions())
             assert row["safe"] == info["success"] and row["bounce_height"] == info["bounce_height"]
     assert (out / "robustness.png").stat().st_size > 10_000
-    with pytest.raises(ValueError, match="together"):
+    with pytest.raises(SystemExit) as caught:
         atlas_robustness.main(
             ["--system", "impedance-leg", "--case", "A", "--vary", "k_fy", "--out", str(out)]
         )
+    assert caught.value.code == 2 and "--vary and --values go together" in capsys.readouterr().err

@@ -88,7 +88,7 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
         assert (out / f"{name}.png").stat().st_size > 10_000
 
 
-def test_resume_adds_trials_to_the_same_study_and_refuses_another_condition(tmp_path):
+def test_resume_adds_trials_to_the_same_study_and_refuses_another_condition(tmp_path, capsys):
     journal = str(tmp_path / "j.log")
     args = ["--study", "r", "--storage", journal, "--out", str(tmp_path / "o"), *FAST]
     sweep.main([*args, "--n-trials", "3"])
@@ -99,8 +99,9 @@ def test_resume_adds_trials_to_the_same_study_and_refuses_another_condition(tmp_
     assert [t.number for t in trials] == [0, 1, 2, 3, 4]
     assert [t.user_attrs.get("source") for t in trials].count("base") == 1
     assert len({tuple(t.params.values()) for t in trials}) == 5  # the resumed run samples new points
-    with pytest.raises(ValueError, match="conditions"):
+    with pytest.raises(SystemExit) as caught:
         sweep.main([*args, "--n-trials", "1", "--vz", "-1.0"])
+    assert caught.value.code == 2 and "another sweep (differs in ['conditions'])" in capsys.readouterr().err
 
 
 def test_same_seed_gives_the_same_study(tmp_path):

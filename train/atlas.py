@@ -41,7 +41,7 @@ from fllwr_gym.tuning.atlas import (
     run_atlas,
     safe_intervals,
 )
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 from fllwr_gym.tuning.systems import EnvOptions, get_system
 
@@ -119,19 +119,21 @@ def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]
     return grid, template
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
-    args = parse(Args, argv, __doc__)
-    storage = args.storage or str(args.out / "journal.log")
-    grid, template = grid_and_template(args)
-    system = get_system(args.system)
-    settings = RunSettings(
-        sampler=args.sampler,
-        seed=args.seed,
-        n_startup_trials=args.n_startup_trials,
-        n_workers=args.n_workers,
-        storage=storage,
-        progress=args.progress,
-    )
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values
+        args = parse(Args, argv, __doc__)
+        storage = args.storage or str(check_writable(args.out) / "journal.log")
+        grid, template = grid_and_template(args)
+        system = get_system(args.system)
+        settings = RunSettings(
+            sampler=args.sampler,
+            seed=args.seed,
+            n_startup_trials=args.n_startup_trials,
+            n_workers=args.n_workers,
+            storage=storage,
+            progress=args.progress,
+        )
     studies = run_atlas(args.prefix, grid, template, settings, args.n_trials, args.warm_per_neighbour)
     atlas = atlas_document(args.prefix, grid, studies, template, storage)
     args.out.mkdir(parents=True, exist_ok=True)

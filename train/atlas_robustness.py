@@ -32,11 +32,12 @@ from typing import Any, Literal
 
 import numpy as np
 
+from fllwr_gym.errors import UsageError
 from fllwr_gym.io import load_params
 from fllwr_gym.params import PAPER_CASES
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas import robustness, safe_intervals
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 from fllwr_gym.tuning.systems import EnvOptions, get_system, load_env_sets
 
 IMPEDANCE_VZ = tuple(round(-2.0 + 0.05 * i, 2) for i in range(39))
@@ -156,7 +157,7 @@ def impedance_main(args: Args) -> None:
     system = get_system(args.system)
     params, base, options = impedance_set(args)
     if bool(args.vary) != bool(args.values):
-        raise ValueError("--vary and --values go together")
+        raise UsageError("--vary and --values go together")
     velocities = args.vz or IMPEDANCE_VZ
     conditions = [system.with_axes(base, {"velocity": v}) for v in velocities]
     sets = {"": params}
@@ -188,15 +189,17 @@ def impedance_main(args: Args) -> None:
     print(f"wrote {args.out / 'robustness.json'} and {plot_rows(table, title, args.out / 'robustness.png')}")
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
-    args = parse(Args, argv, __doc__)
-    if args.system != "fllwr":
-        impedance_main(args)
-        return
-    if args.vary or args.values or args.case:
-        raise ValueError("--vary, --values and --case are for the impedance systems")
-    args = dataclasses.replace(args, vz=args.vz or (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2))
-    params = load_params(args.params, args.index, fill_from_baseline=args.fill_from_baseline)
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values and files
+        args = parse(Args, argv, __doc__)
+        if args.system != "fllwr":
+            impedance_main(args)
+            return
+        if args.vary or args.values or args.case:
+            raise UsageError("--vary, --values and --case are for the impedance systems")
+        args = dataclasses.replace(args, vz=args.vz or (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2))
+        params = load_params(args.params, args.index, fill_from_baseline=args.fill_from_baseline)
     base = PAPER_CASES[args.preset]
     conditions = [
         dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)

@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
+from fllwr_gym.errors import UsageError
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.policy import (
@@ -49,7 +50,7 @@ from fllwr_gym.policy import (
     save_condition_set,
 )
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 
 def _cores() -> int:
@@ -105,11 +106,11 @@ def parse_ranges(items: tuple[str, ...]) -> dict[str, tuple[float, float]]:
     for item in items:
         match = re.fullmatch(r"\s*(\w+)\s*=\s*([^:]+):(.+)", item)
         if match is None:
-            raise ValueError(f"--ranges wants FIELD=LOW:HIGH, got {item!r}")
+            raise UsageError(f"--ranges wants FIELD=LOW:HIGH, got {item!r}")
         try:
             out[match[1]] = (float(match[2]), float(match[3]))
         except ValueError:
-            raise ValueError(f"--ranges wants numbers in FIELD=LOW:HIGH, got {item!r}") from None
+            raise UsageError(f"--ranges wants numbers in FIELD=LOW:HIGH, got {item!r}") from None
     return out
 
 
@@ -200,19 +201,19 @@ def train(args: Args) -> Path:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if args.n_envs < 1:
-        raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
+        raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.total_timesteps < 1:
-        raise ValueError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
+        raise UsageError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     previous: dict[str, Any] = {}
     if args.resume is not None:
         config_path = args.resume.parent.parent / CONFIG_NAME
         if not config_path.is_file():
-            raise ValueError(f"--resume: no {CONFIG_NAME} in {args.resume.parent.parent} (the run's folder)")
+            raise UsageError(f"--resume: no {CONFIG_NAME} in {args.resume.parent.parent} (the run's folder)")
         previous = json.loads(config_path.read_text())
         if previous.get("algorithm") != args.algo:
-            raise ValueError(f"--resume: {args.resume} is a {previous.get('algorithm')} run, not {args.algo}")
+            raise UsageError(f"--resume: {args.resume} is a {previous.get('algorithm')} run, not {args.algo}")
         env_json = previous["env"]
         heldout_json = json.loads((config_path.parent / "heldout.json").read_text())["conditions"]
     else:
@@ -338,8 +339,11 @@ def load_condition_set_from_json(items: list[dict[str, Any]]) -> list[Any]:
     return [conditions_from_dict(c) for c in items]
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
-    train(parse(Args, argv, __doc__))
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values
+        args = parse(Args, argv, __doc__)
+    train(args)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from typing import Any, Literal
 from fllwr_gym.io import load_param_sets
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
@@ -171,30 +171,32 @@ def spec_of(args: Args) -> SweepSpec:
     )
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
-    args = parse(Args, argv, __doc__)
-    name = args.study or (args.preset if args.system == "fllwr" else args.system)
-    spec = spec_of(args)
-    settings = RunSettings(
-        sampler=args.sampler,
-        seed=args.seed,
-        n_startup_trials=args.n_startup_trials,
-        n_workers=args.n_workers,
-        storage=args.storage,
-        heartbeat_interval=args.heartbeat_interval,
-        grace_period=args.grace_period,
-        max_retry=args.max_retry,
-        stale_after=args.stale_after,
-        progress=args.progress,
-    )
-    load = (
-        functools.partial(load_param_sets, fill_from_baseline=args.fill_from_baseline)
-        if args.system == "fllwr"
-        else (lambda path: load_env_sets(path).params)
-    )
-    warm = [(params, str(path)) for path in args.enqueue for params in load(path)]
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values and files
+        args = parse(Args, argv, __doc__)
+        name = args.study or (args.preset if args.system == "fllwr" else args.system)
+        spec = spec_of(args)
+        settings = RunSettings(
+            sampler=args.sampler,
+            seed=args.seed,
+            n_startup_trials=args.n_startup_trials,
+            n_workers=args.n_workers,
+            storage=args.storage,
+            heartbeat_interval=args.heartbeat_interval,
+            grace_period=args.grace_period,
+            max_retry=args.max_retry,
+            stale_after=args.stale_after,
+            progress=args.progress,
+        )
+        load = (
+            functools.partial(load_param_sets, fill_from_baseline=args.fill_from_baseline)
+            if args.system == "fllwr"
+            else (lambda path: load_env_sets(path).params)
+        )
+        warm = [(params, str(path)) for path in args.enqueue for params in load(path)]
+        out = check_writable(args.out or Path("runs/sweeps") / name)
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
-    out = args.out or Path("runs/sweeps") / name
     written = export(study, out, args.storage, plots=args.plots)
     baseline, best = base_trial(study), best_trial(study)
     print(

@@ -28,7 +28,7 @@ from optuna.trial import TrialState
 from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import LandingObjective, SweepSpec, feasible, make_sampler, weakest_margin
 
@@ -92,6 +92,7 @@ def _summary(trials: list, budget: int, base: dict[str, float]) -> dict[str, Any
     return row
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
     args.out.mkdir(parents=True, exist_ok=True)

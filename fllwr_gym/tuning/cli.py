@@ -3,19 +3,32 @@
 ``field(default, "help text")`` declares a flag; :func:`parse` builds the ``argparse`` parser from the
 dataclass's type hints (``bool`` → ``--x/--no-x``, ``X | None``, ``tuple[X, ...]`` → several values,
 ``Literal[...]`` → choices) and returns the dataclass.
+
+User errors end a command with one line, ``error: ...`` on stderr, and exit status 2 (a bad flag value,
+a missing or damaged file, an unreachable storage, a full disk); a bug keeps its traceback.
+:func:`cli_main` wraps a command's ``main`` so that a :class:`~fllwr_gym.errors.UserError` raised
+anywhere is reported so; :func:`user_errors` around the argument handling reports ``ValueError``,
+``TypeError`` and ``OSError`` too (what the dataclasses and files raise for bad input).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
+import os
+import sys
+import tempfile
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal, NoReturn, TypeVar
 
-__all__ = ["build_parser", "field", "parse"]
+from fllwr_gym.errors import UsageError, UserError
+
+__all__ = ["build_parser", "check_writable", "cli_main", "field", "parse", "report", "user_errors"]
 
 T = TypeVar("T")
 
@@ -45,8 +58,56 @@ def _scalar(hint: Any) -> dict[str, Any]:
     raise TypeError(f"unsupported flag type {hint!r}")
 
 
+def report(error: BaseException | str) -> NoReturn:
+    """Print ``error: MESSAGE`` (one line) on stderr and exit with status 2."""
+    message = " ".join(str(error).split()) or type(error).__name__
+    print(f"error: {message}", file=sys.stderr, flush=True)
+    raise SystemExit(2)
+
+
+@contextmanager
+def user_errors(*kinds: type[BaseException]) -> Iterator[None]:
+    """Report a :class:`UserError`, or an exception of ``kinds``, as one line with exit status 2."""
+    try:
+        yield
+    except (UserError, *kinds) as error:
+        report(error)
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def cli_main(main: F) -> F:
+    """Decorate a command's ``main``: a :class:`UserError` raised anywhere in it is one line, exit 2."""
+
+    @functools.wraps(main)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with user_errors():
+            return main(*args, **kwargs)
+
+    return typing.cast(F, wrapper)
+
+
+def check_writable(folder: Path, flag: str = "--out") -> Path:
+    """Create ``folder`` and write a file in it, or raise :class:`UsageError` naming it (run before the
+    work, so that hours of trials are not lost to an export that cannot be written)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise UsageError(f"{flag} {folder} is not writable ({error.strerror or error})") from None
+    return folder
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        report(f"{self.prog}: {message} (see --help)")
+
+
 def build_parser(cls: type, description: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         description=description,
         formatter_class=lambda prog: argparse.RawDescriptionHelpFormatter(prog, max_help_position=36),
     )

@@ -51,6 +51,7 @@ __all__ = [
     "WORKER_ATTR",
     "JournalWriteError",
     "SafeJournalFileBackend",
+    "StorageError",
     "describe_storage",
     "has_heartbeat",
     "open_storage",
@@ -77,6 +78,11 @@ TORN_SUFFIX = ".torn-"
 _RECORD_START = b'{"op_code"'
 """Every journal record Optuna writes starts with these bytes (``json.dumps`` of a dict whose first key
 is ``op_code``)."""
+
+
+class StorageError(UserError):
+    """A storage that cannot be opened (unreachable server, bad URL, missing driver); the message
+    names it, password hidden."""
 
 
 class JournalWriteError(UserError, OSError):
@@ -236,8 +242,19 @@ class SafeJournalFileBackend(JournalFileBackend):
 
 
 def describe_storage(url: str | Path | None) -> str:
-    """The storage a ``--storage`` value names, as a string (journal path or URL)."""
-    return str(DEFAULT_JOURNAL if url is None else url)
+    """The storage a ``--storage`` value names, as a string to print or save (journal path or URL, its
+    password replaced by ``***``)."""
+    target = str(DEFAULT_JOURNAL if url is None else url)
+    if not _is_url(target):
+        return target
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+
+    try:
+        return make_url(target).render_as_string(hide_password=True)
+    except (ArgumentError, ValueError):  # not an SQLAlchemy URL: hide whatever sits before the host
+        scheme, rest = target.split("://", 1)
+        return f"{scheme}://***@{rest.rsplit('@', 1)[1]}" if "@" in rest else target
 
 
 def _is_url(url: str) -> bool:
@@ -254,20 +271,31 @@ def open_storage(
     """The storage named by ``url``: None → :data:`DEFAULT_JOURNAL`; a path → that journal file; an
     SQLAlchemy URL (``postgresql://...``) → ``RDBStorage`` with heartbeats and retries of stale trials
     (``max_retry`` retries of one trial at most; None: no limit)."""
-    target = describe_storage(url)
+    target = str(DEFAULT_JOURNAL if url is None else url)
     if not _is_url(target):
         path = Path(target)
         path.parent.mkdir(parents=True, exist_ok=True)
         return JournalStorage(SafeJournalFileBackend(path))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats: "experimental"
-        return RDBStorage(
-            target,
-            engine_kwargs={"pool_pre_ping": True},
-            heartbeat_interval=heartbeat_interval,
-            grace_period=grace_period,
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=max_retry),
-        )
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats
+            return RDBStorage(
+                target,
+                engine_kwargs={"pool_pre_ping": True},
+                heartbeat_interval=heartbeat_interval,
+                grace_period=grace_period,
+                heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=max_retry),
+            )
+    except ImportError as error:
+        raise StorageError(
+            f"storage {describe_storage(target)}: its driver is not installed ({error}); "
+            'pip install -e ".[postgres]"'
+        ) from error
+    except SQLAlchemyError as error:
+        first = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
+        raise StorageError(f"storage {describe_storage(target)} cannot be opened: {first}") from error
 
 
 def has_heartbeat(storage: BaseStorage) -> bool:

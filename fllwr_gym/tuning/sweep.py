@@ -28,9 +28,13 @@ bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"`` the env'
 from __future__ import annotations
 
 import multiprocessing
+import os
+import signal
+import sys
+import threading
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -39,11 +43,13 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from fllwr_gym.errors import UserError
 from fllwr_gym.io import save_param_sets, save_params
 from fllwr_gym.objectives import total_reward
 from fllwr_gym.params import ComplianceParams
 from fllwr_gym.provenance import param_info
 from fllwr_gym.tuning.storage import (
+    RECOVERED_ATTR,
     WORKER_ATTR,
     describe_storage,
     open_storage,
@@ -57,7 +63,9 @@ __all__ = [
     "SAMPLERS",
     "LandingObjective",
     "RunSettings",
+    "SweepError",
     "SweepSpec",
+    "TrialSeededSampler",
     "base_trial",
     "best_trial",
     "export",
@@ -74,7 +82,9 @@ __all__ = [
     "trial_metrics",
     "trial_params",
     "trial_reward",
+    "trial_seed",
     "weakest_margin",
+    "worker_sampler",
 ]
 
 Objective = Literal["margins", "reward"]
@@ -85,12 +95,18 @@ OBJECTIVE_NAMES = {"margins": ("torque_margin", "height_margin"), "reward": ("re
 (``get_system(name).objective_names`` for any system)."""
 SPEC_ATTR = "sweep_spec"
 SOURCE_ATTR = "source"
+SAMPLER_SEED_ATTR = "sampler_seed"
 LANDED_ATTR = "landed_params"
 ACTION_ATTR = "action"
 REWARD_ATTR = "reward"
 NON_METRIC_ATTRS = frozenset(
     {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR}
 )
+
+
+class SweepError(UserError, ValueError):
+    """A sweep that cannot go on for a reason of the input or the machine (a study made for another
+    sweep, a full disk in a worker), not a bug."""
 
 
 @dataclass(frozen=True)
@@ -255,7 +271,7 @@ def open_study(
     elif stored != spec.to_attrs():
         old = SweepSpec.from_attrs(stored).to_attrs()
         diff = sorted(k for k in old if old[k] != spec.to_attrs()[k])
-        raise ValueError(
+        raise SweepError(
             f"study {name!r} exists for another sweep (differs in {diff}); use another --study name"
         )
     return study
@@ -293,42 +309,156 @@ class LandingObjective:
         return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
 
 
-def _run_seed(seed: int, n_existing: int, worker: int) -> int:
-    """Sampler seed of one worker of one run: a fresh stream per resumption and per worker, yet the same
-    for the same (seed, study history length, worker)."""
-    return int(np.random.SeedSequence([seed, n_existing, worker]).generate_state(1)[0])
+def trial_seed(seed: int, number: int) -> int:
+    """Sampler seed of trial ``number``: the storage gives each trial of a study its own number, so
+    concurrent workers and sweeps on one study never draw from the same stream, while one worker on the
+    same history draws the same trials."""
+    return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
 
 
-def _worker(
-    name: str, spec: SweepSpec, settings: RunSettings, n_trials: int, worker: int, n_existing: int
-) -> None:
+class TrialSeededSampler(optuna.samplers.BaseSampler):
+    """The sampler ``factory(seed)`` makes, made afresh for each trial with :func:`trial_seed` of the
+    trial's number (recorded as the trial's ``system_attrs["sampler_seed"]``). Each sampler keeps its
+    history in the storage, not in the object, so only its random stream changes: before, every worker
+    of a run drew one stream from (seed, finished trials, worker index), and two sweeps started on the
+    same study history drew the same points."""
+
+    def __init__(self, factory: Callable[[int], optuna.samplers.BaseSampler], seed: int) -> None:
+        self._factory, self._seed = factory, seed
+        self._inner = factory(seed)
+
+    def before_trial(self, study: optuna.Study, trial: FrozenTrial) -> None:
+        seed = trial_seed(self._seed, trial.number)
+        self._inner = self._factory(seed)
+        study._storage.set_trial_system_attr(trial._trial_id, SAMPLER_SEED_ATTR, seed)
+        self._inner.before_trial(study, trial)
+
+    def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict[str, Any]:
+        return self._inner.infer_relative_search_space(study, trial)
+
+    def sample_relative(
+        self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, Any]
+    ) -> dict[str, Any]:
+        return self._inner.sample_relative(study, trial, search_space)
+
+    def sample_independent(
+        self, study: optuna.Study, trial: FrozenTrial, param_name: str, param_distribution: Any
+    ) -> Any:
+        return self._inner.sample_independent(study, trial, param_name, param_distribution)
+
+    def after_trial(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        state: TrialState,
+        values: Sequence[float] | None,
+    ) -> None:
+        self._inner.after_trial(study, trial, state, values)
+
+    def reseed_rng(self) -> None:
+        self._inner.reseed_rng()
+
+
+def worker_sampler(spec: SweepSpec, settings: RunSettings) -> TrialSeededSampler:
+    """The sampler of a sweep worker (:class:`TrialSeededSampler` of ``settings.sampler``)."""
+    return TrialSeededSampler(
+        lambda seed: make_sampler(
+            settings.sampler,
+            spec.objective,
+            seed,
+            settings.n_startup_trials,
+            parallel=settings.n_workers > 1,
+        ),
+        settings.seed,
+    )
+
+
+def _worker(name: str, spec: SweepSpec, settings: RunSettings, n_trials: int) -> None:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     storage = settings.open_storage()
-    sampler = make_sampler(
-        settings.sampler,
-        spec.objective,
-        _run_seed(settings.seed, n_existing, worker),
-        settings.n_startup_trials,
-        parallel=settings.n_workers > 1,
-    )
-    study = optuna.load_study(study_name=name, storage=storage, sampler=sampler)
+    study = optuna.load_study(study_name=name, storage=storage, sampler=worker_sampler(spec, settings))
 
     def recover(study: optuna.Study, _trial: FrozenTrial | None = None) -> None:
         recover_dead_workers(study, max_retry=settings.max_retry, stale_after=settings.stale_after)
 
     recover(study)
-    study.optimize(
-        LandingObjective(spec),
-        n_trials=n_trials,
-        callbacks=[recover],
-        show_progress_bar=settings.progress and settings.n_workers == 1,
-    )
+    try:
+        study.optimize(
+            LandingObjective(spec),
+            n_trials=n_trials,
+            callbacks=[recover],
+            show_progress_bar=settings.progress and settings.n_workers == 1,
+        )
+    except AssertionError as error:
+        # Optuna 5.1's _run_trial asserts in a `finally` when the storage refused to end the trial (a
+        # full disk), hiding that error: report the storage's error, not the assertion.
+        cause = _user_error_in(error)
+        if cause is None:
+            raise
+        raise cause from None
+
+
+def _user_error_in(error: BaseException) -> UserError | None:
+    """The :class:`UserError` that ``error`` was raised while handling, if any."""
+    seen: set[int] = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, UserError):
+            return error
+        seen.add(id(error))
+        error = error.__context__
+    return None
 
 
 def _finished(storage: optuna.storages.BaseStorage, study_id: int) -> int:
     states = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
     return len(storage.get_all_trials(study_id, deepcopy=False, states=states))
+
+
+def _finished_by(storage: optuna.storages.BaseStorage, study_id: int, pid: int) -> int:
+    """Trials process ``pid`` of this host finished (not those failed for it after it died)."""
+    states = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
+    me = worker_identity(pid)
+    return sum(
+        1
+        for t in storage.get_all_trials(study_id, deepcopy=False, states=states)
+        if isinstance(who := t.user_attrs.get(WORKER_ATTR), dict)
+        and (who.get("host"), who.get("pid")) == (me["host"], pid)
+        and RECOVERED_ATTR not in t.system_attrs
+    )
+
+
+def _exit_with(parent: int) -> None:
+    """End this process (SIGTERM) once process ``parent`` is gone (its pid is no longer our parent's)."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.25)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _worker_process(
+    name: str, spec: SweepSpec, settings: RunSettings, n_trials: int, parent: int, errors: Any
+) -> None:
+    """A worker process: ends with its parent, and reports a :class:`UserError` (a full disk, ...) to
+    it as one line, exit status 2."""
+    _exit_with(parent)
+    try:
+        _worker(name, spec, settings, n_trials)
+    except UserError as error:
+        errors.put(str(error))
+        sys.exit(2)
+
+
+def _why(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with status {code}"
 
 
 def optimize(
@@ -337,46 +467,90 @@ def optimize(
     settings: RunSettings,
     n_trials: int,
     warm_start: Sequence[tuple[Any, str]] = (),
+    log: Callable[[str], None] | None = None,
 ) -> optuna.Study:
     """Create or resume study ``name`` and run ``n_trials`` more trials, split over
-    ``settings.n_workers`` worker processes (one worker: in this process). Returns the study."""
+    ``settings.n_workers`` worker processes (one worker: in this process). Returns the study.
+
+    Several workers: a worker killed by a signal is reported through ``log`` (default: stderr) and
+    replaced by a new one that runs the trials it had left (its running trial is failed and queued again,
+    :func:`~fllwr_gym.tuning.storage.recover_dead_workers`), ``settings.max_retry`` times per worker at
+    most; the other workers go on. A worker that ends on a :class:`UserError` (a full disk) ends the
+    sweep with that error, once the others are done; one that fails otherwise (a bug) with a
+    ``RuntimeError``. Workers end with this process, however it ends."""
+    log = log or (lambda line: print(line, file=sys.stderr, flush=True))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     storage = settings.open_storage()
     study = open_study(name, spec, storage, warm_start=warm_start)
-    n_existing = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
     shares = [
         n_trials // settings.n_workers + (i < n_trials % settings.n_workers)
         for i in range(settings.n_workers)
     ]
     if settings.n_workers == 1:
-        _worker(name, spec, settings, n_trials, 0, n_existing)
+        _worker(name, spec, settings, n_trials)
         return optuna.load_study(study_name=name, storage=storage)
     context = multiprocessing.get_context("spawn")
-    processes = [
-        context.Process(target=_worker, args=(name, spec, settings, share, i, n_existing), daemon=False)
-        for i, share in enumerate(shares)
-        if share
-    ]
-    for process in processes:
+    errors = context.SimpleQueue()
+
+    def launch(share: int) -> Any:
+        process = context.Process(
+            target=_worker_process,
+            args=(name, spec, settings, share, os.getpid(), errors),
+            daemon=False,
+        )
         process.start()
+        return process
+
+    running = {i: (launch(share), share) for i, share in enumerate(shares) if share}
+    replaced = dict.fromkeys(running, 0)
+    failures: list[str] = []
     start = _finished(storage, study._study_id)
     bar = None
     if settings.progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=n_trials, desc=f"{name} ({len(processes)} workers)")
-    while any(p.is_alive() for p in processes):
-        time.sleep(0.5)
+        bar = tqdm(total=n_trials, desc=f"{name} ({len(running)} workers)")
+    try:
+        while running:
+            time.sleep(0.2)
+            for i, (process, share) in list(running.items()):
+                if process.is_alive():
+                    continue
+                del running[i]
+                process.join()
+                code = process.exitcode
+                if code == 0:
+                    continue
+                left = share - _finished_by(storage, study._study_id, process.pid)
+                if code < 0 and left > 0 and replaced[i] < settings.max_retry:
+                    replaced[i] += 1
+                    running[i] = (launch(left), left)
+                    log(
+                        f"warning: sweep worker {i} (pid {process.pid}) {_why(code)}; its running "
+                        f"trial is queued again and a new worker (pid {running[i][0].pid}) runs its "
+                        f"{left} remaining trials"
+                    )
+                else:
+                    failures.append(f"sweep worker {i} (pid {process.pid}) {_why(code)}")
+                    log(f"warning: {failures[-1]}; {left} of its {share} trials not run")
+            if bar is not None:
+                bar.n = min(_finished(storage, study._study_id) - start, n_trials)
+                bar.refresh()
+    finally:
+        for process, _ in running.values():
+            process.terminate()
+        for process, _ in running.values():
+            process.join()
         if bar is not None:
-            bar.n = min(_finished(storage, study._study_id) - start, n_trials)
-            bar.refresh()
-    if bar is not None:
-        bar.n = min(_finished(storage, study._study_id) - start, n_trials)
-        bar.close()
-    codes = [p.exitcode for p in processes]
-    if any(codes):
-        raise RuntimeError(f"sweep workers exited with codes {codes}")
+            bar.close()
+    reported = []
+    while not errors.empty():
+        reported.append(errors.get())
+    if reported:
+        raise SweepError(reported[0])
+    if failures:
+        raise RuntimeError("; ".join(failures))
     return optuna.load_study(study_name=name, storage=storage)
 
 
