@@ -2,18 +2,13 @@
 
     python -m evaluate.render_landing --case parabolic --out docs
 
-sets ``MUJOCO_GL=egl`` when neither it nor a display is set (``MUJOCO_GL=osmesa`` also works, with
-Debian's libosmesa6). The landing is the env's: the preset's conditions, the given action (default 0,
-the calibrated baseline), replayed from ``LandingResult.qpos`` on ``landing_model(conditions)``.
-Exits with status 3 and says so when no OpenGL context can be made.
+Without a display and without ``MUJOCO_GL``, ``import fllwr_gym`` picks EGL, or OSMesa (Debian's
+libosmesa6) where EGL has no device. The landing is the env's: the preset's conditions, the given
+action (default 0, the calibrated baseline), replayed from ``LandingResult.qpos`` on
+``landing_model(conditions)``. Exits with status 3 and says so when no OpenGL context can be made.
 """
 
 from __future__ import annotations
-
-import os
-
-if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is imported: it picks its GL backend at import
 
 import argparse
 import sys

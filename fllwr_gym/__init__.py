@@ -1,5 +1,8 @@
 """fllwr_gym: tune the landing controller of the FLLWR lunar lander (Yin et al. 2022) in MuJoCo."""
 
+# First: without a display and without MUJOCO_GL, importing _gl sets MUJOCO_GL=egl or osmesa before
+# anything below imports mujoco (which reads it once, at import).
+from fllwr_gym import _gl  # noqa: F401
 from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
 from fllwr_gym.model import load_model
 from fllwr_gym.objectives import (

@@ -323,12 +323,3 @@ def test_render_headless(tmp_path: Path) -> None:
     assert png.size == (320, 240) and np.asarray(png).std() > 5.0
     gif = Image.open(tmp_path / "landing_vertical.gif")
     assert gif.n_frames >= 4 and gif.size == (320, 240)
-
-
-@pytest.mark.skipif(not os.environ.get("DISPLAY"), reason="human rendering needs a display")
-def test_render_human_replays_in_a_viewer() -> None:
-    env = FLLWRLandingEnv(render_mode="human", sim_options=FAST)
-    env.reset(seed=0)
-    env.step(np.zeros(11, np.float32))
-    assert env.render() is None
-    env.close()

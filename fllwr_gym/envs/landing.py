@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -272,11 +273,14 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ``"rgb_array"``: ``render()`` returns the current state, an (height, width, 3) uint8 frame: the end of
     the last landing, or before the first step the robot at its initial posture. ``"rgb_array_list"``:
-    ``render()`` returns the last landing replayed (``LandingResult.qpos`` on ``landing_model``) at
-    ``metadata["render_fps"]`` frames per simulated second, so Gymnasium's ``RecordVideo`` records whole
-    landings; ``save_video`` writes frames as an animated GIF without extra dependencies. ``"human"``:
-    each step replays the landing in real time in MuJoCo's viewer. Headless: ``MUJOCO_GL=egl`` (or
-    ``osmesa``) before importing mujoco.
+    the first ``render()`` after a step returns the landing replayed (``LandingResult.qpos`` on
+    ``landing_model``) at ``metadata["render_fps"]`` frames per simulated second, later ones the current
+    state. Video: :class:`fllwr_gym.wrappers.RecordLandingVideo` (``RecordVideo`` recording every frame
+    of the list; Gymnasium's own ``RecordVideo`` keeps one frame per step, so two per landing), MP4 with
+    the ``video`` extra; ``save_video`` writes frames as an animated GIF without extra dependencies.
+    ``"human"``: each step replays the landing in real time in MuJoCo's viewer (needs a display; Xvfb
+    works). Headless, ``import fllwr_gym`` sets ``MUJOCO_GL=egl`` (or ``osmesa``) itself when mujoco is
+    not imported yet (:mod:`fllwr_gym._gl`); otherwise set ``MUJOCO_GL`` before importing mujoco.
 
     ## Version History
 
@@ -350,6 +354,7 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._landing_unrendered = False
         self._renderer: _Replay | None = None
         self._viewer: Any = None
+        self._viewer_threads: set[threading.Thread] = set()
         self._viewer_conditions: DescentConditions | None = None
 
     # ---- conversions -------------------------------------------------------------------------------
@@ -479,7 +484,9 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         ):
             self._close_viewer()
             self._viewer_data = mujoco.MjData(model)
+            before = set(threading.enumerate())
             self._viewer = mujoco.viewer.launch_passive(model, self._viewer_data)
+            self._viewer_threads = set(threading.enumerate()) - before
             self._viewer.opt.geomgroup[:4] = 1  # the body box and feet (group 3) too
             self._viewer_model = model
             self._viewer_conditions = result.conditions
@@ -498,6 +505,11 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+            # The viewer's thread tears its window down after close() returns; one still doing so when
+            # the interpreter exits crashes it (segmentation fault), so wait for it.
+            for thread in self._viewer_threads:
+                thread.join(timeout=5.0)
+            self._viewer_threads = set()
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -508,7 +520,7 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("_renderer", "_viewer", "_viewer_data", "_viewer_model"):
+        for key in ("_renderer", "_viewer", "_viewer_data", "_viewer_model", "_viewer_threads"):
             state.pop(key, None)
         return state
 
@@ -516,6 +528,7 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.__dict__.update(state)
         self._renderer = None
         self._viewer = None
+        self._viewer_threads = set()
 
 
 VIEWS: dict[str, tuple[float, float, float]] = {
@@ -547,7 +560,14 @@ class _Replay:
         self.robot, self.options = robot, options
         self.model = landing_model(conditions, robot, options)
         self.data = mujoco.MjData(self.model)
-        self.renderer = mujoco.Renderer(self.model, height, width)
+        try:
+            self.renderer = mujoco.Renderer(self.model, height, width)
+        except Exception as error:  # mujoco raises FatalError / RuntimeError / ImportError without GL
+            raise RuntimeError(
+                f"no OpenGL context for offscreen rendering ({type(error).__name__}: {error}). Without a "
+                "display, set MUJOCO_GL=egl or osmesa before mujoco is imported (import fllwr_gym first "
+                "does it); OSMesa needs libOSMesa (Debian: apt-get install libosmesa6)"
+            ) from error
         # The body box and the feet are geom group 3, which MuJoCo hides by default: show the whole robot.
         self.scene_option = mujoco.MjvOption()
         self.scene_option.geomgroup[:4] = 1

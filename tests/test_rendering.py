@@ -1,0 +1,185 @@
+"""Rendering without a display: the GL backend fllwr_gym picks, OSMesa, ``check_env`` on a rendering env,
+RecordLandingVideo's MP4 (every frame of the landing), and the human viewer under Xvfb.
+
+mujoco picks its GL backend once, at import, and this process imported it already (conftest): each GL
+check runs in a child whose environment has no display and no MUJOCO_GL unless the test sets them. A check
+skips, saying why, where its library (EGL/OSMesa, moviepy, Xvfb) is missing."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fllwr_gym import _gl
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = {"duration_after_touchdown": 0.5, "early_stop": False}
+HEADLESS = _gl.egl_available() or _gl.osmesa_available()
+
+
+def child_env(**extra: str) -> dict[str, str]:
+    environ = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")
+    }
+    return {**environ, **extra}
+
+
+def run_child(script: str, environ: dict[str, str], timeout: float = 120) -> dict:
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=environ, timeout=timeout
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize(
+    ("environ", "egl", "osmesa", "expected"),
+    [
+        ({}, True, True, "egl"),
+        ({}, False, True, "osmesa"),
+        ({}, False, False, None),
+        ({"MUJOCO_GL": "glfw"}, True, True, None),
+        ({"DISPLAY": ":0"}, True, True, None),
+        ({"WAYLAND_DISPLAY": "wayland-0"}, True, True, None),
+        ({"PYOPENGL_PLATFORM": "osmesa"}, True, True, "osmesa"),
+        ({"PYOPENGL_PLATFORM": "glx"}, True, True, None),
+    ],
+)
+def test_choose_backend(environ: dict, egl: bool, osmesa: bool, expected: str | None) -> None:
+    assert _gl.choose_backend(environ, "linux", lambda: egl, lambda: osmesa) == expected
+    assert _gl.choose_backend({}, "darwin", lambda: egl, lambda: osmesa) is None
+
+
+def test_select_sets_both_variables_only_before_mujoco_is_imported() -> None:
+    environ: dict[str, str] = {}
+    assert _gl.select_headless_backend(environ) is None and environ == {}  # mujoco is imported here
+    script = (
+        "import json, os, sys\n"
+        "import fllwr_gym\n"
+        "print(json.dumps([os.environ.get('MUJOCO_GL'), os.environ.get('PYOPENGL_PLATFORM')]))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=child_env(), timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    backend = json.loads(done.stdout.strip().splitlines()[-1])
+    expected = "egl" if _gl.egl_available() else "osmesa" if _gl.osmesa_available() else None
+    assert backend == [expected, expected]
+
+
+RENDER_SCRIPT = (
+    "import json, warnings\n"
+    "import gymnasium as gym, numpy as np\n"
+    "import fllwr_gym\n"
+    "from gymnasium.utils.env_checker import check_env\n"
+    f"env = gym.make('FLLWRLanding-v0', render_mode='rgb_array', width=64, height=48, sim_options={FAST!r})\n"
+    "with warnings.catch_warnings(record=True) as caught:\n"
+    "    warnings.simplefilter('always')\n"
+    "    check_env(env.unwrapped)\n"
+    "env.reset(seed=0)\n"
+    "frame = env.render()\n"
+    "env.close()\n"
+    "import mujoco\n"
+    "print(json.dumps({'shape': list(frame.shape), 'std': float(np.std(frame)),\n"
+    "                  'warnings': [str(w.message) for w in caught if 'spec' not in str(w.message)]}))\n"
+)
+
+
+@pytest.mark.skipif(not HEADLESS, reason="neither EGL nor OSMesa is usable here")
+def test_headless_render_and_check_env_without_mujoco_gl() -> None:
+    out = run_child(RENDER_SCRIPT, child_env())
+    assert out["shape"] == [48, 64, 3] and out["std"] > 5.0
+    assert out["warnings"] == []
+
+
+@pytest.mark.skipif(not _gl.osmesa_available(), reason="no libOSMesa (apt-get install libosmesa6)")
+def test_osmesa_renders() -> None:
+    out = run_child(RENDER_SCRIPT, child_env(MUJOCO_GL="osmesa"))
+    assert out["shape"] == [48, 64, 3] and out["std"] > 5.0
+
+
+VIDEO_SCRIPT = (
+    "import json, sys\n"
+    "import gymnasium as gym, numpy as np\n"
+    "import fllwr_gym\n"
+    "from fllwr_gym.envs.landing import _frame_indices\n"
+    "from fllwr_gym.wrappers import RecordLandingVideo\n"
+    "import imageio_ffmpeg\n"
+    f"env = gym.make('FLLWRLanding-v0', render_mode='rgb_array_list', width=64, height=48,"
+    f" sim_options={FAST!r})\n"
+    "env = RecordLandingVideo(env, sys.argv[1], episode_trigger=lambda episode: True)\n"
+    "env.reset(seed=0, options={'conditions': 'parabolic'})\n"
+    "env.step(np.zeros(env.action_space.shape, np.float32))\n"
+    "t = env.unwrapped.last_result.t\n"
+    "env.close()\n"
+    "frames, seconds = imageio_ffmpeg.count_frames_and_secs(sys.argv[1] + '/rl-video-episode-0.mp4')\n"
+    "print(json.dumps({'frames': frames, 'seconds': seconds,\n"
+    "                  'landing': len(_frame_indices(t, 30)), 'simulated': float(t[-1] - t[0])}))\n"
+)
+
+
+@pytest.mark.skipif(not HEADLESS, reason="neither EGL nor OSMesa is usable here")
+def test_record_landing_video_writes_every_frame_of_the_landing(tmp_path: Path) -> None:
+    pytest.importorskip("moviepy", reason="moviepy is not installed (the video extra)")
+    pytest.importorskip("imageio_ffmpeg", reason="imageio-ffmpeg is not installed (the video extra)")
+    script = VIDEO_SCRIPT.replace("sys.argv[1]", repr(str(tmp_path)))
+    out = run_child(script, child_env())
+    # the reset frame, then the landing at 30 frames per simulated second (0.5 s after touchdown: 17)
+    assert out["landing"] == 17
+    assert out["frames"] == 1 + out["landing"]
+    assert out["seconds"] == pytest.approx(out["frames"] / 30, abs=0.05)
+
+
+HUMAN_SCRIPT = (
+    "import json\n"
+    "import numpy as np\n"
+    "import mujoco.viewer\n"
+    "from fllwr_gym.envs.landing import FLLWRLandingEnv\n"
+    "syncs = []\n"
+    "launch = mujoco.viewer.launch_passive\n"
+    "def counting(*args, **kwargs):\n"
+    "    handle = launch(*args, **kwargs)\n"
+    "    sync = handle.sync\n"
+    "    handle.sync = lambda *a, **k: (syncs.append(1), sync(*a, **k))[1]\n"
+    "    return handle\n"
+    "mujoco.viewer.launch_passive = counting\n"
+    "env = FLLWRLandingEnv(render_mode='human', sim_options={'duration_after_touchdown': 0.2,"
+    " 'early_stop': False})\n"
+    "env.reset(seed=0)\n"
+    "env.step(np.zeros(11, np.float32))\n"
+    "running = env._viewer.is_running()\n"
+    "assert env.render() is None\n"
+    "env.close()\n"
+    "print(json.dumps({'running': running, 'syncs': len(syncs), 'closed': env._viewer is None}))\n"
+)
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)")
+def test_human_viewer_runs_under_xvfb() -> None:
+    read, write = os.pipe()
+    xvfb = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+        pass_fds=(write,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    os.close(write)
+    try:
+        with os.fdopen(read) as pipe:
+            display = pipe.readline().strip()
+        assert display, "Xvfb did not report a display"
+        out = run_child(HUMAN_SCRIPT, child_env(DISPLAY=f":{display}"))
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    assert out["running"] and out["closed"]
+    # the landing (0.2 s after touchdown at 30 frames per simulated second) replayed twice: step, render
+    assert out["syncs"] >= 2 * 5
