@@ -27,6 +27,7 @@ from fllwr_gym.controller.force_distribution import SOLVERS, distribute
 from fllwr_gym.model import ModelIndex
 from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
+from fllwr_gym.tuning.cli import plain, program
 
 TARGET_RATIO = 1.5
 """The issue's target for full episode / bare mj_step."""
@@ -72,7 +73,7 @@ class Args:
 def parse_args() -> Args:
     defaults = Args()
     formatter = argparse.RawDescriptionHelpFormatter
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=formatter)
+    parser = argparse.ArgumentParser(prog=program(), description=plain(__doc__), formatter_class=formatter)
     parser.add_argument("--repeats", type=int, default=defaults.repeats, help="interleaved timing pairs")
     parser.add_argument("--duration", type=float, default=defaults.duration, help="seconds after touchdown")
     return Args(**vars(parser.parse_args()))

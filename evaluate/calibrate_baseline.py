@@ -25,6 +25,7 @@ import optuna
 
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, TABLE1_TIPTOES, ComplianceParams, RobotParams
 from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import plain, program
 
 PAPER_TOUCHDOWN = 1.367  # s, 000 Sec. 5
 TARGETS = {
@@ -73,7 +74,7 @@ class Args:
 def parse_args() -> Args:
     defaults = Args()
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog=program(), description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--trials", type=int, default=defaults.trials, help="trials to add to the study")
     parser.add_argument(

@@ -19,6 +19,7 @@ import time
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
 from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.tuning.cli import plain, program
 
 
 def _row(name: str, env_time: float, direct_time: float) -> str:
@@ -26,7 +27,7 @@ def _row(name: str, env_time: float, direct_time: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=program(), description=plain(__doc__.splitlines()[0]))
     parser.add_argument("--repeats", type=int, default=5, help="timed landings per case and path")
     args = parser.parse_args(argv)
     if args.repeats < 1:

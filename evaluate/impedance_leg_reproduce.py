@@ -52,6 +52,7 @@ from fllwr_gym.impedance_leg.params import (
 )
 from fllwr_gym.impedance_leg.search import SearchRow, grid_search, intervals, velocity_sweep
 from fllwr_gym.impedance_leg.simulate import LandingResult, simulate_impedance_landing
+from fllwr_gym.tuning.cli import plain, program
 
 PAPER = {
     "touchdown_time": "24.29 s",
@@ -66,7 +67,9 @@ PAPER = {
 
 def _args() -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+        prog=program(),
+        description=plain(__doc__.split("\n\n")[0]),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--out", type=Path, default=Path("runs/impedance_leg"), help="output folder")
     parser.add_argument(

@@ -25,6 +25,7 @@ from fllwr_gym import kinematics as K
 from fllwr_gym.actuation import idu_torque
 from fllwr_gym.model import RELEASE_HEIGHT, ModelIndex, load_model, table1_joint_angles
 from fllwr_gym.params import LUNAR_GRAVITY, RobotParams
+from fllwr_gym.tuning.cli import plain, program
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,7 @@ class Args:
 
 def parse_args() -> Args:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog=program(), description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter
     )
     defaults = Args()
     parser.add_argument("--out", type=Path, default=defaults.out, help="folder for landing.png")

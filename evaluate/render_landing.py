@@ -18,13 +18,14 @@ import numpy as np
 
 from fllwr_gym.envs.landing import FLLWRLandingEnv, render_landing_frames, save_frame, save_video
 from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.tuning.cli import plain, program
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=program(), description=plain(__doc__.splitlines()[0]))
     parser.add_argument("--case", choices=sorted(PAPER_CASES), default="parabolic")
     parser.add_argument("--out", type=Path, default=Path("runs/render"))
     parser.add_argument("--width", type=int, default=320, help="pixels")

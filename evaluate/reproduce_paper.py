@@ -47,6 +47,7 @@ from fllwr_gym.params import (
     RobotParams,
 )
 from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
+from fllwr_gym.tuning.cli import plain, program
 
 DURATION_AFTER_TOUCHDOWN = 3.5  # s: covers the paper's ~3 s return to level in the parabolic case
 JOINTS = ("side", "thigh", "rocker")
@@ -131,7 +132,8 @@ class Args:
 def parse_args(argv: list[str] | None = None) -> Args:
     defaults = Args()
     parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0],
+        prog=program(),
+        description=plain(__doc__.split("\n\n")[0]),
         epilog="Writes summary.json, fig13_vertical.png and fig14_parabolic.png into --out.",
     )
     parser.add_argument(

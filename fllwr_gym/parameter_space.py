@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.provenance import param, param_info, validate
 
-__all__ = ["DEFAULT_TUNED", "LOG_DECADE", "LogFloors", "ParameterSpace"]
+__all__ = ["DEFAULT_TUNED", "LOG_DECADE", "LogFloors", "ParameterSpace", "tunable_fields"]
 
 DEFAULT_TUNED: tuple[str, ...] = (
     "k0",
@@ -83,6 +83,17 @@ class LogFloors:
 
     def __post_init__(self) -> None:
         validate(self)
+
+
+def tunable_fields() -> tuple[str, ...]:
+    """The ``ComplianceParams`` fields with a bounded range, which ``ParameterSpace`` tunes without
+    ``ranges`` (the names a ``--tune`` flag accepts), in field order."""
+    names = []
+    for f in dataclasses.fields(ComplianceParams):
+        info = param_info(ComplianceParams, f.name)
+        if info.low is not None and info.high is not None:
+            names.append(f.name)
+    return tuple(names)
 
 
 def _field_range(name: str, floors: LogFloors) -> tuple[float, float]:

@@ -1,5 +1,7 @@
-"""The wheel carries the MJCF, and a non-editable install finds it without the source tree."""
+"""The wheel carries the MJCF and the command-line jobs, and a non-editable install finds them without the
+source tree: the model loads, and ``fllwr`` runs every job (its help, which imports the job's module)."""
 
+import json
 import subprocess
 import sys
 import sysconfig
@@ -61,6 +63,69 @@ def test_installed_wheel_loads_the_model_outside_the_source_tree(wheel, tmp_path
     assert Path(module_file).is_relative_to(target)
     assert Path(assets).is_relative_to(target)
     assert nu == "12"
+
+
+@pytest.fixture(scope="module")
+def installed(wheel, tmp_path_factory) -> Path:
+    target = tmp_path_factory.mktemp("site")
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+        check=True,
+        capture_output=True,
+    )
+    return target
+
+
+def test_wheel_ships_the_jobs_and_the_fllwr_command(wheel):
+    archive = zipfile.ZipFile(wheel)
+    names = set(archive.namelist())
+    assert {"fllwr_gym/train/sweep.py", "fllwr_gym/evaluate/compare_methods.py", "fllwr_gym/cli.py"} <= names
+    assert {"fllwr_gym/tools/geometry_bound.py", "fllwr_gym/__main__.py"} <= names
+    (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
+    text = archive.read(entry_points).decode()
+    assert "[console_scripts]" in text and "fllwr = fllwr_gym.cli:main" in text
+
+
+def test_installed_fllwr_command_runs_every_job(installed, tmp_path):
+    from fllwr_gym.cli import EVALUATE_JOBS, JOBS
+
+    commands = [[name] for name in JOBS] + [["evaluate", name] for name in EVALUATE_JOBS]
+    # Every job's --help in one child (imports each job's module from the installed wheel), then the
+    # module each came from; the console script itself is the installed bin/fllwr.
+    code = (
+        "import contextlib, io, json, sys\n"
+        "from fllwr_gym.cli import main\n"
+        "out = {}\n"
+        f"for command in {commands!r}:\n"
+        "    buffer = io.StringIO()\n"
+        "    with contextlib.redirect_stdout(buffer):\n"
+        "        try:\n"
+        "            main([*command, '--help'])\n"
+        "        except SystemExit as stop:\n"
+        "            assert stop.code == 0, (command, stop.code)\n"
+        "    out[' '.join(command)] = buffer.getvalue().splitlines()[0]\n"
+        "out['modules'] = sorted(m.__file__ for n, m in sys.modules.items() if n.split('.')[0] in\n"
+        "    ('train', 'evaluate', 'tools') or n.startswith(('fllwr_gym.train', 'fllwr_gym.evaluate')))\n"
+        "print(json.dumps(out))\n"
+    )
+    env = {"PYTHONPATH": f"{installed}:{sysconfig.get_paths()['purelib']}", "PATH": "/usr/bin:/bin"}
+    result = subprocess.run(
+        [sys.executable, "-S", "-c", code], cwd=tmp_path, env=env, check=True, capture_output=True, text=True
+    )
+    out = json.loads(result.stdout.strip().splitlines()[-1])
+    for command in commands:
+        assert out.pop(" ".join(command)).startswith(f"usage: fllwr {' '.join(command)} ")
+    assert out["modules"] and all(Path(m).is_relative_to(installed / "fllwr_gym") for m in out["modules"])
+    script = subprocess.run(
+        [sys.executable, "-S", str(installed / "bin" / "fllwr"), "sweep", "--help"],
+        cwd=tmp_path,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    assert script.stdout.startswith("usage: fllwr sweep ")
+    assert "--tune NAME [NAME ...]" in script.stdout
 
 
 def test_committed_assets_are_what_the_builder_writes(tmp_path):

@@ -16,6 +16,7 @@ import numpy as np
 
 from fllwr_gym import kinematics as K
 from fllwr_gym.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
+from fllwr_gym.tuning.cli import plain, program
 
 
 def peak_torque_bound(robot: RobotParams, mass: float, speed: float, lowest: float) -> float:
@@ -46,7 +47,7 @@ def peak_torque_bound(robot: RobotParams, mass: float, speed: float, lowest: flo
 
 def main() -> None:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog=program(), description=plain(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--hip", type=float, default=0.30, help="hip offset |x| = |y| [m]")
     parser.add_argument("--thigh", type=float, default=0.50, help="thigh length [m]")

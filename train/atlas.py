@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas import (
     AtlasGrid,
@@ -77,7 +78,9 @@ class Args:
     n_startup_trials: int = field(10, "random trials before the sampler models the results")
     warm_per_neighbour: int = field(5, "best feasible sets taken from each finished neighbour")
     tune: tuple[str, ...] = field(
-        (), "fields to tune; none given: the system's set (fllwr: DEFAULT_TUNED, impedance: all six)"
+        (),
+        f"fields to tune: fllwr, of {' '.join(tunable_fields())}; impedance, of m_fx m_fy b_fx b_fy k_fx "
+        "k_fy (default: the system's set, DEFAULT_TUNED or all six)",
     )
     duration: float | None = field(
         None, "simulated seconds after touchdown at most (fllwr: default 3; impedance: SimOptions.window, 6)"

@@ -51,7 +51,9 @@ class Args:
     params: Path = field(Path("runs/sweeps/parabolic/best.json"), "parameter-set JSON file to test")  # noqa: RUF009 (an immutable Path)
     index: int = field(0, "which set of a multi-set file (pareto.json)")
     preset: Literal["parabolic", "vertical"] = field("vertical", "conditions other than vz, vx, payload")
-    case: Literal["", "A", "B"] = field("", "impedance: land 001 Table 2's Case A or B instead of --params")
+    case: Literal["A", "B"] | None = field(
+        None, "impedance: land 001 Table 2's Case A or B instead of --params"
+    )
     vz: tuple[float, ...] = field(
         (),
         "vertical velocities [m/s]: at touchdown (fllwr, default -0.8 -1.2 -1.6 -2.0 -2.4 -2.8 -3.2) or "

@@ -33,7 +33,8 @@ import numpy as np
 
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.objectives import RewardWeights
-from fllwr_gym.parameter_space import DEFAULT_TUNED
+from fllwr_gym.parameter_space import DEFAULT_TUNED, tunable_fields
+from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import (
     CONFIG_NAME,
     POLICY_FORMAT,
@@ -67,12 +68,18 @@ class Args:
     n_envs: int = field(_cores(), "parallel training envs (default: the available cores)")
     vec_env: Literal["subproc", "dummy"] = field("subproc", "SubprocVecEnv or single-process DummyVecEnv")
     ranges: tuple[str, ...] = field(
-        (), "condition distribution, FIELD=LOW:HIGH each (default: the env's DEFAULT_CONDITION_RANGES)"
+        (),
+        "condition distribution, FIELD=LOW:HIGH each, FIELD one of "
+        f"{' '.join(f.name for f in dataclasses.fields(DescentConditions))} (default: the env's "
+        "DEFAULT_CONDITION_RANGES)",
+        metavar="FIELD=LOW:HIGH",
     )
     base_conditions: Literal["vertical", "parabolic"] = field(
         "vertical", "PAPER_CASES preset giving the fields --ranges does not vary"
     )
-    tune: tuple[str, ...] = field(DEFAULT_TUNED, "ComplianceParams fields of the action")
+    tune: tuple[str, ...] = field(
+        DEFAULT_TUNED, f"ComplianceParams fields of the action, of {' '.join(tunable_fields())}"
+    )
     duration: float = field(3.0, "simulated seconds after touchdown at most")
     clearance_weight: float = field(
         1.0, "weight of the height margin in the env reward (RewardWeights.clearance)"

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from fllwr_gym.io import load_param_sets
+from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.cli import field, parse
@@ -87,8 +88,9 @@ class Args:
     n_startup_trials: int = field(10, "random trials before TPE / GP / CMA-ES model the results")
     tune: tuple[str, ...] = field(
         (),
-        "fields to tune, the rest stay at the base; none given: the system's set (fllwr: DEFAULT_TUNED, "
-        "impedance: m_fx m_fy b_fx b_fy k_fx k_fy)",
+        "fields to tune, the rest stay at the base: fllwr, of "
+        f"{' '.join(tunable_fields())}; impedance, of m_fx m_fy b_fx b_fy k_fx k_fy (default: the system's "
+        "set, DEFAULT_TUNED or all six)",
     )
     duration: float | None = field(
         None,

@@ -2,20 +2,27 @@
 
 ``field(default, "help text")`` declares a flag; :func:`parse` builds the ``argparse`` parser from the
 dataclass's type hints (``bool`` → ``--x/--no-x``, ``X | None``, ``tuple[X, ...]`` → several values,
-``Literal[...]`` → choices) and returns the dataclass.
+``Literal[...]`` → choices) and returns the dataclass. The usage line shows what was typed
+(:func:`program`: ``fllwr sweep``, ``python -m train.sweep``); each flag's default is shown once (not
+where its help already says it); several values get a metavar naming what they are
+(``field(..., metavar="FIELD=LOW:HIGH")``, else by type: ``PATH``, ``N``, ``X``, ``NAME``); the
+description's reST double backticks are dropped.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import re
+import sys
 import types
 import typing
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
-__all__ = ["build_parser", "field", "parse"]
+__all__ = ["build_parser", "field", "parse", "plain", "program"]
 
 T = TypeVar("T")
 
@@ -45,9 +52,33 @@ def _scalar(hint: Any) -> dict[str, Any]:
     raise TypeError(f"unsupported flag type {hint!r}")
 
 
-def build_parser(cls: type, description: str | None = None) -> argparse.ArgumentParser:
+_METAVARS = {Path: "PATH", int: "N", float: "X", str: "NAME"}
+_MENTIONS_DEFAULT = re.compile(r"\bdefault\b", re.IGNORECASE)
+
+
+def plain(text: str) -> str:
+    """A docstring as help text: without reST's double backticks."""
+    return text.replace("``", "")
+
+
+def program(default: str = "") -> str:
+    """The command as typed, for usage lines: ``python -m train.sweep`` when run with ``-m``, else the
+    name in ``sys.argv[0]`` (the ``fllwr`` command sets it to ``fllwr sweep``), else (``python -c``)
+    ``default``."""
+    argv0 = sys.argv[0] if sys.argv else ""
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    if argv0.endswith(".py") and spec is not None and spec.name:
+        return "python -m " + spec.name.removesuffix(".__main__")
+    name = os.path.basename(argv0)
+    return default if name in ("", "-c") else name
+
+
+def build_parser(
+    cls: type, description: str | None = None, prog: str | None = None
+) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        description=description,
+        prog=prog or program(),
+        description=plain(description) if description else description,
         formatter_class=lambda prog: argparse.RawDescriptionHelpFormatter(prog, max_help_position=36),
     )
     hints = typing.get_type_hints(cls, include_extras=False)
@@ -59,18 +90,21 @@ def build_parser(cls: type, description: str | None = None) -> argparse.Argument
         default = f.default
         shown = (
             "none"
-            if default is None
+            if default is None or default == ()
             else " ".join(map(str, default))
             if isinstance(default, tuple)
             else default
         )
-        help_text = f"{f.metadata['help']} (default: {shown})"
+        help_text = f.metadata["help"]
+        if not _MENTIONS_DEFAULT.search(help_text):
+            help_text += f" (default: {shown})"
         if hint is bool:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_text)
         elif typing.get_origin(hint) is tuple:
             inner = typing.get_args(hint)[0]
+            metavar = f.metadata.get("metavar") or _METAVARS.get(inner, "V")
             parser.add_argument(
-                flag, nargs="+", default=default, help=help_text, metavar="V", **_scalar(inner)
+                flag, nargs="+", default=default, help=help_text, metavar=metavar, **_scalar(inner)
             )
         else:
             parser.add_argument(flag, default=default, help=help_text, **_scalar(hint))

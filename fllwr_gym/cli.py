@@ -1,0 +1,96 @@
+"""``fllwr``: one command for every job, installed with the package (``[project.scripts]``).
+
+    fllwr sweep --preset parabolic --n-trials 200      # = python -m train.sweep ...
+    fllwr train --algo TD3                             # = python -m train.policy ...
+    fllwr evaluate compare --heldout ... --policy ...  # = python -m evaluate.compare_methods ...
+    fllwr reproduce --out runs/reproduce               # = python -m evaluate.reproduce_paper ...
+    fllwr JOB --help                                   # the job's flags
+
+Each subcommand runs the ``main()`` of its module with the rest of the command line. From the repository
+the modules are the top-level ``train/``, ``evaluate/`` and ``tools/`` folders (``python -m train.sweep``
+works there too); an installed wheel carries them as ``fllwr_gym.train``, ``fllwr_gym.evaluate`` and
+``fllwr_gym.tools``, which this command imports first. ``python -m fllwr_gym`` is the same command.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Sequence
+from types import ModuleType
+
+from fllwr_gym.tuning.cli import program
+
+__all__ = ["EVALUATE_JOBS", "JOBS", "main"]
+
+JOBS: dict[str, tuple[str, str]] = {
+    "sweep": ("train.sweep", "Optuna sweep of the compliance parameters for one descent condition"),
+    "atlas": ("train.atlas", "a sweep per descent condition of a grid, warm-started from its neighbours"),
+    "robustness": ("train.atlas_robustness", "which descent conditions of a grid one parameter set lands"),
+    "compare-samplers": ("train.sweep_compare", "TPE, GP and random search on the parabolic case"),
+    "train": ("train.policy", "train an SB3 policy (SAC/PPO/TD3): descent condition -> parameters"),
+    "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
+    "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
+}
+"""``fllwr NAME``: (module, summary)."""
+
+EVALUATE_JOBS: dict[str, tuple[str, str]] = {
+    "compare": ("evaluate.compare_methods", "baseline, policy, atlas and per-condition optimum compared"),
+    "render": ("evaluate.render_landing", "a PNG and a GIF of a landing, headless"),
+    "benchmark": ("evaluate.benchmark", "cost of a landing against bare mj_step"),
+    "throughput": ("evaluate.env_throughput", "landings per second through the env and directly"),
+    "model-check": ("evaluate.model_check", "the model dropped with its legs on a joint PD"),
+    "calibrate": ("evaluate.calibrate_baseline", "fit the unpublished constants to the paper's landings"),
+    "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (= fllwr reproduce)"),
+    "impedance-leg": ("evaluate.impedance_leg_reproduce", "reproduce seed 001's impedance lander"),
+}
+"""``fllwr evaluate NAME``: (module, summary)."""
+
+
+def import_job(module: str) -> ModuleType:
+    """The job's module: ``fllwr_gym.<module>`` in an installed wheel, else ``<module>`` from the
+    repository (a missing dependency inside the module is raised, not hidden)."""
+    for name in (f"fllwr_gym.{module}", module):
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError as error:
+            parts = name.split(".")
+            if error.name not in {".".join(parts[: i + 1]) for i in range(len(parts))}:
+                raise
+    raise ModuleNotFoundError(
+        f"no module {module!r} nor 'fllwr_gym.{module}': reinstall fllwr-gym, or run from the repository",
+        name=module,
+    )
+
+
+def _usage(prog: str, jobs: dict[str, tuple[str, str]], extra: str = "") -> str:
+    width = max(len(name) for name in jobs)
+    lines = [f"usage: {prog} JOB [--help | FLAGS ...]", "", "jobs:"]
+    lines += [f"  {name:<{width}}  {summary}" for name, (_, summary) in jobs.items()]
+    return "\n".join([*lines, *([extra] if extra else [])])
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``fllwr JOB ...``; returns the exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    prog = program(default="fllwr")
+    jobs: dict[str, tuple[str, str]] = {**JOBS, "evaluate": ("", f"evaluation jobs: {prog} evaluate --help")}
+    if args[:1] == ["evaluate"]:
+        prog, jobs, args = f"{prog} evaluate", EVALUATE_JOBS, args[1:]
+    if not args or args[0] in ("-h", "--help"):
+        extra = "" if jobs is EVALUATE_JOBS else f"\n{prog} JOB --help lists a job's flags."
+        print(_usage(prog, jobs, extra))
+        return 0 if args else 2
+    name, rest = args[0], args[1:]
+    if name not in jobs:
+        print(_usage(prog, jobs), file=sys.stderr)
+        print(f"\n{prog}: unknown job {name!r}; choose one of {', '.join(jobs)}", file=sys.stderr)
+        return 2
+    module = import_job(jobs[name][0])
+    saved = sys.argv
+    sys.argv = [f"{prog} {name}", *rest]  # the jobs' parsers read their flags, and their usage line, here
+    try:
+        status = module.main()
+    finally:
+        sys.argv = saved
+    return status if isinstance(status, int) else 0
