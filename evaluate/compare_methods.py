@@ -61,6 +61,7 @@ class Args:
     optimum_seed: int = field(0, "sampler seed of the per-condition studies")
     duration: float | None = field(None, "simulated s after touchdown (default: the policy's, else 3.0)")
     n_workers: int = field(2, "processes for the landings and the per-condition studies")
+    progress: bool = field(True, "progress bars (on stderr) for the studies and the landings")
     out: Path = field(Path("runs/policy/compare"), "output folder")  # noqa: RUF009 (an immutable Path)
 
 
@@ -174,11 +175,25 @@ def _optimum(job: tuple[int, DescentConditions, ComplianceParams | None, Simulat
     return trial_params(study, best), chosen, len(study.trials), len(feasible_trials(study))
 
 
-def _pool_map(fn: Any, jobs: Sequence[Any], n_workers: int) -> list[Any]:
-    if n_workers <= 1 or len(jobs) <= 1:
-        return [fn(job) for job in jobs]
-    with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(fn, jobs))
+def _pool_map(
+    fn: Any, jobs: Sequence[Any], n_workers: int, label: str = "", progress: bool = False
+) -> list[Any]:
+    """``[fn(job) for job in jobs]`` on ``n_workers`` processes, with a progress bar named ``label``."""
+    from tqdm.auto import tqdm
+
+    with tqdm(total=len(jobs), desc=label, unit="job", disable=not progress, mininterval=2.0) as bar:
+        if n_workers <= 1 or len(jobs) <= 1:
+            results = []
+            for job in jobs:
+                results.append(fn(job))
+                bar.update()
+            return results
+        with ProcessPoolExecutor(n_workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            results = []
+            for result in pool.map(fn, jobs):  # in order, as they finish
+                results.append(result)
+                bar.update()
+            return results
 
 
 # --- summary ---------------------------------------------------------------------------------------
@@ -302,7 +317,8 @@ def compare(args: Args) -> list[dict[str, Any]]:
             for i in range(count)
         ]
         start = time.perf_counter()
-        results = _pool_map(_optimum, jobs, args.n_workers)
+        label = f"optimum: {count} studies of {args.optimum_trials} trials"
+        results = _pool_map(_optimum, jobs, args.n_workers, label, args.progress)
         optimum_time = time.perf_counter() - start
         chosen["optimum"] = [r[0] for r in results]
         notes = {i: f"{r[1]}, {r[3]} of {r[2]} trials feasible" for i, r in enumerate(results)}
@@ -313,7 +329,7 @@ def compare(args: Args) -> list[dict[str, Any]]:
                 jobs.append((heldout[i], params, options))
                 keys.append((method, i, params))
     start = time.perf_counter()
-    results = _pool_map(_land, jobs, args.n_workers)
+    results = _pool_map(_land, jobs, args.n_workers, f"landings of {len(chosen)} methods", args.progress)
     landing_time = time.perf_counter() - start
     rows = []
     for (method, i, params), result in zip(keys, results, strict=True):

@@ -59,6 +59,30 @@ def trained(tmp_path_factory) -> Path:
     return out
 
 
+def test_out_defaults_per_algorithm():
+    """TD3 (or PPO) does not write into SAC's folder; a resumed run stays in its own."""
+    assert train_policy.out_of(train_policy.Args()) == Path("runs/policy/sac")
+    assert train_policy.out_of(train_policy.Args(algo="TD3")) == Path("runs/policy/td3")
+    assert train_policy.out_of(train_policy.Args(algo="PPO")) == Path("runs/policy/ppo")
+    resume = Path("elsewhere/run/checkpoints/ckpt_60_steps.zip")
+    assert train_policy.out_of(train_policy.Args(algo="TD3", resume=resume)) == Path("elsewhere/run")
+    assert train_policy.out_of(train_policy.Args(algo="TD3", out=Path("x"))) == Path("x")
+
+
+def test_prints_heldout_results_and_logs_to_tensorboard(tmp_path, capsys):
+    pytest.importorskip("tensorboard", reason="tensorboard is not installed (the tensorboard extra)")
+    out = tmp_path / "tb"
+    train_policy.train(tiny_args(out, total_timesteps=60, checkpoint_freq=0, tensorboard=True))
+    printed = capsys.readouterr().out
+    evaluations = np.load(out / "eval" / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [60]
+    reward = evaluations["results"].mean()
+    assert "held-out evaluations (4 landings each, deterministic policy):" in printed
+    assert f"      60 landings: mean reward {reward:.4f}, success " in printed
+    assert "<- best_model.zip" in printed and f"tensorboard --logdir {out}" in printed
+    assert list(out.glob("events.out.tfevents.*")), sorted(p.name for p in out.iterdir())
+
+
 def test_help_documents_every_flag():
     text = build_parser(train_policy.Args).format_help()
     for f in dataclasses.fields(train_policy.Args):
@@ -66,7 +90,7 @@ def test_help_documents_every_flag():
     assert "SAC" in text and "PPO" in text and "TD3" in text
 
 
-def test_smoke_train_save_reload_evaluate(trained, tmp_path):
+def test_smoke_train_save_reload_evaluate(trained, tmp_path, capsys):
     config = json.loads((trained / "config.json").read_text())
     assert config["algorithm"] == "SAC" and config["runs"][-1]["to_timesteps"] == 200
     assert config["env"]["condition_ranges"]["payload"] == [80.0, 140.0]
@@ -112,7 +136,10 @@ def test_smoke_train_save_reload_evaluate(trained, tmp_path):
         n_workers=1,
         out=tmp_path / "cmp",
     )
+    capsys.readouterr()
     summary = {s["method"]: s for s in compare_methods.compare(cmp)}
+    progress = capsys.readouterr().err  # the bars say what runs and how far it is
+    assert "optimum: 1 studies of 3 trials: 100%" in progress and "landings of 5 methods: 100%" in progress
     assert set(summary) == set(compare_methods.METHODS)
     assert summary["optimum"]["n"] == 1 and summary["baseline"]["n"] == 4
     for method in ("atlas-nearest", "atlas-interp"):

@@ -1,9 +1,9 @@
 """Train a Stable-Baselines3 policy on FLLWRLanding-v0: descent condition -> compliance parameters.
 
-    python -m train.policy --out runs/policy/sac --total-timesteps 12000          # SAC, 2 subprocess envs
-    python -m train.policy --algo PPO --out runs/policy/ppo --total-timesteps 50000
-    python -m train.policy --out runs/policy/sac --total-timesteps 20000 \\
-        --resume runs/policy/sac/checkpoints/ckpt_8000_steps.zip                  # continue a run
+    python -m train.policy --total-timesteps 12000                  # SAC into runs/policy/sac
+    python -m train.policy --algo PPO --total-timesteps 50000       # into runs/policy/ppo
+    python -m train.policy --total-timesteps 20000 \\
+        --resume runs/policy/sac/checkpoints/ckpt_8000_steps.zip    # continue a run, in its folder
     python -m train.policy --ranges vertical_velocity=-2.7:-1.5 payload=100:140 --tune k0 b2 compression
 
 One env step is one whole landing. Training draws conditions from the env's distribution (--ranges,
@@ -12,7 +12,8 @@ An EvalCallback lands a fixed held-out set (--n-heldout conditions drawn with --
 file --heldout) every --eval-freq steps; the best model so far is OUT/best_model.zip. Written into OUT:
 config.json (the resolved env and algorithm configuration, seeds, budget, wall time), heldout.json,
 model.zip (the final model), best_model.zip, checkpoints/ (every --checkpoint-freq steps, with the replay
-buffer for SAC/TD3), eval/evaluations.npz, progress.csv. Load the policy with
+buffer for SAC/TD3), eval/evaluations.npz, progress.csv (and TensorBoard events with --tensorboard);
+the held-out evaluations are printed at the end. Load the policy with
 fllwr_gym.policy.load_policy(OUT / "model.zip") and fllwr_gym.policy.policy_params.
 """
 
@@ -100,7 +101,19 @@ class Args:
     torch_threads: int = field(1, "torch CPU threads (the envs use the other cores)")
     progress: bool = field(True, "progress bar (tqdm)")
     verbose: int = field(0, "SB3 verbosity (1: training statistics on stdout)")
-    out: Path = field(Path("runs/policy/sac"), "output folder")  # noqa: RUF009 (an immutable Path)
+    tensorboard: bool = field(False, "also log to TensorBoard, into OUT (the tensorboard extra)")
+    out: Path | None = field(  # noqa: RUF009 (an immutable Path)
+        None, "output folder (default: runs/policy/ALGO, e.g. runs/policy/td3; with --resume, the run's)"
+    )
+
+
+def out_of(args: Args) -> Path:
+    """The output folder: ``--out``, else the resumed run's folder, else ``runs/policy/<algo>``."""
+    if args.out is not None:
+        return args.out
+    if args.resume is not None:
+        return args.resume.parent.parent
+    return Path("runs/policy") / args.algo.lower()
 
 
 def parse_ranges(items: tuple[str, ...]) -> dict[str, tuple[float, float]]:
@@ -210,7 +223,14 @@ def train(args: Args) -> Path:
         raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.total_timesteps < 1:
         raise ValueError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
-    out = args.out
+    if args.tensorboard:
+        try:
+            import tensorboard  # noqa: F401 (SB3's TensorBoard logger needs it)
+        except ModuleNotFoundError:
+            hint = 'pip install "fllwr-gym[tensorboard]"'
+            raise ValueError(f"--tensorboard needs the tensorboard package: {hint}") from None
+    out = out_of(args)
+    args = dataclasses.replace(args, out=out)
     out.mkdir(parents=True, exist_ok=True)
     previous: dict[str, Any] = {}
     if args.resume is not None:
@@ -279,7 +299,8 @@ def train(args: Args) -> Path:
             model.load_replay_buffer(buffer)
     else:
         model = cls("MlpPolicy", env, seed=args.seed, device="cpu", verbose=args.verbose, **algo_kwargs)
-    model.set_logger(configure(str(out), ["csv"] + (["stdout"] if args.verbose else [])))
+    formats = ["csv", *(["stdout"] if args.verbose else []), *(["tensorboard"] if args.tensorboard else [])]
+    model.set_logger(configure(str(out), formats))
     callbacks: list[Any] = []
     warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
     if args.eval_freq > 0:
@@ -336,7 +357,25 @@ def train(args: Args) -> Path:
         f"{args.algo}: {run['to_timesteps'] - run['from_timesteps']} landings in {wall:.0f} s "
         f"({args.n_envs} × {vec_cls.__name__}); wrote {path} and {out / CONFIG_NAME}"
     )
+    if "evaluations" in config:
+        print(heldout_report(config["evaluations"], len(heldout_json)))
+    if args.tensorboard:
+        print(f"TensorBoard: tensorboard --logdir {out}")
     return path
+
+
+def heldout_report(evaluations: dict[str, Any], n: int) -> str:
+    """The held-out evaluations of a run as lines of text (deterministic policy, each condition once)."""
+    rewards = evaluations["mean_reward"]
+    successes = evaluations.get("success_rate") or [None] * len(rewards)
+    best = int(np.argmax(rewards))
+    lines = [f"held-out evaluations ({n} landings each, deterministic policy):"]
+    rows = zip(evaluations["timesteps"], rewards, successes, strict=True)
+    for i, (steps, reward, success) in enumerate(rows):
+        rate = "" if success is None else f", success {100 * success:.1f} %"
+        mark = "  <- best_model.zip" if i == best else ""
+        lines.append(f"  {steps:>8} landings: mean reward {reward:.4f}{rate}{mark}")
+    return "\n".join(lines)
 
 
 def load_condition_set_from_json(items: list[dict[str, Any]]) -> list[Any]:
