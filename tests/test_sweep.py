@@ -18,7 +18,7 @@ from optuna.trial import TrialState
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
 from fllwr_gym.io import load_conditions, load_options, load_param_sets, load_params, save_params
-from fllwr_gym.objectives import CONSTRAINT_NAMES
+from fllwr_gym.objectives import CONSTRAINT_NAMES, landing_constraints
 from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
@@ -72,7 +72,8 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
     ).metrics
     for trial in trials:
         assert set(landing) <= set(trial.user_attrs)  # every metric is a user attribute
-        assert set(trial.constraints) == set(CONSTRAINT_NAMES)
+        expected = landing_constraints(trial.user_attrs)
+        assert list(trial.constraints.values()) == [expected[name] for name in CONSTRAINT_NAMES]
         assert feasible(trial) == trial.user_attrs["success"]
         assert trial.values == [trial.user_attrs["torque_margin"], trial.user_attrs["height_margin"]]
     assert trial_metrics(trials[0]) == landing
@@ -86,6 +87,53 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
         reproduce(out / "pareto.json", i, entry["metrics"])
     for name in ("history_torque_margin", "history_height_margin", "pareto_front"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def _front(points: dict[int, tuple[float, ...]]) -> set[tuple[float, ...]]:
+    """The values no other point dominates (all maximised)."""
+    return {
+        v
+        for v in points.values()
+        if not any(all(a >= b for a, b in zip(w, v, strict=True)) and w != v for w in points.values())
+    }
+
+
+def test_dashboard_sees_named_objectives_constraints_and_the_feasible_front(tmp_path):
+    """What optuna-dashboard reads from the storage (its own serializer where installed): the objectives'
+    names, every trial's constraints, hence the feasible Pareto front of pareto.json, which is also
+    Optuna's ``best_trials``. Unconstrained, the front would hold a failed landing (checked)."""
+    journal, out = tmp_path / "j.log", tmp_path / "out"
+    fast = ["--duration", "0.5", "--no-progress", "--no-plots", "--n-startup-trials", "5"]
+    sweep.main(["--study", "s", "--storage", str(journal), "--out", str(out), "--n-trials", "14", *fast])
+    storage = open_storage(journal)
+    study = optuna.load_study(study_name="s", storage=storage)
+    assert study.metric_names == ["torque_margin", "height_margin"]
+    pareto = {tuple(e["metrics"][n] for n in study.metric_names) for e in load_json(out / "pareto.json")}
+    assert pareto == {tuple(t.values) for t in study.best_trials}
+    study_id = storage.get_study_id_from_name("s")
+    study_attrs = storage.get_study_system_attrs(study_id)
+    trials = storage.get_all_trials(study_id)
+    try:
+        from optuna_dashboard._named_objectives import get_objective_names
+        from optuna_dashboard._serializer import serialize_frozen_trial
+    except ImportError:  # what its serializer reads: system attributes "study:metric_names", "constraints"
+        assert study_attrs["study:metric_names"] == study.metric_names
+        serialized = [
+            {"number": t.number, "constraints": storage.get_trial_system_attrs(t._trial_id)["constraints"]}
+            for t in trials
+        ]
+    else:
+        assert get_objective_names(study_attrs) == study.metric_names
+        serialized = [serialize_frozen_trial(study_id, t, study_attrs) for t in trials]
+    values = {t.number: tuple(t.values) for t in study.trials}
+    assert all(len(s["constraints"]) == len(CONSTRAINT_NAMES) for s in serialized)
+    shown = {s["number"]: values[s["number"]] for s in serialized if all(c <= 0 for c in s["constraints"])}
+    assert _front(shown) == pareto
+    assert _front(values) != pareto  # without constraints a failure is on the front
+
+
+def load_json(path: Path) -> list[dict]:
+    return json.loads(path.read_text())["sets"]
 
 
 def test_resume_adds_trials_to_the_same_study_and_refuses_another_condition(tmp_path):

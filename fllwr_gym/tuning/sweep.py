@@ -7,7 +7,9 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
 * objective ``"margins"``: maximise (torque margin, height margin), the two numbers 000 Sec. 5-6
   report; ``"reward"``: maximise the ``FLLWRLanding-v0`` reward
   (:func:`fllwr_gym.objectives.total_reward` of :func:`~fllwr_gym.objectives.landing_reward`);
-* constraints: :func:`~fllwr_gym.objectives.landing_constraints` via ``trial.set_constraint``
+* constraints: :func:`~fllwr_gym.objectives.landing_constraints`, recorded as the trial's ``constraints``
+  list (:func:`record_constraints`, which samplers and optuna-dashboard read); objectives named with
+  ``study.set_metric_names``
   (all ≤ 0 ⇔ the landing succeeded); every metric of the landing is a user attribute, the reward terms
   are ``user_attrs["reward_terms"]``, the worker that ran it ``user_attrs["worker"]``;
 * search space: :class:`~fllwr_gym.parameter_space.ParameterSpace` bounds, ``suggest_float(log=...)``;
@@ -27,10 +29,11 @@ bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"`` the env'
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -241,6 +244,8 @@ def open_study(
         study_name=name, storage=storage, sampler=sampler, directions=spec.directions, load_if_exists=True
     )
     stored = study.user_attrs.get(SPEC_ATTR)
+    if study.metric_names is None:  # optuna-dashboard's axis and column names
+        study.set_metric_names(list(spec.objective_names))
     if stored is None:
         study.set_user_attr(SPEC_ATTR, spec.to_attrs())
         space = spec.space()
@@ -286,11 +291,26 @@ class LandingObjective:
             trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.params_to_dict(landing.params))
             trial.set_user_attr(ACTION_ATTR, landing.action)
             trial.set_user_attr(REWARD_ATTR, landing.reward)
-        for key, value in landing.constraints.items():
-            trial.set_constraint(key, value)
+        record_constraints(trial, landing.constraints.values())
         if self.spec.objective == "reward":
             return landing.reward
         return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
+
+
+CONSTRAINTS_ATTR = "constraints"
+"""The trial system attribute holding the constraint values, a list in the system's order (≤ 0 feasible)."""
+
+
+def record_constraints(trial: optuna.Trial, values: Iterable[float]) -> None:
+    """Record a trial's constraints as the list ``constraints_func`` writes (system attribute
+    ``constraints``). Optuna's samplers and ``best_trials`` read it as they read ``set_constraint``'s
+    ``constraints:NAME`` keys, with the same values in the same order; optuna-dashboard (0.21) reads only
+    the list, so with ``set_constraint`` it showed no constraints and failed landings on its Pareto front.
+    """
+    constraints = [float(v) for v in values]
+    if any(math.isnan(v) for v in constraints):
+        raise ValueError(f"constraint values must not be NaN, got {constraints}")
+    trial.storage.set_trial_system_attr(trial._trial_id, CONSTRAINTS_ATTR, constraints)
 
 
 def _run_seed(seed: int, n_existing: int, worker: int) -> int:
