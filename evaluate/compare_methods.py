@@ -44,6 +44,7 @@ from fllwr_gym.objectives import landing_reward, total_reward
 from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.policy import load_condition_set, load_policy
+from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
 from fllwr_gym.tuning.cli import field, parse
 
@@ -366,6 +367,7 @@ def compare(args: Args) -> list[dict[str, Any]]:
         "wall_s": {"optimum": round(optimum_time, 1), "landings": round(landing_time, 1)},
         "summary": summary,
         "landings": rows,
+        "run": run_info(),
     }
     (args.out / "summary.json").write_text(json.dumps(document, indent=2) + "\n")
     plot_margins(rows, args.out / "margins_vs_vz.png")

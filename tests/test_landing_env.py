@@ -323,3 +323,36 @@ def test_render_headless(tmp_path: Path) -> None:
     assert png.size == (320, 240) and np.asarray(png).std() > 5.0
     gif = Image.open(tmp_path / "landing_vertical.gif")
     assert gif.n_frames >= 4 and gif.size == (320, 240)
+
+
+def test_make_vec_same_step_autoreset_lands_on_every_step() -> None:
+    """One-step episodes: with AutoresetMode.SAME_STEP (as documented) every vector step is a landing, the
+    returned observation is the next condition's and info["final_info"] the landing's; with Gymnasium's
+    default NEXT_STEP every second step is a reset with reward 0."""
+    actions = np.zeros((2, 11), np.float32)
+
+    def run(mode: gym.vector.AutoresetMode) -> tuple[list[np.ndarray], list[dict]]:
+        envs = gym.make_vec(
+            "FLLWRLanding-v0",
+            num_envs=2,
+            vectorization_mode="sync",
+            vector_kwargs={"autoreset_mode": mode},
+            sim_options=FAST,
+        )
+        envs.reset(seed=0)
+        steps = [envs.step(actions) for _ in range(4)]
+        envs.close()
+        return [s[1] for s in steps], steps
+
+    next_rewards, _ = run(gym.vector.AutoresetMode.NEXT_STEP)
+    assert np.all(next_rewards[1] == 0.0) and np.all(next_rewards[3] == 0.0)
+    same_rewards, steps = run(gym.vector.AutoresetMode.SAME_STEP)
+    assert all(np.all(r != 0.0) for r in same_rewards)
+    np.testing.assert_array_equal(same_rewards[:2], [next_rewards[0], next_rewards[2]])  # same landings
+    for k, (obs, reward, terminated, truncated, info) in enumerate(steps):
+        assert terminated.all() and not truncated.any()
+        final = info["final_info"]
+        terms = sum(final[name] for name in REWARD_TERMS)  # the landing's reward terms
+        np.testing.assert_allclose(terms, reward, rtol=0.0, atol=1e-12)
+        if k + 1 < len(steps):  # the observation returned is the condition of the next landing
+            assert not np.array_equal(obs, info["final_obs"])

@@ -93,6 +93,7 @@ def test_help_documents_every_flag():
 def test_smoke_train_save_reload_evaluate(trained, tmp_path, capsys):
     config = json.loads((trained / "config.json").read_text())
     assert config["algorithm"] == "SAC" and config["runs"][-1]["to_timesteps"] == 200
+    assert config["run"]["versions"]["stable-baselines3"] and config["run"]["versions"]["torch"]
     assert config["env"]["condition_ranges"]["payload"] == [80.0, 140.0]
     assert config["observation_names"] == ["vertical_velocity", "horizontal_velocity", "payload"]
     for name in ("model.zip", "best_model.zip", "heldout.json", "eval/evaluations.npz"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
@@ -87,6 +88,25 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
         reproduce(out / "pareto.json", i, entry["metrics"])
     for name in ("history_torque_margin", "history_height_margin", "pareto_front"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+    with (out / "trials.csv").open(newline="") as f:  # every trial, beside the JSON, without pandas
+        rows = list(csv.DictReader(f))
+    assert [int(r["number"]) for r in rows] == [t.number for t in trials]
+    for row, trial in zip(rows, trials, strict=True):
+        assert row["state"] == "COMPLETE" and row["feasible"] == str(feasible(trial))
+        assert [float(row["torque_margin"]), float(row["height_margin"])] == trial.values
+        assert (
+            float(row["param_k0"]) == trial.params["k0"]
+            and float(row["peak_torque"]) == trial.user_attrs["peak_torque"]
+        )
+        assert [float(row[f"constraint_{i}"]) for i in range(len(CONSTRAINT_NAMES))] == list(
+            trial.constraints.values()
+        )
+    for document in (best, pareto):  # what made the file: versions and the commit
+        run = document["source"]["run"]
+        assert run["versions"]["optuna"] == optuna.__version__ and run["versions"]["mujoco"]
+        head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True, text=True)
+        assert run["git"] is None if head.returncode else run["git"]["commit"] == head.stdout.strip()
 
 
 def _front(points: dict[int, tuple[float, ...]]) -> set[tuple[float, ...]]:

@@ -50,6 +50,7 @@ from fllwr_gym.policy import (
     make_env,
     save_condition_set,
 )
+from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.cli import field, parse
 
@@ -286,6 +287,7 @@ def train(args: Args) -> Path:
         "heldout": {"file": "heldout.json", "n": len(heldout_json)},
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(args).items()},
         "runs": previous.get("runs", []),
+        "run": run_info(),
     }
     _write_json(out / CONFIG_NAME, config)
     cls = algorithm_class(args.algo)

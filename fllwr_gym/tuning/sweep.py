@@ -29,6 +29,7 @@ bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"`` the env'
 
 from __future__ import annotations
 
+import csv
 import math
 import multiprocessing
 import time
@@ -46,6 +47,7 @@ from fllwr_gym.io import save_param_sets, save_params
 from fllwr_gym.objectives import total_reward
 from fllwr_gym.params import ComplianceParams
 from fllwr_gym.provenance import param_info
+from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.storage import (
     WORKER_ATTR,
     describe_storage,
@@ -524,14 +526,55 @@ def _source(study: optuna.Study, storage: str, trial: FrozenTrial) -> dict[str, 
         "study": study.study_name,
         "trial": trial.number,
         "values": dict(zip(names, trial.values, strict=True)),
+        "run": run_info(),
     }
+
+
+def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
+    """(columns, rows) of every trial, by number: state, times, objective values, feasibility, each
+    constraint (``constraint_I``, the system's order), the tuned parameters (``param_NAME``) and every
+    scalar user attribute (the landing's metrics, source, worker); lists and dicts are left out."""
+    names = list(study.metric_names or study_spec(study).objective_names)
+    rows: list[dict[str, Any]] = []
+    for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+        duration = t.duration.total_seconds() if t.duration is not None else None
+        row: dict[str, Any] = {
+            "number": t.number,
+            "state": t.state.name,
+            "datetime_start": t.datetime_start.isoformat() if t.datetime_start else None,
+            "duration_s": duration,
+            **dict(zip(names, t.values or [None] * len(names), strict=True)),
+            "feasible": feasible(t),
+        }
+        row.update({f"constraint_{i}": v for i, v in enumerate(t.constraints.values())})
+        row.update({f"param_{k}": v for k, v in t.params.items()})
+        row.update({k: v for k, v in t.user_attrs.items() if not isinstance(v, list | dict) and k not in row})
+        rows.append(row)
+    columns: dict[str, None] = {}
+    for row in rows:
+        columns.update(dict.fromkeys(row))
+    return list(columns), rows
+
+
+def save_trials_csv(study: optuna.Study, path: str | Path) -> Path:
+    """Write :func:`trials_table` as CSV (the csv module: no pandas needed); empty cells where a trial
+    lacks a column."""
+    columns, rows = trials_table(study)
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, restval="")
+        writer.writeheader()
+        writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
+    return path
 
 
 def export(
     study: optuna.Study, out: str | Path, storage: str | None = None, plots: bool = True
 ) -> dict[str, Path]:
     """Write ``best.json`` (:func:`best_trial`), ``pareto.json`` (two objectives: the Pareto set, by
-    torque margin) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths."""
+    torque margin), each with the versions and git commit that made it (``source.run``), ``trials.csv``
+    (:func:`save_trials_csv`) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns
+    the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     spec = study_spec(study)
@@ -556,8 +599,9 @@ def export(
             [(trial_params(study, t), trial_metrics(t), {"trial": t.number}) for t in front],
             conditions=spec.conditions,
             options=spec.options,
-            source={"storage": where, "study": study.study_name},
+            source={"storage": where, "study": study.study_name, "run": run_info()},
         )
+    written["trials"] = save_trials_csv(study, out / "trials.csv")
     if plots:
         written.update(plot_study(study, out))
     return written
@@ -585,7 +629,7 @@ def _export_env_sets(
                 (trial_params(study, t), t.user_attrs[ACTION_ATTR], trial_metrics(t), {"trial": t.number})
                 for t in pareto_front(study)
             ],
-            source={"storage": where, "study": study.study_name},
+            source={"storage": where, "study": study.study_name, "run": run_info()},
         )
     return written
 
