@@ -28,7 +28,15 @@ from fllwr_gym.impedance_leg.simulate import METRIC_KEYS
 from fllwr_gym.params import BASELINE_PARAMS
 from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning.storage import open_storage
-from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, feasible, open_study, optimize, trial_params
+from fllwr_gym.tuning.sweep import (
+    RunSettings,
+    SweepSpec,
+    feasible,
+    named_constraints,
+    open_study,
+    optimize,
+    trial_params,
+)
 from fllwr_gym.tuning.systems import EnvOptions, ImpedanceSpace, get_system, load_env_sets
 from train import atlas as atlas_cli
 from train import sweep
@@ -78,7 +86,7 @@ def test_impedance_sweep_writes_sets_that_reproduce_through_the_env(tmp_path):
     assert trial_params(study, trials[0]) == action_to_params(params_to_action(CASE_A)) != CASE_A
     for trial in trials:
         m = trial.user_attrs
-        assert set(trial.constraints) == {"torque", "bounce"}
+        assert set(named_constraints(trial)) == {"torque", "bounce"}
         assert (
             feasible(trial)
             == m["success"]
@@ -109,13 +117,14 @@ def test_paper_criteria_and_reward_objective_through_the_env(tmp_path):
         "r", spec, RunSettings(storage=str(tmp_path / "j.log"), sampler="random", progress=False), 3
     )
     base = study.trials[0]
-    assert base.constraints["torque"] == base.user_attrs["peak_torque"] - 100.0
+    assert named_constraints(base)["torque"] == base.user_attrs["peak_torque"] - 100.0
     assert base.user_attrs["peak_torque"] > 800.0  # the knee, 881 N·m
-    assert base.constraints["bounce"] < 0 and not feasible(base)
+    assert named_constraints(base)["bounce"] < 0 and not feasible(base)
     for trial in study.trials:
         reward, info = env_landing(spec.conditions, trial_params(study, trial), spec.options)
         assert trial.value == reward
-        assert trial.constraints == {"torque": info["constraint_torque"], "bounce": info["constraint_bounce"]}
+        expected = {"torque": info["constraint_torque"], "bounce": info["constraint_bounce"]}
+        assert named_constraints(trial) == expected
 
 
 def test_impedance_atlas_over_three_velocities(tmp_path):

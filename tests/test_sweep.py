@@ -33,7 +33,15 @@ from fllwr_gym.tuning.storage import (
     recover_dead_workers,
     worker_identity,
 )
-from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, feasible, open_study, optimize, trial_metrics
+from fllwr_gym.tuning.sweep import (
+    RunSettings,
+    SweepSpec,
+    feasible,
+    named_constraints,
+    open_study,
+    optimize,
+    trial_metrics,
+)
 from train import atlas as atlas_cli
 from train import atlas_robustness, sweep
 
@@ -74,7 +82,7 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
     for trial in trials:
         assert set(landing) <= set(trial.user_attrs)  # every metric is a user attribute
         expected = landing_constraints(trial.user_attrs)
-        assert list(trial.constraints.values()) == [expected[name] for name in CONSTRAINT_NAMES]
+        assert named_constraints(trial) == {name: expected[name] for name in CONSTRAINT_NAMES}
         assert feasible(trial) == trial.user_attrs["success"]
         assert trial.values == [trial.user_attrs["torque_margin"], trial.user_attrs["height_margin"]]
     assert trial_metrics(trials[0]) == landing
@@ -99,9 +107,7 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
             float(row["param_k0"]) == trial.params["k0"]
             and float(row["peak_torque"]) == trial.user_attrs["peak_torque"]
         )
-        assert [float(row[f"constraint_{i}"]) for i in range(len(CONSTRAINT_NAMES))] == list(
-            trial.constraints.values()
-        )
+        assert {n: float(row[f"constraint_{n}"]) for n in CONSTRAINT_NAMES} == named_constraints(trial)
     for document in (best, pareto):  # what made the file: versions and the commit
         run = document["source"]["run"]
         assert run["versions"]["optuna"] == optuna.__version__ and run["versions"]["mujoco"]

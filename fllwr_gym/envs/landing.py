@@ -282,6 +282,18 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     works). Headless, ``import fllwr_gym`` sets ``MUJOCO_GL=egl`` (or ``osmesa``) itself when mujoco is
     not imported yet (:mod:`fllwr_gym._gl`); otherwise set ``MUJOCO_GL`` before importing mujoco.
 
+    ## Vector envs
+
+    Every episode is one step, so use Gymnasium's ``AutoresetMode.SAME_STEP``: each vector step is then a
+    landing, the observation returned is the next condition's (the landing's own is
+    ``info["final_obs"]``, its metrics ``info["final_info"]``). With the default ``NEXT_STEP`` every
+    second step is a reset with reward 0::
+
+        envs = gym.make_vec("FLLWRLanding-v0", num_envs=4, vectorization_mode="async",
+                            vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP})
+
+    SB3's ``make_vec_env`` / ``SubprocVecEnv`` reset done envs themselves and need nothing.
+
     ## Version History
 
     * v0: initial version (MuJoCo 3.3+, Gymnasium 1.1+).

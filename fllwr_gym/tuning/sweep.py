@@ -34,7 +34,7 @@ import math
 import multiprocessing
 import time
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -93,8 +93,10 @@ SOURCE_ATTR = "source"
 LANDED_ATTR = "landed_params"
 ACTION_ATTR = "action"
 REWARD_ATTR = "reward"
+CONSTRAINT_NAMES_ATTR = "constraint_names"
+"""The trial user attribute naming the values of its ``constraints`` list, in order."""
 NON_METRIC_ATTRS = frozenset(
-    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR}
+    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR, CONSTRAINT_NAMES_ATTR}
 )
 
 
@@ -293,7 +295,7 @@ class LandingObjective:
             trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.params_to_dict(landing.params))
             trial.set_user_attr(ACTION_ATTR, landing.action)
             trial.set_user_attr(REWARD_ATTR, landing.reward)
-        record_constraints(trial, landing.constraints.values())
+        record_constraints(trial, landing.constraints)
         if self.spec.objective == "reward":
             return landing.reward
         return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
@@ -303,16 +305,25 @@ CONSTRAINTS_ATTR = "constraints"
 """The trial system attribute holding the constraint values, a list in the system's order (≤ 0 feasible)."""
 
 
-def record_constraints(trial: optuna.Trial, values: Iterable[float]) -> None:
+def record_constraints(trial: optuna.Trial, constraints: Mapping[str, float]) -> None:
     """Record a trial's constraints as the list ``constraints_func`` writes (system attribute
-    ``constraints``). Optuna's samplers and ``best_trials`` read it as they read ``set_constraint``'s
-    ``constraints:NAME`` keys, with the same values in the same order; optuna-dashboard (0.21) reads only
-    the list, so with ``set_constraint`` it showed no constraints and failed landings on its Pareto front.
-    """
-    constraints = [float(v) for v in values]
-    if any(math.isnan(v) for v in constraints):
-        raise ValueError(f"constraint values must not be NaN, got {constraints}")
-    trial.storage.set_trial_system_attr(trial._trial_id, CONSTRAINTS_ATTR, constraints)
+    ``constraints``), their names as the user attribute ``constraint_names``. Optuna's samplers and
+    ``best_trials`` read the list as they read ``set_constraint``'s ``constraints:NAME`` keys, with the
+    same values in the same order (so the same trials for the same seed), but key it ``"0"``, ``"1"``,
+    ...: :func:`named_constraints` gives the names back. optuna-dashboard (0.21) reads only the list, so
+    with ``set_constraint`` it showed no constraints and failed landings on its Pareto front."""
+    values = [float(v) for v in constraints.values()]
+    if any(math.isnan(v) for v in values):
+        raise ValueError(f"constraint values must not be NaN, got {dict(constraints)}")
+    trial.set_user_attr(CONSTRAINT_NAMES_ATTR, list(constraints))
+    trial.storage.set_trial_system_attr(trial._trial_id, CONSTRAINTS_ATTR, values)
+
+
+def named_constraints(trial: FrozenTrial) -> dict[str, float]:
+    """``{name: value}`` of a trial's constraints (≤ 0 feasible)."""
+    names = trial.user_attrs.get(CONSTRAINT_NAMES_ATTR)
+    values = list(trial.constraints.values())
+    return dict(zip(names, values, strict=True)) if names else dict(trial.constraints)
 
 
 def _run_seed(seed: int, n_existing: int, worker: int) -> int:
@@ -532,7 +543,7 @@ def _source(study: optuna.Study, storage: str, trial: FrozenTrial) -> dict[str, 
 
 def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
     """(columns, rows) of every trial, by number: state, times, objective values, feasibility, each
-    constraint (``constraint_I``, the system's order), the tuned parameters (``param_NAME``) and every
+    constraint (``constraint_NAME``), the tuned parameters (``param_NAME``) and every
     scalar user attribute (the landing's metrics, source, worker); lists and dicts are left out."""
     names = list(study.metric_names or study_spec(study).objective_names)
     rows: list[dict[str, Any]] = []
@@ -546,7 +557,7 @@ def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
             **dict(zip(names, t.values or [None] * len(names), strict=True)),
             "feasible": feasible(t),
         }
-        row.update({f"constraint_{i}": v for i, v in enumerate(t.constraints.values())})
+        row.update({f"constraint_{k}": v for k, v in named_constraints(t).items()})
         row.update({f"param_{k}": v for k, v in t.params.items()})
         row.update({k: v for k, v in t.user_attrs.items() if not isinstance(v, list | dict) and k not in row})
         rows.append(row)
