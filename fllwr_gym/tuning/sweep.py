@@ -249,7 +249,9 @@ def open_study(
     )
     stored = study.user_attrs.get(SPEC_ATTR)
     if study.metric_names is None:  # optuna-dashboard's axis and column names
-        study.set_metric_names(list(spec.objective_names))
+        with warnings.catch_warnings():  # "experimental" since Optuna 3.2, and what the dashboard reads
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.set_metric_names(list(spec.objective_names))
     if stored is None:
         study.set_user_attr(SPEC_ATTR, spec.to_attrs())
         space = spec.space()
