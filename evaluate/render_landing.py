@@ -2,18 +2,13 @@
 
     python -m evaluate.render_landing --case parabolic --out docs
 
-sets ``MUJOCO_GL=egl`` when neither it nor a display is set (``MUJOCO_GL=osmesa`` also works, with
-Debian's libosmesa6). The landing is the env's: the preset's conditions, the given action (default 0,
-the calibrated baseline), replayed from ``LandingResult.qpos`` on ``landing_model(conditions)``.
-Exits with status 3 and says so when no OpenGL context can be made.
+Without a display and without ``MUJOCO_GL``, ``import fllwr_gym`` picks EGL, or OSMesa (Debian's
+libosmesa6) where EGL has no device. The landing is the env's: the preset's conditions, the given
+action (default 0, the calibrated baseline), replayed from ``LandingResult.qpos`` on
+``landing_model(conditions)``. Exits with status 3 and says so when no OpenGL context can be made.
 """
 
 from __future__ import annotations
-
-import os
-
-if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"  # before mujoco is imported: it picks its GL backend at import
 
 import argparse
 import sys
@@ -23,7 +18,7 @@ import numpy as np
 
 from fllwr_gym.envs.landing import FLLWRLandingEnv, render_landing_frames, save_frame, save_video
 from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.tuning.cli import cli_main
+from fllwr_gym.tuning.cli import cli_main, plain, program
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
@@ -31,7 +26,7 @@ NO_GL = 3
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=program(), description=plain(__doc__.splitlines()[0]))
     parser.add_argument("--case", choices=sorted(PAPER_CASES), default="parabolic")
     parser.add_argument("--out", type=Path, default=Path("runs/render"))
     parser.add_argument("--width", type=int, default=320, help="pixels")

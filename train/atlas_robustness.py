@@ -55,7 +55,9 @@ class Args:
         False, "take the fields a partial --params set lacks from BASELINE_PARAMS (refused otherwise)"
     )
     preset: Literal["parabolic", "vertical"] = field("vertical", "conditions other than vz, vx, payload")
-    case: Literal["", "A", "B"] = field("", "impedance: land 001 Table 2's Case A or B instead of --params")
+    case: Literal["A", "B"] | None = field(
+        None, "impedance: land 001 Table 2's Case A or B instead of --params"
+    )
     vz: tuple[float, ...] = field(
         (),
         "vertical velocities [m/s]: at touchdown (fllwr, default -0.8 -1.2 -1.6 -2.0 -2.4 -2.8 -3.2) or "

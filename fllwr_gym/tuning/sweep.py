@@ -7,7 +7,9 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
 * objective ``"margins"``: maximise (torque margin, height margin), the two numbers 000 Sec. 5-6
   report; ``"reward"``: maximise the ``FLLWRLanding-v0`` reward
   (:func:`fllwr_gym.objectives.total_reward` of :func:`~fllwr_gym.objectives.landing_reward`);
-* constraints: :func:`~fllwr_gym.objectives.landing_constraints` via ``trial.set_constraint``
+* constraints: :func:`~fllwr_gym.objectives.landing_constraints`, recorded as the trial's ``constraints``
+  list (:func:`record_constraints`, which samplers and optuna-dashboard read); objectives named with
+  ``study.set_metric_names``
   (all ≤ 0 ⇔ the landing succeeded); every metric of the landing is a user attribute, the reward terms
   are ``user_attrs["reward_terms"]``, the worker that ran it ``user_attrs["worker"]``;
 * search space: :class:`~fllwr_gym.parameter_space.ParameterSpace` bounds, ``suggest_float(log=...)``;
@@ -27,6 +29,8 @@ bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"`` the env'
 
 from __future__ import annotations
 
+import csv
+import math
 import multiprocessing
 import os
 import signal
@@ -34,7 +38,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -48,6 +52,7 @@ from fllwr_gym.io import save_param_sets, save_params
 from fllwr_gym.objectives import total_reward
 from fllwr_gym.params import ComplianceParams
 from fllwr_gym.provenance import param_info
+from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.storage import (
     RECOVERED_ATTR,
     WORKER_ATTR,
@@ -99,8 +104,10 @@ SAMPLER_SEED_ATTR = "sampler_seed"
 LANDED_ATTR = "landed_params"
 ACTION_ATTR = "action"
 REWARD_ATTR = "reward"
+CONSTRAINT_NAMES_ATTR = "constraint_names"
+"""The trial user attribute naming the values of its ``constraints`` list, in order."""
 NON_METRIC_ATTRS = frozenset(
-    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR}
+    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR, CONSTRAINT_NAMES_ATTR}
 )
 
 
@@ -257,6 +264,10 @@ def open_study(
         study_name=name, storage=storage, sampler=sampler, directions=spec.directions, load_if_exists=True
     )
     stored = study.user_attrs.get(SPEC_ATTR)
+    if study.metric_names is None:  # optuna-dashboard's axis and column names
+        with warnings.catch_warnings():  # "experimental" since Optuna 3.2, and what the dashboard reads
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.set_metric_names(list(spec.objective_names))
     if stored is None:
         study.set_user_attr(SPEC_ATTR, spec.to_attrs())
         space = spec.space()
@@ -302,8 +313,7 @@ class LandingObjective:
             trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.params_to_dict(landing.params))
             trial.set_user_attr(ACTION_ATTR, landing.action)
             trial.set_user_attr(REWARD_ATTR, landing.reward)
-        for key, value in landing.constraints.items():
-            trial.set_constraint(key, value)
+        record_constraints(trial, landing.constraints)
         if self.spec.objective == "reward":
             return landing.reward
         return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
@@ -314,6 +324,31 @@ def trial_seed(seed: int, number: int) -> int:
     concurrent workers and sweeps on one study never draw from the same stream, while one worker on the
     same history draws the same trials."""
     return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
+
+
+CONSTRAINTS_ATTR = "constraints"
+"""The trial system attribute holding the constraint values, a list in the system's order (≤ 0 feasible)."""
+
+
+def record_constraints(trial: optuna.Trial, constraints: Mapping[str, float]) -> None:
+    """Record a trial's constraints as the list ``constraints_func`` writes (system attribute
+    ``constraints``), their names as the user attribute ``constraint_names``. Optuna's samplers and
+    ``best_trials`` read the list as they read ``set_constraint``'s ``constraints:NAME`` keys, with the
+    same values in the same order (so the same trials for the same seed), but key it ``"0"``, ``"1"``,
+    ...: :func:`named_constraints` gives the names back. optuna-dashboard (0.21) reads only the list, so
+    with ``set_constraint`` it showed no constraints and failed landings on its Pareto front."""
+    values = [float(v) for v in constraints.values()]
+    if any(math.isnan(v) for v in values):
+        raise ValueError(f"constraint values must not be NaN, got {dict(constraints)}")
+    trial.set_user_attr(CONSTRAINT_NAMES_ATTR, list(constraints))
+    trial.storage.set_trial_system_attr(trial._trial_id, CONSTRAINTS_ATTR, values)
+
+
+def named_constraints(trial: FrozenTrial) -> dict[str, float]:
+    """``{name: value}`` of a trial's constraints (≤ 0 feasible)."""
+    names = trial.user_attrs.get(CONSTRAINT_NAMES_ATTR)
+    values = list(trial.constraints.values())
+    return dict(zip(names, values, strict=True)) if names else dict(trial.constraints)
 
 
 class TrialSeededSampler(optuna.samplers.BaseSampler):
@@ -678,14 +713,55 @@ def _source(study: optuna.Study, storage: str, trial: FrozenTrial) -> dict[str, 
         "study": study.study_name,
         "trial": trial.number,
         "values": dict(zip(names, trial.values, strict=True)),
+        "run": run_info(),
     }
+
+
+def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
+    """(columns, rows) of every trial, by number: state, times, objective values, feasibility, each
+    constraint (``constraint_NAME``), the tuned parameters (``param_NAME``) and every
+    scalar user attribute (the landing's metrics, source, worker); lists and dicts are left out."""
+    names = list(study.metric_names or study_spec(study).objective_names)
+    rows: list[dict[str, Any]] = []
+    for t in sorted(study.get_trials(deepcopy=False), key=lambda t: t.number):
+        duration = t.duration.total_seconds() if t.duration is not None else None
+        row: dict[str, Any] = {
+            "number": t.number,
+            "state": t.state.name,
+            "datetime_start": t.datetime_start.isoformat() if t.datetime_start else None,
+            "duration_s": duration,
+            **dict(zip(names, t.values or [None] * len(names), strict=True)),
+            "feasible": feasible(t),
+        }
+        row.update({f"constraint_{k}": v for k, v in named_constraints(t).items()})
+        row.update({f"param_{k}": v for k, v in t.params.items()})
+        row.update({k: v for k, v in t.user_attrs.items() if not isinstance(v, list | dict) and k not in row})
+        rows.append(row)
+    columns: dict[str, None] = {}
+    for row in rows:
+        columns.update(dict.fromkeys(row))
+    return list(columns), rows
+
+
+def save_trials_csv(study: optuna.Study, path: str | Path) -> Path:
+    """Write :func:`trials_table` as CSV (the csv module: no pandas needed); empty cells where a trial
+    lacks a column."""
+    columns, rows = trials_table(study)
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns, restval="")
+        writer.writeheader()
+        writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
+    return path
 
 
 def export(
     study: optuna.Study, out: str | Path, storage: str | None = None, plots: bool = True
 ) -> dict[str, Path]:
     """Write ``best.json`` (:func:`best_trial`), ``pareto.json`` (two objectives: the Pareto set, by
-    torque margin) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths."""
+    torque margin), each with the versions and git commit that made it (``source.run``), ``trials.csv``
+    (:func:`save_trials_csv`) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns
+    the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     spec = study_spec(study)
@@ -710,8 +786,9 @@ def export(
             [(trial_params(study, t), trial_metrics(t), {"trial": t.number}) for t in front],
             conditions=spec.conditions,
             options=spec.options,
-            source={"storage": where, "study": study.study_name},
+            source={"storage": where, "study": study.study_name, "run": run_info()},
         )
+    written["trials"] = save_trials_csv(study, out / "trials.csv")
     if plots:
         written.update(plot_study(study, out))
     return written
@@ -739,7 +816,7 @@ def _export_env_sets(
                 (trial_params(study, t), t.user_attrs[ACTION_ATTR], trial_metrics(t), {"trial": t.number})
                 for t in pareto_front(study)
             ],
-            source={"storage": where, "study": study.study_name},
+            source={"storage": where, "study": study.study_name, "run": run_info()},
         )
     return written
 
