@@ -301,4 +301,6 @@ def test_storage_urls_are_shown_and_saved_without_passwords(tmp_path):
     written = export(study, tmp_path / "o", storage=url, plots=False)
     for path in written.values():
         text = path.read_text()
-        assert "pa55word" not in text and "fllwr:***@db.example" in text
+        assert "pa55word" not in text
+        if path.suffix == ".json":  # the documents name their storage; trials.csv has no header for it
+            assert "fllwr:***@db.example" in text
