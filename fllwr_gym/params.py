@@ -413,9 +413,9 @@ class ComplianceParams:
         positive=True,
     )
     touchdown_jump_ratio: float = param(
-        0.1,
+        0.15,
         unit="-",
-        source="assumed (between impacts' and body motion's one-sample jumps, tests/test_touchdown.py)",
+        source="calibrated (evaluate.touchdown_grid --wide: 0.1 is early on 6 of 18432 legs, 0.2 misses)",
         doc="change of a tiptoe's velocity relative to the body within one joint sample, per unit descent "
         "speed, that marks a touchdown (impact detector)",
         positive=True,
