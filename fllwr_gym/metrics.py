@@ -31,6 +31,28 @@ NEVER = -1.0
 JOINTS = ("side", "thigh", "rocker")
 
 
+def _compression_metrics(result: LandingResult) -> dict[str, float]:
+    """How the body followed the active compression (Eq. 21-22) planned at full support: the plan's own
+    lowest point against d (``plan_overshoot`` > 0: the septic plan itself dips below d), the body's
+    (``compression_overshoot`` > 0: the body went below d), and the largest tracking error between them
+    (``compression_tracking_error``), all in metres of body z relative to its height at full support.
+    −1 when full support was never reached."""
+    planned = np.isfinite(result.height_reference)
+    if not planned.any():
+        return {"plan_overshoot": NEVER, "compression_overshoot": NEVER, "compression_tracking_error": NEVER}
+    start = int(np.argmax(planned))
+    # Row r holds the plan of tick r, which saw the state of one step earlier: the body of row r - 1.
+    body = result.body_pos[max(start - 1, 0) : -1, 2] if start > 0 else result.body_pos[:-1, 2]
+    plan = result.height_reference[start : start + body.size]
+    relative = body - body[0]
+    d = result.params.compression
+    return {
+        "plan_overshoot": float(d - plan.min()),
+        "compression_overshoot": float(d - relative.min()),
+        "compression_tracking_error": float(np.abs(relative - plan).max()),
+    }
+
+
 def landing_metrics(
     result: LandingResult,
     *,
@@ -95,6 +117,7 @@ def landing_metrics(
             touchdown_velocity=0.0,
         )
     metrics["height_margin"] = (metrics["min_body_height"] - NOZZLE_CLEARANCE) / NOZZLE_CLEARANCE
+    metrics.update(_compression_metrics(result))
     metrics["touchdown_time"] = float(first_contact) if touched else NEVER
     metrics["full_support_time"] = NEVER if math.isnan(full_support_time) else float(full_support_time)
 

@@ -413,12 +413,19 @@ class ComplianceParams:
         positive=True,
     )
     touchdown_jump_ratio: float = param(
-        0.15,
+        0.05,
         unit="-",
-        source="calibrated (evaluate.touchdown_grid --wide: 0.1 is early on 6 of 18432 legs, 0.2 misses)",
+        source="assumed (well under an impact's first-sample jump; evaluate.touchdown_grid --wide)",
         doc="change of a tiptoe's velocity relative to the body within one joint sample, per unit descent "
         "speed, that marks a touchdown (impact detector)",
         positive=True,
+    )
+    touchdown_jump_share: float = param(
+        0.5,
+        unit="-",
+        source="assumed (an impact-jolted aerial foot jumps by under a third of the striking foot's jump)",
+        doc="fraction of the largest simultaneous jump of the other tiptoes a jump must exceed (impact)",
+        low=0.0,
     )
     touchdown_jump_floor: float = param(
         0.01,

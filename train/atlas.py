@@ -42,7 +42,7 @@ from fllwr_gym.tuning.atlas import (
     run_atlas,
     safe_intervals,
 )
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, terrain_overrides, user_errors
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 from fllwr_gym.tuning.systems import EnvOptions, get_system
 
@@ -64,6 +64,22 @@ class Args:
     )
     vx: tuple[float, ...] = field(_GRID.horizontal, "horizontal velocities of the grid [m/s]")
     payload: tuple[float, ...] = field(_GRID.payload, "payloads of the grid [kg]")
+    slope: float | None = field(
+        None, "fllwr: every cell's ground slope [rad] (fllwr_gym.terrain: tilts the contact normal)"
+    )
+    slope_direction: float | None = field(
+        None, "fllwr: every cell's direction the ground falls towards, from +x [rad]"
+    )
+    foot_offsets: tuple[float, ...] | None = field(
+        None,
+        "fllwr: every cell's height of a step under each of the 4 feet above the ground [m]",
+        metavar="HEIGHT",
+    )
+    rock_density: float | None = field(None, "fllwr: every cell's rocks per m² around the touchdown point")
+    rock_size: float | None = field(
+        None, "fllwr: every cell's mean rock diameter [m] (half of it above ground)"
+    )
+    terrain_seed: int | None = field(None, "fllwr: every cell's seed of the rock field")
     gravity: tuple[float, ...] = field(_IMPEDANCE_GRID.gravity, "impedance: gravities of the grid [m/s²]")
     ground_stiffness: tuple[float, ...] = field(
         _IMPEDANCE_GRID.ground_stiffness, "impedance: ground stiffnesses K of the grid [N/m]"
@@ -95,7 +111,10 @@ class Args:
 def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]:
     if args.system == "fllwr":
         grid: AtlasGrid | ImpedanceGrid = AtlasGrid(
-            vertical=args.vz or _GRID.vertical, horizontal=args.vx, payload=args.payload
+            vertical=args.vz or _GRID.vertical,
+            horizontal=args.vx,
+            payload=args.payload,
+            base=dataclasses.replace(_GRID.base, **terrain_overrides(args)),
         )
         duration = 3.0 if args.duration is None else args.duration
         options: Any = SimulationOptions(duration_after_touchdown=duration)

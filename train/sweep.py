@@ -18,7 +18,8 @@ trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gy
 condition is 001 Sec. 5's (released from 10.85 m at --vz, default -0.4 m/s, on --gravity, default 1 mm/s²,
 --ground-stiffness, --ground-damping), objectives (torque margin, bounce margin) under Sec. 4's criteria
 (--torque-limit 100 N·m for both joints, --bounce-limit 0.8 m) as constraints, or the env's reward; trial
-0 is Case A; --preset, --vx, --vy, --payload, --slope and --start are FLLWR-only. Its best.json and
+0 is Case A; --preset, --vx, --vy, --payload, the terrain flags (--slope, --slope-direction,
+--foot-offsets, --rock-density, --rock-size, --terrain-seed) and --start are FLLWR-only. Its best.json and
 pareto.json also name the system and hold each set's env action; fllwr_gym.tuning.systems.load_env_sets
 reads them.
 """
@@ -35,7 +36,7 @@ from fllwr_gym.io import load_param_sets
 from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, terrain_overrides, user_errors
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
@@ -70,7 +71,16 @@ class Args:
     vy: float | None = field(None, "override: lateral velocity at touchdown [m/s]")
     payload: float | None = field(None, "override: payload [kg] (the robot itself is 40 kg)")
     gravity: float | None = field(None, "override: gravity [m/s²]")
-    slope: float | None = field(None, "override: ground slope [rad]")
+    slope: float | None = field(
+        None, "override: ground slope [rad] (fllwr_gym.terrain: tilts the contact normal)"
+    )
+    slope_direction: float | None = field(None, "override: direction the ground falls to, from +x [rad]")
+    foot_offsets: tuple[float, ...] | None = field(
+        None, "override: step height under each of the 4 feet [m]", metavar="HEIGHT"
+    )
+    rock_density: float | None = field(None, "override: rocks per m² around the touchdown point")
+    rock_size: float | None = field(None, "override: mean rock diameter [m] (half-buried)")
+    terrain_seed: int | None = field(None, "override: seed of the rock field")
     ground_stiffness: float | None = field(None, "impedance: override the ground stiffness K [N/m]")
     ground_damping: float | None = field(None, "impedance: override the ground damping B [N·s/m]")
     torque_limit: float | None = field(None, "impedance: per-joint peak torque limit [N·m] (001 Sec. 4: 100)")
@@ -124,11 +134,9 @@ def conditions_of(args: Args) -> DescentConditions:
         "lateral_velocity": args.vy,
         "payload": args.payload,
         "gravity": args.gravity,
-        "slope": args.slope,
     }
-    return dataclasses.replace(
-        PAPER_CASES[args.preset], **{k: v for k, v in overrides.items() if v is not None}
-    )
+    overrides = {k: v for k, v in overrides.items() if v is not None} | terrain_overrides(args)
+    return dataclasses.replace(PAPER_CASES[args.preset], **overrides)
 
 
 def impedance_conditions_of(args: Args) -> Any:

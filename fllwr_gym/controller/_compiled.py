@@ -237,17 +237,21 @@ def tiptoe_velocity(q: np.ndarray, dq: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 @_jit
-def impact(jump: float, descent_speed: float, ratio: float, floor: float) -> bool:
+def impact(
+    jump: float, others: float, descent_speed: float, ratio: float, floor: float, share: float
+) -> bool:
     """Whether a tiptoe's velocity relative to the body changed by ``jump`` [m/s] (the norm of the change)
-    within one joint sample as only an impact can: by more than ``ratio`` × the descent speed, and at least
-    ``floor``.
+    within one joint sample as only its own impact can: by more than ``ratio`` × the descent speed, at
+    least ``floor``, and more than ``share`` × the largest jump of the other tiptoes in the same sample
+    (``others``).
 
     Why: the ground stops a foot within a few samples (Kelvin-Voigt damping on a 0.1 kg foot), so its
     velocity relative to the body jumps by a sizeable part of the descent speed at once, in whatever
-    direction the ground pushes (a rock's flank pushes it sideways); the body's own motion (other legs'
-    impacts rotating it) moves an aerial foot relative to the body smoothly, by a few per cent of the
-    descent speed per sample (measured: evaluate/touchdown_grid.py, tests/test_touchdown.py)."""
-    return jump > max(ratio * abs(descent_speed), floor)
+    direction the ground pushes (a rock's flank pushes it sideways). An aerial foot also jumps relative to
+    the body when another leg's impact jolts the body, in the same sample and by a fraction of that leg's
+    own jump, which the share criterion rejects; the body's slower motions move it smoothly (measured:
+    evaluate/touchdown_grid.py, tests/test_touchdown.py)."""
+    return jump > max(ratio * abs(descent_speed), floor, share * others)
 
 
 @_jit

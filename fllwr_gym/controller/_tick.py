@@ -103,6 +103,7 @@ STATE_DTYPE = np.dtype(
         ("virtual_force", np.float64, (4, 3)),
         ("tiptoe_velocity", np.float64, (4, 3)),  # J q̇ of the previous joint sample, leg frames
         ("tiptoe_velocity_now", np.float64, (4, 3)),
+        ("tiptoe_jump", np.float64, (4,)),  # norm of each tiptoe velocity's change since the last sample
         ("joint_angle", np.float64, (4, 3)),  # the latest readout
         ("joint_speed", np.float64, (4, 3)),
         ("roll", np.float64),  # the latest IMU sample, held between samples
@@ -330,9 +331,8 @@ def _detect_touchdown(c, s, t: float) -> None:
     )
     s.virtual_force[:] = C.tiptoe_force(s.joint_angle, tau_virtual, c.geometry)  # Eq. 20
     C.tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
-    grounded = 0
     for leg in range(4):
-        jump = (
+        s.tiptoe_jump[leg] = (
             math.sqrt(
                 (s.tiptoe_velocity_now[leg, 0] - s.tiptoe_velocity[leg, 0]) ** 2
                 + (s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1]) ** 2
@@ -342,8 +342,21 @@ def _detect_touchdown(c, s, t: float) -> None:
             else 0.0
         )
         s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
+    grounded = 0
+    for leg in range(4):
         if c.detector == _IMPACT:
-            touching = C.impact(jump, s.velocity_estimate, c.touchdown_jump_ratio, c.touchdown_jump_floor)
+            others = 0.0
+            for other in range(4):
+                if other != leg:
+                    others = max(others, s.tiptoe_jump[other])
+            touching = C.impact(
+                s.tiptoe_jump[leg],
+                others,
+                s.velocity_estimate,
+                c.touchdown_jump_ratio,
+                c.touchdown_jump_floor,
+                c.touchdown_jump_share,
+            )
         else:
             touching = -s.virtual_force[leg, 1] > c.touchdown_threshold
         if s.leg_phase[leg] == _AERIAL and touching:

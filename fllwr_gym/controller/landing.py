@@ -159,10 +159,18 @@ class LandingController:
             else np.sqrt(np.sum((velocity - self.tiptoe_velocity) ** 2, axis=1))
         )
         self.tiptoe_velocity = velocity
+        others = np.array([max(np.delete(jump, leg)) for leg in range(4)])
         struck = np.array(
             [
-                C.impact(r, self.velocity_estimate, p.touchdown_jump_ratio, p.touchdown_jump_floor)
-                for r in jump
+                C.impact(
+                    jump[leg],
+                    others[leg],
+                    self.velocity_estimate,
+                    p.touchdown_jump_ratio,
+                    p.touchdown_jump_floor,
+                    p.touchdown_jump_share,
+                )
+                for leg in range(4)
             ]
         )
         if self.detector == "impact":

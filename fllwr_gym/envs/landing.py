@@ -208,9 +208,10 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 7 | roll at the start | −0.1 | 0.1 | rad |
     | 8 | pitch at the start | −0.1 | 0.1 | rad |
 
-    Other fields may be varied too: ``gravity`` [m/s²], ``slope`` and ``slope_direction`` [rad],
-    ``foot_offsets`` [m] (one range for all four legs, observed as ``foot_offset_1..4``),
-    ``release_height`` [m]. Conditions given to ``reset`` must lie inside the ranges of the observed
+    Other fields may be varied too: ``gravity`` [m/s²], the terrain (``fllwr_gym.terrain``: ``slope`` and
+    ``slope_direction`` [rad], ``foot_offsets`` [m] (one range for all four legs, observed as
+    ``foot_offset_1..4``), ``rock_density`` [1/m²], ``rock_size`` [m], ``terrain_seed`` [-], drawn as a
+    whole number), ``release_height`` [m]. Conditions given to ``reset`` must lie inside the ranges of the observed
     fields (``ValueError`` otherwise); unobserved fields may take any admissible value.
 
     ## Rewards
@@ -411,6 +412,8 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             u = rng.uniform(0.0, 1.0, count)
             draws = [float(low * (high / low) ** x) if log else float(low + (high - low) * x) for x in u]
             draws = [min(max(d, low), high) for d in draws]
+            if f.type in (int, "int"):  # terrain_seed: a whole number drawn uniformly over the range
+                draws = [min(max(round(d), math.ceil(low)), math.floor(high)) for d in draws]
             fields[f.name] = tuple(draws) if count == 4 else draws[0]
         return dataclasses.replace(self.base_conditions, **fields)
 

@@ -42,8 +42,12 @@ __all__ = [
     "plain",
     "program",
     "report",
+    "terrain_overrides",
     "user_errors",
 ]
+
+TERRAIN_FLAGS = ("slope", "slope_direction", "foot_offsets", "rock_density", "rock_size", "terrain_seed")
+"""The DescentConditions terrain fields the sweep and atlas commands take as flags of the same names."""
 
 T = TypeVar("T")
 
@@ -71,6 +75,13 @@ def _scalar(hint: Any) -> dict[str, Any]:
     if hint in (int, float, str, Path):
         return {"type": hint}
     raise TypeError(f"unsupported flag type {hint!r}")
+
+
+def terrain_overrides(args: Any) -> dict[str, Any]:
+    """The terrain fields (:data:`TERRAIN_FLAGS`) that ``args`` sets, for ``dataclasses.replace`` of a
+    ``DescentConditions``."""
+    values = {name: getattr(args, name) for name in TERRAIN_FLAGS}
+    return {name: value for name, value in values.items() if value is not None}
 
 
 def report(error: BaseException | str) -> NoReturn:
