@@ -11,12 +11,14 @@ detectors (:data:`TOUCHDOWN_DETECTORS`, ``SimulationOptions.touchdown_detector``
 
 Why the default is not the paper's: an aerial leg with a soft K0 is swung towards the body when the first
 legs' impacts rotate the body; the virtual force of that swing passes the threshold before its foot
-lands. Measured over 960 legs (6 terrains × 8 K0 from 10 to 5000 × 5 B0 from 0.1 to 200, v_z −2.1 m/s):
-the virtual-force detector declared 97 touchdowns early (up to 150 ms); gating it with the impact
-criterion made 29 of 4320 legs (v_z −1, −2.1, −3 m/s, four grounds) two samples late; the impact criterion
-alone is never early and at most one control tick late on the whole grid (``tests/test_touchdown.py``).
-It needs nothing the robot lacks: the joint encoders the virtual force uses, and the descent speed the
-controller already estimates.
+lands. Measured (``python -m evaluate.touchdown_grid``, 4320 legs: 6 terrains × K0 10-5000 × B0 0.1-200 ×
+v_z −1/−2.1/−3 m/s × 4 grounds): the virtual-force detector declared 427 touchdowns early (up to 0.3 s)
+and 635 late. The impact criterion on the descent speed alone was early on 6 of 18432 legs of the wide
+grid at a ratio of 0.1 (stiff legs jolted by a stiff, damped ground) and missed 269 at 0.15 (soft,
+lightly damped ground); with the share criterion it is never early and exactly one tick after the first
+contact on all 18432 legs (``--wide``) and on the CI grid (``tests/test_touchdown.py``), and stays so
+with the share anywhere from 0.25 to 0.8 on the hardest terrains. It needs nothing the robot lacks:
+the joint encoders the virtual force uses, and the descent speed the controller already estimates.
 
 The body is in LANDING_PREPARATION while every leg is aerial, SYNERGY_ADJUSTMENT while some are
 grounded, FULL_SUPPORT once all are; it never goes back.

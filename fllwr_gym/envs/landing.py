@@ -211,8 +211,8 @@ class FLLWRLandingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     Other fields may be varied too: ``gravity`` [m/s²], the terrain (``fllwr_gym.terrain``: ``slope`` and
     ``slope_direction`` [rad], ``foot_offsets`` [m] (one range for all four legs, observed as
     ``foot_offset_1..4``), ``rock_density`` [1/m²], ``rock_size`` [m], ``terrain_seed`` [-], drawn as a
-    whole number), ``release_height`` [m]. Conditions given to ``reset`` must lie inside the ranges of the observed
-    fields (``ValueError`` otherwise); unobserved fields may take any admissible value.
+    whole number), ``release_height`` [m]. Conditions given to ``reset`` must lie inside the ranges of the
+    observed fields (``ValueError`` otherwise); unobserved fields may take any admissible value.
 
     ## Rewards
 
