@@ -3,6 +3,7 @@
     python -m evaluate.touchdown_grid                      # the CI grid (tests/test_touchdown.py)
     python -m evaluate.touchdown_grid --wide               # 3 descent speeds x 4 grounds, 4320+ legs
     python -m evaluate.touchdown_grid --detector virtual_force
+    python -m evaluate.touchdown_grid --wide --jump-share 0 --jump-ratio 0.1   # without the share criterion
 
 For every leg of every landing it compares the time the controller declared the leg grounded with the
 ground truth: the first control tick whose contact sensor reads a force on that foot. The joint sensors
@@ -22,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 
-from fllwr_gym.params import BASELINE_PARAMS, DescentConditions
+from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.simulate import simulate_landing
 from fllwr_gym.tuning.cli import field, parse
 
@@ -81,6 +82,7 @@ def touchdown_grid(
     descents=CI_DESCENTS,
     terrains: dict[str, DescentConditions] | None = None,
     detector: str = "impact",
+    base: ComplianceParams = BASELINE_PARAMS,
 ) -> list[LegTouchdown]:
     terrains = TERRAINS if terrains is None else terrains
     rows = []
@@ -90,7 +92,7 @@ def touchdown_grid(
         conditions = dataclasses.replace(
             terrain, vertical_velocity=vz, ground_stiffness=kg, ground_damping=bg
         )
-        params = dataclasses.replace(BASELINE_PARAMS, k0=k0, b0=b0, transition1_duration=t1)
+        params = dataclasses.replace(base, k0=k0, b0=b0, transition1_duration=t1)
         result = simulate_landing(
             conditions,
             params,
@@ -133,12 +135,16 @@ def summary(rows: list[LegTouchdown]) -> dict[str, int]:
 class Args:
     wide: bool = field(False, "three descent speeds and four grounds instead of the CI grid's two descents")
     detector: Literal["impact", "virtual_force"] = field("impact", "touchdown detector")
+    jump_ratio: float | None = field(None, "override touchdown_jump_ratio (impact detector)")
+    jump_share: float | None = field(None, "override touchdown_jump_share (impact detector; 0: off)")
     worst: int = field(5, "early or late legs to list")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, description=__doc__.split("\n\n")[0])
-    rows = touchdown_grid(WIDE_DESCENTS if args.wide else CI_DESCENTS, detector=args.detector)
+    overrides = {"touchdown_jump_ratio": args.jump_ratio, "touchdown_jump_share": args.jump_share}
+    base = dataclasses.replace(BASELINE_PARAMS, **{k: v for k, v in overrides.items() if v is not None})
+    rows = touchdown_grid(WIDE_DESCENTS if args.wide else CI_DESCENTS, detector=args.detector, base=base)
     for name, count in summary(rows).items():
         print(f"{name:>36}: {count}")
     bad = [r for r in rows if not np.isnan(r.first_contact) and not 0 <= r.ticks_after_contact <= 1]
