@@ -8,7 +8,10 @@ paper's numbers next to ours with the relative difference, and writes into ``--o
 * ``fig13_vertical.png``: (a) side/thigh/rocker IDU torques of each leg, (b) roll and pitch,
   (c) body height and vertical velocity, in the layout of 000 Fig. 13;
 * ``fig14_parabolic.png``: torques of (a) legs 1 & 4 and (b) legs 2 & 3, (c) roll and pitch, (d) body
-  position x/z and velocity, in the layout of 000 Fig. 14.
+  position x/z and velocity, in the layout of 000 Fig. 14;
+* ``compliance_planning.png``: each leg's commanded thigh/rocker stiffness and damping through the three
+  transitions (000 Sec. 4.4, Fig. 11) in the vertical case on uneven ground (:data:`UNEVEN_STEPS` under
+  the feet), so that the legs land one after another.
 
 The time axis is absolute, release at t = 0, like the paper's. With ``--start release`` (the default,
 the paper's timeline) the body is dropped from rest at 2.25 m; it then touches down at 2.20 m/s, not the
@@ -134,7 +137,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser = argparse.ArgumentParser(
         prog=program(),
         description=plain(__doc__.split("\n\n")[0]),
-        epilog="Writes summary.json, fig13_vertical.png and fig14_parabolic.png into --out.",
+        epilog="Writes summary.json, fig13_vertical.png, fig14_parabolic.png and compliance_planning.png "
+        "into --out.",
     )
     parser.add_argument(
         "--out", type=Path, default=defaults.out, help=f"output folder (default: {defaults.out})"
@@ -423,6 +427,48 @@ def figure14(result: LandingResult, ours: dict[str, object], offset: float, path
 # --- main -----------------------------------------------------------------------------------------------
 
 
+UNEVEN_STEPS = (0.06, 0.03, 0.0, 0.0)
+"""Steps under legs 1-4 of the compliance-planning figure [m]: leg 1 lands first, then 2, then 3 and 4."""
+
+
+def figure_compliance(result: LandingResult, path: Path) -> None:
+    """Stiffness and damping of each leg's thigh/rocker IDUs against time since the first contact."""
+    first = result.metrics["touchdown_time"]
+    full = result.metrics["full_support_time"]
+    p = result.params
+    end = full + p.transition3_start + p.transition3_duration + 0.1
+    keep = (result.t >= first - 0.02) & (result.t <= end)
+    t = (result.t[keep] - first) * 1000.0
+    fig, (ax_k, ax_b) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for leg in range(4):
+        label = f"leg {leg + 1} (step {UNEVEN_STEPS[leg] * 100:g} cm)"
+        ax_k.plot(t, result.stiffness[keep, leg], color=colours[leg], label=label)
+        ax_b.plot(t, result.damping[keep, leg], color=colours[leg], label=label)
+        for ax in (ax_k, ax_b):
+            ax.axvline((result.touchdown_detected[leg] - first) * 1000.0, color=colours[leg], ls=":", lw=1)
+    for ax in (ax_k, ax_b):
+        ax.axvline((full - first) * 1000.0, color="k", ls="--", lw=1)
+        ax.axvline((full + p.transition3_start - first) * 1000.0, color="0.5", ls="--", lw=1)
+        ax.grid(alpha=0.3)
+    ax_k.annotate("full support: transition 2", ((full - first) * 1000.0, p.k0), xytext=(4, -12),
+                  textcoords="offset points", fontsize=8)  # fmt: skip
+    ax_b.annotate("transition 3", ((full + p.transition3_start - first) * 1000.0, p.b3), xytext=(4, -12),
+                  textcoords="offset points", fontsize=8)  # fmt: skip
+    ax_k.set_ylabel("stiffness K [N·m/rad]")
+    ax_b.set_ylabel("damping B [N·m·s/rad]")
+    ax_b.set_xlabel("time since the first contact [ms] (dotted: each leg's detected touchdown, transition 1)")
+    ax_k.legend(fontsize=8, loc="center right")
+    ax_k.set_title(
+        f"Compliance planning (000 Sec. 4.4): K0 {p.k0:.0f} → 0 → K2 {p.k2:.0f} N·m/rad, "
+        f"B0 {p.b0:.1f} → 0 → B2 {p.b2:.1f} → B3 {p.b3:.0f} N·m·s/rad",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _json_ready(value: object) -> object:
     if isinstance(value, tuple):
         return {"low": value[0], "high": value[1]}
@@ -464,6 +510,15 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     figure14(
         results["parabolic"], values["parabolic"], offsets["parabolic"], args.out / "fig14_parabolic.png"
     )
+    uneven = simulate_landing(
+        dataclasses.replace(PAPER_CASES["vertical"], foot_offsets=UNEVEN_STEPS),
+        params,
+        start=args.start,
+        solver=args.solver,
+        early_stop=False,
+        duration_after_touchdown=DURATION_AFTER_TOUCHDOWN,
+    )
+    figure_compliance(uneven, args.out / "compliance_planning.png")
     summary = {
         "options": {k: _json_ready(v) for k, v in dataclasses.asdict(args).items()},
         "duration_after_touchdown": DURATION_AFTER_TOUCHDOWN,
@@ -483,7 +538,10 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         },
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"\nwrote {args.out / 'summary.json'}, fig13_vertical.png, fig14_parabolic.png")
+    print(
+        f"\nwrote {args.out / 'summary.json'}, fig13_vertical.png, fig14_parabolic.png, "
+        "compliance_planning.png"
+    )
     return summary
 
 
