@@ -169,3 +169,43 @@ def test_rock_contact_keeps_the_kelvin_voigt_law():
     loaded = samples[:, 1] > 50.0
     assert loaded.sum() > 500
     np.testing.assert_allclose(samples[loaded, 0], samples[loaded, 1], rtol=1e-3)
+
+
+def test_a_release_start_lands_over_the_terrain_as_laid_out_whatever_its_drift():
+    """The release start is placed upstream by its drift: the feet come down over their steps."""
+    conditions = dataclasses.replace(
+        FLAT, horizontal_velocity=0.8, lateral_velocity=-0.5, foot_offsets=(0.05, 0.05, 0.05, 0.05)
+    )
+    first, predicted, _ = passive_drop(conditions, start="release", seconds=2.0)
+    fall = 2.25 - 0.75 - ROBOT.foot_radius - 0.05  # release height, Table 1 tiptoe depth, foot, step
+    assert predicted == pytest.approx(math.sqrt(2 * fall / 1.633), rel=1e-12)
+    for leg, (_, pos, _, _, geom) in first.items():
+        assert geom == f"leg{leg + 1}_step"
+        np.testing.assert_allclose(pos[:2], TABLE1_TIPTOES[leg, :2], atol=0.01)
+
+
+def test_the_env_varies_and_observes_the_terrain():
+    from fllwr_gym.envs.landing import FLLWRLandingEnv
+
+    ranges = {
+        "rock_density": (0.0, 8.0),
+        "rock_size": (0.05, 0.3),
+        "terrain_seed": (0, 50),
+        "slope": (0.0, 0.2),
+    }
+    env = FLLWRLandingEnv(condition_ranges=ranges)
+    assert env.observation_names == ("slope", "rock_density", "rock_size", "terrain_seed")
+    seeds = set()
+    for seed in range(5):
+        obs, info = env.reset(seed=seed)
+        c = env.conditions
+        assert isinstance(c.terrain_seed, int) and 0 <= c.terrain_seed <= 50
+        assert 0.0 <= c.rock_density <= 8.0 and 0.05 <= c.rock_size <= 0.3 and 0.0 <= c.slope <= 0.2
+        assert np.all(np.abs(obs) <= 1.0) and info["condition_terrain_seed"] == c.terrain_seed
+        seeds.add(c.terrain_seed)
+    assert len(seeds) > 1
+    with pytest.raises(ValueError, match="rock_density"):
+        FLLWRLandingEnv(condition_ranges={"rock_density": (0.0, 50.0)})
+    for bad in ({"rock_density": -1.0}, {"rock_size": 0.5}, {"terrain_seed": -3}, {"slope": 0.4}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            DescentConditions(**bad)
