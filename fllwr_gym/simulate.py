@@ -199,8 +199,7 @@ def landing_model(
 def _model_key(conditions: DescentConditions) -> tuple:
     """The fields of the conditions that shape the model (the others set the initial state)."""
     c = conditions
-    terrain = (c.slope, c.slope_direction, tuple(c.foot_offsets), c.rock_density, c.rock_size, c.terrain_seed)
-    return (c.gravity, c.payload, c.ground, terrain)
+    return (c.gravity, c.payload, c.ground, Terrain.fields_of(c))
 
 
 @functools.lru_cache(maxsize=64)
@@ -208,17 +207,8 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
     """One prepared model per (robot, model-shaping conditions, rate), shared read-only by every landing
     on it: a sweep lands one condition thousands of times, and the copy and setters cost ~5 ms a landing.
     Nothing in :func:`simulate_landing` writes to a model (each landing has its own ``MjData``)."""
-    gravity, payload, ground, (slope, direction, offsets, density, size, seed) = key
-    terrain = Terrain.from_conditions(
-        DescentConditions(
-            slope=slope,
-            slope_direction=direction,
-            foot_offsets=offsets,
-            rock_density=density,
-            rock_size=size,
-            terrain_seed=seed,
-        )
-    )
+    gravity, payload, ground, terrain_fields = key
+    terrain = Terrain.build(*terrain_fields)
     model = copy.deepcopy(_base_model(robot, terrain.rocks.tobytes()))
     model.opt.timestep = 1.0 / control_rate
     set_gravity(model, gravity)

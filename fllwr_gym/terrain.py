@@ -91,10 +91,32 @@ class Terrain:
 
     @staticmethod
     def from_conditions(conditions: DescentConditions) -> Terrain:
+        return Terrain.build(*Terrain.fields_of(conditions))
+
+    @staticmethod
+    def fields_of(conditions: DescentConditions) -> tuple:
+        """The conditions' terrain fields, in :meth:`build`'s order (hashable: a cache key)."""
         c = conditions
-        return _terrain(
-            c.slope, c.slope_direction, tuple(c.foot_offsets), c.rock_density, c.rock_size, c.terrain_seed
+        return (
+            c.slope,
+            c.slope_direction,
+            tuple(c.foot_offsets),
+            c.rock_density,
+            c.rock_size,
+            c.terrain_seed,
         )
+
+    @staticmethod
+    def build(
+        slope: float,
+        slope_direction: float,
+        foot_offsets: tuple[float, ...],
+        rock_density: float,
+        rock_size: float,
+        terrain_seed: int,
+    ) -> Terrain:
+        """The terrain of these ``DescentConditions`` fields (cached: same fields, same object)."""
+        return _terrain(slope, slope_direction, tuple(foot_offsets), rock_density, rock_size, terrain_seed)
 
     # --- geometry --------------------------------------------------------------------------------------
 
