@@ -11,6 +11,7 @@ action (default 0, the calibrated baseline), replayed from ``LandingResult.qpos`
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from fllwr_gym.envs.landing import FLLWRLandingEnv, render_landing_frames, save_frame, save_video
 from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.tuning.cli import cli_main, plain, program
+from fllwr_gym.tuning.cli import cli_main, plain, program, terrain_overrides
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
@@ -34,7 +35,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=20.0, help="frames per simulated second")
     parser.add_argument("--duration", type=float, default=1.0, help="s simulated after touchdown")
     parser.add_argument("--camera", default="side")
+    parser.add_argument("--slope", type=float, help="ground slope [rad] (fllwr_gym.terrain)")
+    parser.add_argument("--slope-direction", type=float, help="direction the ground falls to, from +x [rad]")
+    parser.add_argument(
+        "--foot-offsets", type=float, nargs=4, metavar="HEIGHT", help="steps under legs 1-4 [m]"
+    )
+    parser.add_argument("--rock-density", type=float, help="rocks per m²")
+    parser.add_argument("--rock-size", type=float, help="mean rock diameter [m]")
+    parser.add_argument("--terrain-seed", type=int, help="seed of the rock field")
     args = parser.parse_args(argv)
+    if args.foot_offsets is not None:
+        args.foot_offsets = tuple(args.foot_offsets)
+    terrain = terrain_overrides(args)
+    conditions = dataclasses.replace(PAPER_CASES[args.case], **terrain)
+    name = args.case + ("-terrain" if terrain else "")
 
     options = {"duration_after_touchdown": args.duration, "early_stop": False}
     env = FLLWRLandingEnv(
@@ -45,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         camera=args.camera,
     )
     env.metadata = {**env.metadata, "render_fps": args.fps}
-    env.reset(options={"conditions": args.case})
+    env.reset(options={"conditions": conditions})
     _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
     try:
         frames = env.render()
@@ -69,11 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         times=[lowest],
     )
     args.out.mkdir(parents=True, exist_ok=True)
-    png = save_frame(frame, args.out / f"landing_{args.case}.png")
-    gif = save_video(frames, args.out / f"landing_{args.case}.gif", fps=args.fps)
+    png = save_frame(frame, args.out / f"landing_{name}.png")
+    gif = save_video(frames, args.out / f"landing_{name}.gif", fps=args.fps)
     env.close()
     print(
-        f"{args.case}: reward {reward:.4f}, peak torque {info['peak_torque']:.1f} N·m, lowest body height "
+        f"{name}: reward {reward:.4f}, peak torque {info['peak_torque']:.1f} N·m, lowest body height "
         f"{info['min_body_height']:.4f} m at {lowest:.4f} s, success {info['success']}"
     )
     print(f"{png} ({frame.shape[1]}x{frame.shape[0]}, at the lowest body height)")
