@@ -11,9 +11,9 @@ detectors (:data:`TOUCHDOWN_DETECTORS`, ``SimulationOptions.touchdown_detector``
 
 Why the default is not the paper's: an aerial leg with a soft K0 is swung towards the body when the first
 legs' impacts rotate the body; the virtual force of that swing passes the threshold before its foot
-lands. Measured (``python -m evaluate.touchdown_grid``, 4320 legs: 6 terrains × K0 10-5000 × B0 0.1-200 ×
-v_z −1/−2.1/−3 m/s × 4 grounds): the virtual-force detector declared 427 touchdowns early (up to 0.3 s)
-and 635 late. The impact criterion on the descent speed alone was early on 6 of 18432 legs of the wide
+lands. Measured (``python -m evaluate.touchdown_grid --detector virtual_force``, the CI grid of 3072
+legs: 8 terrains × K0 0-5000 × B0 0-200 × 2 transition-1 durations × 2 descents): the virtual-force
+detector declared 601 touchdowns early (up to 0.5 s) and 64 late. The impact criterion on the descent speed alone was early on 6 of 18432 legs of the wide
 grid at a ratio of 0.1 (stiff legs jolted by a stiff, damped ground) and missed 269 at 0.15 (soft,
 lightly damped ground); with the share criterion it is never early and exactly one tick after the first
 contact on all 18432 legs (``--wide``) and on the CI grid (``tests/test_touchdown.py``), and stays so
