@@ -13,8 +13,9 @@ Why the default is not the paper's: an aerial leg with a soft K0 is swung toward
 legs' impacts rotate the body; the virtual force of that swing passes the threshold before its foot
 lands. Measured (``python -m evaluate.touchdown_grid --detector virtual_force``, the CI grid of 3072
 legs: 8 terrains × K0 0-5000 × B0 0-200 × 2 transition-1 durations × 2 descents): the virtual-force
-detector declared 601 touchdowns early (up to 0.5 s) and 64 late. The impact criterion on the descent speed alone was early on 6 of 18432 legs of the wide
-grid at a ratio of 0.1 (stiff legs jolted by a stiff, damped ground) and missed 269 at 0.15 (soft,
+detector declared 601 touchdowns early (up to 0.5 s) and 64 late. The impact criterion on the
+descent speed alone (``--wide --jump-share 0 --jump-ratio 0.1``) was early on 6 of the wide grid's
+18432 legs (stiff legs jolted by a stiff, damped ground) and at a ratio of 0.15 missed 269 (soft,
 lightly damped ground); with the share criterion it is never early and exactly one tick after the first
 contact on all 18432 legs (``--wide``) and on the CI grid (``tests/test_touchdown.py``), and stays so
 with the share anywhere from 0.25 to 0.8 on the hardest terrains. It needs nothing the robot lacks:
