@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
 import os
 import signal
@@ -441,3 +442,126 @@ def test_best_set_improves_on_the_base_where_the_front_allows():
     add(worse, 0.30, 0.30)
     add(worse, 0.10, 0.70)
     assert sweep_mod.best_trial(worse).values == [0.30, 0.30]  # nothing beats the base: weakest margin
+
+
+def test_verdict_says_what_the_sweep_did_in_every_case():
+    """The summary sentence from margins and feasibility alone: a failed base gets "safe set found" or
+    "no safe set found in N trials", never a comparison with margins it did not earn."""
+    base = {"torque_margin": 0.20, "height_margin": 0.55}
+    verdict = sweep_mod.verdict
+    assert verdict(base, False, {"torque_margin": 0.05, "height_margin": 0.2}, 200) == (
+        "safe set found where the base fails"
+    )
+    assert verdict(base, False, None, 120) == "no safe set found in 120 trials (the base fails)"
+    assert verdict(None, False, None, 3) == "no safe set found in 3 trials (the base has not run)"
+    assert verdict(None, False, base, 3) == "safe set found where the base has not run"
+    improved = {"torque_margin": 0.22, "height_margin": 0.55}
+    assert verdict(base, True, improved, 200) == "best improves on every margin of the base"
+    traded = {"torque_margin": 0.30, "height_margin": 0.30}
+    assert verdict(base, True, traded, 200) == "best trades a margin against the base"
+    assert verdict(base, True, dict(base), 200, best_is_base=True) == (
+        "best is the base: no trial improves on every margin of it"
+    )
+    assert verdict(base, True, dict(base), 200) == "best equals the base on every margin"
+    with pytest.raises(ValueError, match="safe base"):
+        verdict(base, True, None, 200)
+
+
+def _margin_trial(
+    study: optuna.Study, torque: float, height: float, safe: bool, source: str | None = None
+) -> None:
+    space = SPEC.space()
+    values = space.values(BASELINE_PARAMS)
+    distributions = {
+        name: optuna.distributions.FloatDistribution(*space.bounds(name)[:2], log=space.bounds(name)[2])
+        for name in values
+    }
+    attrs = {"torque_margin": torque, "height_margin": height, "reward": 0.0}
+    if source:
+        attrs["source"] = source
+    study.add_trial(
+        optuna.trial.create_trial(
+            values=[torque, height],
+            params=values,
+            distributions=distributions,
+            user_attrs=attrs,
+            system_attrs={"constraints": [-1.0 if safe else 1.0] * len(CONSTRAINT_NAMES)},
+        )
+    )
+
+
+def test_study_verdict_reads_the_base_and_best_of_a_study():
+    def study(*trials: tuple) -> optuna.Study:
+        s = open_study("v", SPEC, optuna.storages.InMemoryStorage())
+        for i, (torque, height, safe) in enumerate(trials):
+            _margin_trial(s, torque, height, safe, source="base" if i == 0 else None)
+        return s
+
+    assert sweep_mod.study_verdict(study((0.0, 0.27, False), (0.08, 0.21, True))) == (
+        "safe set found where the base fails"
+    )
+    assert sweep_mod.study_verdict(study((0.0, 0.27, False), (0.3, 0.1, False))) == (
+        "no safe set found in 2 trials (the base fails)"
+    )
+    assert sweep_mod.study_verdict(study((0.2, 0.55, True), (0.1, 0.4, True))) == (
+        "best is the base: no trial improves on every margin of it"
+    )
+    assert sweep_mod.study_verdict(study((0.2, 0.55, True), (0.25, 0.56, True))) == (
+        "best improves on every margin of the base"
+    )
+    assert sweep_mod.study_verdict(study((0.2, 0.55, True), (0.3, 0.25, True), (0.1, 0.6, True))) == (
+        "best trades a margin against the base"
+    )
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_prints_plain_lines_to_a_log_and_a_bar_to_a_terminal():
+    """Not a terminal: a line per tenth of the run, no carriage returns; a terminal: tqdm's bar."""
+    s = open_study("p", SPEC, optuna.storages.InMemoryStorage())
+    for i in range(20):
+        _margin_trial(s, 0.01 * i, 0.3, safe=i % 4 == 0)
+    trials = s.get_trials(states=(TrialState.COMPLETE,))  # not the base open_study queued
+    log = io.StringIO()
+    progress = sweep_mod.Progress("demo", 20, MARGINS, stream=log)
+    for trial in trials:
+        progress.add(trial)
+    progress.close()
+    lines = log.getvalue().splitlines()
+    assert "\r" not in log.getvalue()
+    assert lines[0] == f"demo: 20 trials; {sweep_mod.COMPILE_NOTE}" and "numba" in lines[0]
+    assert len(lines) == 11
+    assert lines[1] == "demo: 2/20 trials, 1 feasible, best weakest margin 0.0 %"
+    assert lines[-1] == "demo: 20/20 trials, 5 feasible, best weakest margin 16.0 %"
+    cut = io.StringIO()
+    short = sweep_mod.Progress("cut", 20, MARGINS, stream=cut)
+    short.add(trials[1])
+    short.close()  # a run cut short still ends with its count
+    assert cut.getvalue().splitlines()[-1] == "cut: 1/20 trials, 0 feasible, none safe yet"
+    terminal = _Tty()
+    bar = sweep_mod.Progress("demo", 20, MARGINS, stream=terminal)
+    for trial in trials:
+        bar.add(trial)
+    bar.close()
+    assert "\r" in terminal.getvalue() and "20/20" in terminal.getvalue()
+    assert "5 feasible" in terminal.getvalue() and "trials, 5 feasible" not in terminal.getvalue()
+
+
+def test_sweep_command_logs_progress_and_says_the_base_fails(tmp_path, capsys):
+    """The command piped to a file (capsys is no terminal): plain progress lines on stderr; on a slope
+    the baseline saturates the IDUs and the summary says so, and the comparison figure is written."""
+    out = tmp_path / "out"
+    args = ["--study", "d", "--storage", str(tmp_path / "j.log"), "--out", str(out), "--n-trials", "4"]
+    sweep.main([*args, "--preset", "vertical", "--slope", "0.1", "--duration", str(SHORT), "--plots"])
+    captured = capsys.readouterr()
+    assert "\r" not in captured.err
+    assert f"d: 4 trials; {sweep_mod.COMPILE_NOTE}" in captured.err and "d: 4/4 trials, " in captured.err
+    assert "fails: torque_saturated" in captured.out
+    assert "safe set found where the base fails" in captured.out or (
+        "no safe set found in 4 trials (the base fails)" in captured.out
+    )
+    assert "slope 0.1 rad" in captured.out
+    assert (out / "landing_comparison.png").stat().st_size > 20_000

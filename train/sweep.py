@@ -45,10 +45,10 @@ from fllwr_gym.tuning.sweep import (
     best_trial,
     export,
     feasible_trials,
-    improves_on,
     margins_summary,
     optimize,
     parameter_table,
+    study_verdict,
 )
 from fllwr_gym.tuning.systems import EnvOptions, get_system, load_env_sets
 
@@ -139,6 +139,20 @@ def conditions_of(args: Args) -> DescentConditions:
     return dataclasses.replace(PAPER_CASES[args.preset], **overrides)
 
 
+def describe_conditions(c: DescentConditions) -> str:
+    """The descent condition in one line: velocities, payload, and the terrain where it is not flat."""
+    parts = [
+        f"v_z {c.vertical_velocity:g} m/s, v_x {c.horizontal_velocity:g} m/s, v_y {c.lateral_velocity:g} m/s",
+        f"payload {c.payload:g} kg",
+        f"slope {c.slope:g} rad" + (f" towards {c.slope_direction:g} rad" if c.slope else ""),
+    ]
+    if any(c.foot_offsets):
+        parts.append(f"steps {' '.join(f'{h:g}' for h in c.foot_offsets)} m")
+    if c.rock_density:
+        parts.append(f"rocks {c.rock_density:g}/m² of {c.rock_size:g} m (seed {c.terrain_seed})")
+    return ", ".join(parts)
+
+
 def impedance_conditions_of(args: Args) -> Any:
     """001 Sec. 5's conditions with the overrides of ``args``."""
     base = get_system(args.system).default_conditions()
@@ -213,12 +227,12 @@ def main(argv: list[str] | None = None) -> None:
         f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
         f"{len(feasible_trials(study))} feasible"
     )
+    if args.system == "fllwr":
+        print(f"  landing   {describe_conditions(spec.conditions)}")
     print(f"  base      {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
     print(f"  best      {margins_summary(best, args.system)}")
-    if best is not None and best is not baseline:
-        margins = spec.landing_system.margin_names
-        better = baseline is not None and improves_on(best, baseline, margins)
-        print(f"  best {'improves on every margin of' if better else 'trades a margin against'} the base")
+    print(f"  {study_verdict(study)}")
+    if best is not None and (baseline is None or best.number != baseline.number):
         print(parameter_table(study, best, baseline))
     for key, path in written.items():
         print(f"  {key}: {path}")

@@ -67,6 +67,7 @@ __all__ = [
     "OBJECTIVE_NAMES",
     "SAMPLERS",
     "LandingObjective",
+    "Progress",
     "RunSettings",
     "SweepError",
     "SweepSpec",
@@ -83,11 +84,14 @@ __all__ = [
     "optimize",
     "parameter_table",
     "pareto_front",
+    "plot_base_and_best",
     "plot_study",
+    "study_verdict",
     "trial_metrics",
     "trial_params",
     "trial_reward",
     "trial_seed",
+    "verdict",
     "weakest_margin",
     "worker_sampler",
 ]
@@ -408,7 +412,73 @@ def worker_sampler(spec: SweepSpec, settings: RunSettings) -> TrialSeededSampler
     )
 
 
-def _worker(name: str, spec: SweepSpec, settings: RunSettings, n_trials: int) -> None:
+COMPILE_NOTE = "the first trial waits for numba to compile the control loop (about 20 s once; cached after)"
+"""Measured: 18.7 s for trial 0 of a fresh worktree's first sweep on a loaded 2-core machine, 0.2-0.6 s
+per trial after."""
+
+
+class Progress:
+    """A sweep's progress on ``stream`` (default: stderr). On a terminal: a tqdm bar with the feasible
+    count. Elsewhere (a log file, a pipe): a plain line every ``every`` finished trials (default: a tenth
+    of the run) and one at the end, "50/200 trials, 41 feasible, best weakest margin 12.3 %", with no
+    carriage returns. Both start with one line naming the run and :data:`COMPILE_NOTE`. ``add`` counts a
+    finished trial (feasible: :func:`feasible`; its weakest margin over ``margins``)."""
+
+    def __init__(
+        self,
+        name: str,
+        total: int,
+        margins: Sequence[str],
+        stream: Any = None,
+        every: int | None = None,
+    ) -> None:
+        self.name, self.total, self.margins = name, total, tuple(margins)
+        self.stream = sys.stderr if stream is None else stream
+        self.every = every or max(1, total // 10)
+        self.done = self.feasible = 0
+        self.best: float | None = None
+        self._printed = 0
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        print(f"{name}: {total} trials; {COMPILE_NOTE}", file=self.stream, flush=True)
+        self._bar = None
+        if self.tty:
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=total, desc=name, unit="trial", file=self.stream, dynamic_ncols=True)
+
+    def line(self) -> str:
+        best = "none safe yet" if self.best is None else f"best weakest margin {100 * self.best:.1f} %"
+        return f"{self.done}/{self.total} trials, {self.feasible} feasible, {best}"
+
+    def add(self, trial: FrozenTrial) -> None:
+        self.done += 1
+        if feasible(trial):
+            self.feasible += 1
+            margin = weakest_margin(trial, self.margins)
+            self.best = margin if self.best is None else max(self.best, margin)
+        if self._bar is not None:
+            self._bar.set_postfix_str(f"{self.feasible} feasible", refresh=False)
+            self._bar.update(1)
+        elif self.done % self.every == 0 or self.done == self.total:
+            self._emit()
+
+    def _emit(self) -> None:
+        print(f"{self.name}: {self.line()}", file=self.stream, flush=True)
+        self._printed = self.done
+
+    def close(self) -> None:
+        """End the bar, or print the last count if it was not printed (a run cut short)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        elif self._printed != self.done:
+            self._emit()
+
+
+def _worker(
+    name: str, spec: SweepSpec, settings: RunSettings, n_trials: int, progress: Progress | None = None
+) -> None:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     storage = settings.open_storage()
@@ -418,13 +488,11 @@ def _worker(name: str, spec: SweepSpec, settings: RunSettings, n_trials: int) ->
         recover_dead_workers(study, max_retry=settings.max_retry, stale_after=settings.stale_after)
 
     recover(study)
+    callbacks: list[Callable[[optuna.Study, FrozenTrial], None]] = [recover]
+    if progress is not None:
+        callbacks.append(lambda _study, trial: progress.add(trial))
     try:
-        study.optimize(
-            LandingObjective(spec),
-            n_trials=n_trials,
-            callbacks=[recover],
-            show_progress_bar=settings.progress and settings.n_workers == 1,
-        )
+        study.optimize(LandingObjective(spec), n_trials=n_trials, callbacks=callbacks)
     except AssertionError as error:
         # Optuna 5.1's _run_trial asserts in a `finally` when the storage refused to end the trial (a
         # full disk), hiding that error: report the storage's error, not the assertion.
@@ -443,11 +511,6 @@ def _user_error_in(error: BaseException) -> UserError | None:
         seen.add(id(error))
         error = error.__context__
     return None
-
-
-def _finished(storage: optuna.storages.BaseStorage, study_id: int) -> int:
-    states = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
-    return len(storage.get_all_trials(study_id, deepcopy=False, states=states))
 
 
 def _finished_by(storage: optuna.storages.BaseStorage, study_id: int, pid: int) -> int:
@@ -522,8 +585,14 @@ def optimize(
         n_trials // settings.n_workers + (i < n_trials % settings.n_workers)
         for i in range(settings.n_workers)
     ]
+    margins = spec.landing_system.margin_names
     if settings.n_workers == 1:
-        _worker(name, spec, settings, n_trials)
+        progress = Progress(name, n_trials, margins) if settings.progress else None
+        try:
+            _worker(name, spec, settings, n_trials, progress)
+        finally:
+            if progress is not None:
+                progress.close()
         return optuna.load_study(study_name=name, storage=storage)
     context = multiprocessing.get_context("spawn")
     errors = context.SimpleQueue()
@@ -540,12 +609,9 @@ def optimize(
     running = {i: (launch(share), share) for i, share in enumerate(shares) if share}
     replaced = dict.fromkeys(running, 0)
     failures: list[str] = []
-    start = _finished(storage, study._study_id)
-    bar = None
-    if settings.progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=n_trials, desc=f"{name} ({len(running)} workers)")
+    states = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
+    before = {t.number for t in storage.get_all_trials(study._study_id, deepcopy=False, states=states)}
+    progress = Progress(f"{name} ({len(running)} workers)", n_trials, margins) if settings.progress else None
     try:
         while running:
             time.sleep(0.2)
@@ -569,16 +635,18 @@ def optimize(
                 else:
                     failures.append(f"sweep worker {i} (pid {process.pid}) {_why(code)}")
                     log(f"warning: {failures[-1]}; {left} of its {share} trials not run")
-            if bar is not None:
-                bar.n = min(_finished(storage, study._study_id) - start, n_trials)
-                bar.refresh()
+            if progress is not None:
+                for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=states):
+                    if trial.number not in before:
+                        before.add(trial.number)
+                        progress.add(trial)
     finally:
         for process, _ in running.values():
             process.terminate()
         for process, _ in running.values():
             process.join()
-        if bar is not None:
-            bar.close()
+        if progress is not None:
+            progress.close()
     reported = []
     while not errors.empty():
         reported.append(errors.get())
@@ -665,6 +733,47 @@ def improves_on(trial: FrozenTrial, base: FrozenTrial, names: Sequence[str]) -> 
     mine = [trial.user_attrs[name] for name in names]
     theirs = [base.user_attrs[name] for name in names]
     return all(a >= b for a, b in zip(mine, theirs, strict=True)) and mine != theirs
+
+
+def verdict(
+    base: Mapping[str, float] | None,
+    base_feasible: bool,
+    best: Mapping[str, float] | None,
+    n_trials: int,
+    best_is_base: bool = False,
+) -> str:
+    """The sweep's one-sentence outcome from the margins (``{name: value}``) of the base and of the best
+    set (None: there is none) and whether the base landed safely. A base that failed (or has not run):
+    "safe set found" or "no safe set found in N trials"; a safe base: the best set is the base, equals
+    it, "improves on every margin of the base" or "trades a margin against the base"."""
+    if base is None or not base_feasible:
+        fails = "the base has not run" if base is None else "the base fails"
+        if best is None:
+            return f"no safe set found in {n_trials} trials ({fails})"
+        return f"safe set found where {fails}"
+    if best is None:
+        raise ValueError("a safe base is itself a safe set: best cannot be None")
+    if best_is_base:
+        return "best is the base: no trial improves on every margin of it"
+    mine, theirs = [best[k] for k in base], [base[k] for k in base]
+    if mine == theirs:
+        return "best equals the base on every margin"
+    if all(a >= b for a, b in zip(mine, theirs, strict=True)):
+        return "best improves on every margin of the base"
+    return "best trades a margin against the base"
+
+
+def study_verdict(study: optuna.Study) -> str:
+    """:func:`verdict` of a study's base and :func:`best_trial`, over its complete trials."""
+    names = study_spec(study).landing_system.margin_names
+    base, best = base_trial(study), best_trial(study)
+    return verdict(
+        {k: base.user_attrs[k] for k in names} if base is not None else None,
+        base is not None and feasible(base),
+        {k: best.user_attrs[k] for k in names} if best is not None else None,
+        len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))),
+        best_is_base=best is not None and base is not None and best.number == base.number,
+    )
 
 
 def best_trial(study: optuna.Study) -> FrozenTrial | None:
@@ -791,7 +900,30 @@ def export(
     written["trials"] = save_trials_csv(study, out / "trials.csv")
     if plots:
         written.update(plot_study(study, out))
+        if spec.system == "fllwr" and base_trial(study) is not None:
+            written["landing_comparison"] = plot_base_and_best(study, out / "landing_comparison.png")
     return written
+
+
+def plot_base_and_best(study: optuna.Study, path: str | Path) -> Path:
+    """The base's landing beside :func:`best_trial`'s, landed again on the study's conditions and
+    options (:func:`fllwr_gym.tuning.comparison.plot_landing_comparison`); the base alone when it is the
+    best or there is no safe set. FLLWR studies only."""
+    from fllwr_gym.simulate import simulate_landing
+    from fllwr_gym.tuning.comparison import plot_landing_comparison
+
+    spec = study_spec(study)
+    base, best = base_trial(study), best_trial(study)
+    if base is None:
+        raise ValueError(f"study {study.study_name!r} has no completed base trial to plot")
+    chosen = [(f"baseline (trial {base.number})", base)]
+    if best is not None and best.number != base.number:
+        chosen.append((f"tuned: best safe set (trial {best.number})", best))
+    landings = [
+        (label, simulate_landing(spec.conditions, trial_params(study, trial), options=spec.options))
+        for label, trial in chosen
+    ]
+    return plot_landing_comparison(landings, path, title=f"{study.study_name}: {study_verdict(study)}")
 
 
 def _export_env_sets(

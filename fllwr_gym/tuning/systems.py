@@ -226,10 +226,12 @@ class FllwrSystem(System):
         return (-6.0, -0.05)
 
     def summary(self, metrics: Mapping[str, Any]) -> str:
+        reason = metrics.get("failure_reason")
         return (
             f"torque margin {100 * metrics['torque_margin']:.1f} %, height margin "
-            f"{100 * metrics['height_margin']:.1f} %, peak {metrics['peak_torque']:.1f} N·m, "
-            f"lowest {metrics['min_body_height']:.4f} m"
+            f"{100 * metrics['height_margin']:.1f} %, peak {metrics['peak_torque']:.1f} N·m "
+            f"(commanded {metrics['peak_command_torque']:.1f}), lowest {metrics['min_body_height']:.4f} m"
+            f"{f', fails: {reason}' if reason else ', safe'}"
         )
 
 
