@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import numpy as np
 import optuna
 import pytest
 from optuna.trial import TrialState
@@ -565,3 +566,23 @@ def test_sweep_command_logs_progress_and_says_the_base_fails(tmp_path, capsys):
     )
     assert "slope 0.1 rad" in captured.out
     assert (out / "landing_comparison.png").stat().st_size > 20_000
+
+
+def test_landing_traces_are_what_the_failure_was_decided_on():
+    """The figure's traces are the metrics' own: their extremes are the landing's peak command torque and
+    lowest height, and the failure is marked at the first tick over the limit."""
+    from fllwr_gym.params import NOZZLE_CLEARANCE
+    from fllwr_gym.tuning.comparison import landing_traces
+
+    slope = dataclasses.replace(PAPER_CASES["vertical"], slope=0.1)
+    result = simulate_landing(slope, BASELINE_PARAMS, duration_after_touchdown=SHORT)
+    traces = landing_traces(result)
+    m = result.metrics
+    assert traces.reason == m["failure_reason"] == "torque_saturated"
+    assert traces.peak_torque.max() == m["peak_command_torque"]
+    assert traces.height[traces.t >= 0].min() == m["min_body_height"] > NOZZLE_CLEARANCE
+    k = int(np.argmax(traces.peak_torque > 200.0))
+    assert traces.failure_time == traces.t[k] > 0.0 and traces.peak_torque[k - 1] <= 200.0
+    flat = simulate_landing(PAPER_CASES["vertical"], BASELINE_PARAMS, duration_after_touchdown=SHORT)
+    safe = landing_traces(flat)
+    assert safe.reason == "" and safe.failure_time is None and safe.peak_torque.max() < 200.0
