@@ -1,16 +1,20 @@
 # Two commands for a fresh machine (see README.md):
-#   make demo   set up .venv and run the main job: an Optuna sweep of the paper's parabolic landing on the
-#               embedded journal storage (runs/sweeps/), printing the best parameters against the baseline
+#   make demo   set up .venv and run the main job: an Optuna sweep of a descent the baseline fails (the
+#               paper's vertical landing on a 0.1 rad slope, where it saturates the IDUs) on the embedded
+#               journal storage (runs/sweeps/), printing the safe set found against the baseline and
+#               writing runs/sweeps/slope/landing_comparison.png
 #   make test   set up .venv and run lint + the test suite (what CI runs)
-# and: make reproduce (the paper's two baseline landings, table + figures in runs/reproduce/)
+# and: make parabolic (the same sweep of the paper's parabolic case, for which the baseline was calibrated),
+#      make reproduce (the paper's two baseline landings, table + figures in runs/reproduce/)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
 export MPLBACKEND := Agg
 
 DEMO_TRIALS ?= 200
+DEMO_CONDITION ?= --preset vertical --slope 0.1
 
-.PHONY: setup demo reproduce test
+.PHONY: setup demo parabolic reproduce test
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +26,9 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 demo: setup
+	$(PY) -m train.sweep --study slope $(DEMO_CONDITION) --n-trials $(DEMO_TRIALS)
+
+parabolic: setup
 	$(PY) -m train.sweep --preset parabolic --n-trials $(DEMO_TRIALS)
 
 reproduce: setup
