@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -66,6 +67,17 @@ def plot_landing_comparison(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    with plt.style.context("default"):  # not the style another plot left set (optuna's sets ggplot)
+        return _plot(plt, landings, Path(path), torque_limit, title)
+
+
+def _plot(
+    plt: Any,
+    landings: Sequence[tuple[str, LandingResult]],
+    path: Path,
+    torque_limit: float | None,
+    title: str,
+) -> Path:
     limit = RobotParams().torque_limit if torque_limit is None else torque_limit
     figure, axes = plt.subplots(
         2, len(landings), figsize=(5.5 * len(landings), 6.5), sharex=True, sharey="row", squeeze=False
@@ -106,7 +118,6 @@ def plot_landing_comparison(
     if title:
         figure.suptitle(title, fontsize=11)
     figure.tight_layout()
-    path = Path(path)
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
