@@ -57,6 +57,9 @@ from fllwr_gym.terrain import Terrain
 __all__ = [
     "CONTROL_RATE_RANGE",
     "MIN_DURATION_AFTER_TOUCHDOWN",
+    "MAX_DURATION_AFTER_TOUCHDOWN",
+    "MAX_FALL_TIME",
+    "MAX_SIMULATED_STEPS",
     "MIN_IMU_RATE",
     "SERIES_NAMES",
     "START_GAP",
@@ -91,14 +94,28 @@ MIN_DURATION_AFTER_TOUCHDOWN = 0.1
 its lowest height 0.38 s after touchdown in the paper's vertical case (peak torque at 0.21 s) and 0.14 s
 after it at v_z = −6 m/s, the fastest admissible touchdown (measured); a shorter window judges a landing
 before its impact is over (``1e-9`` s reported ``success=True`` after 0.25 ms)."""
+MAX_DURATION_AFTER_TOUCHDOWN = 60.0
+"""Longest admissible ``duration_after_touchdown`` [s] (assumed: 20 times the paper's slowest settling,
+the parabolic case's pitch back to 0 in ~3 s, 000 Sec. 5; ``1e9`` s asked for 2.44 PiB of records)."""
+MAX_FALL_TIME = 60.0
+"""Longest admissible fall from a release to the first contact [s] (assumed: a minute, 44 times the
+paper's 1.36 s; the release from 2.25 m at g = 0.001 m/s² falls 54.4 s and is admitted, one from 20 m at
+g = 1e-5 m/s², ~1,960 s, is not: such a fall is a mistyped gravity or height, and at 4 kHz it alone
+would cost 7.8 million steps)."""
+MAX_SIMULATED_STEPS = 500_000
+"""Most physics steps (= recorded rows) one landing may take [-]: the longest admissible landing at the
+paper's 4 kHz, a :data:`MAX_FALL_TIME` fall plus :data:`MAX_DURATION_AFTER_TOUCHDOWN`, is 480,200 steps.
+The record is allocated up front (86 floats a row): 500,000 rows are 344 MB and ~15 s of CPU, the most
+one landing may take; faster control rates shorten the simulated time they admit."""
 
 
 @dataclass(frozen=True)
 class SimulationOptions:
     """How a landing is simulated (not what is landed). Rates and durations are real numbers within
     :data:`CONTROL_RATE_RANGE`, imu_rate from :data:`MIN_IMU_RATE` to control_rate, duration_after_touchdown
-    from :data:`MIN_DURATION_AFTER_TOUCHDOWN`; ``early_stop`` is a bool (``TypeError`` / ``ValueError``
-    naming the field otherwise)."""
+    from :data:`MIN_DURATION_AFTER_TOUCHDOWN` to :data:`MAX_DURATION_AFTER_TOUCHDOWN`, and
+    (duration_after_touchdown + FALL_MARGIN) × control_rate at most :data:`MAX_SIMULATED_STEPS`;
+    ``early_stop`` is a bool (``TypeError`` / ``ValueError`` naming the field otherwise)."""
 
     start: StartMode = "touchdown"
     duration_after_touchdown: float = 3.0  # s simulated after the first touchdown at most
@@ -139,6 +156,19 @@ class SimulationOptions:
             raise ValueError(
                 f"SimulationOptions.duration_after_touchdown must be >= {MIN_DURATION_AFTER_TOUCHDOWN} s "
                 f"(the compression time scale), got {self.duration_after_touchdown!r}"
+            )
+        if self.duration_after_touchdown > MAX_DURATION_AFTER_TOUCHDOWN:
+            raise ValueError(
+                f"SimulationOptions.duration_after_touchdown must be <= {MAX_DURATION_AFTER_TOUCHDOWN:g} s "
+                f"(MAX_DURATION_AFTER_TOUCHDOWN), got {self.duration_after_touchdown!r}"
+            )
+        steps = (self.duration_after_touchdown + FALL_MARGIN) * self.control_rate
+        if steps > MAX_SIMULATED_STEPS:
+            raise ValueError(
+                f"SimulationOptions.duration_after_touchdown = {self.duration_after_touchdown:g} s at "
+                f"control_rate = {self.control_rate:g} Hz takes {steps:,.0f} steps, more than "
+                f"MAX_SIMULATED_STEPS = {MAX_SIMULATED_STEPS:,} (the time and memory one landing may take); "
+                f"shorten the duration or lower the rate"
             )
         ratio = self.control_rate / self.imu_rate
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -286,6 +316,13 @@ def initial_state(
                 f"{-fall:.4f} m inside the ground; it must exceed {-gap_at_zero:.4f} m on this terrain"
             )
         time_to_contact = math.sqrt(2.0 * fall / g)
+        if time_to_contact > MAX_FALL_TIME:
+            raise ValueError(
+                f"DescentConditions.gravity = {g!r} m/s² and release_height = {conditions.release_height!r} m "
+                f"fall {time_to_contact:.1f} s to the first contact, longer than MAX_FALL_TIME = "
+                f"{MAX_FALL_TIME:g} s; raise gravity to >= {2.0 * fall / MAX_FALL_TIME**2:.3g} m/s² or lower "
+                f"release_height"
+            )
         data.qpos[:2] = -horizontal * time_to_contact
         data.qpos[2] = conditions.release_height
         vz = 0.0
@@ -331,6 +368,13 @@ def simulate_landing(
     state = make_state(config)
     fall = time_to_contact + FALL_MARGIN
     max_steps = math.ceil((fall + options.duration_after_touchdown) * options.control_rate)
+    if max_steps > MAX_SIMULATED_STEPS:
+        raise ValueError(
+            f"the landing would take {max_steps:,} steps ({time_to_contact:.2f} s fall to contact from "
+            f"DescentConditions.release_height / gravity + SimulationOptions.duration_after_touchdown = "
+            f"{options.duration_after_touchdown:g} s, at control_rate = {options.control_rate:g} Hz), more "
+            f"than MAX_SIMULATED_STEPS = {MAX_SIMULATED_STEPS:,} (the time and memory one landing may take)"
+        )
     loop_config = _loop_config(index, options, max_steps)
     loop_state = np.zeros(1, LOOP_STATE_DTYPE)
     loop_state[0]["first_contact"] = math.nan
