@@ -22,6 +22,7 @@ from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.model import FOOT_CONTACTS_SENSED
 
 __all__ = [
+    "DIVERGENCE_CHECKS",
     "LOOP_CONFIG_DTYPE",
     "LOOP_STATE_DTYPE",
     "RECORD_LAYOUT",
@@ -45,6 +46,20 @@ STOP_REASONS = (
 )
 """Why a loop stops, by the code :func:`loop_tick` returns (shifted left by one; bit 0 = first contact)."""
 _DONE, _DIVERGED, _NONFINITE, _BODY_HIT, _TIPPED, _UNREACHABLE = range(1, 7)
+
+DIVERGENCE_CHECKS = (
+    "",
+    "mujoco_reset",
+    "nonfinite_state",
+    "body_speed",
+    "foot_force",
+    "penetration",
+    "energy",
+)
+"""Which bound a ``diverged`` landing broke, by ``LOOP_STATE_DTYPE["divergence"]``: MuJoCo reset its
+state (a bad qpos/qvel/qacc), a non-finite state, the body speed, a foot force or the penetration bound
+of the loop config; ``energy`` is checked after the loop (:func:`fllwr_gym.simulate.simulate_landing`)."""
+_RESET, _NONFINITE_STATE, _SPEED, _FORCE, _PENETRATION = range(1, 6)
 
 # Column layout of a record row: (name, first column, shape) of each series; qpos fills the rest.
 _SHAPES = (
@@ -93,10 +108,17 @@ LOOP_CONFIG_DTYPE = np.dtype(
         ("tiptoe_sites", np.int64, (4,)),
         ("actuators", np.int64, (4, 3)),
         ("reset_warnings", np.int64, (3,)),  # MuJoCo's BADQPOS, BADQVEL, BADQACC: it reset the state
+        ("max_body_speed_squared", np.float64),  # divergence bounds (fllwr_gym.simulate): [m²/s²]
+        ("max_foot_force", np.float64),  # [N]
+        ("max_body_penetration", np.float64),  # [m] of the body origin below the ground plane
+        ("max_foot_penetration", np.float64),  # [m] of a tiptoe below the ground plane
+        ("ground_normal", np.float64, (3,)),  # the ground plane's unit normal (the plane holds the origin)
     ],
     align=True,
 )
-LOOP_STATE_DTYPE = np.dtype([("first_contact", np.float64), ("settled_ticks", np.int64)], align=True)
+LOOP_STATE_DTYPE = np.dtype(
+    [("first_contact", np.float64), ("settled_ticks", np.int64), ("divergence", np.int64)], align=True
+)
 
 
 @_jit
@@ -130,9 +152,24 @@ def loop_tick(
     if k > 0:
         for w in lc.reset_warnings:
             if warnings[w] > 0:
+                ls.divergence = _RESET
                 return _DIVERGED << 1
         if not (_all_finite(qpos) and _all_finite(qvel)):
+            ls.divergence = _NONFINITE_STATE
             return _DIVERGED << 1
+        if qvel[0] ** 2 + qvel[1] ** 2 + qvel[2] ** 2 > lc.max_body_speed_squared:
+            ls.divergence = _SPEED
+            return _DIVERGED << 1
+        n = lc.ground_normal
+        if n[0] * qpos[0] + n[1] * qpos[1] + n[2] * qpos[2] < -lc.max_body_penetration:
+            ls.divergence = _PENETRATION
+            return _DIVERGED << 1
+        for leg in range(4):
+            site = lc.tiptoe_sites[leg]
+            depth = n[0] * site_xpos[site, 0] + n[1] * site_xpos[site, 1] + n[2] * site_xpos[site, 2]
+            if depth < -lc.max_foot_penetration:
+                ls.divergence = _PENETRATION
+                return _DIVERGED << 1
         row = records[k - 1]
         row[_T] = time
         for i in range(3):
@@ -146,6 +183,9 @@ def loop_tick(
             for n in range(FOOT_CONTACTS_SENSED):
                 force += sensordata[lc.foot_contact_sensor + 3 * (FOOT_CONTACTS_SENSED * leg + n)]
             row[_FOOT_FORCE + leg] = force
+            if force > lc.max_foot_force:
+                ls.divergence = _FORCE
+                return _DIVERGED << 1
             touching = touching or force != 0.0
             row[_LEG_PHASE + leg] = s.leg_phase[leg]
             row[_STIFFNESS + leg] = s.stiffness[leg]

@@ -13,6 +13,7 @@ import copy
 import dataclasses
 import functools
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -20,6 +21,7 @@ import mujoco
 import numpy as np
 
 from fllwr_gym._loop import (
+    DIVERGENCE_CHECKS,
     LOOP_CONFIG_DTYPE,
     LOOP_STATE_DTYPE,
     RECORD_LAYOUT,
@@ -50,12 +52,18 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
-from fllwr_gym.provenance import validate
+from fllwr_gym.provenance import param_info, validate
 from fllwr_gym.sensors import SensorReadout
 from fllwr_gym.terrain import Terrain
 
 __all__ = [
     "CONTROL_RATE_RANGE",
+    "DIVERGENCE_ENERGY_TOLERANCE",
+    "DIVERGENCE_FORCE_FACTOR",
+    "MAX_BODY_SPEED",
+    "MAX_CONTACT_SPEED",
+    "MAX_BODY_PENETRATION",
+    "PENETRATION_FACTOR",
     "MIN_DURATION_AFTER_TOUCHDOWN",
     "MAX_DURATION_AFTER_TOUCHDOWN",
     "MAX_FALL_TIME",
@@ -375,7 +383,9 @@ def simulate_landing(
             f"{options.duration_after_touchdown:g} s, at control_rate = {options.control_rate:g} Hz), more "
             f"than MAX_SIMULATED_STEPS = {MAX_SIMULATED_STEPS:,} (the time and memory one landing may take)"
         )
-    loop_config = _loop_config(index, options, max_steps)
+    vertical = abs(float(data.qvel[2])) + conditions.gravity * time_to_contact
+    contact_speed = math.hypot(vertical, float(data.qvel[0]), float(data.qvel[1]))
+    loop_config = _loop_config(model, index, conditions, options, max_steps, contact_speed)
     loop_state = np.zeros(1, LOOP_STATE_DTYPE)
     loop_state[0]["first_contact"] = math.nan
     records = np.empty((max_steps, record_width(model.nq)))
@@ -384,12 +394,18 @@ def simulate_landing(
         if options.controller == "reference"
         else None
     )
-    k, stop, energy_at_touchdown = _run_loop(
-        model, data, max_steps, (config, state, loop_config, loop_state), records, reference
-    )
+    energy_start = _mechanical_energy(model, data)
+    with _captured_mujoco_warnings():
+        k, stop, energy_at_touchdown = _run_loop(
+            model, data, max_steps, (config, state, loop_config, loop_state), records, reference
+        )
     failure = STOP_REASONS[stop] if STOP_REASONS[stop] != "done" else ""
-    recorded = k - 1 if failure == "diverged" else min(k, max_steps)
+    divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
     energy_end = _mechanical_energy(model, data) if failure != "diverged" else math.nan
+    idu_work = 12.0 * robot.torque_limit * robot.speed_limit * data.time
+    if energy_end - energy_start > idu_work + DIVERGENCE_ENERGY_TOLERANCE * (abs(energy_start) + 1.0):
+        failure, divergence, energy_end = "diverged", "energy", math.nan
+    recorded = k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps)
     result = _result(records[: max(recorded, 0)], conditions, params)
     final = state[0]
     result.touchdown_detected = final["touchdown_time"].copy()
@@ -401,6 +417,8 @@ def simulate_landing(
         energy_dissipated=energy_at_touchdown - energy_end,
         full_support_time=float(final["full_support_time"]),
     )
+    result.metrics["divergence"] = divergence
+    result.metrics.update(_warning_metrics(data))
     return result
 
 
@@ -446,6 +464,50 @@ MIN_SETTLE_TIME = 0.5
 """No early stop sooner than this after the first contact [s] (assumed: past the compression's peak)."""
 
 
+def _max_contact_speed() -> float:
+    def bound(name: str, side: str) -> float:
+        return abs(getattr(param_info(DescentConditions, name), side))
+
+    drift = bound("horizontal_velocity", "high") ** 2 + bound("lateral_velocity", "high") ** 2
+    touchdown = bound("vertical_velocity", "low")
+    release = math.sqrt(2.0 * bound("gravity", "high") * bound("release_height", "high"))
+    return math.sqrt(max(touchdown, release) ** 2 + drift)
+
+
+MAX_CONTACT_SPEED = _max_contact_speed()
+"""Fastest admissible body speed at the first contact [m/s], from DescentConditions' ranges: the free
+fall of the highest release (20 m) at the highest gravity (30 m/s²), 34.6 m/s, with the largest drift
+(2 m/s each way): 34.8 m/s. (The touchdown mode's fastest is 6.6 m/s.)"""
+MAX_BODY_SPEED = 3.0 * MAX_CONTACT_SPEED
+"""Body speed past which a landing has diverged [m/s]: three times :data:`MAX_CONTACT_SPEED` (104 m/s).
+After the first contact gravity adds at most the fall of the body to the ground, ~1 m (4.4 m/s more at
+30 m/s²), and the IDUs, pushing off the 40 kg robot without payload at full torque, a few m/s; blown-up
+contacts reached 4,900-123,000 m/s within milliseconds (issue 13)."""
+MAX_BODY_PENETRATION = 0.0
+"""Depth of the body origin below the ground plane past which a landing has diverged [m]: the body's
+bottom lies 0.0575 m below its origin (000 Sec. 6) and the landing stops as ``body_hit_ground`` when it
+touches, so an origin below the plane has gone through the ground within one step (blown-up landings
+ended with the body down to −43.5 m, issue 13). Steps and rocks stand above the plane."""
+PENETRATION_FACTOR = 2.0
+"""A tiptoe (the foot sphere's centre) deeper below the ground plane than this many times the depth at which the ground's spring
+alone stops the whole lander on that one foot has diverged [-]: ``½ K_g p² = ½ m v² + m g p`` (v the
+body speed at the first contact, m the whole mass; the ground's damping and the other feet only make it
+shallower), ``p = m g / K_g + √((m g / K_g)² + m v² / K_g)``; 0.57 m in the paper's vertical case,
+whose feet sink 6 mm (measured). The factor covers IDU work pressing a foot in."""
+DIVERGENCE_FORCE_FACTOR = 2.0
+"""A foot's ground force past this many times the Kelvin-Voigt law ``K_g p + B_g v`` at the penetration
+and speed bounds (:data:`PENETRATION_FACTOR`, :data:`MAX_BODY_SPEED`) plus the lander's weight ``m g``
+has diverged [-]: the ground law cannot produce more while the state lies within those bounds (the
+factor covers a foot swung faster than the body). 430 kN in the paper's vertical case; blown-up contacts reached
+3e8-8e9 N (issue 13)."""
+DIVERGENCE_ENERGY_TOLERANCE = 0.01
+"""Mechanical energy (kinetic + potential + spring) gained beyond the start's plus the most the IDUs
+could have put in (12 IDUs × torque limit × speed limit × time: above the speed limit an IDU cannot
+motor, :mod:`fllwr_gym.actuation`) that marks a landing as diverged, as a fraction of the start's
+energy plus 1 J [-] (assumed: the ground and friction only take energy out, and MuJoCo's integrator
+loses energy; checked once, after the loop, from MuJoCo's energy of the final state)."""
+
+
 def controller_config(
     model: mujoco.MjModel,
     robot: RobotParams,
@@ -474,7 +536,21 @@ def controller_config(
     )
 
 
-def _loop_config(index: ModelIndex, options: SimulationOptions, max_steps: int) -> np.ndarray:
+def foot_penetration_bound(mass: float, gravity: float, stiffness: float, contact_speed: float) -> float:
+    """The deepest a tiptoe may go below the ground plane before the landing counts as diverged [m]
+    (:data:`PENETRATION_FACTOR`)."""
+    static = mass * gravity / stiffness
+    return PENETRATION_FACTOR * (static + math.sqrt(static**2 + mass * contact_speed**2 / stiffness))
+
+
+def _loop_config(
+    model: mujoco.MjModel,
+    index: ModelIndex,
+    conditions: DescentConditions,
+    options: SimulationOptions,
+    max_steps: int,
+    contact_speed: float,
+) -> np.ndarray:
     config = np.zeros(1, LOOP_CONFIG_DTYPE)
     c = config[0]
     c["last_step"] = max_steps
@@ -494,6 +570,14 @@ def _loop_config(index: ModelIndex, options: SimulationOptions, max_steps: int) 
         int(mujoco.mjtWarning.mjWARN_BADQVEL),
         int(mujoco.mjtWarning.mjWARN_BADQACC),
     ]
+    c["max_body_speed_squared"] = MAX_BODY_SPEED**2
+    mass, g, stiffness = float(model.body_subtreemass[0]), conditions.gravity, conditions.ground_stiffness
+    depth = foot_penetration_bound(mass, g, stiffness, contact_speed)
+    ground_law = stiffness * depth + conditions.ground_damping * MAX_BODY_SPEED
+    c["max_foot_force"] = DIVERGENCE_FORCE_FACTOR * (ground_law + mass * g)
+    c["max_body_penetration"] = MAX_BODY_PENETRATION
+    c["max_foot_penetration"] = depth
+    c["ground_normal"] = Terrain.from_conditions(conditions).normal
     return config
 
 
@@ -530,6 +614,53 @@ class _ReferenceController:
         delivered = idu_torque(command, sensors.joint_speed, self.robot.torque_limit, self.robot.speed_limit)
         data.ctrl[self.actuators] = delivered.ravel()
         return 0
+
+
+_WARNING_NAMES = tuple(
+    name.removeprefix("mjWARN_")
+    for name, value in sorted(mujoco.mjtWarning.__members__.items(), key=lambda item: int(item[1]))
+    if name != "mjNWARNING"
+)
+_capture = threading.local()
+_handler_lock = threading.Lock()
+_previous_handler: list = []
+
+
+def _dispatch_warning(message: str) -> None:
+    """MuJoCo's warning handler once a landing has run: inside a landing (on this thread) the warning is
+    dropped, since ``data.warning`` counts it and the metrics report it; elsewhere it goes where it went
+    before (the previous handler, or stdout as MuJoCo prints it)."""
+    if getattr(_capture, "depth", 0):
+        return
+    previous = _previous_handler[0]
+    if previous is not None:
+        previous(message)
+    else:
+        print(f"WARNING: {message}\n", flush=True)
+
+
+class _captured_mujoco_warnings:
+    """Keep MuJoCo's warnings (``mju_user_warning``, process-wide) off stdout while this thread runs a
+    landing; installs :func:`_dispatch_warning` once, chaining whatever handler was there before."""
+
+    def __enter__(self) -> None:
+        with _handler_lock:
+            if mujoco.get_mju_user_warning() is not _dispatch_warning:
+                _previous_handler[:] = [mujoco.get_mju_user_warning()]
+                mujoco.set_mju_user_warning(_dispatch_warning)
+        _capture.depth = getattr(_capture, "depth", 0) + 1
+
+    def __exit__(self, *exc: object) -> None:
+        _capture.depth -= 1
+
+
+def _warning_metrics(data: mujoco.MjData) -> dict[str, float | str]:
+    """MuJoCo's warnings of the landing (``data.warning``): how many were raised and which kinds."""
+    counts = data.warning.number
+    return {
+        "mujoco_warnings": float(counts.sum()),
+        "mujoco_warning_names": ",".join(name for name, n in zip(_WARNING_NAMES, counts, strict=True) if n),
+    }
 
 
 def _mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
