@@ -60,15 +60,15 @@ __all__ = [
     "CONTROL_RATE_RANGE",
     "DIVERGENCE_ENERGY_TOLERANCE",
     "DIVERGENCE_FORCE_FACTOR",
+    "MAX_BODY_PENETRATION",
     "MAX_BODY_SPEED",
     "MAX_CONTACT_SPEED",
-    "MAX_BODY_PENETRATION",
-    "PENETRATION_FACTOR",
-    "MIN_DURATION_AFTER_TOUCHDOWN",
     "MAX_DURATION_AFTER_TOUCHDOWN",
     "MAX_FALL_TIME",
     "MAX_SIMULATED_STEPS",
+    "MIN_DURATION_AFTER_TOUCHDOWN",
     "MIN_IMU_RATE",
+    "PENETRATION_FACTOR",
     "SERIES_NAMES",
     "START_GAP",
     "LandingResult",
@@ -325,11 +325,12 @@ def initial_state(
             )
         time_to_contact = math.sqrt(2.0 * fall / g)
         if time_to_contact > MAX_FALL_TIME:
+            least = 2.0 * fall / MAX_FALL_TIME**2
             raise ValueError(
-                f"DescentConditions.gravity = {g!r} m/s² and release_height = {conditions.release_height!r} m "
-                f"fall {time_to_contact:.1f} s to the first contact, longer than MAX_FALL_TIME = "
-                f"{MAX_FALL_TIME:g} s; raise gravity to >= {2.0 * fall / MAX_FALL_TIME**2:.3g} m/s² or lower "
-                f"release_height"
+                f"DescentConditions.gravity = {g!r} m/s² and release_height = "
+                f"{conditions.release_height!r} m fall {time_to_contact:.1f} s to the first contact, "
+                f"longer than MAX_FALL_TIME = {MAX_FALL_TIME:g} s; raise gravity to >= {least:.3g} m/s² "
+                f"or lower release_height"
             )
         data.qpos[:2] = -horizontal * time_to_contact
         data.qpos[2] = conditions.release_height
@@ -489,17 +490,18 @@ bottom lies 0.0575 m below its origin (000 Sec. 6) and the landing stops as ``bo
 touches, so an origin below the plane has gone through the ground within one step (blown-up landings
 ended with the body down to −43.5 m, issue 13). Steps and rocks stand above the plane."""
 PENETRATION_FACTOR = 2.0
-"""A tiptoe (the foot sphere's centre) deeper below the ground plane than this many times the depth at which the ground's spring
-alone stops the whole lander on that one foot has diverged [-]: ``½ K_g p² = ½ m v² + m g p`` (v the
-body speed at the first contact, m the whole mass; the ground's damping and the other feet only make it
-shallower), ``p = m g / K_g + √((m g / K_g)² + m v² / K_g)``; 0.57 m in the paper's vertical case,
-whose feet sink 6 mm (measured). The factor covers IDU work pressing a foot in."""
+"""A tiptoe (the foot sphere's centre) deeper below the ground plane than this many times the depth at
+which the ground's spring alone stops the whole lander on that one foot has diverged [-]:
+``½ K_g p² = ½ m v² + m g p`` (v the body speed at the first contact, m the whole mass; the ground's
+damping and the other feet only make it shallower), so ``p = m g / K_g + √((m g / K_g)² + m v² / K_g)``:
+0.57 m in the paper's vertical case, whose feet sink 6 mm (measured). The factor covers IDU work
+pressing a foot in."""
 DIVERGENCE_FORCE_FACTOR = 2.0
 """A foot's ground force past this many times the Kelvin-Voigt law ``K_g p + B_g v`` at the penetration
 and speed bounds (:data:`PENETRATION_FACTOR`, :data:`MAX_BODY_SPEED`) plus the lander's weight ``m g``
 has diverged [-]: the ground law cannot produce more while the state lies within those bounds (the
-factor covers a foot swung faster than the body). 430 kN in the paper's vertical case; blown-up contacts reached
-3e8-8e9 N (issue 13)."""
+factor covers a foot swung faster than the body). 430 kN in the paper's vertical case; blown-up
+contacts reached 3e8-8e9 N (issue 13)."""
 DIVERGENCE_ENERGY_TOLERANCE = 0.01
 """Mechanical energy (kinetic + potential + spring) gained beyond the start's plus the most the IDUs
 could have put in (12 IDUs × torque limit × speed limit × time: above the speed limit an IDU cannot
