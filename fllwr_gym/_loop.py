@@ -58,7 +58,8 @@ DIVERGENCE_CHECKS = (
 )
 """Which bound a ``diverged`` landing broke, by ``LOOP_STATE_DTYPE["divergence"]``: MuJoCo reset its
 state (a bad qpos/qvel/qacc), a non-finite state, the body speed, a foot force or the penetration bound
-of the loop config; ``energy`` is checked after the loop (:func:`fllwr_gym.simulate.simulate_landing`)."""
+of the loop config; ``energy`` is checked by :func:`fllwr_gym.simulate.simulate_landing`'s loop every
+``ENERGY_CHECK_TICKS`` ticks and on the final state."""
 _RESET, _NONFINITE_STATE, _SPEED, _FORCE, _PENETRATION = range(1, 6)
 
 # Column layout of a record row: (name, first column, shape) of each series; qpos fills the rest.

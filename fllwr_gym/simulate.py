@@ -60,6 +60,7 @@ __all__ = [
     "CONTROL_RATE_RANGE",
     "DIVERGENCE_ENERGY_TOLERANCE",
     "DIVERGENCE_FORCE_FACTOR",
+    "ENERGY_CHECK_TICKS",
     "MAX_BODY_PENETRATION",
     "MAX_BODY_SPEED",
     "MAX_CONTACT_SPEED",
@@ -386,15 +387,15 @@ def simulate_landing(
         else None
     )
     energy_start = _mechanical_energy(model, data)
+    energy_bound = _EnergyBound(energy_start, robot)
     with _captured_mujoco_warnings():
         k, stop, energy_at_touchdown = _run_loop(
-            model, data, max_steps, (config, state, loop_config, loop_state), records, reference
+            model, data, max_steps, (config, state, loop_config, loop_state), records, reference, energy_bound
         )
     failure = STOP_REASONS[stop] if STOP_REASONS[stop] != "done" else ""
     divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
     energy_end = _mechanical_energy(model, data) if failure != "diverged" else math.nan
-    idu_work = 12.0 * robot.torque_limit * robot.speed_limit * data.time
-    if energy_end - energy_start > idu_work + DIVERGENCE_ENERGY_TOLERANCE * (abs(energy_start) + 1.0):
+    if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
         failure, divergence, energy_end = "diverged", "energy", math.nan
     recorded = k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps)
     result = _result(records[: max(recorded, 0)], conditions, params)
@@ -413,10 +414,30 @@ def simulate_landing(
     return result
 
 
-def _run_loop(model, data, max_steps, records_in, records, reference):
+@dataclass(frozen=True)
+class _EnergyBound:
+    """The most mechanical energy a landing can hold: its start's, plus the most the IDUs could have put
+    in since (:data:`DIVERGENCE_ENERGY_TOLERANCE`)."""
+
+    start: float  # J
+    robot: RobotParams
+
+    def exceeded(self, energy: float, time: float) -> bool:
+        idu_work = 12.0 * self.robot.torque_limit * self.robot.speed_limit * time
+        slack = DIVERGENCE_ENERGY_TOLERANCE * (abs(self.start) + 1.0)
+        return energy - self.start > idu_work + slack
+
+
+ENERGY_CHECK_TICKS = 40
+"""Control ticks between two checks of the energy bound during a landing (10 ms at 4 kHz; assumed: the
+speed bound, checked every tick, catches a blow-up first; MuJoCo's energy costs about 2 µs to compute)."""
+
+
+def _run_loop(model, data, max_steps, records_in, records, reference, energy_bound):
     """Alternate ``loop_tick`` and ``mj_step`` until a stop; returns the last call's index, the stop reason
-    code and the mechanical energy at the first contact. The compiled path is kept to the bare minimum of
-    Python per tick (locals only), since it runs 4000 times per simulated second."""
+    code and the mechanical energy at the first contact. Every :data:`ENERGY_CHECK_TICKS` ticks the energy
+    bound is checked (a landing past it stops as diverged). The compiled path is kept to the bare minimum
+    of Python per tick (locals only), since it runs 4000 times per simulated second."""
     config, state, loop_config, loop_state = records_in
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
@@ -435,6 +456,9 @@ def _run_loop(model, data, max_steps, records_in, records, reference):
                 energy_at_touchdown = _mechanical_energy(model, data)
             if code >> 1:
                 return k, code >> 1, energy_at_touchdown
+        if k % ENERGY_CHECK_TICKS == 0 and energy_bound.exceeded(_mechanical_energy(model, data), data.time):
+            loop_state[0]["divergence"] = DIVERGENCE_CHECKS.index("energy")
+            return k, STOP_REASONS.index("diverged"), energy_at_touchdown
         step(model, data)
     raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
 
@@ -497,7 +521,8 @@ DIVERGENCE_ENERGY_TOLERANCE = 0.01
 could have put in (12 IDUs × torque limit × speed limit × time: above the speed limit an IDU cannot
 motor, :mod:`fllwr_gym.actuation`) that marks a landing as diverged, as a fraction of the start's
 energy plus 1 J [-] (assumed: the ground and friction only take energy out, and MuJoCo's integrator
-loses energy; checked once, after the loop, from MuJoCo's energy of the final state)."""
+loses energy; checked every :data:`ENERGY_CHECK_TICKS` ticks and on the final state, from MuJoCo's
+energy)."""
 
 
 def controller_config(

@@ -70,7 +70,8 @@ def test_a_blown_up_ground_contact_is_diverged_at_once_and_nothing_is_printed(
     # 3e8 N were recorded, and MuJoCo printed its instability warning to stdout.
     result = simulate_landing(DescentConditions(ground_damping=1e6), start=start, **SHORT)
     m = result.metrics
-    assert m["failure_reason"] == "diverged" and m["divergence"] == "body_speed"
+    # whichever bound breaks first: the foot's energy (checked every 10 ms) or the body's speed (every tick)
+    assert m["failure_reason"] == "diverged" and m["divergence"] in ("body_speed", "energy")
     assert np.linalg.norm(result.body_vel, axis=1).max() <= MAX_BODY_SPEED
     assert np.isfinite(result.foot_force).all()
     assert capfd.readouterr().out == ""
@@ -79,9 +80,10 @@ def test_a_blown_up_ground_contact_is_diverged_at_once_and_nothing_is_printed(
 def test_mujoco_warnings_are_counted_in_the_metrics_not_printed(
     monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
 ) -> None:
-    # Without the speed and force bounds the same landing runs until MuJoCo resets its state (BADQACC).
+    # Without the speed, force and energy bounds the same landing runs until MuJoCo resets its state.
     monkeypatch.setattr(simulate_module, "MAX_BODY_SPEED", math.inf)
     monkeypatch.setattr(simulate_module, "DIVERGENCE_FORCE_FACTOR", math.inf)
+    monkeypatch.setattr(simulate_module, "DIVERGENCE_ENERGY_TOLERANCE", math.inf)
     result = simulate_landing(DescentConditions(ground_damping=1e6), **SHORT)
     m = result.metrics
     assert m["failure_reason"] == "diverged" and m["divergence"] == "mujoco_reset"
@@ -126,3 +128,13 @@ def test_an_energy_gain_past_the_idu_work_is_diverged(monkeypatch: pytest.Monkey
     result = simulate_landing(**SHORT)
     assert result.metrics["failure_reason"] == "diverged" and result.metrics["divergence"] == "energy"
     assert math.isfinite(result.metrics["energy_dissipated"])
+
+
+def test_an_energy_gain_mid_landing_stops_it_within_one_check(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The energy jumps 1e9 J after 21 ms: the check at tick 120 (30 ms) is the first to see it.
+    monkeypatch.setattr(
+        simulate_module, "_mechanical_energy", lambda model, data: 1e9 if data.time > 0.021 else 0.0
+    )
+    result = simulate_landing(**SHORT)
+    assert result.metrics["failure_reason"] == "diverged" and result.metrics["divergence"] == "energy"
+    assert len(result.t) == 3 * simulate_module.ENERGY_CHECK_TICKS
