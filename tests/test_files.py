@@ -174,3 +174,22 @@ def test_a_bare_dict_of_every_field_loads(tmp_path):
     path.write_text(json.dumps({**params_to_dict(BASELINE_PARAMS), "k0": None}))
     with pytest.raises(ParamFileError, match="k0 must be a real number"):
         load_params(path)
+
+
+def test_a_damaged_impedance_set_file_names_its_path_and_key(tmp_path):
+    from fllwr_gym.io import ParamFileError
+    from fllwr_gym.tuning.systems import load_env_sets
+
+    path = tmp_path / "sets.json"
+    for text, key in (
+        ("", "empty"),
+        ('{"system": "impedance-leg", "params"', "not valid JSON"),
+        ('{"params": {}}', "no 'system' key"),
+        ('{"system": "impedance-legs", "params": {}}', "'system'"),
+        ('{"system": "impedance-leg", "options": {}, "params": {}, "action": []}', "'conditions' is missing"),
+        ('{"system": "impedance-leg", "sets": []}', "'sets'"),
+    ):
+        path.write_text(text)
+        with pytest.raises(ParamFileError, match=key) as error:
+            load_env_sets(path)
+        assert str(path) in str(error.value)

@@ -547,17 +547,44 @@ def save_env_sets(
 
 
 def load_env_sets(path: str | Path) -> EnvSetFile:
-    """Read a file :func:`save_env_sets` wrote (``ValueError`` if it is not an env system's file)."""
-    document = json.loads(Path(path).read_text())
+    """Read a file :func:`save_env_sets` wrote; ``ParamFileError`` (a ``ValueError``) naming the path and
+    the offending key where it is empty, damaged, not an env system's file or holds a bad value."""
+    from fllwr_gym.io import ParamFileError, read_json
+
+    document = read_json(path, ParamFileError)
     if not isinstance(document, dict) or document.get("system", "fllwr") == "fllwr":
-        raise ValueError(f"{path}: not a parameter-set file of an env system (no 'system' key)")
-    system = get_system(document["system"])
+        raise ParamFileError(f"{path}: not a parameter-set file of an env system (no 'system' key)")
+    try:
+        system = get_system(document["system"])
+    except (KeyError, ValueError) as error:
+        raise ParamFileError(f"{path}: 'system': {error}") from None
     entries = document["sets"] if "sets" in document else [document]
+    if not isinstance(entries, list) or not entries:
+        raise ParamFileError(f"{path}: 'sets' must be a non-empty list of sets, got {entries!r}")
+
+    def value(key: str, read: Callable[[Any], Any], source: Any) -> Any:
+        where = key.split(".")[-1]
+        if not isinstance(source, dict) or where not in source:
+            raise ParamFileError(f"{path}: '{key}' is missing")
+        try:
+            return read(source[where])
+        except (TypeError, ValueError, KeyError, AttributeError) as error:
+            raise ParamFileError(f"{path}: '{key}': {error}") from None
+
+    prefix = (lambda i: f"sets[{i}].") if "sets" in document else (lambda i: "")
     return EnvSetFile(
         system=system.name,
-        conditions=system.conditions_from_dict(document["conditions"]),
-        options=system.options_from_dict(document["options"]),
-        params=[system.params_from_dict(e["params"]) for e in entries],
-        actions=[list(e["action"]) for e in entries],
-        metrics=[e.get("metrics") for e in entries],
+        conditions=value("conditions", system.conditions_from_dict, document),
+        options=value("options", system.options_from_dict, document),
+        params=[value(f"{prefix(i)}params", system.params_from_dict, e) for i, e in enumerate(entries)],
+        actions=[value(f"{prefix(i)}action", _finite_list, e) for i, e in enumerate(entries)],
+        metrics=[e.get("metrics") if isinstance(e, dict) else None for e in entries],
     )
+
+
+def _finite_list(values: Any) -> list[float]:
+    if not isinstance(values, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in values
+    ):
+        raise ValueError(f"must be a list of finite numbers, got {values!r}")
+    return [float(v) for v in values]
