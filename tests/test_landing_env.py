@@ -9,6 +9,7 @@ import json
 import math
 import os
 import pickle
+import re
 import subprocess
 import sys
 import warnings
@@ -356,3 +357,16 @@ def test_make_vec_same_step_autoreset_lands_on_every_step() -> None:
         np.testing.assert_allclose(terms, reward, rtol=0.0, atol=1e-12)
         if k + 1 < len(steps):  # the observation returned is the condition of the next landing
             assert not np.array_equal(obs, info["final_obs"])
+
+
+def test_readme_env_snippet_prints_what_the_readme_shows():
+    """The README's ``FLLWRLanding-v0`` snippet runs (seeded) and prints exactly the block shown under it."""
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "README.md").read_text()
+    section = text[text.index("## The environment `FLLWRLanding-v0`") :]
+    match = re.search(r"```python\n(.*?)```\n\nprints[^\n]*\n\n```\n(.*?)```", section, re.DOTALL)
+    assert match, "the env snippet and its printed output are missing from the README section"
+    run = subprocess.run(
+        [sys.executable, "-c", match.group(1)], capture_output=True, text=True, check=True, cwd=root
+    )
+    assert run.stdout == match.group(2)
