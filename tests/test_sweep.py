@@ -339,7 +339,7 @@ def test_atlas_warm_starts_from_neighbours_and_tops_up(tmp_path):
     assert atlas_mod.atlas_lookup(document, conditions) == ComplianceParams(**safe[0]["params"])
 
 
-def test_atlas_and_robustness_commands_write_their_files(tmp_path):
+def test_atlas_and_robustness_commands_write_their_files(tmp_path, capsys):
     out, journal = tmp_path / "atlas", str(tmp_path / "j.log")
     atlas_cli.main(
         ["--vz", "-1.5", "-2.0", "--vx", "0", "--payload", "140", "--n-trials", "2", "--duration", str(SHORT),
@@ -347,6 +347,11 @@ def test_atlas_and_robustness_commands_write_their_files(tmp_path):
     )  # fmt: skip
     atlas = json.loads((out / "atlas.json").read_text())
     assert [c["vertical_velocity"] for c in atlas["cells"]] == [-1.5, -2.0]
+    err = capsys.readouterr().err  # progress per cell by default, plain lines when not on a terminal
+    assert "\r" not in err
+    for cell in atlas["cells"]:
+        assert f"{cell['study']}: 2 trials; {sweep_mod.COMPILE_NOTE}" in err, err
+        assert f"{cell['study']}: 2/2 trials, " in err, err
     for name in ("atlas_parameters.png", "atlas_ranges.png"):
         assert (out / name).stat().st_size > 10_000
     ranges = json.loads((out / "atlas_ranges.json").read_text())

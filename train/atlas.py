@@ -105,7 +105,9 @@ class Args:
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
     out: Path = field(Path("runs/atlas"), "output folder")  # noqa: RUF009 (an immutable Path)
-    progress: bool = field(False, "progress bar per cell")
+    progress: bool = field(
+        True, "progress per cell: a bar on a terminal, else a plain line every tenth of its trials"
+    )
 
 
 def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]:
