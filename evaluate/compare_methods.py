@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from fllwr_gym.io import conditions_to_dict, params_from_dict, params_to_dict
-from fllwr_gym.objectives import landing_reward, total_reward
+from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
 from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.policy import load_condition_set, load_policy
@@ -137,6 +137,8 @@ def _land(job: tuple[DescentConditions, ComplianceParams, SimulationOptions]) ->
         "torque_margin": float(metrics["torque_margin"]),
         "height_margin": float(metrics["height_margin"]),
         "peak_torque": float(metrics["peak_torque"]),
+        "peak_command_torque": float(metrics["peak_command_torque"]),
+        "command_torque_margin": -landing_constraints(metrics)["torque"],
         "min_body_height": float(metrics["min_body_height"]),
         "reward": float(reward),
     }
@@ -204,7 +206,7 @@ COLUMNS = (
     "n",
     "success_rate",
     "torque_margin_mean",
-    "torque_margin_worst",
+    "command_torque_margin_worst",
     "height_margin_mean",
     "height_margin_worst",
     "torque_margin_mean_success",
@@ -217,8 +219,12 @@ COLUMNS = (
 def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Success rate, mean and worst margins, mean reward and failure reasons (counts) of ``rows``;
     means over every landing, failed ones included (a failed landing stops early, at the failure, so
-    its height margin may be large), and the mean margins of the successful landings alone."""
+    its height margin may be large), and the mean margins of the successful landings alone. The worst
+    torque margin is that of the *commanded* peak torque, 1 − τ_cmd / 200 N·m (negative: saturated): the
+    delivered torque is clipped at the limit, so its worst margin would read 0 % wherever one landing
+    saturates."""
     torque = np.array([r["torque_margin"] for r in rows])
+    command = np.array([r["command_torque_margin"] for r in rows])
     height = np.array([r["height_margin"] for r in rows])
     ok = np.array([bool(r["success"]) for r in rows])
     reasons = Counter(r["failure_reason"] for r in rows if not r["success"])
@@ -227,7 +233,7 @@ def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "n": len(rows),
         "success_rate": float(np.mean([r["success"] for r in rows])),
         "torque_margin_mean": float(torque.mean()),
-        "torque_margin_worst": float(torque.min()),
+        "command_torque_margin_worst": float(command.min()),
         "height_margin_mean": float(height.mean()),
         "height_margin_worst": float(height.min()),
         "torque_margin_mean_success": float(torque[ok].mean()) if ok.any() else math.nan,
@@ -239,14 +245,14 @@ def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 def markdown_table(summary: Sequence[Mapping[str, Any]]) -> str:
     head = (
-        "| method | landings | success | torque m. mean | torque m. worst | height m. mean "
+        "| method | landings | success | torque m. mean | commanded torque m. worst | height m. mean "
         "| height m. worst | successes: torque m. / height m. mean | reward mean | failures |"
     )
     lines = [head, "| " + " | ".join(["---"] * 10) + " |"]
     for s in summary:
         lines.append(
             f"| {s['method']} | {s['n']} | {100 * s['success_rate']:.1f} % "
-            f"| {100 * s['torque_margin_mean']:.1f} % | {100 * s['torque_margin_worst']:.1f} % "
+            f"| {100 * s['torque_margin_mean']:.1f} % | {100 * s['command_torque_margin_worst']:.1f} % "
             f"| {100 * s['height_margin_mean']:.1f} % | {100 * s['height_margin_worst']:.1f} % "
             f"| {100 * s['torque_margin_mean_success']:.1f} % / "
             f"{100 * s['height_margin_mean_success']:.1f} % "

@@ -275,3 +275,21 @@ def test_a_damaged_config_is_a_policy_load_error_naming_it(trained, tmp_path):
         with pytest.raises(PolicyLoadError) as caught:
             load_policy(folder / "model.zip")
         assert str(folder / "config.json") in str(caught.value), (name, str(caught.value))
+
+
+def test_worst_torque_column_is_the_commanded_margin_so_saturation_shows():
+    """A saturated landing delivers exactly the 200 N·m limit (margin 0 %); the table's worst torque column
+    is the commanded peak's margin, 1 − τ_cmd / 200 N·m, negative by how far it asked for more."""
+    options = compare_methods.SimulationOptions(duration_after_touchdown=0.5)
+    safe = compare_methods._land((PAPER_CASES["vertical"], BASELINE_PARAMS, options))
+    slope = dataclasses.replace(PAPER_CASES["vertical"], slope=0.1)
+    saturated = compare_methods._land((slope, BASELINE_PARAMS, options))
+    assert saturated["failure_reason"] == "torque_saturated" and saturated["torque_margin"] == 0.0
+    assert saturated["command_torque_margin"] == pytest.approx(1 - saturated["peak_command_torque"] / 200.0)
+    assert saturated["command_torque_margin"] < 0.0
+    assert safe["command_torque_margin"] == pytest.approx(safe["torque_margin"])
+    summary = compare_methods.summarise("baseline", [safe, saturated])
+    assert summary["command_torque_margin_worst"] == saturated["command_torque_margin"]
+    table = compare_methods.markdown_table([summary])
+    assert "| commanded torque m. worst |" in table
+    assert f"| {100 * saturated['command_torque_margin']:.1f} % |" in table
