@@ -5,7 +5,7 @@ B_g = 2000 N·s/m) through :func:`fllwr_gym.simulate_landing` for 3.5 s after to
 paper's numbers next to ours with the relative difference, and writes into ``--out``:
 
 * ``summary.json``: both cases' metrics, the paper's numbers and the options used;
-* ``fig13_vertical.png``: (a) side/thigh/rocker IDU torques of each leg, (b) roll and pitch,
+* ``fig13_vertical.png``: (a1)-(a4) side/thigh/rocker IDU torques of legs 1-4, (b) roll and pitch,
   (c) body height and vertical velocity, in the layout of 000 Fig. 13;
 * ``fig14_parabolic.png``: torques of (a) legs 1 & 4 and (b) legs 2 & 3, (c) roll and pitch, (d) body
   position x/z and velocity, in the layout of 000 Fig. 14;
@@ -286,18 +286,24 @@ def _torque_panel(
     ours: dict[str, object],
     limit: float,
 ) -> None:
-    # The first leg of a pair is drawn wider: in the parabolic case legs 1/4 and 2/3 mirror each other about
-    # the x-z plane and their curves coincide.
-    for width, leg in zip((2.2, 1.0), legs, strict=False):
+    # In the parabolic case legs 1/4 and 2/3 mirror each other about the x-z plane and their thigh and
+    # rocker curves coincide: the second leg of a pair is drawn thinner with hollow markers, and the
+    # legend names each joint whose curve lies on the first leg's.
+    markers = {"side": "o", "thigh": "s", "rocker": "^"}
+    for i, leg in enumerate(legs):
         for j, joint in enumerate(JOINTS):
-            ax.plot(
-                t,
-                result.joint_torque[:, leg, j],
-                JOINT_STYLE[joint],
-                color=LEG_COLOURS[leg],
-                lw=width,
-                label=f"leg {leg + 1} {joint}",
-            )
+            label = f"leg {leg + 1} {joint}"
+            style: dict[str, object] = {"lw": 2.2}
+            if i > 0:
+                style = {"lw": 0.8, "marker": markers[joint], "ms": 4, "mfc": "none",
+                         "markevery": max(1, len(t) // 25)}  # fmt: skip
+                first = result.joint_torque[:, legs[0], j]
+                if np.allclose(
+                    result.joint_torque[:, leg, j], first, rtol=1e-3, atol=1e-3 * np.abs(first).max()
+                ):
+                    label += f" (coincides with leg {legs[0] + 1})"
+            ax.plot(t, result.joint_torque[:, leg, j], JOINT_STYLE[joint], color=LEG_COLOURS[leg],
+                    label=label, **style)  # fmt: skip
     for bound in (limit, -limit):
         ax.axhline(bound, color="grey", lw=0.8, ls="-.")
     ax.text(t[0], limit, " IDU limit", va="bottom", fontsize=7, color="grey")
@@ -375,7 +381,7 @@ def figure13(result: LandingResult, ours: dict[str, object], offset: float, path
     torque_axes = [fig.add_subplot(grid[i // 2, i % 2]) for i in range(4)]
     for leg, ax in enumerate(torque_axes):
         _torque_panel(ax, t, result, (leg,), paper, ours, limit)
-        ax.set_title(f"(a) leg {leg + 1}: side, thigh and rocker IDU torques", fontsize=10)
+        ax.set_title(f"(a{leg + 1}) leg {leg + 1}: side, thigh and rocker IDU torques", fontsize=10)
     ax_att = fig.add_subplot(grid[2, 0])
     _attitude_panel(ax_att, t, result, paper)
     ax_att.set_title("(b) roll and pitch", fontsize=10)
