@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import matplotlib.pyplot as plt
 import numpy as np
 import optuna
 import pytest
@@ -98,6 +99,14 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
         reproduce(out / "pareto.json", i, entry["metrics"])
     for name in ("history_torque_margin", "history_height_margin", "pareto_front"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+    ax = sweep_mod.pareto_axes(study)  # margins in %, the base and the chosen best set marked
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("torque margin [%]", "height margin [%]")
+    labels = ax.get_legend_handles_labels()[1]
+    best_number = sweep_mod.best_trial(study).number
+    assert "base set (trial 0)" in labels and f"chosen best set (trial {best_number})" in labels
+    base_line = next(line for line in ax.get_lines() if line.get_label() == "base set (trial 0)")
+    assert base_line.get_xdata()[0] == pytest.approx(100 * trials[0].user_attrs["torque_margin"])
+    plt.close(ax.get_figure())
 
     with (out / "trials.csv").open(newline="") as f:  # every trial, beside the JSON, without pandas
         rows = list(csv.DictReader(f))
