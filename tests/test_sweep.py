@@ -600,3 +600,26 @@ def test_landing_traces_are_what_the_failure_was_decided_on():
     flat = simulate_landing(PAPER_CASES["vertical"], BASELINE_PARAMS, duration_after_touchdown=SHORT)
     safe = landing_traces(flat)
     assert safe.reason == "" and safe.failure_time is None and safe.peak_torque.max() < 200.0
+
+
+def test_atlas_parameter_plot_has_units_and_labels_no_safe_set(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    saved: list[Figure] = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: saved.append(self))
+    cell = {"horizontal_velocity": 0.0, "payload": 140.0}
+    atlas = {
+        "tuned": ["k0", "transition1_duration"],
+        "cells": [
+            {**cell, "vertical_velocity": -1.5, "params": {"k0": 1000.0, "transition1_duration": 0.01}},
+            {**cell, "vertical_velocity": -2.7, "params": None},
+        ],
+    }
+    atlas_mod.plot_parameters(atlas, tmp_path / "atlas_parameters.png")
+    (figure,) = saved
+    k0, duration = figure.axes[:2]
+    assert (k0.get_ylabel(), duration.get_ylabel()) == ("k0 [N·m/rad]", "transition1_duration [s]")
+    assert k0.get_xlabel() == "descent speed |v_z| [m/s]"
+    (marker,) = [line for line in k0.get_lines() if line.get_label() == "no safe set found"]
+    assert list(marker.get_xdata()) == [2.7] and marker.get_color() == "red"
+    assert "no safe set found" in [t.get_text() for t in figure.legends[0].get_texts()]

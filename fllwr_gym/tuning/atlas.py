@@ -40,6 +40,7 @@ from optuna.trial import TrialState
 
 from fllwr_gym.io import conditions_to_dict
 from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.provenance import param_info
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.storage import describe_storage
 from fllwr_gym.tuning.sweep import (
@@ -429,11 +430,22 @@ def _axis_keys(atlas: Mapping[str, Any]) -> list[str]:
     return list(atlas["axes"]) if "axes" in atlas else ["vertical_velocity", "horizontal_velocity", "payload"]
 
 
+def _legend_entries(axes: Sequence[Any]) -> tuple[list[Any], list[str]]:
+    """The legend handles and labels of all ``axes``, each label once (the first panel's lines, then a
+    "no safe set found" marker wherever a panel has one)."""
+    entries: dict[str, Any] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    return list(entries.values()), list(entries)
+
+
 def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
     """001 Fig. 2 analogue: each tuned parameter of the best set against descent speed, one line per
     value of the other axes ((v_x, payload) for the FLLWR, (g, K) for the impedance systems, which
-    also get Fig. 2a's ratios k_fy / k_fx and b_fy / b_fx); cells with no safe set are marked × on the
-    horizontal axis."""
+    also get Fig. 2a's ratios k_fy / k_fx and b_fy / b_fx), each axis with its unit; a condition with no
+    safe set is a red × at its descent speed near the bottom of the panel ("no safe set found"), one
+    row of them per line."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -441,9 +453,17 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
 
     system = get_system(atlas.get("system", "fllwr"))
     names = list(atlas["tuned"])
-    space = system.space(tuple(names), system.default_base())
+    base = system.default_base()
+    space = system.space(tuple(names), base)
+
+    def unit(name: str) -> str:
+        try:
+            return param_info(type(base), name).unit or "-"
+        except KeyError:
+            return "-"
+
     panels: list[tuple[str, Any, tuple[float, float, bool]]] = [
-        (name, (lambda p, name=name: p[name]), space.bounds(name)) for name in names
+        (f"{name} [{unit(name)}]", (lambda p, name=name: p[name]), space.bounds(name)) for name in names
     ]
     if system.name != "fllwr":
         for top, bottom in _RATIOS:
@@ -451,7 +471,7 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
             lo_b, hi_b, _ = space.bounds(bottom)
             panels.append(
                 (
-                    f"{top} / {bottom}",
+                    f"{top} / {bottom} [-]",
                     (lambda p, t=top, b=bottom: p[t] / p[b]),
                     (lo_t / hi_b, hi_t / lo_b, True),
                 )
@@ -464,13 +484,13 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
     groups = sorted({tuple(c[k] for k in others) for c in atlas["cells"]})
     for n, (name, value, (low, high, log)) in enumerate(panels):
         ax = axes.flat[n]
-        for group in groups:
+        for g, group in enumerate(groups):
             cells = sorted(
                 (c for c in atlas["cells"] if tuple(c[k] for k in others) == group),
                 key=lambda c: -c[first],
             )
             safe = [c for c in cells if c["params"] is not None]
-            (line,) = ax.plot(
+            ax.plot(
                 [-c[first] for c in safe],
                 [value(c["params"]) for c in safe],
                 "o-",
@@ -478,26 +498,27 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
             )
             unsafe = [-c[first] for c in cells if c["params"] is None]
             if unsafe:
-                ax.plot(unsafe, [low] * len(unsafe), "x", color=line.get_color(), markersize=9, clip_on=False)
+                ax.plot(unsafe, [0.06 + 0.08 * g] * len(unsafe), "x", color="red", markersize=10, mew=2,
+                        mec="red", transform=ax.get_xaxis_transform(), label="no safe set found")  # fmt: skip
         ax.set_ylim(low, high)
         if log:
             ax.set_yscale("log")
         ax.set_title(name, fontsize=10)
+        ax.set_ylabel(name)
         ax.set_xlabel(x_label.get(first, first))
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     if len(panels) % cols:  # a free panel at the bottom right takes the legend
-        handles, labels = axes.flat[0].get_legend_handles_labels()
-        figure.legend(handles, labels, loc="lower right", fontsize=9)
+        figure.legend(*_legend_entries(axes.flat[: len(panels)]), loc="lower right", fontsize=9)
     else:
-        axes.flat[0].legend(fontsize=8)
-    title = "best safe set per descent condition (× : no safe set found)"
+        axes.flat[0].legend(*_legend_entries(axes.flat[: len(panels)]), fontsize=8)
+    title = "best safe set per descent condition (red ×: no safe set found)"
     if system.name != "fllwr":
         criteria = atlas["options"]["criteria"]
         title = (
             f"{system.env_id}: best set per release velocity with τ1, τ2 < {criteria['torque_limit']:g} N·m "
-            f"and bounce < {criteria['bounce_limit']:g} m (× : none found; cf. 001 Fig. 2)"
+            f"and bounce < {criteria['bounce_limit']:g} m (red ×: none found; cf. 001 Fig. 2)"
         )
     figure.suptitle(title)
     figure.tight_layout()
