@@ -17,8 +17,9 @@ Methods, each landing every held-out condition once (same conditions, same simul
   Only for the first --optimum-max conditions (0: all); rows say on how many conditions.
 
 Writes OUT/summary.csv, OUT/summary.json (the table and the settings), OUT/landings.csv (one row per
-landing) and OUT/margins_vs_vz.png (torque and height margins against |v_z|, per method, failures
-crossed); prints the table (markdown).
+landing) and OUT/margins_vs_vz.png (torque and height margins in % against |v_z|, per method;
+failed landings crossed in the torque panel and left out of the height panel, since they stop early);
+prints the table (markdown).
 """
 
 from __future__ import annotations
@@ -268,7 +269,8 @@ def plot_margins(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharex=True)
+    n_failed = sum(not r["success"] for r in rows)
     for ax, key, label in (
         (axes[0], "torque_margin", "torque margin"),
         (axes[1], "height_margin", "height margin"),
@@ -276,16 +278,24 @@ def plot_margins(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
         for k, method in enumerate(methods):
             mine = [r for r in rows if r["method"] == method]
             vz = np.array([abs(r["vertical_velocity"]) for r in mine]) + 0.012 * (k - len(methods) / 2)
-            ok = np.array([r["success"] for r in mine])
-            y = np.array([r[key] for r in mine])
+            ok = np.array([bool(r["success"]) for r in mine])
+            y = 100.0 * np.array([float(r[key]) for r in mine])
             colour = f"C{k}"
             ax.scatter(vz[ok], y[ok], s=18, color=colour, label=method)
-            ax.scatter(vz[~ok], y[~ok], s=30, color=colour, marker="x")
+            if key == "torque_margin" and (~ok).any():  # a failed landing's height margin is not real
+                ax.scatter(
+                    vz[~ok], y[~ok], s=40, color=colour, marker="x", label=f"{method}: failed (stopped early)"
+                )
         ax.set_xlabel("descent speed |v_z| at touchdown [m/s]")
-        ax.set_ylabel(f"{label} [-]")
+        ax.set_ylabel(f"{label} [%]")
         ax.grid(alpha=0.3)
-    axes[0].legend(title="method (x: failed)", fontsize=8)
-    fig.suptitle("held-out landings: margins against descent speed")
+    axes[0].set_title("torque margin (×: failed landing, stopped early)", fontsize=10)
+    axes[1].set_title(
+        f"height margin of safe landings ({n_failed} failed landings left out: they stop early)", fontsize=10
+    )
+    axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=8)
+    fig.suptitle("held-out landings: margins against descent speed |v_z|")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -293,3 +293,23 @@ def test_worst_torque_column_is_the_commanded_margin_so_saturation_shows():
     table = compare_methods.markdown_table([summary])
     assert "| commanded torque m. worst |" in table
     assert f"| {100 * saturated['command_torque_margin']:.1f} % |" in table
+
+
+def test_margins_plot_draws_failures_as_failures(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    saved: list[Figure] = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: saved.append(self))
+    rows = [
+        dict(method="baseline", vertical_velocity=vz, success=ok, torque_margin=tm, height_margin=hm)
+        for vz, ok, tm, hm in ((-1.5, True, 0.2, 0.5), (-2.5, False, 0.0, 0.9))
+    ]
+    compare_methods.plot_margins(rows, tmp_path / "margins_vs_vz.png")
+    (figure,) = saved
+    torque, height = figure.axes
+    assert (torque.get_ylabel(), height.get_ylabel()) == ("torque margin [%]", "height margin [%]")
+    assert torque.get_xlabel() == height.get_xlabel() == "descent speed |v_z| at touchdown [m/s]"
+    assert "baseline: failed (stopped early)" in torque.get_legend_handles_labels()[1]
+    (points,) = height.collections  # the failed landing's height margin is left out
+    assert points.get_offsets().tolist() == [[1.5 - 0.012 / 2, 50.0]]
+    assert "1 failed landings left out" in height.get_title()
