@@ -425,26 +425,9 @@ def test_best_set_improves_on_the_base_where_the_front_allows():
     """Of a Pareto set, the pick keeps every margin the base had; only without such a member does it
     fall back to the largest weakest margin."""
     study = open_study("best", SPEC, optuna.storages.InMemoryStorage())
-    space = SPEC.space()
-    base_values = space.values(BASELINE_PARAMS)
-    distributions = {
-        name: optuna.distributions.FloatDistribution(*space.bounds(name)[:2], log=space.bounds(name)[2])
-        for name in base_values
-    }
 
     def add(study: optuna.Study, torque: float, height: float, source: str | None = None) -> None:
-        attrs = {"torque_margin": torque, "height_margin": height, "reward": 0.0}
-        if source:
-            attrs["source"] = source
-        study.add_trial(
-            optuna.trial.create_trial(
-                values=[torque, height],
-                params=base_values,
-                distributions=distributions,
-                user_attrs=attrs,
-                system_attrs={"constraints": [-1.0] * len(CONSTRAINT_NAMES)},
-            )
-        )
+        _margin_trial(study, torque, height, True, source)
 
     add(study, 0.20, 0.55, source="base")
     add(study, 0.30, 0.30)  # largest weakest margin, but gives up height margin
