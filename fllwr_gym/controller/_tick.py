@@ -325,11 +325,8 @@ def _start_full_support(c, s, t: float) -> None:
 
 
 @_jit
-def _detect_touchdown(c, s, t: float) -> None:
-    tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
-        s.dq_ref - s.joint_speed
-    )
-    s.virtual_force[:] = C.tiptoe_force(s.joint_angle, tau_virtual, c.geometry)  # Eq. 20
+def _tiptoe_jumps(c, s) -> None:
+    """The norm of each tiptoe velocity's change since the last joint sample, into ``s.tiptoe_jump``."""
     C.tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
     for leg in range(4):
         s.tiptoe_jump[leg] = (
@@ -342,9 +339,21 @@ def _detect_touchdown(c, s, t: float) -> None:
             else 0.0
         )
         s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
+
+
+@_jit
+def _detect_touchdown(c, s, t: float) -> None:
+    impact_detector = c.detector == _IMPACT
+    if impact_detector:
+        _tiptoe_jumps(c, s)
+    else:
+        tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
+            s.dq_ref - s.joint_speed
+        )
+        s.virtual_force[:] = C.tiptoe_force(s.joint_angle, tau_virtual, c.geometry)  # Eq. 20
     grounded = 0
     for leg in range(4):
-        if c.detector == _IMPACT:
+        if impact_detector:
             others = 0.0
             for other in range(4):
                 if other != leg:

@@ -145,13 +145,9 @@ class LandingController:
 
     # --- the parts --------------------------------------------------------------------------------------
 
-    def _detect_touchdown(self, t: float, s: Sensors) -> None:
+    def _impacts(self, s: Sensors) -> np.ndarray:
+        """The impact detector: legs whose tiptoe velocity relative to the body jumped within one sample."""
         p = self.params
-        tau_virtual = p.virtual_stiffness * (self.q_ref - s.joint_angle) + p.virtual_damping * (
-            self.dq_ref - s.joint_speed
-        )
-        self.virtual_force = C.tiptoe_force(s.joint_angle, tau_virtual, self.geometry)  # Eq. 20
-        # An impact: the tiptoe's velocity relative to the body jumps within one joint sample.
         velocity = C.tiptoe_velocity(s.joint_angle, s.joint_speed, self.geometry)
         jump = (
             np.zeros(4)
@@ -159,8 +155,8 @@ class LandingController:
             else np.sqrt(np.sum((velocity - self.tiptoe_velocity) ** 2, axis=1))
         )
         self.tiptoe_velocity = velocity
-        others = np.array([max(np.delete(jump, leg)) for leg in range(4)])
-        struck = np.array(
+        others = [max(np.delete(jump, leg)) for leg in range(4)]
+        return np.array(
             [
                 C.impact(
                     jump[leg],
@@ -173,10 +169,19 @@ class LandingController:
                 for leg in range(4)
             ]
         )
-        if self.detector == "impact":
-            touching = struck
-        else:
-            touching = touched_down(self.virtual_force[:, 1], p.touchdown_threshold)
+
+    def _virtual_force_touchdowns(self, s: Sensors) -> np.ndarray:
+        """The paper's detector: legs whose virtual tiptoe force (Eq. 19-20) passes the threshold."""
+        p = self.params
+        tau_virtual = p.virtual_stiffness * (self.q_ref - s.joint_angle) + p.virtual_damping * (
+            self.dq_ref - s.joint_speed
+        )
+        self.virtual_force = C.tiptoe_force(s.joint_angle, tau_virtual, self.geometry)  # Eq. 20
+        return touched_down(self.virtual_force[:, 1], p.touchdown_threshold)
+
+    def _detect_touchdown(self, t: float, s: Sensors) -> None:
+        p = self.params
+        touching = self._impacts(s) if self.detector == "impact" else self._virtual_force_touchdowns(s)
         new = touching & (self.leg_phase == LegPhase.AERIAL)
         for leg in np.flatnonzero(new):
             self.leg_phase[leg] = LegPhase.GROUNDED
