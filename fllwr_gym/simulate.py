@@ -32,7 +32,7 @@ from fllwr_gym._loop import (
 from fllwr_gym.actuation import idu_torque
 from fllwr_gym.controller._tick import make_config, make_state
 from fllwr_gym.controller.landing import LandingController, NominalBody
-from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS
+from fllwr_gym.controller.phases import detector_index
 from fllwr_gym.kinematics import paper_to_mujoco_angles
 from fllwr_gym.metrics import landing_metrics
 from fllwr_gym.model import (
@@ -138,11 +138,7 @@ class SimulationOptions:
     def __post_init__(self) -> None:
         if self.start not in ("touchdown", "release"):
             raise ValueError(f"start must be 'touchdown' or 'release', got {self.start!r}")
-        if self.touchdown_detector not in TOUCHDOWN_DETECTORS:
-            raise ValueError(
-                f"touchdown_detector must be one of {list(TOUCHDOWN_DETECTORS)}, "
-                f"got {self.touchdown_detector!r}"
-            )
+        detector_index(self.touchdown_detector)
         if self.controller not in ("compiled", "reference"):
             raise ValueError(f"controller must be 'compiled' or 'reference', got {self.controller!r}")
         validate(self)

@@ -23,7 +23,7 @@ from fllwr_gym import kinematics as K
 from fllwr_gym.controller import _compiled as C
 from fllwr_gym.controller.force_distribution import SOLVERS
 from fllwr_gym.controller.landing import VELOCITY_BLEND_TIME, NominalBody
-from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS, BodyPhase, LegPhase
+from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS, BodyPhase, LegPhase, detector_index
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
 
 __all__ = [
@@ -152,11 +152,7 @@ def make_config(
     config["dt"] = control_period
     config["imu_period"] = imu_period
     config["solver"] = SOLVER_IDS[solver]
-    if detector not in TOUCHDOWN_DETECTORS:
-        raise ValueError(
-            f"unknown touchdown detector {detector!r}; choose one of {list(TOUCHDOWN_DETECTORS)}"
-        )
-    config["detector"] = TOUCHDOWN_DETECTORS.index(detector)
+    config["detector"] = detector_index(detector)
     config["geometry"] = C.geometry_array(leg)
     config["hip_pos"] = robot.hip_positions
     config["hip_rot"] = robot.hip_rotations

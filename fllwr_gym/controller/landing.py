@@ -40,9 +40,9 @@ from fllwr_gym.controller import _compiled as C
 from fllwr_gym.controller.compliance import CoefficientSwitch
 from fllwr_gym.controller.force_distribution import SOLVERS, distribute
 from fllwr_gym.controller.phases import (
-    TOUCHDOWN_DETECTORS,
     BodyPhase,
     LegPhase,
+    detector_index,
     next_body_phase,
     touched_down,
 )
@@ -101,10 +101,7 @@ class LandingController:
     ) -> None:
         if solver not in SOLVERS:
             raise ValueError(f"unknown force distribution solver {solver!r}; choose one of {sorted(SOLVERS)}")
-        if detector not in TOUCHDOWN_DETECTORS:
-            raise ValueError(
-                f"unknown touchdown detector {detector!r}; choose one of {list(TOUCHDOWN_DETECTORS)}"
-            )
+        detector_index(detector)
         self.detector = detector
         self.robot, self.params, self.body, self.dt, self.solver = robot, params, body, control_period, solver
         self.leg = robot.leg

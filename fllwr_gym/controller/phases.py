@@ -37,12 +37,21 @@ __all__ = [
     "TOUCHDOWN_DETECTORS",
     "BodyPhase",
     "LegPhase",
+    "detector_index",
     "next_body_phase",
     "touched_down",
 ]
 
 TOUCHDOWN_DETECTORS = ("impact", "virtual_force")
 """The touchdown detectors a landing may use (see the module docstring)."""
+
+
+def detector_index(name: object) -> int:
+    """The index of touchdown detector ``name`` in :data:`TOUCHDOWN_DETECTORS` (``ValueError`` naming it
+    otherwise)."""
+    if name not in TOUCHDOWN_DETECTORS:
+        raise ValueError(f"touchdown_detector must be one of {list(TOUCHDOWN_DETECTORS)}, got {name!r}")
+    return TOUCHDOWN_DETECTORS.index(name)
 
 
 class LegPhase(IntEnum):
