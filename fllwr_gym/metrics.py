@@ -42,7 +42,7 @@ def _compression_metrics(result: LandingResult) -> dict[str, float]:
         return {"plan_overshoot": NEVER, "compression_overshoot": NEVER, "compression_tracking_error": NEVER}
     start = int(np.argmax(planned))
     # Row r holds the plan of tick r, which saw the state of one step earlier: the body of row r - 1.
-    body = result.body_pos[max(start - 1, 0) : -1, 2] if start > 0 else result.body_pos[:-1, 2]
+    body = result.body_pos[max(start - 1, 0) : -1, 2]
     plan = result.height_reference[start : start + body.size]
     relative = body - body[0]
     d = result.params.compression
