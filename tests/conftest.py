@@ -48,3 +48,24 @@ def stance_data(model, height=None):
     data.qpos[2] = (0.750 + robot.foot_radius) if height is None else height
     mujoco.mj_forward(model, data)
     return data, table1_joint_angles(robot)
+
+
+def job_help_code(commands: list[list[str]], *, argv0: str | None = None, first_line: bool = False) -> str:
+    """Python source that runs ``fllwr_gym.cli.main([*command, "--help"])`` for each command in one
+    process, checks each exits 0, and leaves ``out = {"command words": help text}`` (its first line only
+    with ``first_line``); the caller appends what else to record and the ``print(json.dumps(out))``."""
+    text = "buffer.getvalue().splitlines()[0]" if first_line else "buffer.getvalue()"
+    return (
+        "import contextlib, io, json, sys\n"
+        "from fllwr_gym.cli import main\n"
+        + (f"sys.argv[0] = {argv0!r}\n" if argv0 is not None else "")
+        + "out = {}\n"
+        f"for command in {commands!r}:\n"
+        "    buffer = io.StringIO()\n"
+        "    with contextlib.redirect_stdout(buffer):\n"
+        "        try:\n"
+        "            main([*command, '--help'])\n"
+        "        except SystemExit as stop:\n"
+        "            assert stop.code == 0, (command, stop.code)\n"
+        f"    out[' '.join(command)] = {text}\n"
+    )

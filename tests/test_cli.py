@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from conftest import job_help_code
 
 from fllwr_gym import cli
 from fllwr_gym.parameter_space import tunable_fields
@@ -52,21 +53,7 @@ def test_unknown_job_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
 def test_every_job_help_from_the_repository() -> None:
     """``python -m fllwr_gym JOB --help`` and ``python -m MODULE --help`` for every job, in one child each."""
     commands = [[name] for name in cli.JOBS] + [["evaluate", name] for name in cli.EVALUATE_JOBS]
-    code = (
-        "import contextlib, io, json, sys\n"
-        "from fllwr_gym.cli import main\n"
-        "sys.argv[0] = 'fllwr'\n"
-        "out = {}\n"
-        f"for command in {commands!r}:\n"
-        "    buffer = io.StringIO()\n"
-        "    with contextlib.redirect_stdout(buffer):\n"
-        "        try:\n"
-        "            main([*command, '--help'])\n"
-        "        except SystemExit as stop:\n"
-        "            assert stop.code == 0, (command, stop.code)\n"
-        "    out[' '.join(command)] = buffer.getvalue()\n"
-        "print(json.dumps(out))\n"
-    )
+    code = job_help_code(commands, argv0="fllwr") + "print(json.dumps(out))\n"
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     helps = json.loads(done.stdout.strip().splitlines()[-1])

@@ -9,6 +9,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import job_help_code
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -92,18 +93,7 @@ def test_installed_fllwr_command_runs_every_job(installed, tmp_path):
     commands = [[name] for name in JOBS] + [["evaluate", name] for name in EVALUATE_JOBS]
     # Every job's --help in one child (imports each job's module from the installed wheel), then the
     # module each came from; the console script itself is the installed bin/fllwr.
-    code = (
-        "import contextlib, io, json, sys\n"
-        "from fllwr_gym.cli import main\n"
-        "out = {}\n"
-        f"for command in {commands!r}:\n"
-        "    buffer = io.StringIO()\n"
-        "    with contextlib.redirect_stdout(buffer):\n"
-        "        try:\n"
-        "            main([*command, '--help'])\n"
-        "        except SystemExit as stop:\n"
-        "            assert stop.code == 0, (command, stop.code)\n"
-        "    out[' '.join(command)] = buffer.getvalue().splitlines()[0]\n"
+    code = job_help_code(commands, first_line=True) + (
         "out['modules'] = sorted(m.__file__ for n, m in sys.modules.items() if n.split('.')[0] in\n"
         "    ('train', 'evaluate', 'tools') or n.startswith(('fllwr_gym.train', 'fllwr_gym.evaluate')))\n"
         "print(json.dumps(out))\n"
