@@ -145,13 +145,14 @@ class Terrain:
         xy = np.asarray(xy, dtype=float)
         shape = xy.shape[:-1]
         flat = xy.reshape(-1, 2)
-        heights = self.plane_height(flat)
+        plane = self.plane_height(flat)
+        heights = plane
         normals = np.broadcast_to(self.normal, (flat.shape[0], 3)).copy()
         rotation = self.rotation
         for top, centre in zip(self.step_tops, self._step_centres(), strict=True):
             if top <= 0.0:
                 continue
-            z = self.plane_height(flat) + top
+            z = plane + top
             points = np.column_stack([flat, z]) - centre
             local = points @ rotation
             inside = (np.abs(local[:, 0]) <= STEP_HALF_SIZE[0]) & (np.abs(local[:, 1]) <= STEP_HALF_SIZE[1])
