@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 from fllwr_gym.fllwr_system import FllwrSystem
 from fllwr_gym.impedance_leg.params import TripodParams
-from fllwr_gym.impedance_leg.spaces import ImpedanceSpace
+from fllwr_gym.impedance_leg.spaces import ImpedanceSpace, impedance_space
 from fllwr_gym.impedance_leg.system import EnvOptions, ImpedanceSystem
 from fllwr_gym.landing_system import Landing, LandingSystem
 
@@ -39,6 +39,7 @@ __all__ = [
     "LandingSystem",
     "SystemName",
     "get_system",
+    "impedance_space",
 ]
 
 _SYSTEMS: dict[str, LandingSystem[Any, Any, Any]] = {

@@ -170,10 +170,10 @@ def test_grid_search_torque_is_set_by_the_apparent_mass() -> None:
 
 def test_docstring_tables_are_generated_from_the_spaces() -> None:
     from fllwr_gym.envs.impedance_leg import action_table, observation_table
-    from fllwr_gym.impedance_leg.spaces import PARAM_NAMES, ImpedanceSpace, condition_space
+    from fllwr_gym.impedance_leg.spaces import PARAM_NAMES, condition_space, impedance_space
 
     doc = ImpedanceLegLandingEnv.__doc__ or ""
-    assert action_table(ImpedanceSpace(PARAM_NAMES)) in doc
+    assert action_table(impedance_space(PARAM_NAMES)) in doc
     assert observation_table(condition_space()) in doc
     low, high = ImpedanceBounds().damping
     assert f"| 2 | `b_fx`, horizontal damping | {low:g} | {high:g} | N·s/m | log |" in doc

@@ -27,7 +27,7 @@ from fllwr_gym.impedance_leg import (
 from fllwr_gym.impedance_leg.simulate import METRIC_KEYS
 from fllwr_gym.io import load_param_file
 from fllwr_gym.params import BASELINE_PARAMS
-from fllwr_gym.systems import EnvOptions, ImpedanceSpace, get_system
+from fllwr_gym.systems import EnvOptions, get_system, impedance_space
 from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import (
@@ -179,7 +179,7 @@ def test_bad_impedance_specs_are_refused(tmp_path):
         SweepSpec(system="lander")
     with pytest.raises(ValueError, match="tuned"):
         SweepSpec(system="impedance-leg", tuned=("k0",))
-    space = ImpedanceSpace(PARAM_NAMES, CASE_A)
+    space = impedance_space(PARAM_NAMES, CASE_A)
     with pytest.raises(ValueError, match="k_fy"):
         space.from_values({"k_fy": 2.0e4})  # above the env's 1e4 N/m
     with pytest.raises(ValueError, match="b_fx"):

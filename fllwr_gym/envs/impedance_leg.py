@@ -18,14 +18,15 @@ from fllwr_gym.impedance_leg.params import (
 from fllwr_gym.impedance_leg.spaces import (
     OBSERVATION_NAMES,
     PARAM_NAMES,
-    ImpedanceSpace,
     action_to_params,
     condition_space,
     conditions_to_observation,
+    impedance_space,
     params_to_action,
 )
 from fllwr_gym.impedance_leg.system import EnvOptions, ImpedanceSystem
 from fllwr_gym.landing_system import ConditionSpace
+from fllwr_gym.parameter_space import ParameterSpace
 from fllwr_gym.provenance import param_info
 
 __all__ = [
@@ -40,7 +41,7 @@ __all__ = [
 ]
 
 
-def action_table(space: ImpedanceSpace, indent: str = "    ") -> str:
+def action_table(space: ParameterSpace[ImpedanceParams], indent: str = "    ") -> str:
     """The docstring's action table: each component's parameter, range and unit (``ImpedanceParams``
     and the ``ImpedanceBounds`` declarations), log-scaled."""
     rows = [
@@ -174,11 +175,12 @@ class ImpedanceLegLandingEnv(ConditionToParamsEnv[ImpedanceConditions, Impedance
             env_options.sim,
             env_options.criteria,
         )
-        self.action_bounds, self.condition_bounds = space.bounds_, condition_bounds or ConditionBounds()
+        self.action_bounds = ImpedanceBounds() if action_bounds is None else action_bounds
+        self.condition_bounds = ConditionBounds() if condition_bounds is None else condition_bounds
         self.soft_weight, self.bounce_weight = soft_weight, bounce_weight
         self.torque_weight, self.failure_penalty = torque_weight, failure_penalty
 
 
 ImpedanceLegLandingEnv.__doc__ = _DOC.replace(
-    "{action_table}", action_table(ImpedanceSpace(PARAM_NAMES))
+    "{action_table}", action_table(impedance_space(PARAM_NAMES))
 ).replace("{observation_table}", observation_table(condition_space()))

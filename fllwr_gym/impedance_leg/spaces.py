@@ -1,13 +1,12 @@
-"""The impedance lander's two spaces: its parameters on a log-scaled box (:class:`ImpedanceSpace`,
-ranges from the ``ImpedanceBounds`` declarations) and its conditions drawn and observed within
-``ConditionBounds`` (:func:`condition_space`: velocity linear, the others log-scaled)."""
+"""The impedance lander's two spaces: its parameters on a log-scaled box (:func:`impedance_space`, the
+one :class:`~fllwr_gym.parameter_space.ParameterSpace` with ranges from the ``ImpedanceBounds``
+declarations) and its conditions drawn and observed within ``ConditionBounds`` (:func:`condition_space`:
+velocity linear, the others log-scaled)."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -21,16 +20,21 @@ from fllwr_gym.impedance_leg.params import (
     ImpedanceParams,
 )
 from fllwr_gym.landing_system import ConditionRange, ConditionSpace
+from fllwr_gym.parameter_space import ParameterSpace
 
 __all__ = [
+    "ACTION_TOLERANCE",
+    "BOUND_OF_PARAM",
     "GROUND_FIELDS",
     "OBSERVATION_NAMES",
     "PARAM_NAMES",
     "ImpedanceSpace",
+    "action_ranges",
     "action_to_params",
     "condition_space",
     "condition_values",
     "conditions_to_observation",
+    "impedance_space",
     "params_to_action",
     "replace_conditions",
     "unnest_ground",
@@ -40,98 +44,63 @@ PARAM_NAMES = ("m_fx", "m_fy", "b_fx", "b_fy", "k_fx", "k_fy")
 """Order of the action's components."""
 OBSERVATION_NAMES = ("velocity", "gravity", "ground_stiffness", "ground_damping")
 """Order of the observation's components."""
-_BOUND_OF_PARAM = {"m": "mass", "b": "damping", "k": "stiffness"}
+BOUND_OF_PARAM = {
+    "m_fx": "mass",
+    "m_fy": "mass",
+    "b_fx": "damping",
+    "b_fy": "damping",
+    "k_fx": "stiffness",
+    "k_fy": "stiffness",
+}
+"""The ``ImpedanceBounds`` field that holds each parameter's action range."""
 _LOG_CONDITIONS = (False, True, True, True)
-_ACTION_TOLERANCE = 1.0e-6
+ACTION_TOLERANCE = 1.0e-6
 """Actions may leave [−1, 1] by this much (float32 rounding) and are then clipped; beyond, ValueError."""
 
 
-@dataclass(frozen=True)
-class ImpedanceSpace:
-    """The tuned impedance parameters, log-scaled within ``bounds`` (``ImpedanceBounds``), the rest at
-    ``base``: ``a ∈ [−1, 1] ↦ low · (high / low)^((a + 1) / 2)``."""
+def action_ranges(names: Sequence[str], bounds: ImpedanceBounds) -> dict[str, tuple[float, float]]:
+    """``{name: (low, high)}`` of each tuned name of :data:`PARAM_NAMES`, from ``bounds``' declaration of
+    its kind (``mass``, ``damping``, ``stiffness``); other names are left to the space to refuse."""
+    return {n: tuple(map(float, getattr(bounds, BOUND_OF_PARAM[n]))) for n in names if n in BOUND_OF_PARAM}
 
-    names: tuple[str, ...]
-    base: ImpedanceParams = CASE_A
-    bounds_: ImpedanceBounds = field(default_factory=ImpedanceBounds)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "names", tuple(self.names))
-        unknown = [n for n in self.names if n not in PARAM_NAMES]
-        if unknown or not self.names or len(set(self.names)) != len(self.names):
-            raise ValueError(
-                f"tuned impedance parameters must be distinct names of {PARAM_NAMES}, got {self.names}"
-            )
-        if not isinstance(self.base, ImpedanceParams):
-            raise ValueError(f"base must be an ImpedanceParams, got {type(self.base).__name__}")
-        if not isinstance(self.bounds_, ImpedanceBounds):
-            raise ValueError(f"action_bounds must be an ImpedanceBounds, got {self.bounds_!r}")
-        self.to_action(self.base)  # raises if the base leaves the action range
+def impedance_space(
+    names: Sequence[str] = PARAM_NAMES, base: ImpedanceParams = CASE_A, bounds: ImpedanceBounds | None = None
+) -> ParameterSpace[ImpedanceParams]:
+    """The impedance lander's :class:`~fllwr_gym.parameter_space.ParameterSpace`: ``names`` of
+    :data:`PARAM_NAMES`, each log-scaled within its ``bounds`` range (:func:`action_ranges`), the rest at
+    ``base``: ``a ∈ [−1, 1] ↦ low · (high / low)^((a + 1) / 2)`` (``centre="range"``), an action leaving
+    [−1, 1] by float32 rounding (:data:`ACTION_TOLERANCE`) clipped."""
+    bounds = ImpedanceBounds() if bounds is None else bounds
+    if not isinstance(bounds, ImpedanceBounds):
+        raise ValueError(f"action_bounds must be an ImpedanceBounds, got {bounds!r}")
+    if not isinstance(base, ImpedanceParams):
+        raise ValueError(f"base must be an ImpedanceParams, got {type(base).__name__}")
+    tuned = () if isinstance(names, str) else tuple(names)
+    return ParameterSpace(
+        names if isinstance(names, str) else tuned,
+        base,
+        ranges=action_ranges(tuned, bounds),
+        floors={},
+        log=True,
+        centre="range",
+        tolerance=ACTION_TOLERANCE,
+    )
 
-    def __len__(self) -> int:
-        return len(self.names)
 
-    def bounds(self, name: str) -> tuple[float, float, bool]:
-        low, high = getattr(self.bounds_, _BOUND_OF_PARAM[name[0]])
-        return float(low), float(high), True
-
-    def to_params(self, action: Any) -> ImpedanceParams:
-        """The parameters of an action in [−1, 1]ⁿ (order :attr:`names`; ``ValueError`` otherwise)."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (len(self.names),):
-            raise ValueError(f"action must have shape ({len(self.names)},), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        if np.any(np.abs(a) > 1.0 + _ACTION_TOLERANCE):
-            raise ValueError(f"action must lie in [-1, 1], got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
-        values = {}
-        for name, x in zip(self.names, a, strict=True):
-            low, high, _ = self.bounds(name)
-            values[name] = float(low * (high / low) ** (0.5 * (x + 1.0)))
-        return dataclasses.replace(self.base, **values)
-
-    def to_action(self, params: ImpedanceParams) -> NDArray[np.float32]:
-        """The action of ``params``, the inverse of :meth:`to_params`; ``ValueError`` outside the bounds."""
-        if not isinstance(params, ImpedanceParams):
-            raise ValueError(f"params must be an ImpedanceParams, got {params!r}")
-        action = np.empty(len(self.names), dtype=np.float32)
-        for i, name in enumerate(self.names):
-            low, high, _ = self.bounds(name)
-            value = getattr(params, name)
-            if not low <= value <= high:
-                raise ValueError(
-                    f"ImpedanceParams.{name} = {value!r} lies outside the action range [{low}, {high}]"
-                )
-            action[i] = 2.0 * math.log(value / low) / math.log(high / low) - 1.0
-        return action
-
-    def from_values(self, values: Mapping[str, float]) -> ImpedanceParams:
-        replaced: dict[str, float] = {}
-        for name, value in values.items():
-            if name not in self.names:
-                raise ValueError(f"{name!r} is not a tuned parameter ({self.names})")
-            v = float(value)
-            low, high, _ = self.bounds(name)
-            if not (math.isfinite(v) and low <= v <= high):
-                raise ValueError(f"{name} = {v!r} lies outside the tuned range [{low}, {high}]")
-            replaced[name] = v
-        return dataclasses.replace(self.base, **replaced)
-
-    def values(self, params: ImpedanceParams) -> dict[str, float]:
-        if not isinstance(params, ImpedanceParams):
-            raise ValueError(f"params must be an ImpedanceParams, got {type(params).__name__}")
-        return {name: float(getattr(params, name)) for name in self.names}
+ImpedanceSpace = impedance_space
+"""The former name of :func:`impedance_space` (once a class of its own; it now returns the one
+:class:`~fllwr_gym.parameter_space.ParameterSpace`)."""
 
 
 def action_to_params(action: Any, bounds: ImpedanceBounds | None = None) -> ImpedanceParams:
     """The impedance parameters of an action in [−1, 1]⁶ (order :data:`PARAM_NAMES`, log-scaled)."""
-    return ImpedanceSpace(PARAM_NAMES, CASE_A, bounds or ImpedanceBounds()).to_params(action)
+    return impedance_space(PARAM_NAMES, CASE_A, bounds).to_params(action)
 
 
 def params_to_action(params: ImpedanceParams, bounds: ImpedanceBounds | None = None) -> NDArray[np.float32]:
     """The action of ``params``, the inverse of :func:`action_to_params`; ``ValueError`` outside bounds."""
-    return ImpedanceSpace(PARAM_NAMES, CASE_A, bounds or ImpedanceBounds()).to_action(params)
+    return impedance_space(PARAM_NAMES, CASE_A, bounds).to_action(params)
 
 
 def condition_values(conditions: ImpedanceConditions) -> dict[str, float]:

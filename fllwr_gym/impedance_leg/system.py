@@ -8,7 +8,8 @@ are ``reward_soft + reward_bounce + reward_torque + reward_failure``, the constr
 ``torque_margin = −constraint_torque / torque_limit`` and ``bounce_margin = −constraint_bounce /
 bounce_limit`` (≥ 0 ⇔ within the limit; a failed landing's constraints are ≥ 1, so its margins are < 0).
 
-The parameters are the six of :class:`ImpedanceParams` on a log-scaled box (:class:`ImpedanceSpace`,
+The parameters are the six of :class:`ImpedanceParams` on a log-scaled box (the one
+:class:`~fllwr_gym.parameter_space.ParameterSpace`, :func:`~fllwr_gym.impedance_leg.spaces.impedance_space`:
 ranges ``ImpedanceBounds``); the conditions (release velocity, gravity, ground stiffness and damping)
 are drawn and observed within ``ConditionBounds`` (velocity linear, the others log-scaled). The action
 is float32, so the set a sweep lands is the suggested one rounded through the action (a relative change
@@ -38,13 +39,14 @@ from fllwr_gym.impedance_leg.params import (
 from fllwr_gym.impedance_leg.simulate import METRIC_KEYS, ImpedanceLandingResult, simulate_impedance_landing
 from fllwr_gym.impedance_leg.spaces import (
     PARAM_NAMES,
-    ImpedanceSpace,
     condition_space,
     condition_values,
+    impedance_space,
     replace_conditions,
     unnest_ground,
 )
 from fllwr_gym.landing_system import ConditionSpace, Landing
+from fllwr_gym.parameter_space import ParameterSpace
 
 __all__ = ["REWARD_TERMS", "EnvOptions", "ImpedanceSystem"]
 
@@ -163,8 +165,8 @@ class ImpedanceSystem:
 
     def space(
         self, tuned: Sequence[str], base: ImpedanceParams, bounds: ImpedanceBounds | None = None
-    ) -> ImpedanceSpace:
-        return ImpedanceSpace(tuple(tuned), base, bounds or ImpedanceBounds())
+    ) -> ParameterSpace[ImpedanceParams]:
+        return impedance_space(tuple(tuned), base, bounds)
 
     def condition_space(self, ranges: ConditionBounds | None = None) -> ConditionSpace[ImpedanceConditions]:
         return condition_space(ranges)
@@ -227,7 +229,7 @@ class ImpedanceSystem:
         """A sweep's landing with ``options``: the set rounded through the float32 action, landed, with
         the margins added to the metrics and the action recorded."""
         system = self.with_options(options)
-        space = ImpedanceSpace(PARAM_NAMES)
+        space = impedance_space(PARAM_NAMES)
         criteria = options.criteria
 
         def land(conditions: ImpedanceConditions, params: ImpedanceParams) -> Landing[ImpedanceParams]:
