@@ -1,4 +1,6 @@
-"""ParameterSpace: bounds from ComplianceParams' ranges, the centred action map both ways, validation."""
+"""ParameterSpace, the one parameter box of both systems: bounds from the ``param`` declarations (the
+FLLWR's ``ComplianceParams`` ranges, the impedance lander's ``ImpedanceBounds``), both action maps both
+ways, the per-field options, validation."""
 
 from __future__ import annotations
 
@@ -9,10 +11,22 @@ import pickle
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from fllwr_gym.impedance_leg.params import CASE_A, CASE_B, ImpedanceBounds, ImpedanceParams
+from fllwr_gym.impedance_leg.spaces import (
+    ACTION_TOLERANCE,
+    BOUND_OF_PARAM,
+    PARAM_NAMES,
+    ImpedanceSpace,
+    impedance_space,
+)
+from fllwr_gym.landing_system import BoxParameterSpace
 from fllwr_gym.parameter_space import DEFAULT_TUNED, LOG_DECADE, LogFloors, ParameterSpace
 from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.provenance import param_info
+from fllwr_gym.systems import get_system
 
 
 def test_bounds_come_from_the_field_ranges() -> None:
@@ -151,3 +165,169 @@ def test_bad_actions_and_values_raise() -> None:
         space.bounds("x")
     with pytest.raises(ValueError, match="ComplianceParams"):
         space.values({"k0": 1.0})  # type: ignore[arg-type]
+
+
+# --- both systems: one class ------------------------------------------------------------------------
+
+
+def _declared_default(cls: type, name: str) -> object:
+    """The default of field ``name`` as its ``param(...)`` declaration gives it."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
+
+
+def test_both_systems_build_the_one_class() -> None:
+    fllwr, leg, tripod = (get_system(n) for n in ("fllwr", "impedance-leg", "impedance-tripod"))
+    spaces = [
+        fllwr.space(DEFAULT_TUNED, BASELINE_PARAMS),
+        leg.space(PARAM_NAMES, CASE_A),
+        tripod.space(("k_fy", "b_fy"), CASE_B),
+        ImpedanceSpace(PARAM_NAMES),  # the former class's name: the same space
+    ]
+    for space in spaces:
+        assert type(space) is ParameterSpace
+        assert isinstance(space, BoxParameterSpace)
+    assert spaces[3] == impedance_space() == spaces[1]
+    assert (spaces[0].centre, spaces[1].centre) == ("base", "range")
+
+
+def test_impedance_bounds_come_from_the_impedance_bounds_declarations() -> None:
+    space = impedance_space()
+    assert space.names == PARAM_NAMES == tuple(f.name for f in dataclasses.fields(ImpedanceParams))
+    for name in PARAM_NAMES:
+        kind = BOUND_OF_PARAM[name]
+        info = param_info(ImpedanceBounds, kind)
+        assert name in info.doc  # "range of m_fx and m_fy"
+        low, high = _declared_default(ImpedanceBounds, kind)  # type: ignore[misc]
+        assert space.bounds(name) == (low, high, True)  # log-scaled whatever the ratio
+        admissible = param_info(ImpedanceParams, name)
+        assert admissible.low is not None and admissible.low <= low and admissible.high is None
+    narrow = impedance_space(("m_fx", "k_fy"), CASE_A, ImpedanceBounds(mass=(5.0, 20.0)))
+    assert narrow.bounds("m_fx") == (5.0, 20.0, True)  # a factor 4, still log (the decade rule is off)
+    assert narrow.bounds("k_fy") == (*_declared_default(ImpedanceBounds, "stiffness"), True)  # type: ignore[misc]
+    assert narrow.ranges == (("k_fy", *narrow.bounds("k_fy")[:2]), ("m_fx", 5.0, 20.0))  # sorted
+
+
+def test_fllwr_ranges_are_the_declarations() -> None:
+    space = ParameterSpace(tuple(n for n in DEFAULT_TUNED if n not in LogFloors().by_field()))
+    for name in space.names:
+        info = param_info(ComplianceParams, name)
+        assert space.bounds(name)[:2] == (info.low, info.high)
+    floors = {f.name: _declared_default(LogFloors, f.name) for f in dataclasses.fields(LogFloors)}
+    gains = ParameterSpace(("k0", "b3"))
+    assert gains.bounds("k0")[0] == floors["stiffness"] and gains.bounds("b3")[0] == floors["damping"]
+
+
+_SPACES = {
+    "fllwr": ParameterSpace(),
+    "fllwr-subset": ParameterSpace(
+        names=("b2", "k0", "compression", "kp_height"),
+        ranges={"k0": (500.0, 2000.0), "kp_height": (10.0, 1000.0)},
+    ),
+    "impedance": impedance_space(),
+    "impedance-subset": impedance_space(
+        ("k_fy", "m_fx", "b_fy"), CASE_B, ImpedanceBounds(mass=(3.0, 70.0), damping=(2.5, 7000.0))
+    ),
+}
+
+
+@pytest.mark.parametrize("key", list(_SPACES))
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_actions_round_trip_through_params(key: str, data: st.DataObject) -> None:
+    """Any action in [−1, 1]ⁿ: to_params lands inside the bounds, keeps the untuned fields at base, and
+    to_action gives the action back (float64: to rounding; float32: to the float32 step)."""
+    space = _SPACES[key]
+    n = len(space)
+    action = np.array(data.draw(st.lists(st.floats(-1.0, 1.0), min_size=n, max_size=n)), np.float64)
+    params = space.to_params(action)
+    assert type(params) is type(space.base)
+    for f in dataclasses.fields(params):
+        if f.name not in space.names:
+            assert getattr(params, f.name) == getattr(space.base, f.name)
+    for name, value in space.values(params).items():
+        low, high, _ = space.bounds(name)
+        assert low <= value <= high
+    np.testing.assert_allclose(space.unit_action(params), action, rtol=0, atol=1e-12)
+    back = space.to_action(params)
+    assert back.dtype == np.float32
+    np.testing.assert_allclose(back, action, rtol=0, atol=float(np.spacing(np.float32(1.0))))
+    # Through the float32 action space: the landed set moves by at most float32 resolution (relative
+    # for a log-scaled field, of the range's width for a linear one).
+    again = space.values(space.to_params(back))
+    for name, value in space.values(params).items():
+        low, high, log = space.bounds(name)
+        assert abs(again[name] - value) <= 1e-6 * (value if log else high - low), name
+    assert space.from_values(space.values(params)) == params
+
+
+@pytest.mark.parametrize("key", list(_SPACES))
+@settings(max_examples=100, deadline=None)
+@given(data=st.data())
+def test_float32_actions_round_trip_exactly(key: str, data: st.DataObject) -> None:
+    """A float32 action away from 0 → parameters → float32 action is the same action, bit for bit."""
+    space = _SPACES[key]
+    n = len(space)
+    small = float(np.float32(1e-4))
+    component = st.floats(small, 1.0, width=32) | st.floats(-1.0, -small, width=32)
+    action = np.array(data.draw(st.lists(component, min_size=n, max_size=n)), np.float32)
+    assert np.array_equal(space.to_action(space.to_params(action)), action)
+
+
+def test_the_maps_differ_only_by_the_centre_option() -> None:
+    base_centred = dataclasses.replace(impedance_space(), centre="base", tolerance=0.0)
+    action = np.zeros(len(PARAM_NAMES))
+    assert base_centred.to_params(action) == CASE_A  # a = 0 is the base
+    middle = impedance_space().to_params(action)  # a = 0 is the range's geometric middle
+    for name in PARAM_NAMES:
+        low, high, _ = impedance_space().bounds(name)
+        assert getattr(middle, name) == pytest.approx(math.sqrt(low * high), rel=1e-14)
+    assert impedance_space().table().splitlines()[0].split("|")[4].strip() == "Centre (a = 0)"
+
+
+def test_per_field_options() -> None:
+    linear = ParameterSpace(("k0", "transition1_duration"), log={"transition1_duration": False})
+    assert linear.bounds("transition1_duration")[2] is False and linear.bounds("k0")[2] is True
+    assert linear.log == (("transition1_duration", False),)
+    forced = ParameterSpace(("k0",), ranges={"k0": (500.0, 2000.0)}, log=True)  # a factor 4: log anyway
+    assert forced.bounds("k0") == (500.0, 2000.0, True)
+    k0 = BASELINE_PARAMS.k0
+    assert forced.to_params(np.array([0.5])).k0 == pytest.approx(k0 * (2000.0 / k0) ** 0.5, rel=1e-14)
+    floored = ParameterSpace(("k0", "b0"), floors={"k0": 100.0, "b0": 1.0, "k2": 5.0})
+    assert floored.bounds("k0")[0] == 100.0 and floored.bounds("b0")[0] == 1.0
+    assert floored.floors == (("b0", 1.0), ("k0", 100.0), ("k2", 5.0))
+    for space in (linear, floored, impedance_space(("b_fx",), CASE_B)):
+        assert dataclasses.replace(space) == space  # the stored forms validate again
+        assert pickle.loads(pickle.dumps(space)) == space and hash(space) == hash(dataclasses.replace(space))
+    with pytest.raises(ValueError, match="cannot be log-scaled"):
+        ParameterSpace(("k0",), floors={}, log=True)  # the range reaches 0 without a floor
+    with pytest.raises(ValueError, match="'b0', which is not tuned"):
+        ParameterSpace(("k0",), log={"b0": True})
+    with pytest.raises(ValueError, match="centre"):
+        ParameterSpace(centre="middle")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="tolerance"):
+        ParameterSpace(tolerance=-1.0)
+    with pytest.raises(ValueError, match="floors"):
+        ParameterSpace(floors={"k0": 0.0})
+
+
+def test_tolerance_and_base_checks_follow_the_options() -> None:
+    imp, fllwr = impedance_space(), ParameterSpace()
+    near = np.full(len(imp), 1.0 + 0.5 * ACTION_TOLERANCE)
+    assert imp.to_params(near) == imp.to_params(np.ones(len(imp)))  # clipped
+    with pytest.raises(ValueError, match=r"action\[0\] \(m_fx\) must lie in \[-1, 1\]"):
+        imp.to_params(np.full(len(imp), 1.0 + 2.0 * ACTION_TOLERANCE))
+    with pytest.raises(ValueError, match=r"must lie in \[-1, 1\]"):
+        fllwr.to_params(np.full(len(fllwr), 1.0 + 0.5 * ACTION_TOLERANCE))
+    at_the_end = dataclasses.replace(CASE_A, m_fx=ImpedanceBounds().mass[0])
+    assert impedance_space(base=at_the_end).to_action(at_the_end)[0] == -1.0  # the range's end: allowed
+    with pytest.raises(ValueError, match=r"base\.m_fx"):
+        impedance_space(base=dataclasses.replace(CASE_A, m_fx=1000.0))
+    with pytest.raises(ValueError, match="ImpedanceBounds"):
+        impedance_space(bounds={"mass": (1.0, 2.0)})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="ImpedanceParams"):
+        impedance_space(base=BASELINE_PARAMS)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="'k0' in the tuned names"):
+        impedance_space(("k0",))
+    with pytest.raises(ValueError, match="ImpedanceParams"):
+        imp.to_action(BASELINE_PARAMS)  # type: ignore[arg-type]
