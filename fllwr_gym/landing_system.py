@@ -7,7 +7,8 @@ use that protocol. Its pieces:
 
 * the **parameters** and their space, a :class:`BoxParameterSpace` built from the ``param`` ranges of
   the parameter dataclass (names, bounds, the map onto actions in [−1, 1]ⁿ, ``values`` / ``from_values``
-  for Optuna);
+  for Optuna): both systems' is the one :class:`~fllwr_gym.parameter_space.ParameterSpace`, given
+  their differences as data;
 * the **conditions** and their space, a :class:`ConditionSpace` (the one condition sampler and
   normaliser: uniform or log-uniform draws, observations in [−1, 1]);
 * :meth:`LandingSystem.land` ``(conditions, params) -> Landing``: the metrics of one landing, its
@@ -60,7 +61,8 @@ class Landing(Generic[P]):
 
 @runtime_checkable
 class BoxParameterSpace(Protocol[P]):
-    """The tuned fields of a parameter set and their map onto a box [−1, 1]ⁿ (the rest at ``base``)."""
+    """The tuned fields of a parameter set and their map onto a box [−1, 1]ⁿ (the rest at ``base``); its
+    one implementation is :class:`~fllwr_gym.parameter_space.ParameterSpace`."""
 
     names: tuple[str, ...]
     base: P
