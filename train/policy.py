@@ -23,7 +23,6 @@ import dataclasses
 import functools
 import json
 import os
-import re
 import time
 import warnings
 from dataclasses import dataclass
@@ -53,7 +52,7 @@ from fllwr_gym.policy import (
 )
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import cli_main, field, parse, parse_ranges, user_errors
 
 
 def _cores() -> int:
@@ -118,27 +117,10 @@ def out_of(args: Args) -> Path:
     return Path("runs/policy") / args.algo.lower()
 
 
-def parse_ranges(items: tuple[str, ...]) -> dict[str, tuple[float, float]]:
-    """``("vertical_velocity=-2.7:-1.5", ...)`` → ``{"vertical_velocity": (-2.7, -1.5)}``; empty →
-    the env's ``DEFAULT_CONDITION_RANGES``."""
-    if not items:
-        return dict(DEFAULT_CONDITION_RANGES)
-    out = {}
-    for item in items:
-        match = re.fullmatch(r"\s*(\w+)\s*=\s*([^:]+):(.+)", item)
-        if match is None:
-            raise UsageError(f"--ranges wants FIELD=LOW:HIGH, got {item!r}")
-        try:
-            out[match[1]] = (float(match[2]), float(match[3]))
-        except ValueError:
-            raise UsageError(f"--ranges wants numbers in FIELD=LOW:HIGH, got {item!r}") from None
-    return out
-
-
 def env_kwargs_of(args: Args) -> dict[str, Any]:
     return {
         "tuned": tuple(args.tune),
-        "condition_ranges": parse_ranges(args.ranges),
+        "condition_ranges": parse_ranges(args.ranges, default=DEFAULT_CONDITION_RANGES),
         "base_conditions": args.base_conditions,
         "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
         "reward_weights": RewardWeights(clearance=args.clearance_weight),

@@ -26,7 +26,7 @@ import sys
 import tempfile
 import types
 import typing
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Literal, NoReturn, TypeVar
@@ -39,6 +39,7 @@ __all__ = [
     "cli_main",
     "field",
     "parse",
+    "parse_ranges",
     "plain",
     "program",
     "report",
@@ -82,6 +83,32 @@ def terrain_overrides(args: Any) -> dict[str, Any]:
     ``DescentConditions``."""
     values = {name: getattr(args, name) for name in TERRAIN_FLAGS}
     return {name: value for name, value in values.items() if value is not None}
+
+
+def parse_ranges(
+    items: Sequence[str],
+    default: Mapping[str, tuple[float, float]] | None = None,
+    flag: str = "--ranges",
+) -> dict[str, tuple[float, float]]:
+    """``("vertical_velocity=-2.7:-1.5", ...)`` → ``{"vertical_velocity": (-2.7, -1.5)}``: the
+    condition distribution of ``--ranges FIELD=LOW:HIGH ...`` (the policy's training distribution, a
+    robust sweep's); no items: ``default`` (None: ``{}``). :class:`UsageError` for an item not of that
+    form or a field named twice; the field names and bounds are checked by the system that draws them
+    (``LandingSystem.condition_space``)."""
+    if not items:
+        return dict(default or {})
+    out: dict[str, tuple[float, float]] = {}
+    for item in items:
+        match = re.fullmatch(r"\s*(\w+)\s*=\s*([^:]+):(.+)", item)
+        if match is None:
+            raise UsageError(f"{flag} wants FIELD=LOW:HIGH, got {item!r}")
+        if match[1] in out:
+            raise UsageError(f"{flag} names {match[1]} twice")
+        try:
+            out[match[1]] = (float(match[2]), float(match[3]))
+        except ValueError:
+            raise UsageError(f"{flag} wants numbers in FIELD=LOW:HIGH, got {item!r}") from None
+    return out
 
 
 def report(error: BaseException | str) -> NoReturn:
