@@ -210,8 +210,11 @@ class LandingSystem(Protocol[C, P, O]):
     def space(self, tuned: Sequence[str], base: P) -> BoxParameterSpace[P]: ...
 
     def condition_space(self, ranges: Any = None) -> ConditionSpace[C]:
-        """The conditions drawn and observed (``ranges``: the FLLWR's ``{field: (low, high)}``, the impedance
-        lander's ``ConditionBounds``; None: the defaults)."""
+        """The conditions drawn and observed (None: the env's defaults). ``ranges``: a ``{field: (low,
+        high)}`` mapping of condition fields, every system (only those fields drawn, the rest from the
+        base: what ``--ranges`` gives the policy and the robust sweeps; ``ValueError`` naming an unknown
+        field or a bound outside the field's admissible range); the impedance lander also takes its
+        env's ``ConditionBounds``."""
         ...
 
     def coerce_conditions(self, value: object, base: C) -> C:

@@ -159,11 +159,53 @@ def replace_conditions(base: ImpedanceConditions, values: Mapping[str, Any]) -> 
     return dataclasses.replace(base, **{k: float(v) if k in ground else v for k, v in values.items()})
 
 
-def condition_space(bounds: ConditionBounds | None = None) -> ConditionSpace[ImpedanceConditions]:
-    """The conditions drawn and observed within ``bounds`` (velocity linear, the others log-scaled)."""
+_CONDITION_FIELDS = tuple(f.name for f in dataclasses.fields(ImpedanceConditions))
+_LOG_FIELDS = frozenset(name for name, log in zip(OBSERVATION_NAMES, _LOG_CONDITIONS, strict=True) if log)
+
+
+def _all_values(conditions: ImpedanceConditions) -> dict[str, float]:
+    return {name: float(getattr(conditions, name)) for name in _CONDITION_FIELDS}
+
+
+def _mapped_ranges(ranges: Mapping[str, Any]) -> list[ConditionRange]:
+    """The :class:`ConditionRange` of each field of ``{field: (low, high)}``, in ``ImpedanceConditions``
+    order (log-scaled where ``ConditionBounds`` log-scales the field and low > 0), each bound checked
+    against the field's admissible range (``ValueError`` naming the field)."""
+    if not ranges:
+        raise ValueError("condition ranges must map at least one ImpedanceConditions field to (low, high)")
+    out = {}
+    for name, bounds in ranges.items():
+        if name not in _CONDITION_FIELDS:
+            raise ValueError(
+                f"condition ranges name unknown ImpedanceConditions field {name!r}; known: "
+                f"{sorted(_CONDITION_FIELDS)}"
+            )
+        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
+            raise ValueError(f"condition ranges[{name!r}] must be (low, high), got {bounds!r}")
+        low, high = (float(b) for b in bounds)
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ValueError(
+                f"condition ranges[{name!r}] must be finite (low, high) with low <= high, got {bounds!r}"
+            )
+        for value in (low, high):  # the field's own declaration checks it (ValueError naming it)
+            replace_conditions(ImpedanceConditions(), {name: value})
+        out[name] = ConditionRange(name, low, high, log=name in _LOG_FIELDS and low > 0.0)
+    return [out[name] for name in _CONDITION_FIELDS if name in out]
+
+
+def condition_space(
+    bounds: ConditionBounds | Mapping[str, Any] | None = None,
+) -> ConditionSpace[ImpedanceConditions]:
+    """The conditions drawn and observed within ``bounds`` (velocity linear, the others log-scaled).
+
+    ``bounds`` a ``ConditionBounds`` (None: the defaults): the env's four observed fields, each drawn;
+    a ``{field: (low, high)}`` mapping of ``ImpedanceConditions`` fields (what ``--ranges`` gives, as
+    for the FLLWR): only those fields drawn, the others left at the base conditions."""
+    if isinstance(bounds, Mapping):
+        return ConditionSpace(_mapped_ranges(bounds), _all_values, replace_conditions, tolerance=1e-12)
     bounds = ConditionBounds() if bounds is None else bounds
     if not isinstance(bounds, ConditionBounds):
-        raise ValueError(f"condition_bounds must be a ConditionBounds, got {bounds!r}")
+        raise ValueError(f"condition_bounds must be a ConditionBounds or a mapping, got {bounds!r}")
     ranges = [
         ConditionRange(name, *map(float, getattr(bounds, name)), log=log)
         for name, log in zip(OBSERVATION_NAMES, _LOG_CONDITIONS, strict=True)

@@ -166,7 +166,11 @@ class ImpedanceSystem:
     ) -> ImpedanceSpace:
         return ImpedanceSpace(tuple(tuned), base, bounds or ImpedanceBounds())
 
-    def condition_space(self, ranges: ConditionBounds | None = None) -> ConditionSpace[ImpedanceConditions]:
+    def condition_space(
+        self, ranges: ConditionBounds | Mapping[str, tuple[float, float]] | None = None
+    ) -> ConditionSpace[ImpedanceConditions]:
+        """The env's conditions (a ``ConditionBounds``, None: the defaults) or, from a ``{field: (low,
+        high)}`` mapping, only those fields drawn (:func:`.spaces.condition_space`)."""
         return condition_space(ranges)
 
     def coerce_conditions(self, value: object, base: ImpedanceConditions) -> ImpedanceConditions:
