@@ -30,10 +30,22 @@ impedance lander, single leg or tripod, where one trial is one step of its env: 
 maximises (torque margin, bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"``
 the env's reward; the base is
 001's Case A and the tuned parameters (m_f, b_f, k_f in x and y) span the env's action range.
+
+``SweepSpec.robust`` (a :class:`RobustObjective`, :mod:`.robust`) makes a trial N landings instead of
+one: the same N conditions for every trial, drawn once from ranges of condition fields around the
+spec's conditions; the objectives are the worst case or the CVaR_α of each margin over them, the
+constraint the success rate (``min_success − rate ≤ 0``); ``robust.json`` and ``robust_conditions.png``
+show the base's and the best set's landings.
 """
 
-from fllwr_gym.tuning.sweep.export import export, plot_base_and_best, save_trials_csv, trials_table
-from fllwr_gym.tuning.sweep.plots import objective_label, pareto_axes, plot_study
+from fllwr_gym.tuning.sweep.export import (
+    export,
+    plot_base_and_best,
+    save_robust,
+    save_trials_csv,
+    trials_table,
+)
+from fllwr_gym.tuning.sweep.plots import objective_label, pareto_axes, plot_robust, plot_study
 from fllwr_gym.tuning.sweep.results import (
     base_trial,
     best_trial,
@@ -43,6 +55,7 @@ from fllwr_gym.tuning.sweep.results import (
     margins_summary,
     parameter_table,
     pareto_front,
+    robust_summary,
     study_spec,
     study_verdict,
     trial_metrics,
@@ -51,6 +64,7 @@ from fllwr_gym.tuning.sweep.results import (
     verdict,
     weakest_margin,
 )
+from fllwr_gym.tuning.sweep.robust import RobustObjective, cvar, tail_size
 from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, optimize
 from fllwr_gym.tuning.sweep.spec import (
     ACTION_ATTR,
@@ -90,12 +104,14 @@ __all__ = [
     "SPEC_ATTR",
     "LandingObjective",
     "Progress",
+    "RobustObjective",
     "RunSettings",
     "SweepError",
     "SweepSpec",
     "TrialSeededSampler",
     "base_trial",
     "best_trial",
+    "cvar",
     "export",
     "feasible",
     "feasible_trials",
@@ -110,11 +126,15 @@ __all__ = [
     "pareto_axes",
     "pareto_front",
     "plot_base_and_best",
+    "plot_robust",
     "plot_study",
     "record_constraints",
+    "robust_summary",
+    "save_robust",
     "save_trials_csv",
     "study_spec",
     "study_verdict",
+    "tail_size",
     "trial_metrics",
     "trial_params",
     "trial_reward",

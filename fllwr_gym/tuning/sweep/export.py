@@ -4,7 +4,8 @@ and the plots."""
 from __future__ import annotations
 
 import csv
-from collections.abc import Mapping
+import json
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,20 +29,59 @@ from fllwr_gym.tuning.sweep.results import (
     trial_metrics,
     trial_params,
 )
+from fllwr_gym.tuning.sweep.robust import CONDITIONS_ATTR, OUTCOMES_ATTR, SUCCESS_RATE_ATTR
 from fllwr_gym.tuning.sweep.spec import ACTION_ATTR, named_constraints
 
 # --- outputs ---------------------------------------------------------------------------------------
 
 
 def _source(study: optuna.Study, storage: str, trial: FrozenTrial) -> dict[str, Any]:
-    names = study_spec(study).objective_names
-    return {
+    spec = study_spec(study)
+    source = {
         "storage": storage,
         "study": study.study_name,
         "trial": trial.number,
-        "values": dict(zip(names, trial.values, strict=True)),
+        "values": dict(zip(spec.objective_names, trial.values, strict=True)),
         "run": run_info(),
     }
+    if spec.robust is not None:  # the metrics are the statistics over the N conditions of robust.json
+        source["robust"] = {**spec.robust.to_attrs(), "statistic": spec.robust.statistic}
+    return source
+
+
+def _robust_entry(trial: FrozenTrial, names: Sequence[str]) -> dict[str, Any]:
+    attrs = trial.user_attrs
+    return {
+        "trial": trial.number,
+        "success_rate": attrs[SUCCESS_RATE_ATTR],
+        "values": {name: attrs[name] for name in names},
+        "outcomes": attrs[OUTCOMES_ATTR],
+    }
+
+
+def save_robust(study: optuna.Study, path: str | Path) -> Path:
+    """A robust study's ``robust.json``: its :class:`~fllwr_gym.tuning.sweep.robust.RobustObjective`,
+    the N conditions every trial landed (``conditions``, in order) and, for the base set and the best
+    one, the success rate, each margin's statistic (``values``) and every landing's outcome."""
+    spec = study_spec(study)
+    if spec.robust is None:
+        raise ValueError(f"study {study.study_name!r} is not a robust study")
+    names = (*spec.landing_system.margin_names, "reward")
+    base, best = base_trial(study), best_trial(study)
+    document = {
+        "study": study.study_name,
+        "system": spec.system,
+        "robust": spec.robust.to_attrs(),
+        "statistic": spec.robust.statistic,
+        "base_conditions": spec.landing_system.conditions_to_dict(spec.conditions),
+        "conditions": study.user_attrs[CONDITIONS_ATTR],
+        "base": _robust_entry(base, names) if base is not None else None,
+        "best": _robust_entry(best, names) if best is not None else None,
+        "run": run_info(),
+    }
+    path = Path(path)
+    path.write_text(json.dumps(document, indent=1) + "\n")
+    return path
 
 
 def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
@@ -87,8 +127,8 @@ def export(
 ) -> dict[str, Path]:
     """Write ``best.json`` (:func:`best_trial`), ``pareto.json`` (two objectives: the Pareto set, by
     torque margin), each with the versions and git commit that made it (``source.run``), ``trials.csv``
-    (:func:`save_trials_csv`) and, with ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns
-    the paths."""
+    (:func:`save_trials_csv`), for a robust study ``robust.json`` (:func:`save_robust`) and, with
+    ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     spec = study_spec(study)
@@ -119,6 +159,8 @@ def export(
             source={"storage": where, "study": study.study_name, "run": run_info()},
         )
     written["trials"] = save_trials_csv(study, out / "trials.csv")
+    if spec.robust is not None:
+        written["robust"] = save_robust(study, out / "robust.json")
     if plots:
         written.update(plot_study(study, out))
         if system.replays and base_trial(study) is not None:

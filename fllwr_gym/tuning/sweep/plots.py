@@ -1,4 +1,5 @@
-"""The PNGs of a sweep: optimisation history, PED-ANOVA importances, the Pareto front."""
+"""The PNGs of a sweep: optimisation history, PED-ANOVA importances, the Pareto front, and a robust
+study's landings of the base and best sets over its N conditions."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from fllwr_gym.provenance import param_info
 from fllwr_gym.tuning.sweep.results import (
     base_trial,
     best_trial,
@@ -19,6 +21,7 @@ from fllwr_gym.tuning.sweep.results import (
     study_spec,
     study_verdict,
 )
+from fllwr_gym.tuning.sweep.robust import OUTCOMES_ATTR
 
 
 def _save(axes: Any, path: Path) -> Path:
@@ -33,10 +36,16 @@ def _save(axes: Any, path: Path) -> Path:
     return path
 
 
-def objective_label(name: str) -> str:
-    """An objective's axis label with its unit: margins (fractions of their limits) in %."""
-    words = name.replace("_", " ")
+def objective_label(name: str, statistic: str = "") -> str:
+    """An objective's axis label with its unit: margins (fractions of their limits) in %; a robust
+    study's with its statistic first ("worst case torque margin [%]")."""
+    words = f"{statistic} {name.replace('_', ' ')}".strip()
     return f"{words} [%]" if name.endswith("_margin") else words
+
+
+def _statistic(study: optuna.Study) -> str:
+    robust = study_spec(study).robust
+    return robust.statistic if robust is not None else ""
 
 
 def pareto_axes(study: optuna.Study) -> Any:
@@ -69,8 +78,8 @@ def pareto_axes(study: optuna.Study) -> Any:
         ax.plot(
             *xy([best]), "*", color="gold", mec="k", ms=16, label=f"chosen best set (trial {best.number})"
         )
-    ax.set_xlabel(objective_label(names[0]))
-    ax.set_ylabel(objective_label(names[1]))
+    ax.set_xlabel(objective_label(names[0], _statistic(study)))
+    ax.set_ylabel(objective_label(names[1], _statistic(study)))
     ax.set_title(f"Pareto front of {study.study_name}: {study_verdict(study)}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -79,8 +88,9 @@ def pareto_axes(study: optuna.Study) -> Any:
 
 def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
     """Optimisation history (one PNG per objective), parameter importances (PED-ANOVA, needs no
-    scikit-learn) and, for two objectives, the Pareto front, via ``optuna.visualization.matplotlib``.
-    A plot the study cannot make yet (too few complete trials) is left out."""
+    scikit-learn) and, for two objectives, the Pareto front, via ``optuna.visualization.matplotlib``;
+    a robust study's :func:`plot_robust`. A plot the study cannot make yet (too few complete trials) is
+    left out."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -100,7 +110,8 @@ def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
             ax = vis.plot_optimization_history(study, target=target, target_name=name)
             ax.set_title(f"{study.study_name}: {name.replace('_', ' ')} of each trial (grey: failed landing)")
             ax.set_ylabel(
-                f"{name.replace('_', ' ')}{' [fraction, 0.1 = 10 %]' if name.endswith('_margin') else ''}"
+                f"{_statistic(study)} {name.replace('_', ' ')}".strip()
+                + (" [fraction, 0.1 = 10 %]" if name.endswith("_margin") else "")
             )
             written[f"history_{name}"] = _save(ax, out / f"history_{name}.png")
             try:
@@ -116,4 +127,73 @@ def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
                 print(f"importances of {name} not plotted: {error}")
         if len(names) > 1:
             written["pareto_front"] = _save(pareto_axes(study), out / "pareto_front.png")
+    if study_spec(study).robust is not None and base_trial(study) is not None:
+        written["robust_conditions"] = plot_robust(study, out / "robust_conditions.png")
     return written
+
+
+def _unit(conditions: Any, name: str) -> str:
+    try:
+        unit = param_info(type(conditions), name).unit
+    except (KeyError, TypeError):  # a component of a tuple field (foot_offset_1), not a field
+        return ""
+    return f" [{unit}]" if unit and unit != "-" else ""
+
+
+def plot_robust(study: optuna.Study, path: str | Path) -> Path:
+    """A robust study's N landings of the base set and of :func:`best_trial`: each margin (one panel
+    each, in %) against the first ranged condition field; a dot a safe landing, a cross a failed one,
+    the dashed line the margin's statistic (what the trial maximised)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    spec = study_spec(study)
+    robust = spec.robust
+    if robust is None:
+        raise ValueError(f"study {study.study_name!r} is not a robust study")
+    system = spec.landing_system
+    space = robust.space(system)
+    axis = space.observation_names[0]
+    x = [space.flatten(c)[axis] for c in spec.robust_conditions()]
+    base, best = base_trial(study), best_trial(study)
+    chosen = [("base", base, "k")]
+    if best is not None and base is not None and best.number != base.number:
+        chosen.append(("best", best, "tab:orange"))
+    names = system.margin_names
+    figure, axes = plt.subplots(1, len(names), figsize=(5.0 * len(names), 4.5), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        for label, trial, color in chosen:
+            if trial is None:
+                continue
+            outcomes = trial.user_attrs[OUTCOMES_ATTR]
+            y = [100.0 * v for v in outcomes[name]]
+            safe = outcomes["safe"]
+            ax.scatter(
+                [a for a, ok in zip(x, safe, strict=True) if ok],
+                [b for b, ok in zip(y, safe, strict=True) if ok],
+                color=color,
+                s=25,
+                label=f"{label} (trial {trial.number}): {sum(safe)}/{len(safe)} safe",
+            )
+            ax.scatter(
+                [a for a, ok in zip(x, safe, strict=True) if not ok],
+                [b for b, ok in zip(y, safe, strict=True) if not ok],
+                color=color,
+                marker="x",
+                s=40,
+            )
+            ax.axhline(
+                100.0 * trial.user_attrs[name],
+                color=color,
+                ls="--",
+                lw=1,
+                label=f"{label}: {robust.statistic} {100.0 * trial.user_attrs[name]:.1f} %",
+            )
+        ax.set_xlabel(f"{axis.replace('_', ' ')}{_unit(spec.conditions, axis)}")
+        ax.set_ylabel(objective_label(name))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    figure.suptitle(f"{study.study_name}: {robust.describe()} (x: failed landing)", fontsize=9)
+    return _save(axes, Path(path))

@@ -13,6 +13,7 @@ from fllwr_gym.objectives import total_reward
 from fllwr_gym.params import ComplianceParams
 from fllwr_gym.provenance import param_info
 from fllwr_gym.systems import DEFAULT_SYSTEM, get_system
+from fllwr_gym.tuning.sweep.robust import OUTCOMES_ATTR, STATISTIC_ATTR, SUCCESS_RATE_ATTR
 from fllwr_gym.tuning.sweep.spec import (
     LANDED_ATTR,
     NON_METRIC_ATTRS,
@@ -178,6 +179,34 @@ def parameter_table(study: optuna.Study, best: FrozenTrial, base: FrozenTrial | 
 
 
 def margins_summary(trial: FrozenTrial | None, system: str = DEFAULT_SYSTEM) -> str:
+    """One line on a trial: its landing's summary (``LandingSystem.summary``), or for a robust trial
+    (:func:`robust_summary`) its success over the N conditions and the statistic of each margin."""
     if trial is None:
         return "no safe set found"
+    if OUTCOMES_ATTR in trial.user_attrs:
+        return f"trial {trial.number}: {robust_summary(trial, system)}"
     return f"trial {trial.number}: {get_system(system).summary(trial.user_attrs)}"
+
+
+def robust_summary(trial: FrozenTrial, system: str = DEFAULT_SYSTEM) -> str:
+    """How a robust trial landed: "lands 7/8 conditions (88 %), worst case: torque margin 12.3 %,
+    height margin 40.1 %; fails: 1 × torque_saturated" (the margins: their statistic over the N
+    landings; then how many failed for each reason, the failure reason or else the violated
+    constraints)."""
+    attrs = trial.user_attrs
+    outcomes = attrs[OUTCOMES_ATTR]
+    safe = outcomes["safe"]
+    violated = {k.removeprefix("constraint_"): v for k, v in outcomes.items() if k.startswith("constraint_")}
+    reasons: dict[str, int] = {}
+    for i, ok in enumerate(safe):
+        if not ok:
+            why = outcomes["failure_reason"][i] or "+".join(k for k, v in violated.items() if v[i] > 0.0)
+            reasons[why] = reasons.get(why, 0) + 1
+    margins = ", ".join(
+        f"{name.replace('_', ' ')} {100 * attrs[name]:.1f} %" for name in get_system(system).margin_names
+    )
+    fails = f"; fails: {', '.join(f'{n} × {why}' for why, n in reasons.items())}" if reasons else ""
+    return (
+        f"lands {sum(safe)}/{len(safe)} conditions ({100 * attrs[SUCCESS_RATE_ATTR]:.0f} %), "
+        f"{attrs[STATISTIC_ATTR]}: {margins}{fails}"
+    )

@@ -112,7 +112,9 @@ def _worker(
     if progress is not None:
         callbacks.append(lambda _study, trial: progress.add(trial))
     try:
-        study.optimize(LandingObjective(spec), n_trials=n_trials, callbacks=callbacks)
+        study.optimize(
+            LandingObjective(spec, settings.landing_workers), n_trials=n_trials, callbacks=callbacks
+        )
     except AssertionError as error:
         # Optuna 5.1's _run_trial asserts in a `finally` when the storage refused to end the trial (a
         # full disk), hiding that error: report the storage's error, not the assertion.

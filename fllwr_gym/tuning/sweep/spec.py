@@ -20,6 +20,18 @@ from fllwr_gym.tuning.storage import (
     open_storage,
     worker_identity,
 )
+from fllwr_gym.tuning.sweep.robust import (
+    CONDITIONS_ATTR,
+    DIGEST_ATTR,
+    OUTCOMES_ATTR,
+    STATISTIC_ATTR,
+    SUCCESS_RATE_ATTR,
+    RobustObjective,
+    conditions_digest,
+    conditions_json,
+    evaluate,
+    land_all,
+)
 
 Objective = Literal["margins", "reward"]
 SamplerName = Literal["tpe", "gp", "nsga2", "random", "cmaes"]
@@ -33,7 +45,18 @@ REWARD_ATTR = "reward"
 CONSTRAINT_NAMES_ATTR = "constraint_names"
 """The trial user attribute naming the values of its ``constraints`` list, in order."""
 NON_METRIC_ATTRS = frozenset(
-    {WORKER_ATTR, SOURCE_ATTR, "reward_terms", LANDED_ATTR, ACTION_ATTR, REWARD_ATTR, CONSTRAINT_NAMES_ATTR}
+    {
+        WORKER_ATTR,
+        SOURCE_ATTR,
+        "reward_terms",
+        LANDED_ATTR,
+        ACTION_ATTR,
+        REWARD_ATTR,
+        CONSTRAINT_NAMES_ATTR,
+        OUTCOMES_ATTR,
+        STATISTIC_ATTR,
+        DIGEST_ATTR,
+    }
 )
 
 
@@ -49,6 +72,8 @@ class SweepSpec:
     ``conditions``, ``tuned``, ``base`` and ``options`` left at None take the system's defaults (for the
     FLLWR: ``DescentConditions()``, ``DEFAULT_TUNED``, ``BASELINE_PARAMS``, ``SimulationOptions()``; for
     the impedance systems: 001 Sec. 5's conditions, all six parameters, Case A, ``EnvOptions()``).
+    ``robust``: None, one landing of ``conditions`` per trial; a :class:`RobustObjective`, N landings of
+    conditions drawn around them (:mod:`fllwr_gym.tuning.sweep.robust`).
     """
 
     conditions: Any = None
@@ -57,6 +82,7 @@ class SweepSpec:
     base: Any = None
     options: Any = None
     system: str = DEFAULT_SYSTEM
+    robust: RobustObjective | None = None
 
     def __post_init__(self) -> None:
         system = get_system(self.system)
@@ -75,6 +101,16 @@ class SweepSpec:
             )
         system.check(self.conditions, self.base, self.options)
         self.space()  # validates the tuned names and the base
+        if self.robust is not None:
+            if not isinstance(self.robust, RobustObjective):
+                raise ValueError(f"robust must be a RobustObjective or None, got {self.robust!r}")
+            self.robust_conditions()  # validates the ranged fields against the system's
+
+    def robust_conditions(self) -> list[Any]:
+        """The N conditions every trial of a robust study lands (``[]`` for a one-condition study)."""
+        if self.robust is None:
+            return []
+        return self.robust.draw(self.landing_system, self.conditions)
 
     @property
     def landing_system(self) -> LandingSystem[Any, Any, Any]:
@@ -101,6 +137,8 @@ class SweepSpec:
             "options": system.options_to_dict(self.options),
         }
         attrs["system"] = self.system
+        if self.robust is not None:  # absent otherwise: one-condition studies keep their stored form
+            attrs["robust"] = self.robust.to_attrs()
         return attrs
 
     @classmethod
@@ -114,6 +152,7 @@ class SweepSpec:
             base=system.params_from_dict(attrs["base"]),
             options=system.options_from_dict(attrs["options"]),
             system=name,
+            robust=RobustObjective.from_attrs(attrs["robust"]) if attrs.get("robust") else None,
         )
 
 
@@ -131,12 +170,15 @@ class RunSettings:
     max_retry: int = 3  # retries of one killed trial at most
     stale_after: float | None = None  # s, journal only: fail unowned RUNNING trials older than this
     progress: bool = True
+    landing_workers: int = 1  # robust studies: processes landing one trial's N conditions
 
     def __post_init__(self) -> None:
         if self.sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
         if self.n_workers < 1:
             raise ValueError(f"n_workers must be >= 1, got {self.n_workers}")
+        if self.landing_workers < 1:
+            raise ValueError(f"landing_workers must be >= 1, got {self.landing_workers}")
 
     def open_storage(self) -> optuna.storages.BaseStorage:
         return open_storage(
@@ -184,7 +226,8 @@ def open_study(
     warm_start: Sequence[tuple[Any, str]] = (),
 ) -> optuna.Study:
     """Create study ``name`` (the base as trial 0, then the ``(params, source)`` warm-start sets, each
-    once, as enqueued trials) or load it and check it was created for the same ``spec``."""
+    once, as enqueued trials) or load it and check it was created for the same ``spec`` (a robust
+    study: and that the spec still draws the conditions it recorded)."""
     study = optuna.create_study(
         study_name=name, storage=storage, sampler=sampler, directions=spec.directions, load_if_exists=True
     )
@@ -193,8 +236,11 @@ def open_study(
         with warnings.catch_warnings():  # "experimental" since Optuna 3.2, and what the dashboard reads
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             study.set_metric_names(list(spec.objective_names))
+    drawn = conditions_json(spec.landing_system, spec.robust_conditions())
     if stored is None:
         study.set_user_attr(SPEC_ATTR, spec.to_attrs())
+        if spec.robust is not None:
+            study.set_user_attr(CONDITIONS_ATTR, drawn)
         space = spec.space()
         queued: list[dict[str, float]] = []
         for params, source in [(spec.base, "base"), *warm_start]:
@@ -205,10 +251,15 @@ def open_study(
             queued.append(values)
             study.enqueue_trial(values, user_attrs={SOURCE_ATTR: source})
     elif SweepSpec.from_attrs(stored).to_attrs() != spec.to_attrs():
-        old = SweepSpec.from_attrs(stored).to_attrs()
-        diff = sorted(k for k in old if old[k] != spec.to_attrs()[k])
+        old, new = SweepSpec.from_attrs(stored).to_attrs(), spec.to_attrs()
+        diff = sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
         raise SweepError(
             f"study {name!r} exists for another sweep (differs in {diff}); use another --study name"
+        )
+    elif spec.robust is not None and study.user_attrs.get(CONDITIONS_ATTR) != drawn:
+        raise SweepError(
+            f"study {name!r} landed other conditions than its spec draws now (the condition sampler "
+            "changed since it was made); use another --study name"
         )
     return study
 
@@ -216,12 +267,18 @@ def open_study(
 class LandingObjective:
     """One trial = one landing of ``spec.conditions`` with the suggested parameters, through the
     system's lander (``simulate_landing`` for the FLLWR, one ``reset`` + ``step`` of the env for the
-    impedance systems, which also record the landed set, its action and the env's reward)."""
+    impedance systems, which also record the landed set, its action and the env's reward).
 
-    def __init__(self, spec: SweepSpec) -> None:
+    A robust spec: one trial = the same N landings of ``spec.robust_conditions()`` (drawn once, here),
+    on ``landing_workers`` processes, summed up by :func:`~fllwr_gym.tuning.sweep.robust.evaluate`."""
+
+    def __init__(self, spec: SweepSpec, landing_workers: int = 1) -> None:
         self.spec = spec
         self.space = spec.space()
         self.land = spec.landing_system.lander(spec.options)
+        self.landing_workers = landing_workers
+        self.conditions = spec.robust_conditions()
+        self.digest = conditions_digest(spec.landing_system, self.conditions) if spec.robust else ""
 
     def __call__(self, trial: optuna.Trial) -> float | tuple[float, ...]:
         trial.set_user_attr(WORKER_ATTR, worker_identity())
@@ -230,6 +287,8 @@ class LandingObjective:
             low, high, log = self.space.bounds(name)
             values[name] = trial.suggest_float(name, low, high, log=log)
         params = self.space.from_values(values)
+        if self.spec.robust is not None:
+            return self._robust(trial, params)
         landing: Landing = self.land(self.spec.conditions, params)
         for key, value in landing.metrics.items():
             trial.set_user_attr(key, value)
@@ -242,6 +301,27 @@ class LandingObjective:
         if self.spec.objective == "reward":
             return landing.reward
         return tuple(float(landing.metrics[name]) for name in self.spec.objective_names)
+
+    def _robust(self, trial: optuna.Trial, params: Any) -> float | tuple[float, ...]:
+        spec, system = self.spec, self.spec.landing_system
+        assert spec.robust is not None
+        landings = land_all(spec.system, spec.options, params, self.conditions, self.landing_workers)
+        names = [n for n in dict.fromkeys((*system.margin_names, *spec.objective_names)) if n != "reward"]
+        result = evaluate(spec.robust, landings, names)
+        trial.set_user_attr(SUCCESS_RATE_ATTR, result.success_rate)
+        for name in names:
+            trial.set_user_attr(name, result.values[name])
+        trial.set_user_attr(REWARD_ATTR, result.values["reward"])
+        trial.set_user_attr(STATISTIC_ATTR, spec.robust.statistic)
+        trial.set_user_attr(DIGEST_ATTR, self.digest)
+        trial.set_user_attr(OUTCOMES_ATTR, result.outcomes)
+        if system.rounds_params:  # the landed set does not depend on the condition
+            trial.set_user_attr(LANDED_ATTR, system.params_to_dict(landings[0].params))
+            trial.set_user_attr(ACTION_ATTR, landings[0].action)
+        record_constraints(trial, result.constraints)
+        if spec.objective == "reward":
+            return result.values["reward"]
+        return tuple(result.values[name] for name in spec.objective_names)
 
 
 def trial_seed(seed: int, number: int) -> int:
