@@ -5,6 +5,7 @@
     python -m train.sweep --n-trials 100 --n-workers 2                   # two processes, one journal
     python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (README)
     python -m train.sweep --system impedance-leg --vz -0.2 --n-trials 200  # 001's lander, via its env
+    python -m train.sweep --preset vertical --robust 8 --ranges vertical_velocity=-2.4:-1.8  # robust
 
 Each trial is one landing; objectives: ``margins`` (maximise torque margin and height margin, 000 Sec.
 5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
@@ -22,21 +23,44 @@ condition is 001 Sec. 5's (released from 10.85 m at --vz, default -0.4 m/s, on -
 --foot-offsets, --rock-density, --rock-size, --terrain-seed) and --start are FLLWR-only. Its best.json and
 pareto.json also hold each set's env action; fllwr_gym.io.load_param_file reads the files of every
 system.
+
+--robust N makes each trial land N conditions instead of one: drawn once from --ranges FIELD=LOW:HIGH
+(condition fields, the syntax of train.policy; the other fields stay at the condition above) with
+--robust-seed (default --seed), the same N for every trial (common random numbers). The objectives are
+then the worst case (--cvar 0, the default) or the CVaR_ALPHA (--cvar ALPHA: the mean of each margin's
+worst ceil(ALPHA·N) values; 1: the mean) of each margin over the N landings, the one constraint
+min_success − success rate ≤ 0 (--min-success, default 1: every drawn landing must succeed, as one
+landing must in a one-condition sweep); OUT/robust.json holds the conditions and the base's and best
+set's landings, robust_conditions.png plots them. A study keeps its spec: a robust one resumes only
+with the same --robust, --ranges, --robust-seed, --cvar and --min-success (the default study name gets
+"-robust"). --landing-workers runs one trial's N landings on that many processes.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from fllwr_gym.errors import UsageError
 from fllwr_gym.io import load_param_file
 from fllwr_gym.parameter_space import tunable_fields
+from fllwr_gym.params import DescentConditions
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, terrain_overrides, user_errors
+from fllwr_gym.tuning.cli import (
+    check_writable,
+    cli_main,
+    field,
+    parse,
+    parse_ranges,
+    terrain_overrides,
+    user_errors,
+)
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
 from fllwr_gym.tuning.sweep import (
+    RobustObjective,
     RunSettings,
     SweepSpec,
     base_trial,
@@ -93,6 +117,28 @@ class Args:
     sampler: Literal["tpe", "gp", "nsga2", "random", "cmaes"] = field(
         "tpe", "tpe is multivariate; cmaes is single-objective (--objective reward)"
     )
+    robust: int = field(
+        0,
+        "conditions each trial lands, drawn once from --ranges, the same for every trial (0: one, the "
+        "condition)",
+    )
+    ranges: tuple[str, ...] = field(
+        (),
+        "--robust: the condition distribution, FIELD=LOW:HIGH each; fllwr: FIELD of "
+        f"{' '.join(f.name for f in dataclasses.fields(DescentConditions))}; impedance: velocity height "
+        "gravity ground_stiffness ground_damping friction",
+        metavar="FIELD=LOW:HIGH",
+    )
+    cvar: float | None = field(
+        None,
+        "--robust: maximise each margin's CVaR_ALPHA, the mean of its worst ceil(ALPHA·N) values "
+        "(default 0: the worst case; 1: the mean)",
+    )
+    min_success: float | None = field(
+        None, "--robust: success rate over the N conditions a feasible set needs (default 1: all of them)"
+    )
+    robust_seed: int | None = field(None, "--robust: seed of the N conditions (default: --seed)")
+    landing_workers: int = field(1, "--robust: processes landing one trial's N conditions")
     n_trials: int = field(50, "trials to add in this run (over all workers)")
     n_workers: int = field(1, "worker processes on this machine sharing the study")
     seed: int = field(0, "sampler seed (same seed and study history -> same trials with one worker)")
@@ -149,6 +195,36 @@ def conditions_of(args: Args) -> Any:
     return system.with_axes(base, {k: v for k, v in overrides.items() if k in known})
 
 
+def robust_of(args: Args) -> RobustObjective | None:
+    """The robust objective of --robust, --ranges, --cvar, --min-success, --robust-seed (None without
+    --robust; ``UsageError`` for the others given without it, or --robust without --ranges)."""
+    if args.robust < 0:
+        raise UsageError(f"--robust must be >= 0 (0: one condition), got {args.robust}")
+    if not args.robust:
+        given = [
+            flag
+            for flag, value in (
+                ("--ranges", args.ranges),
+                ("--cvar", args.cvar),
+                ("--min-success", args.min_success),
+                ("--robust-seed", args.robust_seed),
+            )
+            if value not in (None, ())
+        ]
+        if given:
+            raise UsageError(f"{' '.join(given)} need --robust N (the conditions each trial lands)")
+        return None
+    if not args.ranges:
+        raise UsageError("--robust N needs --ranges FIELD=LOW:HIGH ... (the fields to vary)")
+    return RobustObjective(
+        ranges=parse_ranges(args.ranges),
+        n=args.robust,
+        seed=args.seed if args.robust_seed is None else args.robust_seed,
+        cvar=0.0 if args.cvar is None else args.cvar,
+        min_success=1.0 if args.min_success is None else args.min_success,
+    )
+
+
 def spec_of(args: Args) -> SweepSpec:
     system = get_system(args.system)
     options = system.options_from_flags(args.duration, args.start, args.torque_limit, args.bounce_limit)
@@ -158,6 +234,7 @@ def spec_of(args: Args) -> SweepSpec:
         tuned=args.tune or None,
         options=options,
         system=args.system,
+        robust=robust_of(args),
     )
 
 
@@ -166,8 +243,10 @@ def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values and files
         args = parse(Args, argv, __doc__)
         system = get_system(args.system)
-        name = args.study or (args.preset if system.presets else args.system)
         spec = spec_of(args)
+        name = args.study or (args.preset if system.presets else args.system) + (
+            "-robust" if spec.robust else ""
+        )
         settings = RunSettings(
             sampler=args.sampler,
             seed=args.seed,
@@ -179,6 +258,7 @@ def main(argv: list[str] | None = None) -> None:
             max_retry=args.max_retry,
             stale_after=args.stale_after,
             progress=args.progress,
+            landing_workers=args.landing_workers,
         )
         warm = [
             (params, str(path))
@@ -194,6 +274,8 @@ def main(argv: list[str] | None = None) -> None:
         f"{len(feasible_trials(study))} feasible"
     )
     print(f"  landing   {system.describe(spec.conditions)}")
+    if spec.robust is not None:
+        print(f"  robust    {spec.robust.describe()}")
     print(f"  base      {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
     print(f"  best      {margins_summary(best, args.system)}")
     print(f"  {study_verdict(study)}")
