@@ -82,10 +82,11 @@ def test_cvar_is_the_lowest_mean_of_ceil_alpha_n_values(values, q, data):
     assert tail_size(n, float(alpha)) == k
     brute = min(math.fsum(subset) / k for subset in itertools.combinations(values, k))
     assert cvar(values, float(alpha)) == pytest.approx(brute, rel=1e-12, abs=1e-9)
-    assert cvar(values, float(alpha)) == math.fsum(sorted(values)[:k]) / k  # and the sorted form exactly
     assert cvar(values, 0.0) == min(values)
-    assert cvar(values, 1.0) == math.fsum(values) / n
-    assert cvar(values, 0.0) <= cvar(values, float(alpha)) <= cvar(values, 1.0)
+    assert cvar(values, 1.0) == pytest.approx(math.fsum(values) / n, rel=1e-15, abs=1e-12)
+    worst, tail_mean, mean = cvar(values, 0.0), cvar(values, float(alpha)), cvar(values, 1.0)
+    assert worst <= tail_mean <= max(values)  # exactly, in floats
+    assert tail_mean <= mean + 1e-12 * (1.0 + abs(mean))  # up to the rounding of two different sums
 
 
 def test_tail_size_rounds_alpha_n_exactly_and_cvar_refuses_nan():
@@ -93,6 +94,7 @@ def test_tail_size_rounds_alpha_n_exactly_and_cvar_refuses_nan():
     assert tail_size(10, 0.31) == 4
     assert tail_size(8, 0.0) == 1
     assert tail_size(8, 1.0) == 8
+    assert cvar([0.788] * 3, 1.0) == 0.788  # fsum / 3 alone gives 0.7879999999999999
     with pytest.raises(ValueError, match="NaN"):
         cvar([1.0, math.nan], 0.5)
     with pytest.raises(ValueError, match="alpha"):
@@ -125,6 +127,31 @@ def test_robust_spec_round_trips_and_checks_its_fields():
     assert drawn == s.robust_conditions() and len(drawn) == 5  # drawn afresh, the same list
     assert all(100 <= c.payload <= 140 and -2.4 <= c.vertical_velocity <= -1.8 for c in drawn)
     assert {c.slope for c in drawn} == {PAPER_CASES["vertical"].slope}  # the rest from the base
+
+
+def test_both_systems_draw_only_the_ranged_fields():
+    """``condition_space({field: (low, high)})``: the FLLWR's and the impedance lander's draw the named
+    fields within their ranges and keep the others at the base (the impedance env's ``ConditionBounds``
+    form draws all four observed fields)."""
+    for name, ranges in (
+        ("fllwr", {"vertical_velocity": (-2.4, -1.8), "foot_offsets": (0.0, 0.03)}),
+        ("impedance-leg", {"velocity": (-0.6, -0.3), "friction": (0.3, 0.9)}),
+    ):
+        system = get_system(name)
+        base = system.default_conditions()
+        drawn = RobustObjective(ranges, n=6, seed=4).draw(system, base)
+        flat_base = get_system(name).condition_space(ranges).flatten(base)
+        for c in drawn:
+            flat = system.condition_space(ranges).flatten(c)
+            for field, value in flat.items():
+                key = field.rpartition("_")[0] if field.startswith("foot_offset_") else field
+                key = "foot_offsets" if key == "foot_offset" else key
+                if key in ranges:
+                    assert ranges[key][0] <= value <= ranges[key][1]
+                else:
+                    assert value == flat_base[field], (name, field)
+    with pytest.raises(ValueError, match="friction"):
+        get_system("impedance-leg").condition_space({"friction": (0.0, 0.5)})  # μ must be > 0
 
 
 # --- one study -----------------------------------------------------------------------------------------
@@ -305,4 +332,3 @@ def test_robust_command_end_to_end_on_the_journal(tmp_path, capsys, flags, margi
     with pytest.raises(SystemExit):  # another draw of conditions: refused
         sweep.main([*args, "--robust-seed", "9"])
     assert "differs in ['robust']" in capsys.readouterr().err
-

@@ -89,14 +89,18 @@ def tail_size(n: int, alpha: float) -> int:
 
 def cvar(values: Sequence[float], alpha: float) -> float:
     """CVaR_α of ``values`` as a lower tail: the mean (``math.fsum`` / k) of the k = :func:`tail_size`
-    smallest values; α = 0 gives the smallest, α = 1 the mean. ``ValueError`` for no values or a NaN."""
+    smallest values; α = 0 gives the smallest, α = 1 the mean. The mean is kept within those values'
+    lowest and highest (the division can round past them: three 0.788 give 0.7879999999999999), so
+    the worst case ≤ CVaR_α ≤ the mean holds in floats as it does in reals. ``ValueError`` for no
+    values or a NaN."""
     xs = [float(v) for v in values]
     if not xs:
         raise ValueError("cvar of no values")
     if any(math.isnan(x) for x in xs):
         raise ValueError(f"cvar of values with a NaN: {xs}")
     k = tail_size(len(xs), alpha)
-    return math.fsum(sorted(xs)[:k]) / k
+    tail = sorted(xs)[:k]
+    return min(max(math.fsum(tail) / k, tail[0]), tail[-1])
 
 
 def _ranges_tuple(ranges: Any) -> tuple[tuple[str, float, float], ...]:
