@@ -6,6 +6,7 @@ velocity linear, the others log-scaled)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
