@@ -3,7 +3,16 @@
 One landing is :func:`~fllwr_gym.simulate_landing`; its reward and constraints are those of
 :mod:`fllwr_gym.objectives`; the parameters are the tuned :class:`ComplianceParams` fields
 (:class:`~fllwr_gym.parameter_space.ParameterSpace`), the conditions the ``DescentConditions`` fields
-that ``condition_ranges`` varies (:data:`DEFAULT_CONDITION_RANGES`)."""
+that ``condition_ranges`` varies (:data:`DEFAULT_CONDITION_RANGES`).
+
+**Faults as condition fields.** The nested :class:`~fllwr_gym.faults.Faults` is flat everywhere a
+condition is a name: ``faults.<field>`` names a fault field (``condition_ranges={"faults.latency":
+(0.0, 0.01)}``, ``--ranges faults.imu_noise=0:0.01``, a reset dict, an atlas axis), observed as
+``faults.<field>`` for a scalar and ``faults.<field>.<component>`` for a tuple (one range for all its
+values, as ``foot_offsets``: ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``, ``faults.imu_bias.roll``,
+``faults.payload_com_offset.x``); ``locked_joints`` (booleans) is set, not drawn. Varied fault fields
+follow the ``DescentConditions`` fields, in ``Faults`` field order. :func:`condition_values` (the env's
+``info``) lists every fault value so; the dict form of files keeps ``faults`` as one object."""
 
 from __future__ import annotations
 
@@ -16,6 +25,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
+from fllwr_gym.faults import Faults
 from fllwr_gym.landing_system import ConditionRange, ConditionSpace, Landing
 from fllwr_gym.objectives import RewardWeights, landing_constraints, landing_reward, total_reward
 from fllwr_gym.parameter_space import DEFAULT_TUNED, LOG_DECADE, ParameterSpace
@@ -32,9 +42,12 @@ __all__ = [
     "condition_values",
     "conditions_from_dict",
     "conditions_to_dict",
+    "faults_from_dict",
+    "faults_to_dict",
     "options_from_dict",
     "params_from_dict",
     "params_to_dict",
+    "replace_conditions",
 ]
 
 DEFAULT_CONDITION_RANGES: dict[str, tuple[float, float]] = {
@@ -57,22 +70,68 @@ friction 0.5-1.0, and up to 5.7° of roll and pitch at the start."""
 T = TypeVar("T")
 _FOOT_FIELDS = tuple(f"foot_offset_{leg}" for leg in range(1, 5))
 _FIELDS = {f.name: f for f in dataclasses.fields(DescentConditions)}
+_FAULTS = "faults."
+_FAULT_FIELDS = {f.name: f for f in dataclasses.fields(Faults)}
+_VARIED_FAULTS = tuple(name for name in _FAULT_FIELDS if name != "locked_joints")
+"""The fault fields ``condition_ranges`` may vary (every numeric one)."""
+_RANGE_NAMES = (*(name for name in _FIELDS if name != "faults"), *(_FAULTS + n for n in _VARIED_FAULTS))
+"""Every name ``condition_ranges`` takes, in observation order."""
 
 
 def condition_values(conditions: DescentConditions) -> dict[str, float]:
-    """Every field of ``conditions`` as a flat ``{name: value}`` (``foot_offsets`` as ``foot_offset_1..4``),
-    in ``DescentConditions`` field order."""
+    """Every field of ``conditions`` as a flat ``{name: value}`` (``foot_offsets`` as ``foot_offset_1..4``,
+    the faults as ``faults.<field>[.<component>]``), in ``DescentConditions`` field order."""
     values = {}
     for name in _FIELDS:
         if name == "foot_offsets":
             values.update(zip(_FOOT_FIELDS, map(float, conditions.foot_offsets), strict=True))
+        elif name == "faults":
+            values.update({_FAULTS + k: v for k, v in conditions.faults.flat().items()})
         else:
             values[name] = float(getattr(conditions, name))
     return values
 
 
-def _replace_fields(base: DescentConditions, values: Mapping[str, Any]) -> DescentConditions:
-    return dataclasses.replace(base, **values)
+def replace_conditions(base: DescentConditions, values: Mapping[str, Any]) -> DescentConditions:
+    """``base`` with fields replaced: ``DescentConditions`` fields by name (``faults`` a ``Faults`` or a
+    dict of its fields), fault fields also flat as ``faults.<field>[.<component>]``; ``ValueError`` naming
+    an unknown name."""
+    fields, faults = {}, {}
+    for name, value in values.items():
+        if name.startswith(_FAULTS):
+            faults[name.removeprefix(_FAULTS)] = value
+        elif name in _FIELDS:
+            fields[name] = value
+        else:
+            raise ValueError(
+                f"unknown DescentConditions field {name!r}; known: {sorted(_FIELDS)} and faults.<field> "
+                f"of {sorted(_FAULT_FIELDS)}"
+            )
+    if isinstance(fields.get("faults"), Mapping):
+        fields["faults"] = faults_from_dict(fields["faults"])
+    if isinstance(fields.get("foot_offsets"), list | np.ndarray):
+        fields["foot_offsets"] = tuple(fields["foot_offsets"])
+    if faults:
+        fields["faults"] = fields.get("faults", base.faults).replace_flat(faults)
+    return dataclasses.replace(base, **fields)
+
+
+
+def _range_info(name: str):
+    """The ``ParamInfo`` and declared type of a ``condition_ranges`` name."""
+    if name.startswith(_FAULTS):
+        field = name.removeprefix(_FAULTS)
+        return param_info(Faults, field), _FAULT_FIELDS[field].type, f"Faults.{field}"
+    return param_info(DescentConditions, name), _FIELDS[name].type, f"DescentConditions.{name}"
+
+
+def _components(name: str) -> tuple[str, ...]:
+    if name == "foot_offsets":
+        return _FOOT_FIELDS
+    if name.startswith(_FAULTS):
+        parts = Faults.components(name.removeprefix(_FAULTS))
+        return tuple(f"{name}.{part}" for part in parts) or (name,)
+    return (name,)
 
 
 def coerce_condition_ranges(ranges: object) -> list[ConditionRange]:
@@ -84,14 +143,15 @@ def coerce_condition_ranges(ranges: object) -> list[ConditionRange]:
         )
     out = {}
     for name, bounds in ranges.items():
-        if name not in _FIELDS:
+        if name not in _RANGE_NAMES:
             raise ValueError(
-                f"condition_ranges names unknown DescentConditions field {name!r}; known: {sorted(_FIELDS)}"
+                f"condition_ranges names unknown DescentConditions field {name!r}; known: "
+                f"{sorted(_RANGE_NAMES)}"
             )
         if not isinstance(bounds, tuple | list | np.ndarray) or len(bounds) != 2:
             raise ValueError(f"condition_ranges[{name!r}] must be (low, high), got {bounds!r}")
         low, high = (check_type(f"condition_ranges[{name!r}]", float, b) for b in bounds)
-        info = param_info(DescentConditions, name)
+        info, kind, declared = _range_info(name)
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
             raise ValueError(
                 f"condition_ranges[{name!r}] must be finite (low, high) with low <= high, got {bounds!r}"
@@ -99,7 +159,7 @@ def coerce_condition_ranges(ranges: object) -> list[ConditionRange]:
         too_low = info.low is not None and (low < info.low or (low == info.low and not info.low_inclusive))
         if too_low or (info.high is not None and high > info.high):
             raise ValueError(
-                f"condition_ranges[{name!r}] = {(low, high)} leaves DescentConditions.{name}'s admissible "
+                f"condition_ranges[{name!r}] = {(low, high)} leaves {declared}'s admissible "
                 f"range [{info.low}, {info.high}] {info.unit}"
             )
         out[name] = ConditionRange(
@@ -107,10 +167,10 @@ def coerce_condition_ranges(ranges: object) -> list[ConditionRange]:
             low,
             high,
             log=bool(low > 0.0 and high / low >= LOG_DECADE),
-            components=_FOOT_FIELDS if name == "foot_offsets" else (name,),
-            integer=_FIELDS[name].type in (int, "int"),
+            components=_components(name),
+            integer=kind in (int, "int"),
         )
-    return [out[name] for name in _FIELDS if name in out]
+    return [out[name] for name in _RANGE_NAMES if name in out]
 
 
 def coerce_conditions(value: object, base: DescentConditions) -> DescentConditions:
@@ -123,13 +183,10 @@ def coerce_conditions(value: object, base: DescentConditions) -> DescentConditio
             raise ValueError(f"unknown condition preset {value!r}; presets: {sorted(PAPER_CASES)}")
         return PAPER_CASES[value]
     if isinstance(value, Mapping):
-        unknown = sorted(set(value) - set(_FIELDS))
+        unknown = sorted(k for k in value if k not in _FIELDS and not str(k).startswith(_FAULTS))
         if unknown:
             raise ValueError(f"unknown DescentConditions fields {unknown}")
-        fields = dict(value)
-        if isinstance(fields.get("foot_offsets"), list | np.ndarray):
-            fields["foot_offsets"] = tuple(fields["foot_offsets"])
-        return dataclasses.replace(base, **fields)
+        return replace_conditions(base, value)
     raise ValueError(
         f"options['conditions'] must be a DescentConditions, a preset name or a dict, got {value!r}"
     )
@@ -193,14 +250,33 @@ def params_from_dict(
 
 
 def conditions_to_dict(conditions: DescentConditions) -> dict[str, Any]:
+    """Every field as JSON values (tuples as lists; ``faults`` as :func:`faults_to_dict`'s object)."""
     values = dataclasses.asdict(conditions)
     values["foot_offsets"] = list(values["foot_offsets"])
+    values["faults"] = faults_to_dict(conditions.faults)
     return values
 
 
 def conditions_from_dict(values: Mapping[str, Any], what: str = "conditions") -> DescentConditions:
-    """A :class:`DescentConditions` from a dict of its fields (missing ones: the defaults)."""
+    """A :class:`DescentConditions` from a dict of its fields (missing ones: the defaults; ``faults`` an
+    object of :class:`~fllwr_gym.faults.Faults` fields, missing ones the perfect robot's)."""
+    if isinstance(values, Mapping) and isinstance(values.get("faults"), Mapping):
+        values = {**values, "faults": faults_from_dict(values["faults"], f"{what}.faults")}
     return _from_dict(DescentConditions, values, what)
+
+
+def faults_to_dict(faults: Faults) -> dict[str, Any]:
+    """Every :class:`~fllwr_gym.faults.Faults` field as JSON values (nested tuples as lists)."""
+
+    def plain(value: Any) -> Any:
+        return [plain(v) for v in value] if isinstance(value, tuple) else value
+
+    return {name: plain(getattr(faults, name)) for name in _FAULT_FIELDS}
+
+
+def faults_from_dict(values: Mapping[str, Any], what: str = "faults") -> Faults:
+    """A :class:`~fllwr_gym.faults.Faults` from a dict of its fields (missing ones: the perfect robot's)."""
+    return _from_dict(Faults, values, what)
 
 
 def options_from_dict(values: Mapping[str, Any], what: str = "options") -> SimulationOptions:
@@ -284,7 +360,7 @@ class FllwrSystem:
         return ConditionSpace(
             coerce_condition_ranges(DEFAULT_CONDITION_RANGES if ranges is None else ranges),
             condition_values,
-            _replace_fields,
+            replace_conditions,
             hint="; widen condition_ranges to observe it",
         )
 
@@ -353,7 +429,7 @@ class FllwrSystem:
         )
 
     def with_axes(self, base: DescentConditions, values: Mapping[str, Any]) -> DescentConditions:
-        return dataclasses.replace(base, **values)
+        return replace_conditions(base, values)
 
     def axis_values(self, conditions: DescentConditions) -> dict[str, float]:
         return {axis: float(getattr(conditions, axis)) for axis in self.axes}
@@ -374,6 +450,8 @@ class FllwrSystem:
             parts.append(f"steps {' '.join(f'{h:g}' for h in c.foot_offsets)} m")
         if c.rock_density:
             parts.append(f"rocks {c.rock_density:g}/m² of {c.rock_size:g} m (seed {c.terrain_seed})")
+        if not c.faults.perfect:
+            parts.append(f"faults: {c.faults.describe()}")
         return ", ".join(parts)
 
     def summary(self, metrics: Mapping[str, Any]) -> str:

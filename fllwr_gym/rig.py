@@ -58,6 +58,7 @@ from dataclasses import dataclass
 import mujoco
 
 from fllwr_gym.controller.tick import NominalBody
+from fllwr_gym.faults import PERFECT
 from fllwr_gym.model import assets_dir, robot_xml, scene_xml, set_ground, set_payload
 from fllwr_gym.params import (
     BASELINE_PARAMS,
@@ -441,9 +442,10 @@ def place_rig(model: mujoco.MjModel, data: mujoco.MjData, rig: RigParams) -> Non
 def _flight_nominal_body(
     conditions: DescentConditions, robot: RobotParams, options: SimulationOptions
 ) -> tuple[NominalBody, float]:
-    """The controller's design data, as in flight: the 180 kg lander with its payload, at g_m; and the
-    flight's time from the start to the first contact [s]."""
-    model = landing_model(conditions, robot, options)
+    """The controller's design data, as in flight: the 180 kg lander with its payload, at g_m (the
+    perfect robot's: faults are no design data); and the flight's time from the start to the first
+    contact [s]."""
+    model = landing_model(dataclasses.replace(conditions, faults=PERFECT), robot, options)
     data = mujoco.MjData(model)
     time_to_contact = initial_state(model, data, robot, conditions, options)
     return nominal_body(model, data, conditions), time_to_contact

@@ -7,6 +7,12 @@ the controller tick (:mod:`fllwr_gym.controller.tick`) → IDU envelope (:mod:`f
 ``mj_step``. Ground truth (contacts, body pose) is used for metrics and the stop criteria
 (:mod:`fllwr_gym.stopping`) only. The options live in :mod:`fllwr_gym.options`, the result in
 :mod:`fllwr_gym.result`; their names are importable from here too.
+
+The conditions' faults (:class:`fllwr_gym.faults.Faults`) go where they act: locked IDUs and the payload's
+centre of mass into the model (:func:`fllwr_gym.model.lock_idus`, :func:`fllwr_gym.model.set_payload_com`),
+the sensors' and IDUs' into the controller's configuration (:func:`fllwr_gym.controller.tick.set_faults`),
+the navigation's velocity error into the controller's design data; that design data (mass, inertia, centre
+of mass) stays the perfect robot's.
 """
 
 from __future__ import annotations
@@ -32,15 +38,18 @@ from fllwr_gym._loop import (
     warning_metrics,
 )
 from fllwr_gym._numba_cache import record_array
-from fllwr_gym.controller.tick import NominalBody, make_config, make_state
+from fllwr_gym.controller.tick import NominalBody, make_config, make_state, set_faults
+from fllwr_gym.faults import PERFECT
 from fllwr_gym.kinematics import paper_to_mujoco_angles
 from fllwr_gym.metrics import landing_metrics
 from fllwr_gym.model import (
     ModelIndex,
     load_model,
+    lock_idus,
     set_gravity,
     set_ground,
     set_payload,
+    set_payload_com,
     set_terrain,
     table1_joint_angles,
 )
@@ -133,10 +142,11 @@ def landing_model(
     return copy.deepcopy(_shared_model(robot, _model_key(conditions), options.control_rate))
 
 
-def _model_key(conditions: DescentConditions) -> tuple:
-    """The fields of the conditions that shape the model (the others set the initial state)."""
+def _model_key(conditions: DescentConditions, faults: bool = True) -> tuple:
+    """The fields of the conditions that shape the model (the others set the initial state); ``faults``
+    False: those of the perfect robot (the controller's design data)."""
     c = conditions
-    return (c.gravity, c.payload, c.ground, Terrain.fields_of(c))
+    return (c.gravity, c.payload, c.ground, Terrain.fields_of(c), (c.faults if faults else PERFECT).model_part)
 
 
 @functools.lru_cache(maxsize=64)
@@ -144,7 +154,7 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
     """One prepared model per (robot, model-shaping conditions, rate), shared read-only by every landing
     on it: a sweep lands one condition thousands of times, and the copy and setters cost ~5 ms a landing.
     Nothing in :func:`simulate_landing` writes to a model (each landing has its own ``MjData``)."""
-    gravity, payload, ground, terrain_fields = key
+    gravity, payload, ground, terrain_fields, faults = key
     terrain = Terrain.build(*terrain_fields)
     model = copy.deepcopy(_base_model(robot, terrain.rocks.tobytes()))
     model.opt.timestep = 1.0 / control_rate
@@ -152,7 +162,17 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
     set_payload(model, payload)
     set_ground(model, ground)
     set_terrain(model, terrain)
+    _set_model_faults(model, robot, faults)
     return model
+
+
+def _set_model_faults(model: mujoco.MjModel, robot: RobotParams, model_part: tuple) -> None:
+    """The faults of :attr:`Faults.model_part` written into ``model`` (nothing for the perfect robot)."""
+    locked, com_offset = model_part
+    if any(com_offset):
+        set_payload_com(model, com_offset)
+    if any(any(row) for row in locked):
+        lock_idus(model, np.array(locked), table1_joint_angles(robot))
 
 
 def nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions) -> NominalBody:
@@ -177,6 +197,14 @@ def nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: Descent
         gravity=conditions.gravity,
         initial_vertical_velocity=float(data.qvel[2]),
     )
+
+
+def _design_body(design: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions) -> NominalBody:
+    """:func:`nominal_body` of the perfect robot's model ``design`` in the state of ``data`` (a landing on
+    a faulty model of the same layout): the controller's design data ignore the faults."""
+    design_data = mujoco.MjData(design)
+    design_data.qpos[:], design_data.qvel[:] = data.qpos, data.qvel
+    return nominal_body(design, design_data, conditions)
 
 
 def initial_state(
@@ -276,10 +304,15 @@ def simulate_landing(
             raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
     options = dataclasses.replace(options or SimulationOptions(), **option_overrides)
 
+    faults = conditions.faults
     if scenario is None:
         model = _shared_model(robot, _model_key(conditions), options.control_rate)
+        design = _shared_model(robot, _model_key(conditions, faults=False), options.control_rate)
     else:
-        model = scenario.model
+        model = design = scenario.model
+        if faults.model_part != PERFECT.model_part:
+            model = copy.deepcopy(design)
+            _set_model_faults(model, robot, faults.model_part)
     data = mujoco.MjData(model)
     time_to_contact = initial_state(model, data, robot, conditions, options)
     if scenario is not None:
@@ -287,8 +320,13 @@ def simulate_landing(
     index = ModelIndex(model)
     body = scenario.nominal_body if scenario is not None else None
     if body is None:
-        body = nominal_body(model, data, conditions)
+        body = nominal_body(model, data, conditions) if design is model else _design_body(design, data, conditions)
+    if faults.velocity_error != 0.0:
+        velocity = body.initial_vertical_velocity + faults.velocity_error
+        body = dataclasses.replace(body, initial_vertical_velocity=velocity)
     config = controller_config(model, robot, params, body, options)
+    if not faults.perfect:
+        set_faults(config, faults)
     state = make_state(config)
     fall = time_to_contact + FALL_MARGIN
     max_steps = math.ceil((fall + options.duration_after_touchdown) * options.control_rate)

@@ -26,7 +26,12 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.sensors.r
    the inertial term of Eq. 25; the chosen solver splits it into vertical tiptoe forces, mapped to
    reference torques by Eq. 14 (τ_r = Jᵀ F + H).
 5. **Joint impedance** (Eq. 18, :func:`.stabilizer.impedance_torque`): τ_c = τ_r + K (θ_r − θ) + B (θ̇_r − θ̇)
-   for the 12 IDUs, then the IDU envelope (:func:`fllwr_gym.actuation.deliverable_torque`).
+   for the 12 IDUs, then the IDU envelope (:func:`fllwr_gym.actuation.deliverable_torque`; faulty IDUs:
+   :func:`fllwr_gym.actuation.faulty_idu_torque` at the joint's true speed).
+
+Faults (:class:`fllwr_gym.faults.Faults`, written into a configuration by :func:`set_faults`) degrade
+the sensors' readout (:func:`fllwr_gym.sensors.read_sensors`) and the IDUs; with none the tick runs the
+code it ran before they existed, operation for operation.
 
 Each formula is written once, as a kernel in its part's module; :func:`controller_tick` composes them
 into one numba function over numpy records, so a 4 kHz tick costs about a microsecond. Configuration
@@ -45,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fllwr_gym._numba_cache import jit, record_array
-from fllwr_gym.actuation import deliverable_torque
+from fllwr_gym.actuation import deliverable_torque, faulty_idu_torque
 from fllwr_gym.controller.compliance import SWITCH_FIELDS, switch_to, switch_value
 from fllwr_gym.controller.force_distribution import distribute_into, distribution_matrix_into, solver_index
 from fllwr_gym.controller.phases import (
@@ -70,8 +75,9 @@ from fllwr_gym.kinematics import (
     tiptoe_velocity_into,
     vertical_force_torques_into,
 )
+from fllwr_gym.faults import Faults
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
-from fllwr_gym.sensors import read_sensors
+from fllwr_gym.sensors import READOUT_RING, READOUT_WIDTH, TORQUE_CHANNEL, read_sensors, sensor_noise
 
 __all__ = [
     "CONFIG_DTYPE",
@@ -81,6 +87,7 @@ __all__ = [
     "controller_tick",
     "make_config",
     "make_state",
+    "set_faults",
 ]
 
 
@@ -133,6 +140,17 @@ CONFIG_DTYPE = np.dtype(
         ("quat_sensor", np.int64),
         ("gyro_sensor", np.int64),
         ("accel_sensor", np.int64),
+        # the hardware's faults (fllwr_gym.faults.Faults, set_faults); all off: the perfect robot
+        ("sensor_faults", np.bool_),  # the readout goes through sensors._read_degraded
+        ("latency_ticks", np.int64),
+        ("encoder_step", np.float64),  # [rad], 0: exact angles
+        ("imu_noise", np.float64, (5,)),  # roll, pitch [rad], their rates [rad/s], vertical accel [m/s²]
+        ("imu_bias", np.float64, (5,)),
+        ("noise_seed", np.int64),
+        ("idu_faults", np.bool_),  # the IDUs go through actuation.faulty_idu_torque
+        ("idu_scale", np.float64, (4, 3)),
+        ("torque_sensor_error", np.float64),
+        ("torque_sensor_noise", np.float64),  # [N·m]
     ],
     align=True,
 )
@@ -183,6 +201,7 @@ STATE_DTYPE = np.dtype(
         ("distribution", np.float64, (3, 4)),
         ("demand", np.float64, (3,)),
         ("forces", np.float64, (4,)),
+        ("readout_ring", np.float64, (READOUT_RING, READOUT_WIDTH)),  # the degraded sensors' past readouts
     ],
     align=True,
 )
@@ -226,7 +245,25 @@ def make_config(
     config["speed_limit"] = robot.speed_limit
     for key in ("angle", "speed", "quat", "gyro", "accel"):
         config[f"{key}_sensor"] = sensor_addresses[key]
+    config["idu_scale"] = 1.0
     return record_array(config.reshape(1))
+
+
+def set_faults(config: np.ndarray, faults: Faults) -> None:
+    """Write ``faults`` into a configuration of :func:`make_config` (in place): the sensors' and the
+    IDUs' (the model's own faults, locked IDUs and the payload's centre of mass, are the physics')."""
+    c = config[0]
+    c["sensor_faults"] = faults.sensors_faulty
+    c["latency_ticks"] = faults.latency_ticks(1.0 / float(c["dt"]))
+    c["encoder_step"] = 2.0 * math.pi / faults.encoder_counts if faults.encoder_counts else 0.0
+    c["imu_noise"] = (faults.imu_noise, faults.imu_noise, faults.imu_rate_noise, faults.imu_rate_noise,
+                      faults.imu_accel_noise)  # fmt: skip
+    c["imu_bias"] = (*faults.imu_bias, *faults.imu_rate_bias, faults.imu_accel_bias)
+    c["noise_seed"] = faults.noise_seed
+    c["idu_faults"] = faults.idus_faulty
+    c["idu_scale"] = faults.idu_scale
+    c["torque_sensor_error"] = faults.torque_sensor_error
+    c["torque_sensor_noise"] = faults.torque_sensor_noise
 
 
 def make_state(config: np.ndarray) -> np.ndarray:
@@ -417,6 +454,23 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
                 s.joint_speed[leg, j],
             )  # fmt: skip
             s.command[leg, j] = command
-            s.delivered[leg, j] = deliverable_torque(
-                command, s.joint_speed[leg, j], c.torque_limit, c.speed_limit
-            )
+            if c.idu_faults:
+                s.delivered[leg, j] = _faulty_idu(c, s, sensordata, leg, j, command)
+            else:
+                s.delivered[leg, j] = deliverable_torque(
+                    command, s.joint_speed[leg, j], c.torque_limit, c.speed_limit
+                )
+
+
+@jit
+def _faulty_idu(c, s, sensordata: np.ndarray, leg: int, j: int, command: float) -> float:
+    """What faulty IDU ``(leg, j)`` delivers for ``command``: the hardware, at its joint's true speed
+    (not the controller's readout) and its torque sensor's noise of this tick."""
+    noise = 0.0
+    if c.torque_sensor_noise > 0.0:
+        tick = s.tick - 1  # read_sensors has counted this tick
+        noise = c.torque_sensor_noise * sensor_noise(c.noise_seed, tick, TORQUE_CHANNEL + 3 * leg + j)
+    speed = sensordata[c.speed_sensor + 3 * leg + j]
+    return faulty_idu_torque(
+        command, speed, c.torque_limit, c.speed_limit, c.idu_scale[leg, j], c.torque_sensor_error, noise
+    )

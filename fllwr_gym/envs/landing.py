@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.envs.base import ConditionToParamsEnv
+from fllwr_gym.faults import Faults
 from fllwr_gym.envs.rendering import VIEWS, HumanViewer, LandingReplay
 from fllwr_gym.fllwr_system import (
     DEFAULT_CONDITION_RANGES,
@@ -54,7 +55,10 @@ def observation_table(space: ConditionSpace[DescentConditions], indent: str = " 
     ]
     i = 0
     for r in space.ranges:
-        info = param_info(DescentConditions, r.name)
+        if r.name.startswith("faults."):
+            info = param_info(Faults, r.name.removeprefix("faults."))
+        else:
+            info = param_info(DescentConditions, r.name)
         for name in r.components:
             scale = "log" if r.log else "linear"
             rows.append(f"| {i} | `{name}`, {info.doc} | {r.low:g} | {r.high:g} | {info.unit} | {scale} |")
@@ -96,8 +100,12 @@ _DOC = """
     Other fields may be varied too: ``gravity`` [m/s²], the terrain (``fllwr_gym.terrain``: ``slope`` and
     ``slope_direction`` [rad], ``foot_offsets`` [m] (one range for all four legs, observed as
     ``foot_offset_1..4``), ``rock_density`` [1/m²], ``rock_size`` [m], ``terrain_seed`` [-], drawn as a
-    whole number), ``release_height`` [m]. Conditions given to ``reset`` must lie inside the ranges of the
-    observed fields (``ValueError`` otherwise); unobserved fields may take any admissible value.
+    whole number), ``release_height`` [m], and the faults (``fllwr_gym.faults.Faults``) as
+    ``faults.<field>``: ``faults.latency`` [s], ``faults.imu_noise`` [rad], ``faults.velocity_error``
+    [m/s], ``faults.idu_scale`` [-] (one range for all 12 IDUs, observed as
+    ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (README, "Faults"). Conditions given to
+    ``reset`` must lie inside the ranges of the observed fields (``ValueError`` otherwise); unobserved
+    fields may take any admissible value.
 
     ## Rewards
 

@@ -5,7 +5,8 @@ per episode.
   ``assets/`` are their output for the default parameters, ``python -m fllwr_gym.model`` rewrites them);
 * :mod:`~fllwr_gym.model.index`: :class:`ModelIndex`, addresses into a compiled model by meaning;
 * :mod:`~fllwr_gym.model.setters`: payload, gravity, ground and terrain set on the compiled model
-  (:func:`set_payload`, :func:`set_gravity`, :func:`set_ground`, :func:`set_terrain`) without a rebuild;
+  (:func:`set_payload`, :func:`set_gravity`, :func:`set_ground`, :func:`set_terrain`) without a rebuild,
+  and the mechanical faults (:func:`set_payload_com`, :func:`lock_idus`);
 * :mod:`~fllwr_gym.model.load`: :func:`load_model`, the compiled scene with the conditions applied.
 """
 
@@ -26,9 +27,11 @@ from fllwr_gym.model.mjcf import (
 from fllwr_gym.model.setters import (
     current_ground,
     ground_normal_inverse_inertia,
+    lock_idus,
     set_gravity,
     set_ground,
     set_payload,
+    set_payload_com,
     set_terrain,
 )
 
@@ -44,11 +47,13 @@ __all__ = [
     "current_ground",
     "ground_normal_inverse_inertia",
     "load_model",
+    "lock_idus",
     "robot_xml",
     "scene_xml",
     "set_gravity",
     "set_ground",
     "set_payload",
+    "set_payload_com",
     "set_terrain",
     "table1_joint_angles",
     "write_assets",

@@ -80,6 +80,17 @@ class ModelIndex:
         return int(self._ids(mujoco.mjtObj.mjOBJ_GEOM, ["floor"])[0])
 
     @cached_property
+    def leg_joints(self) -> np.ndarray:
+        """Joint ids of [side, thigh, knee] per leg, shape (4, 3)."""
+        names = [f"{n}_{j}" for n in LEG_NAMES for j in ("side", "thigh", "knee")]
+        return self._ids(mujoco.mjtObj.mjOBJ_JOINT, names).reshape(4, 3)
+
+    @cached_property
+    def rocker_tendons(self) -> np.ndarray:
+        """Tendon ids of each leg's rocker (θr = thigh + knee, the rocker IDU's output), shape (4,)."""
+        return self._ids(mujoco.mjtObj.mjOBJ_TENDON, [f"{n}_rocker" for n in LEG_NAMES])
+
+    @cached_property
     def leg_qpos(self) -> np.ndarray:
         """qpos addresses of [side, thigh, knee] per leg, shape (4, 3)."""
         joints = self._ids(

@@ -1,5 +1,5 @@
 """Descent conditions applied to a compiled model in place, without a rebuild: payload, ground, gravity,
-terrain."""
+terrain, and the faults that change the robot's mechanics (the payload's centre of mass, locked IDUs)."""
 
 from __future__ import annotations
 
@@ -14,13 +14,20 @@ from fllwr_gym.params import GroundParams
 from fllwr_gym.terrain import Terrain
 
 __all__ = [
+    "LOCK_SOLIMP",
     "current_ground",
     "ground_normal_inverse_inertia",
+    "lock_idus",
     "set_gravity",
     "set_ground",
     "set_payload",
+    "set_payload_com",
     "set_terrain",
 ]
+
+LOCK_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
+"""MuJoCo ``solimp`` of a locked IDU's limit (assumed: the constraint's impedance near 1, so it gives
+way little; with ``solref`` = (2 × timestep, 1), the stiffest MuJoCo allows)."""
 
 
 def ground_normal_inverse_inertia(model: mujoco.MjModel) -> np.ndarray:
@@ -42,6 +49,41 @@ def set_payload(model: mujoco.MjModel, mass: float) -> None:
     data = mujoco.MjData(model)
     mujoco.mj_setConst(model, data)
     set_ground(model, ground)
+
+
+def set_payload_com(model: mujoco.MjModel, offset: tuple[float, float, float]) -> None:
+    """Move the payload's centre of mass to ``offset`` [m] in the body frame (its box's inertia about its
+    own centre unchanged), in place. MuJoCo's ``*_invweight0`` constants (its scale of constraint softness,
+    from which the ground pairs' solref realise K_g and B_g) are left those of the centred payload, so every
+    foot keeps the same ground law; the dynamics use the moved centre of mass."""
+    body = ModelIndex(model).payload_body
+    model.body_ipos[body] = offset
+    model.body_sameframe[body] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE  # else MuJoCo skips ipos
+
+
+def lock_idus(model: mujoco.MjModel, locked: np.ndarray, angles: np.ndarray) -> None:
+    """Hold the output of each IDU where ``locked`` (4 × 3, [side, thigh, rocker]) at its paper angle
+    ``angles[leg, idu]`` [rad] ([θs, θt, θr]), in place: a limit of zero width on the side or thigh joint,
+    or on the rocker tendon (θr = thigh + knee), as stiff as MuJoCo allows (``solref`` = (2 × timestep, 1),
+    :data:`LOCK_SOLIMP`). Set the timestep first."""
+    index = ModelIndex(model)
+    solref = (2.0 * model.opt.timestep, 1.0)
+    for leg, idu in zip(*np.nonzero(np.asarray(locked, dtype=bool)), strict=True):
+        angle = float(angles[leg, idu])
+        if idu < 2:
+            joint = index.leg_joints[leg, idu]
+            model.jnt_limited[joint] = 1
+            model.jnt_range[joint] = (angle, angle)
+            model.jnt_margin[joint] = 0.0
+            model.jnt_solref[joint] = solref
+            model.jnt_solimp[joint] = LOCK_SOLIMP
+        else:
+            tendon = index.rocker_tendons[leg]
+            model.tendon_limited[tendon] = 1
+            model.tendon_range[tendon] = (angle, angle)
+            model.tendon_margin[tendon] = 0.0
+            model.tendon_solref_lim[tendon] = solref
+            model.tendon_solimp_lim[tendon] = LOCK_SOLIMP
 
 
 def current_ground(model: mujoco.MjModel) -> GroundParams:

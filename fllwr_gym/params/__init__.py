@@ -18,6 +18,7 @@ from fllwr_gym.params.compliance import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.params.conditions import PAPER_CASES, DescentConditions, GroundParams
 from fllwr_gym.params.constants import (
     CONTROL_RATE,
+    ENCODER_COUNTS,
     IDU_GEAR_RATIO,
     IDU_MASS,
     IDU_MOTOR_MAX_SPEED,
@@ -31,12 +32,15 @@ from fllwr_gym.params.constants import (
     PAPER_PAYLOAD,
     PAPER_RELEASE_HEIGHT,
     TABLE1_TIPTOES,
+    TORQUE_SENSOR_PRECISION,
+    TORQUE_SENSOR_RANGE,
 )
 from fllwr_gym.params.robot import NOZZLE_CLEARANCE, RobotParams
 
 __all__ = [
     "BASELINE_PARAMS",
     "CONTROL_RATE",
+    "ENCODER_COUNTS",
     "IDU_GEAR_RATIO",
     "IDU_MASS",
     "IDU_MOTOR_MAX_SPEED",
@@ -52,6 +56,8 @@ __all__ = [
     "PAPER_PAYLOAD",
     "PAPER_RELEASE_HEIGHT",
     "TABLE1_TIPTOES",
+    "TORQUE_SENSOR_PRECISION",
+    "TORQUE_SENSOR_RANGE",
     "ComplianceParams",
     "DescentConditions",
     "GroundParams",

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fllwr_gym.faults import PERFECT, Faults
 from fllwr_gym.params.constants import LUNAR_GRAVITY, PAPER_PAYLOAD, PAPER_RELEASE_HEIGHT
 from fllwr_gym.provenance import param, validate
 
@@ -46,6 +47,8 @@ class DescentConditions:
     mode of :func:`fllwr_gym.simulate_landing` instead drops the robot from rest at ``release_height``
     (000 Sec. 5's timeline); the paper's 2.25 m release and its −2.1 m/s touchdown speed disagree (free
     fall from 2.25 m reaches 2.20 m/s), so the two modes land the paper cases at slightly different speeds.
+    ``faults`` (:class:`fllwr_gym.faults.Faults`) degrades the robot: its IDUs, its sensors, its payload's
+    placement; the default is the perfect robot.
     """
 
     vertical_velocity: float = param(
@@ -143,6 +146,12 @@ class DescentConditions:
         doc="body height of the release start mode",
         low=0.5,
         high=20.0,
+    )
+    faults: Faults = param(
+        PERFECT,
+        unit="-",
+        source="assumed (fllwr_gym.faults: each field's own unit and source)",
+        doc="faults of the IDUs, imperfect sensors, the payload's placement (default: none)",
     )
 
     def __post_init__(self) -> None:

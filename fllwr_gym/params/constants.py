@@ -9,6 +9,7 @@ import numpy as np
 
 __all__ = [
     "CONTROL_RATE",
+    "ENCODER_COUNTS",
     "IDU_GEAR_RATIO",
     "IDU_MASS",
     "IDU_MOTOR_MAX_SPEED",
@@ -22,6 +23,8 @@ __all__ = [
     "PAPER_PAYLOAD",
     "PAPER_RELEASE_HEIGHT",
     "TABLE1_TIPTOES",
+    "TORQUE_SENSOR_PRECISION",
+    "TORQUE_SENSOR_RANGE",
 ]
 
 LUNAR_GRAVITY = 1.633
@@ -39,6 +42,13 @@ IDU_SPEED_LIMIT = IDU_MOTOR_MAX_SPEED / IDU_GEAR_RATIO
 """Per-IDU joint speed limit, 5000 r/min / 100 = 5.236 rad/s (000 Sec. 2.3)."""
 IDU_MASS = 1.1
 """Mass of one IDU [kg] (000 Sec. 2.3)."""
+ENCODER_COUNTS = 4096
+"""Counts per turn of each IDU's rotary encoder [counts/rev] (000 Sec. 2.3; the paper does not say on
+which side of the 100:1 reducer it sits: :class:`fllwr_gym.faults.Faults` reads it on the joint side)."""
+TORQUE_SENSOR_RANGE = 250.0
+"""Measurement range of each IDU's torque sensor, ± [N·m] (000 Sec. 2.3)."""
+TORQUE_SENSOR_PRECISION = 0.001
+"""Precision of each IDU's torque sensor, 0.1 % (of its range: 0.25 N·m) [-] (000 Sec. 2.3)."""
 
 CONTROL_RATE = 4000.0
 """EtherCAT joint loop rate: joint torque, angle, velocity sensing and torque commands [Hz] (000 Sec. 2.4)."""
