@@ -281,7 +281,7 @@ def compare(args: Args) -> list[dict[str, Any]]:
             {
                 "method": method,
                 "condition": i,
-                **{k: v for k, v in conditions_to_dict(c).items() if k != "foot_offsets"},
+                **{k: v for k, v in conditions_to_dict(c).items() if k not in ("foot_offsets", "faults")},
                 **result,
                 "note": notes.get(i, "") if method == "optimum" else "",
                 "params": params_to_dict(params),

@@ -44,6 +44,7 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "calibrate": ("evaluate.calibrate_baseline", "fit the unpublished constants to the paper's landings"),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (= fllwr reproduce)"),
     "rig": ("evaluate.reproduce_rig", "the paper's rig experiments (000 Sec. 6) predicted, Fig. 18-19"),
+    "faults": ("evaluate.fault_effects", "the baseline landing with one fault at a time"),
     "impedance-leg": ("evaluate.impedance_leg_reproduce", "reproduce seed 001's impedance lander"),
 }
 """``fllwr evaluate NAME``: (module, summary)."""

@@ -67,7 +67,7 @@ _INT_FIELDS = ("encoder_counts", "noise_seed")
 
 
 def idu_components() -> tuple[str, ...]:
-    """The names of the 12 IDUs, leg-major: ``leg1_side``, ``leg1_thigh``, ``leg1_rocker``, ``leg2_side`` ..."""
+    """The names of the 12 IDUs, leg-major: ``leg1_side``, ``leg1_thigh`` ... ``leg4_rocker``."""
     return tuple(f"{leg}_{idu}" for leg in LEG_NAMES for idu in IDU_NAMES)
 
 
@@ -87,7 +87,7 @@ class Faults:
     IDU grids are 4 legs × 3 IDUs ``[side, thigh, rocker]`` (the rocker IDU drives θr through the
     parallelogram); a list or array of that shape is stored as nested tuples."""
 
-    idu_scale: _Grid = param(
+    idu_scale: _Grid = param(  # noqa: RUF009 (nested tuples: immutable)
         ((1.0, 1.0, 1.0),) * 4,
         unit="-",
         source="assumed (a derated or dead IDU; the rating, 200 N·m, is 000 Sec. 2.3's)",
@@ -95,7 +95,7 @@ class Faults:
         low=0.0,
         high=1.0,
     )
-    locked_joints: _BoolGrid = param(
+    locked_joints: _BoolGrid = param(  # noqa: RUF009 (nested tuples: immutable)
         ((False, False, False),) * 4,
         unit="-",
         source="assumed (a seized reducer or an engaged brake; each IDU has a brake, 000 Sec. 2.3)",
@@ -269,7 +269,9 @@ class Faults:
         return ticks
 
     # --- construction helpers -------------------------------------------------------------------------
-    def with_idu(self, leg: int, idu: str, *, scale: float | None = None, locked: bool | None = None) -> Faults:
+    def with_idu(
+        self, leg: int, idu: str, *, scale: float | None = None, locked: bool | None = None
+    ) -> Faults:
         """These faults with IDU ``idu`` (``"side"``, ``"thigh"``, ``"rocker"``) of leg ``leg`` (1-4)
         given a capacity ``scale`` and/or ``locked``; e.g. ``Faults().with_idu(1, "rocker", scale=0.0)``."""
         if isinstance(leg, bool) or leg not in (1, 2, 3, 4):
@@ -333,7 +335,9 @@ class Faults:
             current = changes.get(name, getattr(self, name))
             flat = [v for row in current for v in row] if name in _GRID_FIELDS else list(current)
             flat[self.components(name).index(part)] = value
-            changes[name] = [flat[i : i + 3] for i in range(0, 12, 3)] if name in _GRID_FIELDS else tuple(flat)
+            changes[name] = (
+                [flat[i : i + 3] for i in range(0, 12, 3)] if name in _GRID_FIELDS else tuple(flat)
+            )
         return dataclasses.replace(self, **changes)
 
     def describe(self) -> str:
@@ -363,7 +367,8 @@ class Faults:
                 unit = "" if info.unit == "-" else f" {info.unit}"
                 parts.append(f"{name} {value!r}{unit}")
         if any(
-            getattr(self, n) > 0 for n in ("imu_noise", "imu_rate_noise", "imu_accel_noise", "torque_sensor_noise")
+            getattr(self, n) > 0
+            for n in ("imu_noise", "imu_rate_noise", "imu_accel_noise", "torque_sensor_noise")
         ):
             parts.append(f"noise_seed {self.noise_seed}")
         return ", ".join(parts)
@@ -379,7 +384,9 @@ def _grid(name: str, value: Any) -> Any:
         or not all(isinstance(row, tuple | list | np.ndarray) and len(row) == 3 for row in value)
     ):
         raise ValueError(f"Faults.{name} must be 4 legs × 3 IDUs [side, thigh, rocker], got {value!r}")
-    return tuple(tuple(np.asarray(row).tolist()) if isinstance(row, np.ndarray) else tuple(row) for row in value)
+    return tuple(
+        tuple(np.asarray(row).tolist()) if isinstance(row, np.ndarray) else tuple(row) for row in value
+    )
 
 
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Faults))
@@ -405,9 +412,7 @@ def fault_table() -> str:
             span = "True / False"
         else:
             span = f"[{_g(info.low)}, {_g(info.high)}]"
-        rows.append(
-            f"| `{field.name}` | {shown} | {info.unit} | {span} | {info.source} | {info.doc} |"
-        )
+        rows.append(f"| `{field.name}` | {shown} | {info.unit} | {span} | {info.source} | {info.doc} |")
     return "\n".join(rows)
 
 

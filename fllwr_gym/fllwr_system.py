@@ -116,7 +116,6 @@ def replace_conditions(base: DescentConditions, values: Mapping[str, Any]) -> De
     return dataclasses.replace(base, **fields)
 
 
-
 def _range_info(name: str):
     """The ``ParamInfo`` and declared type of a ``condition_ranges`` name."""
     if name.startswith(_FAULTS):

@@ -104,7 +104,11 @@ def _read_degraded(c, s, sensordata: np.ndarray) -> None:
     if tick % c.imu_period == 0:
         roll, pitch = roll_pitch(sensordata, c.quat_sensor)
         wx, wy, wz = sensordata[c.gyro_sensor], sensordata[c.gyro_sensor + 1], sensordata[c.gyro_sensor + 2]
-        ax, ay, az = sensordata[c.accel_sensor], sensordata[c.accel_sensor + 1], sensordata[c.accel_sensor + 2]
+        ax, ay, az = (
+            sensordata[c.accel_sensor],
+            sensordata[c.accel_sensor + 1],
+            sensordata[c.accel_sensor + 2],
+        )
         up_x, up_y, up_z = world_z_row(roll, pitch)
         ring[slot, _IMU] = roll
         ring[slot, _IMU + 1] = pitch

@@ -146,7 +146,13 @@ def _model_key(conditions: DescentConditions, faults: bool = True) -> tuple:
     """The fields of the conditions that shape the model (the others set the initial state); ``faults``
     False: those of the perfect robot (the controller's design data)."""
     c = conditions
-    return (c.gravity, c.payload, c.ground, Terrain.fields_of(c), (c.faults if faults else PERFECT).model_part)
+    return (
+        c.gravity,
+        c.payload,
+        c.ground,
+        Terrain.fields_of(c),
+        (c.faults if faults else PERFECT).model_part,
+    )
 
 
 @functools.lru_cache(maxsize=64)
@@ -320,7 +326,11 @@ def simulate_landing(
     index = ModelIndex(model)
     body = scenario.nominal_body if scenario is not None else None
     if body is None:
-        body = nominal_body(model, data, conditions) if design is model else _design_body(design, data, conditions)
+        body = (
+            nominal_body(model, data, conditions)
+            if design is model
+            else _design_body(design, data, conditions)
+        )
     if faults.velocity_error != 0.0:
         velocity = body.initial_vertical_velocity + faults.velocity_error
         body = dataclasses.replace(body, initial_vertical_velocity=velocity)

@@ -10,7 +10,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-FOUNDATION = ("fllwr_gym.provenance", "fllwr_gym.params", "fllwr_gym.errors", "fllwr_gym._numba_cache")
+FOUNDATION = (
+    "fllwr_gym.provenance",
+    "fllwr_gym.params",
+    "fllwr_gym.faults",
+    "fllwr_gym.errors",
+    "fllwr_gym._numba_cache",
+)
 """Declarations with units and sources, and the numba guard: import nothing of the package above them."""
 CONTROLLER = ("fllwr_gym.controller", "fllwr_gym.kinematics", "fllwr_gym.sensors", "fllwr_gym.actuation")
 """The controller: reads sensor arrays, writes torque commands; knows nothing of MuJoCo or the fronts."""

@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 
 from fllwr_gym import BASELINE_PARAMS, ComplianceParams, DescentConditions, simulate_landing
 from fllwr_gym.envs.landing import FLLWRLandingEnv
+from fllwr_gym.faults import Faults
 from fllwr_gym.objectives import landing_constraints
 from fllwr_gym.provenance import param_info
 from fllwr_gym.simulate import MIN_DURATION_AFTER_TOUCHDOWN, SimulationOptions
@@ -67,6 +68,18 @@ def _field_values(cls: type, name: str) -> st.SearchStrategy[Any]:
     positive = not info.low_inclusive
     if name == "terrain_seed":
         return st.one_of(st.integers(0, 2**31 - 1), st.sampled_from([-1, 2**31, 1.5, None, True]))
+    if name == "faults":
+        return st.sampled_from(
+            [
+                Faults(),
+                Faults(latency=0.003, imu_noise=0.002, noise_seed=5),
+                Faults().with_idu(2, "rocker", scale=0.0),
+                Faults(encoder_counts=4096, torque_sensor_noise=0.25, velocity_error=-0.2),
+                Faults(payload_com_offset=(0.05, -0.05, 0.0)).with_idu(1, "thigh", locked=True),
+                None,
+                1.0,
+            ]
+        )
     if name == "foot_offsets":
         element = _numbers(info.low, info.high, positive)
         return st.one_of(

@@ -64,6 +64,7 @@ from fllwr_gym.controller.phases import (
 )
 from fllwr_gym.controller.stabilizer import demand_into, impedance_torque, pid_step
 from fllwr_gym.controller.trajectory import joint_references_into, septic_coefficients, septic_state
+from fllwr_gym.faults import Faults
 from fllwr_gym.kinematics import (
     body_state_into,
     body_to_leg,
@@ -75,7 +76,6 @@ from fllwr_gym.kinematics import (
     tiptoe_velocity_into,
     vertical_force_torques_into,
 )
-from fllwr_gym.faults import Faults
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
 from fllwr_gym.sensors import READOUT_RING, READOUT_WIDTH, TORQUE_CHANNEL, read_sensors, sensor_noise
 

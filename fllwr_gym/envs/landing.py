@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.envs.base import ConditionToParamsEnv
-from fllwr_gym.faults import Faults
 from fllwr_gym.envs.rendering import VIEWS, HumanViewer, LandingReplay
+from fllwr_gym.faults import Faults
 from fllwr_gym.fllwr_system import (
     DEFAULT_CONDITION_RANGES,
     FllwrSystem,

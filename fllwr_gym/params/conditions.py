@@ -147,7 +147,7 @@ class DescentConditions:
         low=0.5,
         high=20.0,
     )
-    faults: Faults = param(
+    faults: Faults = param(  # noqa: RUF009 (a frozen dataclass: immutable)
         PERFECT,
         unit="-",
         source="assumed (fllwr_gym.faults: each field's own unit and source)",
