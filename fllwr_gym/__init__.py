@@ -4,6 +4,7 @@
 # anything below imports mujoco (which reads it once, at import).
 from fllwr_gym import _gl  # noqa: F401
 from fllwr_gym.batch import simulate_landings
+from fllwr_gym.faults import Faults
 from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
 from fllwr_gym.model import load_model
 from fllwr_gym.objectives import (
@@ -36,6 +37,7 @@ __all__ = [
     "REWARD_TERMS",
     "ComplianceParams",
     "DescentConditions",
+    "Faults",
     "GroundParams",
     "LandingResult",
     "ParameterSpace",

@@ -5,7 +5,11 @@ reproducible, bad values are refused, and faults are condition fields like any o
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import mujoco
@@ -273,6 +277,37 @@ def test_the_same_seed_lands_bit_identically_other_seeds_differently() -> None:
     assert same_landing(first, again) and first.metrics == again.metrics
     other = land(dataclasses.replace(noisy, noise_seed=1))
     assert not np.array_equal(first.joint_torque, other.joint_torque)
+
+
+_EVERY_FAULT = """
+import json
+from fllwr_gym import DescentConditions, Faults, simulate_landing
+faults = Faults(latency=0.002, encoder_counts=4096, imu_noise=0.003, imu_rate_noise=0.02,
+    imu_accel_noise=0.05, imu_bias=(0.01, 0.0), torque_sensor_noise=0.25, torque_sensor_error=0.02,
+    velocity_error=0.1, payload_com_offset=(0.05, 0.0, 0.0), noise_seed=4)
+faults = faults.with_idu(2, "rocker", scale=0.6).with_idu(3, "side", locked=True)
+result = simulate_landing(DescentConditions(faults=faults), duration_after_touchdown=0.2, early_stop=False)
+print(json.dumps({n: getattr(result, n).tolist() for n in ("joint_torque", "command_torque", "qpos")}))
+"""
+
+
+def test_every_fault_run_uncompiled_lands_exactly_as_compiled() -> None:
+    """The fault paths (readout ring, quantisation, noise, faulty IDUs) as plain Python under
+    ``NUMBA_DISABLE_JIT=1`` give the compiled landing bit for bit, as the rest of the tick does."""
+    root = Path(__file__).resolve().parents[1]
+    runs = []
+    for disable in ("1", "0"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable, "PYTHONPATH": str(root)}
+        run = subprocess.run(
+            [sys.executable, "-c", _EVERY_FAULT],
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        runs.append(json.loads(run.stdout))
+    assert runs[0] == runs[1]
 
 
 def test_latency_changes_the_landing(perfect) -> None:
