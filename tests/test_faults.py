@@ -416,3 +416,14 @@ def test_faults_round_trip_through_files(tmp_path: Path) -> None:
 
 def test_the_readme_quotes_the_fault_table() -> None:
     assert fault_table() in README.read_text(), "regenerate the Faults table: fllwr_gym.faults.fault_table()"
+
+
+def test_policy_env_arguments_carry_faults() -> None:
+    from fllwr_gym.policy import env_kwargs_from_json, env_kwargs_to_json
+    from train.policy import parse_ranges
+
+    ranges = parse_ranges(("faults.imu_noise=0:0.005", "vertical_velocity=-2.5:-1.5"))
+    base = DescentConditions(faults=Faults(latency=0.002).with_idu(4, "side", scale=0.5))
+    saved = json.loads(json.dumps(env_kwargs_to_json({"condition_ranges": ranges, "base_conditions": base})))
+    back = env_kwargs_from_json(saved)
+    assert back["base_conditions"] == base and back["condition_ranges"]["faults.imu_noise"] == (0.0, 0.005)

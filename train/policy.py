@@ -125,7 +125,7 @@ def parse_ranges(items: tuple[str, ...]) -> dict[str, tuple[float, float]]:
         return dict(DEFAULT_CONDITION_RANGES)
     out = {}
     for item in items:
-        match = re.fullmatch(r"\s*(\w+)\s*=\s*([^:]+):(.+)", item)
+        match = re.fullmatch(r"\s*([\w.]+)\s*=\s*([^:]+):(.+)", item)
         if match is None:
             raise UsageError(f"--ranges wants FIELD=LOW:HIGH, got {item!r}")
         try:
