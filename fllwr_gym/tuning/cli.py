@@ -99,7 +99,7 @@ def parse_ranges(
         return dict(default or {})
     out: dict[str, tuple[float, float]] = {}
     for item in items:
-        match = re.fullmatch(r"\s*(\w+)\s*=\s*([^:]+):(.+)", item)
+        match = re.fullmatch(r"\s*([\w.]+)\s*=\s*([^:]+):(.+)", item)
         if match is None:
             raise UsageError(f"{flag} wants FIELD=LOW:HIGH, got {item!r}")
         if match[1] in out:
