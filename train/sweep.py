@@ -103,6 +103,13 @@ class Args:
     rock_density: float | None = field(None, "override: rocks per m² around the touchdown point")
     rock_size: float | None = field(None, "override: mean rock diameter [m] (half-buried)")
     terrain_seed: int | None = field(None, "override: seed of the rock field")
+    faults: tuple[str, ...] = field(
+        (),
+        "fllwr: faults and sensor imperfection of every landing, NAME=VALUE each, NAME a "
+        "fllwr_gym.faults.Faults field or component (idu_scale.leg1_rocker=0: a dead IDU; latency=0.004; "
+        "locked_joints.leg2_thigh=1)",
+        metavar="NAME=VALUE",
+    )
     ground_stiffness: float | None = field(None, "override: ground stiffness K [N/m]")
     ground_damping: float | None = field(None, "override: ground damping B [N·s/m]")
     torque_limit: float | None = field(
@@ -192,7 +199,33 @@ def conditions_of(args: Args) -> Any:
     overrides = {system.axes[0]: args.vz, **{name: getattr(args, flag) for flag, name in _FLAG_FIELDS}}
     overrides = {k: v for k, v in overrides.items() if v is not None} | terrain_overrides(args)
     known = set(system.conditions_to_dict(base)) | set(system.condition_info(base))
-    return system.with_axes(base, {k: v for k, v in overrides.items() if k in known})
+    conditions = system.with_axes(base, {k: v for k, v in overrides.items() if k in known})
+    return faults_of(args, system, conditions)
+
+
+def faults_of(args: Args, system: Any, conditions: Any) -> Any:
+    """``conditions`` with the --faults values (``UsageError`` naming a malformed item, a name the
+    system's conditions lack or a bad value)."""
+    if not args.faults:
+        return conditions
+    values: dict[str, float] = {}
+    for item in args.faults:
+        name, sep, text = item.partition("=")
+        try:
+            values[f"faults.{name.strip()}"] = float(text)
+        except ValueError:
+            sep = ""
+        if not sep:
+            raise UsageError(f"--faults wants NAME=VALUE (a number), got {item!r}")
+    known = set(system.condition_info(conditions))
+    unknown = sorted(name.removeprefix("faults.") for name in values if name not in known)
+    if unknown:
+        names = " ".join(sorted(n.removeprefix("faults.") for n in known if n.startswith("faults.")))
+        raise UsageError(f"--faults: unknown name(s) {unknown} for --system {args.system}; known: {names}")
+    try:
+        return system.with_axes(conditions, values)
+    except ValueError as error:
+        raise UsageError(f"--faults: {error}") from None
 
 
 def robust_of(args: Args) -> RobustObjective | None:
