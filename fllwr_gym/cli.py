@@ -46,6 +46,7 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "rig": ("evaluate.reproduce_rig", "the paper's rig experiments (000 Sec. 6) predicted, Fig. 18-19"),
     "faults": ("evaluate.fault_effects", "the baseline landing with one fault at a time"),
     "impedance-leg": ("evaluate.impedance_leg_reproduce", "reproduce seed 001's impedance lander"),
+    "envelope": ("evaluate.envelope", "where parameter sets land safely over 2-3 condition axes, bisected"),
 }
 """``fllwr evaluate NAME``: (module, summary)."""
 
