@@ -194,7 +194,8 @@ def main(argv: list[str] | None = None) -> None:
         check_writable(args.out)
     b = spec.bisected
     print(
-        f"{system.name}: {system.describe(base)}; {axis_label(b.name, system.name)} {b.low:g} … {b.high:g} "
+        f"{system.name}, base conditions {system.describe(base)} (the axes replace their fields); "
+        f"{axis_label(b.name, system.name)} {b.low:g} … {b.high:g} "
         f"bisected to {spec.step:.4g} ({spec.n_lattice} values), scanned at {len(spec.scan_indices())}; "
         f"{len(spec.cell_points())} cells"
         + "".join(f", {axis_label(a.name, system.name)} {a.low:g} … {a.high:g}" for a in spec.grid)
@@ -210,6 +211,9 @@ def main(argv: list[str] | None = None) -> None:
             f"{label}: {envelope.landings} landings in {envelope.rounds} rounds ({seconds:.0f} s), "
             f"{100 * envelope.safe_fraction:.1f} % of the box safe"
         )
+        for cell in envelope.cells:
+            where = ", ".join(f"{axis_label(k, system.name)} {v:g}" for k, v in cell.at.items())
+            print(f"  {where + ': ' if where else ''}safe {b.name} {_intervals(cell.intervals)}")
         if args.check_dense:
             oracle = landing_oracle(system, params, base, options, args.n_workers)
             landed, wrong = dense_disagreements(envelope, oracle)
@@ -217,9 +221,6 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  dense check: {len(wrong)} of {landed} dense points disagree with the envelope")
             for point, safe in wrong:
                 print(f"    {point}: landed {'safe' if safe else 'unsafe'}")
-        for cell in envelope.cells:
-            where = ", ".join(f"{axis_label(k, system.name)} {v:g}" for k, v in cell.at.items())
-            print(f"  {where + ': ' if where else ''}safe {b.name} {_intervals(cell.intervals)}")
     dense = spec.dense_landings
     spent = [s.envelope.landings for s in done]
     mean = sum(spent) / len(spent)
@@ -231,7 +232,8 @@ def main(argv: list[str] | None = None) -> None:
         system.name, spec, system.conditions_to_dict(base), system.options_to_dict(options), tuple(done)
     )
     json_path = save_envelopes(args.out / "envelope.json", report, dense_check=checks or None)
-    png_path = plot_envelopes(report, args.out / "envelope.png", args.title or title_of(args))
+    marks = {label: check["disagree"] for label, check in checks.items()}
+    png_path = plot_envelopes(report, args.out / "envelope.png", args.title or title_of(args), marks)
     print(f"wrote {json_path} and {png_path}")
 
 

@@ -159,7 +159,9 @@ def test_the_json_file_round_trips_and_plots(tmp_path, grid):
     assert document["run"] == {"git": None} and "note" not in document
     assert document["dense_landings"] == report.spec.dense_landings
     assert [s["landings"] for s in document["sets"]] == [s.envelope.landings for s in report.sets]
-    png = plot_envelopes(report, tmp_path / "envelope.png", "synthetic")
+    point = dict(report.sets[0].envelope.cells[-1].at)
+    marks = {"baseline": [{**point, VZ: -2.0}]}
+    png = plot_envelopes(report, tmp_path / "envelope.png", "synthetic", marks)
     assert png.stat().st_size > 10_000
 
 

@@ -471,10 +471,16 @@ def _edges(values: Sequence[float], low: float, high: float) -> np.ndarray:
     return np.concatenate([[low], mid, [high]])
 
 
-def plot_envelopes(report: EnvelopeReport, path: str | Path, title: str = "") -> Path:
+def plot_envelopes(
+    report: EnvelopeReport,
+    path: str | Path,
+    title: str = "",
+    marks: Mapping[str, Sequence[Point]] | None = None,
+) -> Path:
     """One panel per set, side by side, on one colour scale (safe filled, unsafe pale), the landings made
     as dots; two axes: the grid axis across, the bisected axis up; three: a row of panels per value of
-    the third axis; one axis: a bar of safe intervals per set."""
+    the third axis; one axis: a bar of safe intervals per set. ``marks``: points to cross, per set label
+    (those where a dense check disagrees, :func:`dense_disagreements`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -488,12 +494,16 @@ def plot_envelopes(report: EnvelopeReport, path: str | Path, title: str = "") ->
     edges_b = _edges(lattice, b.low, b.high)
     cmap = ListedColormap(["#eeeeee", "#59a14f"])
     path = Path(path)
+    marks = marks or {}
+    cross = {"marker": "x", "color": "#1f4e9c", "linestyle": "", "markersize": 6, "markeredgewidth": 1.5}
     if not spec.grid:
         figure, ax = plt.subplots(figsize=(8.0, 0.6 * len(sets) + 1.6))
         for n, s in enumerate(sets):
             ax.pcolormesh(edges_b, [n - 0.35, n + 0.35], s.envelope.flags(), cmap=cmap, vmin=0, vmax=1)
             landed = s.envelope.cells[0].landed
             ax.plot([v for v, _ in landed], [n] * len(landed), ".", color="k", markersize=3)
+            crossed = [p[b.name] for p in marks.get(s.label, ())]
+            ax.plot(crossed, [n] * len(crossed), **cross)
         ax.set_yticks(
             range(len(sets)), [f"{s.label} ({100 * s.envelope.safe_fraction:.0f} % safe)" for s in sets]
         )
@@ -523,6 +533,12 @@ def plot_envelopes(report: EnvelopeReport, path: str | Path, title: str = "") ->
                     x = s.envelope.cells[k].at[g.name]
                     for v, safe in s.envelope.cells[k].landed:
                         ax.plot(x, v, ".", color="k" if safe else "#c0392b", markersize=2.5)
+                crossed = [
+                    p
+                    for p in marks.get(s.label, ())
+                    if third is None or math.isclose(p[spec.grid[1].name], third, abs_tol=1e-9)
+                ]
+                ax.plot([p[g.name] for p in crossed], [p[b.name] for p in crossed], **cross)
                 share = 100 * flags[list(cells)].mean()
                 head = s.label if row == 0 else ""
                 where = f"{axis_label(spec.grid[1].name, system)} = {third:g}" if third is not None else ""
@@ -538,6 +554,8 @@ def plot_envelopes(report: EnvelopeReport, path: str | Path, title: str = "") ->
         matplotlib.lines.Line2D([], [], marker=".", color="k", linestyle="", label="landed: safe"),
         matplotlib.lines.Line2D([], [], marker=".", color="#c0392b", linestyle="", label="landed: unsafe"),
     ]
+    if any(marks.values()):
+        handles.append(matplotlib.lines.Line2D([], [], **cross, label="dense grid disagrees"))
     dense = spec.dense_landings
     spent = ", ".join(f"{s.envelope.landings}" for s in sets)
     figure.suptitle(
@@ -546,7 +564,7 @@ def plot_envelopes(report: EnvelopeReport, path: str | Path, title: str = "") ->
         f"vs {dense} each for the dense grid",
         fontsize=9,
     )
-    figure.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     figure.tight_layout(rect=(0, 0.05, 1, 1))
     figure.savefig(path, dpi=120)
     plt.close(figure)
