@@ -31,22 +31,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from fllwr_gym.cli import import_job
 from fllwr_gym.errors import UsageError
 from fllwr_gym.io import load_param_file
 from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, parse_ranges, user_errors
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,
     EnvelopeSpec,
     SetEnvelope,
     axis_label,
+    axis_value,
     bisect_envelope,
     dense_disagreements,
     landing_oracle,
     plot_envelopes,
     save_envelopes,
+    symbol_unit,
 )
 
 DEFAULT_AXES = ("vertical_velocity=-3.5:-0.5", "horizontal_velocity=-0.8:0.8")
@@ -85,20 +86,17 @@ class Args:
 
 
 def spec_of(args: Args) -> EnvelopeSpec:
-    # train.policy's --ranges parser (FIELD=LOW:HIGH), from the repository or an installed wheel
-    parse_ranges = import_job("train.policy").parse_ranges
-    ranges = parse_ranges(args.axes) if args.axes else {}
+    ranges = parse_ranges(args.axes, flag="--axes")
     if not 1 <= len(ranges) <= 3:
         raise UsageError(f"--axes wants one to three FIELD=LOW:HIGH, got {len(ranges)}")
     axes = [Axis(name, low, high) for name, (low, high) in ranges.items()]
     return EnvelopeSpec(axes[0], tuple(axes[1:]), args.cells, args.tolerance, args.scan)
 
 
-def base_of(args: Args) -> Any:
-    system = get_system(args.system)
-    base = system.presets[args.preset] if system.presets else system.default_conditions()
+def base_fields(items: tuple[str, ...]) -> dict[str, float]:
+    """``("slope=0.15", ...)`` → ``{"slope": 0.15}``."""
     values = {}
-    for item in args.base:
+    for item in items:
         match = re.fullmatch(r"\s*(\w+)\s*=\s*(.+)", item)
         if match is None:
             raise UsageError(f"--base wants FIELD=VALUE, got {item!r}")
@@ -106,6 +104,13 @@ def base_of(args: Args) -> Any:
             values[match[1]] = float(match[2])
         except ValueError:
             raise UsageError(f"--base wants a number in FIELD=VALUE, got {item!r}") from None
+    return values
+
+
+def base_of(args: Args) -> Any:
+    system = get_system(args.system)
+    base = system.presets[args.preset] if system.presets else system.default_conditions()
+    values = base_fields(args.base)
     try:
         return system.with_axes(base, values)
     except (TypeError, ValueError) as error:
@@ -174,7 +179,8 @@ def title_of(args: Args) -> str:
     """The other conditions in words: the preset (fllwr) or the system's, and the --base fields."""
     system = get_system(args.system)
     where = f"{args.preset} preset (000 Table 3)" if system.presets else f"{system.name}'s default conditions"
-    return f"{system.name}: {where}" + (f", {', '.join(args.base)}" if args.base else "")
+    fields = [axis_value(name, value, system.name) for name, value in base_fields(args.base).items()]
+    return f"{system.name}: {where}" + "".join(f", {f}" for f in fields)
 
 
 def _intervals(intervals: tuple[tuple[float, float], ...]) -> str:
@@ -200,6 +206,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{len(spec.cell_points())} cells"
         + "".join(f", {axis_label(a.name, system.name)} {a.low:g} … {a.high:g}" for a in spec.grid)
     )
+    symbol, unit = symbol_unit(b.name, system.name)
     done = []
     checks: dict[str, Any] = {}
     for label, source, params in sets:
@@ -212,8 +219,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{100 * envelope.safe_fraction:.1f} % of the box safe"
         )
         for cell in envelope.cells:
-            where = ", ".join(f"{axis_label(k, system.name)} {v:g}" for k, v in cell.at.items())
-            print(f"  {where + ': ' if where else ''}safe {b.name} {_intervals(cell.intervals)}")
+            where = ", ".join(axis_value(k, v, system.name) for k, v in cell.at.items())
+            print(f"  {where + ': ' if where else ''}safe {symbol} ∈ {_intervals(cell.intervals)} {unit}")
         if args.check_dense:
             oracle = landing_oracle(system, params, base, options, args.n_workers)
             landed, wrong = dense_disagreements(envelope, oracle)

@@ -184,6 +184,7 @@ def test_the_command_writes_json_with_run_info_and_a_figure(tmp_path, capsys):
         (["--axes", "nope=0:1"], "nope"),
         (["--axes", f"{VZ}=-9:-1"], "vertical_velocity"),
         (["--axes", f"{VZ}=-3"], "FIELD=LOW:HIGH"),
+        (["--axes", f"{VZ}=-3:-1", f"{VZ}=-2:-1"], "twice"),
         (["--params", "baseline", "--labels", "a", "b"], "2 labels for 1 sets"),
     ],
 )

@@ -54,12 +54,14 @@ __all__ = [
     "EnvelopeSpec",
     "SetEnvelope",
     "axis_label",
+    "axis_value",
     "bisect_envelope",
     "dense_disagreements",
     "landing_oracle",
     "load_envelopes",
     "plot_envelopes",
     "save_envelopes",
+    "symbol_unit",
 ]
 
 FORMAT = "fllwr_gym.envelope/1"
@@ -452,23 +454,36 @@ def _conditions_class(system: str) -> type:
     return type(get_system(system).default_conditions())
 
 
-def axis_label(name: str, system: str = "fllwr") -> str:
-    """``"v_z [m/s]"``: the axis's symbol (or its field name) and the unit of its ``param`` declaration."""
+def symbol_unit(name: str, system: str = "fllwr") -> tuple[str, str]:
+    """(symbol or field name, unit of its ``param`` declaration; "" where none or dimensionless)."""
     try:
         unit = param_info(_conditions_class(system), name).unit
     except (AttributeError, KeyError, TypeError, ValueError):
         unit = ""
-    symbol = _SYMBOLS.get(name, name.replace("_", " "))
-    return f"{symbol} [{unit}]" if unit and unit != "-" else symbol
+    return _SYMBOLS.get(name, name.replace("_", " ")), "" if unit == "-" else unit
+
+
+def axis_label(name: str, system: str = "fllwr") -> str:
+    """``"v_z [m/s]"``: the axis's symbol (or its field name) and the unit of its ``param`` declaration."""
+    symbol, unit = symbol_unit(name, system)
+    return f"{symbol} [{unit}]" if unit else symbol
+
+
+def axis_value(name: str, value: float, system: str = "fllwr") -> str:
+    """``"v_x 0.267 m/s"``: the axis's symbol, the value to 3 significant digits, the unit."""
+    symbol, unit = symbol_unit(name, system)
+    return f"{symbol} {value:.3g}" + (f" {unit}" if unit else "")
 
 
 def _edges(values: Sequence[float], low: float, high: float) -> np.ndarray:
-    """Cell edges around ``values``: midway between neighbours, the box's ends outside."""
+    """Cell edges around ``values`` (evenly spaced): midway between neighbours, half a spacing beyond
+    the ends (one value: the box)."""
     v = np.asarray(values, dtype=float)
     if len(v) == 1:
         return np.array([low, high])
     mid = (v[1:] + v[:-1]) / 2.0
-    return np.concatenate([[low], mid, [high]])
+    half = (v[1] - v[0]) / 2.0
+    return np.concatenate([[v[0] - half], mid, [v[-1] + half]])
 
 
 def plot_envelopes(
@@ -541,7 +556,7 @@ def plot_envelopes(
                 ax.plot([p[g.name] for p in crossed], [p[b.name] for p in crossed], **cross)
                 share = 100 * flags[list(cells)].mean()
                 head = s.label if row == 0 else ""
-                where = f"{axis_label(spec.grid[1].name, system)} = {third:g}" if third is not None else ""
+                where = axis_value(spec.grid[1].name, third, system) if third is not None else ""
                 line = f"{where}, {share:.0f} % safe" if where else f"{share:.0f} % safe"
                 ax.set_title(f"{head}\n{line}" if head else line, fontsize=9)
                 if row == len(slices) - 1:
