@@ -494,7 +494,8 @@ def plot_envelopes(
 ) -> Path:
     """One panel per set, side by side, on one colour scale (safe filled, unsafe pale), the landings made
     as dots; two axes: the grid axis across, the bisected axis up; three: a row of panels per value of
-    the third axis; one axis: a bar of safe intervals per set. ``marks``: points to cross, per set label
+    the third axis, and the first set's boundary dashed on the others' panels; one axis: a bar of safe
+    intervals per set. ``marks``: points to cross, per set label
     (those where a dense check disagrees, :func:`dense_disagreements`)."""
     import matplotlib
 
@@ -510,6 +511,7 @@ def plot_envelopes(
     cmap = ListedColormap(["#eeeeee", "#59a14f"])
     path = Path(path)
     marks = marks or {}
+    reference = {"colors": "k", "linestyles": "--", "linewidths": 1.2}
     cross = {"marker": "x", "color": "#1f4e9c", "linestyle": "", "markersize": 6, "markeredgewidth": 1.5}
     if not spec.grid:
         figure, ax = plt.subplots(figsize=(8.0, 0.6 * len(sets) + 1.6))
@@ -544,6 +546,15 @@ def plot_envelopes(
                 ax = axes[row][col]
                 cells = range(row * per_slice, (row + 1) * per_slice)
                 ax.pcolormesh(edges_g, edges_b, flags[list(cells)].T, cmap=cmap, vmin=0, vmax=1)
+                if col > 0:  # the first set's boundary: the edges of its safe intervals inside the box
+                    for j, k in enumerate(cells):
+                        ends = [
+                            y
+                            for lo, hi in sets[0].envelope.cells[k].intervals
+                            for y in (lo - spec.step / 2, hi + spec.step / 2)
+                            if b.low < y < b.high
+                        ]
+                        ax.hlines(ends, edges_g[j], edges_g[j + 1], **reference)
                 for k in cells:
                     x = s.envelope.cells[k].at[g.name]
                     for v, safe in s.envelope.cells[k].landed:
@@ -569,6 +580,10 @@ def plot_envelopes(
         matplotlib.lines.Line2D([], [], marker=".", color="k", linestyle="", label="landed: safe"),
         matplotlib.lines.Line2D([], [], marker=".", color="#c0392b", linestyle="", label="landed: unsafe"),
     ]
+    if len(sets) > 1 and spec.grid:
+        handles.append(
+            matplotlib.lines.Line2D([], [], color="k", linestyle="--", label=f"{sets[0].label}'s boundary")
+        )
     if any(marks.values()):
         handles.append(matplotlib.lines.Line2D([], [], **cross, label="dense grid disagrees"))
     dense = spec.dense_landings
