@@ -184,7 +184,7 @@ def title_of(args: Args) -> str:
 
 
 def _intervals(intervals: tuple[tuple[float, float], ...]) -> str:
-    return " ∪ ".join(f"[{a:g}, {b:g}]" for a, b in intervals) or "none"
+    return " ∪ ".join(f"[{a:g}, {b:g}]" for a, b in intervals)
 
 
 @cli_main
@@ -220,7 +220,8 @@ def main(argv: list[str] | None = None) -> None:
         )
         for cell in envelope.cells:
             where = ", ".join(axis_value(k, v, system.name) for k, v in cell.at.items())
-            print(f"  {where + ': ' if where else ''}safe {symbol} ∈ {_intervals(cell.intervals)} {unit}")
+            safe = f"{symbol} ∈ {_intervals(cell.intervals)} {unit}".rstrip() if cell.intervals else "none"
+            print(f"  {where + ': ' if where else ''}safe {safe}")
         if args.check_dense:
             oracle = landing_oracle(system, params, base, options, args.n_workers)
             landed, wrong = dense_disagreements(envelope, oracle)
