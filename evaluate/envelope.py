@@ -97,7 +97,7 @@ def base_fields(items: tuple[str, ...]) -> dict[str, float]:
     """``("slope=0.15", ...)`` → ``{"slope": 0.15}``."""
     values = {}
     for item in items:
-        match = re.fullmatch(r"\s*(\w+)\s*=\s*(.+)", item)
+        match = re.fullmatch(r"\s*([\w.]+)\s*=\s*(.+)", item)
         if match is None:
             raise UsageError(f"--base wants FIELD=VALUE, got {item!r}")
         try:

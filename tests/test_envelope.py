@@ -111,6 +111,16 @@ def test_spec_checks():
     ]
 
 
+def test_axis_labels_name_the_unit_of_nested_and_component_fields():
+    from fllwr_gym.tuning.envelope import axis_label, axis_value
+
+    assert axis_label(VZ) == "v_z [m/s]" and axis_value("slope", 0.15) == "slope 0.15 rad"
+    assert axis_label("faults.latency") == "latency [s]"
+    assert axis_label("faults.imu_bias.roll") == "imu bias roll [rad]"
+    assert axis_label("faults.idu_scale.leg1_rocker") == "leg 1 rocker IDU capacity [× rating]"
+    assert axis_label("velocity", "impedance-leg") == "release velocity [m/s]"
+
+
 def test_a_small_envelope_of_the_baseline_matches_the_dense_scan():
     """On the simulator: every dense point's safety agrees with the envelope's intervals."""
     system = get_system("fllwr")

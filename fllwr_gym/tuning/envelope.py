@@ -35,6 +35,8 @@ import functools
 import itertools
 import json
 import math
+import re
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -454,13 +456,28 @@ def _conditions_class(system: str) -> type:
     return type(get_system(system).default_conditions())
 
 
-def symbol_unit(name: str, system: str = "fllwr") -> tuple[str, str]:
-    """(symbol or field name, unit of its ``param`` declaration; "" where none or dimensionless)."""
+def _unit(cls: type, name: str) -> str:
+    """The unit of field ``name`` of ``cls``, through nested dataclasses (``faults.latency``: the
+    ``latency`` of the ``faults`` field's class; a component of a tuple field, ``faults.idu_scale.
+    leg1_rocker``: the tuple field's); "" where there is no ``param`` declaration."""
+    head, _, rest = name.partition(".")
     try:
-        unit = param_info(_conditions_class(system), name).unit
-    except (AttributeError, KeyError, TypeError, ValueError):
-        unit = ""
-    return _SYMBOLS.get(name, name.replace("_", " ")), "" if unit == "-" else unit
+        if rest and dataclasses.is_dataclass(inner := typing.get_type_hints(cls).get(head)):
+            return _unit(inner, rest)
+        return param_info(cls, head).unit
+    except (AttributeError, KeyError, TypeError, ValueError, NameError):
+        return ""
+
+
+def symbol_unit(name: str, system: str = "fllwr") -> tuple[str, str]:
+    """(symbol, or the field name in words without a ``faults.`` prefix; the unit of its ``param``
+    declaration, "" where none or dimensionless)."""
+    idu = re.fullmatch(r"faults\.idu_scale\.leg(\d)_(\w+)", name)
+    if idu:  # one IDU's torque capacity (fllwr_gym.faults): 1 rated, 0 dead
+        return f"leg {idu[1]} {idu[2]} IDU capacity", "× rating"
+    unit = _unit(_conditions_class(system), name)
+    words = name.removeprefix("faults.").replace(".", " ").replace("_", " ")
+    return _SYMBOLS.get(name, words), "" if unit == "-" else unit
 
 
 def axis_label(name: str, system: str = "fllwr") -> str:
