@@ -132,6 +132,11 @@ def test_a_small_envelope_of_the_baseline_matches_the_dense_scan():
     assert wrong == []
     assert envelope.cells[0].intervals and envelope.safe_fraction < 1.0  # a boundary inside the range
     assert envelope.landings < landed / 2
+    # the oracle's safety is the system's: every constraint of its landing <= 0
+    base = system.presets["parabolic"]
+    for v, safe in (envelope.cells[0].landed[0], envelope.cells[0].landed[-1]):  # unsafe, safe
+        constraints = system.land(system.with_axes(base, {VZ: v}), system.default_base()).constraints
+        assert safe == all(c <= 0 for c in constraints.values())
 
 
 def test_the_impedance_lander_through_the_same_oracle():

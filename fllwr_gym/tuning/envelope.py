@@ -325,6 +325,7 @@ def landing_oracle(
     :class:`~fllwr_gym.landing_system.LandingSystem` or its ``--system`` name. The FLLWR's batches go
     through :func:`~fllwr_gym.batch.simulate_landings` (metrics only) on ``n_workers`` processes; any
     other system's through its lander (:func:`~fllwr_gym.tuning.robustness.robustness`)."""
+    from fllwr_gym.fllwr_system import FllwrSystem
     from fllwr_gym.systems import get_system
 
     system = get_system(system) if isinstance(system, str) else system
@@ -334,7 +335,7 @@ def landing_oracle(
     def conditions(points: list[Point]) -> list[Any]:
         return [system.with_axes(base, point) for point in points]
 
-    if system.name == "fllwr":
+    if isinstance(system, FllwrSystem):
         from fllwr_gym.batch import simulate_landings
         from fllwr_gym.objectives import landing_constraints
 
