@@ -68,7 +68,9 @@ class Args:
     tolerance: float = field(0.05, "resolution of the boundary along the bisected axis, in its unit")
     scan: int = field(7, "values of the coarse scan along the bisected axis (its ends included)")
     params: tuple[str, ...] = field(
-        ("baseline",), "sets: 'baseline' or parameter-set files (PATH#N: the N-th set of the file)"
+        ("baseline",),
+        "sets: 'baseline' (the system's base set) or parameter-set files (PATH#N: the N-th set of the file)",
+        metavar="SET",
     )
     from_study: tuple[str, ...] = field((), "studies in --storage whose best trial is a set too")
     storage: str | None = field(None, "journal file or URL of --from-study (default runs/sweeps/journal.log)")
