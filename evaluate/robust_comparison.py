@@ -1,28 +1,28 @@
-"""Does robust tuning matter? The baseline, the nominal best, the robust best and the fault-tolerant best
-compared on held-out conditions from one uncertainty (issue 17, items 4 and 5).
+"""Does robust tuning matter? The baseline, the nominal best and the robust best compared on held-out
+conditions from one uncertainty, and with one IDU dead (issue 17, item 4).
 
     python -m evaluate.robust_comparison                                  # README, "Robust parameter sets"
     python -m evaluate.robust_comparison --trials 30 --robust 4 --heldout 40 --out runs/robust_small
 
 The *uncertainty* is ``--ranges`` around the paper case ``--preset``: what a lander designer does not
 know before the descent (touchdown velocity, payload, slope) and what the hardware does not deliver
-(latency, the navigation's v_z error, IMU noise). Four parameter sets, each found with a stated budget of
-landings:
+(latency, the navigation's v_z error, IMU noise). Three parameter sets, each found with a stated budget
+of landings:
 
 * ``baseline``: :data:`~fllwr_gym.params.BASELINE_PARAMS` (no landings);
 * ``nominal``: the best of a one-condition sweep at the paper case (``--trials`` landings);
 * ``robust``: the best of a robust sweep (``--robust`` conditions drawn from the uncertainty, the same
   for every trial, the worst case of each margin (``--cvar``), every drawn landing safe): ``--trials`` ×
-  ``--robust`` landings;
-* ``fault-tolerant``: the same robust sweep with IDU ``--dead-idu`` dead in every landing.
+  ``--robust`` landings.
 
 Each sweep is a TPE study (trial 0 the baseline) in ``OUT/journal.log``; a rerun resumes them up to
 ``--trials`` instead of adding trials. Held out: ``--heldout`` conditions drawn from the uncertainty with
-``--heldout-seed`` (no sweep's draw), landed three ways: as drawn (``uncertain``), with one IDU dead,
-the i-th condition's IDU i mod 12 (``one dead IDU``, every IDU of every leg in turn), and with
-``--dead-idu`` dead (``dead DEAD_IDU``). Per set and held-out landing: success (every constraint ≤ 0),
+``--heldout-seed`` (no sweep's draw), landed two ways: as drawn (``uncertain``) and with one IDU dead,
+the i-th condition's IDU i mod 12 (``one dead IDU``: every IDU of every leg in turn; sets tuned for a
+dead IDU: ``evaluate.fault_tolerance``). Per set and held-out landing: success (every constraint ≤ 0),
 the worst and the CVaR_0.1 (mean of the worst 10 %) of the torque and height margins, and the failures
-by reason. Written into OUT: ``summary.json`` (every number, the sets, the conditions, run info),
+by reason; the torque margin is the commanded peak's, 1 − τ_cmd / 200 N·m (negative: a command
+saturated an IDU). Written into OUT: ``summary.json`` (every number, the sets, the conditions, run info),
 ``sets/*.json`` (parameter-set files: ``fllwr_gym.io.load_param_file``, ``evaluate.envelope --params``),
 ``comparison.png``.
 """
@@ -42,7 +42,6 @@ import numpy as np
 from fllwr_gym.faults import IDU_NAMES
 from fllwr_gym.io import save_param_file
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
-from fllwr_gym.params.constants import LEG_NAMES
 from fllwr_gym.run_info import run_info
 from fllwr_gym.systems import get_system
 from fllwr_gym.tuning.cli import field, parse, parse_ranges
@@ -78,19 +77,10 @@ class Args:
     trials: int = field(60, "trials of each sweep")
     robust: int = field(8, "conditions each robust trial lands")
     cvar: float = field(0.0, "the robust sweeps' statistic: 0 the worst case, else CVaR_ALPHA")
-    dead_idu: str = field("leg1_rocker", "the fault-tolerant sweep's dead IDU, LEG_IDU (e.g. leg2_thigh)")
     heldout: int = field(100, "held-out conditions")
     heldout_seed: int = field(10_000, "seed of the held-out draw (not a sweep's)")
     seed: int = field(0, "seed of the samplers and of the robust sweeps' draw")
     n_workers: int = field(2, "processes landing a robust trial's conditions and the held-out sets")
-
-
-def parse_idu(name: str) -> tuple[int, str]:
-    """``"leg1_rocker"`` → ``(1, "rocker")`` (``ValueError`` naming a bad name)."""
-    leg, _, idu = name.partition("_")
-    if leg not in LEG_NAMES or idu not in IDU_NAMES:
-        raise ValueError(f"--dead-idu wants leg1..leg4 _ {'/'.join(IDU_NAMES)}, got {name!r}")
-    return int(leg.removeprefix("leg")), idu
 
 
 def with_dead_idu(conditions: DescentConditions, leg: int, idu: str) -> DescentConditions:
@@ -127,11 +117,20 @@ def tuned_set(
     return trial_params(study, best), spent, summary
 
 
+def margin(landing: Any, name: str) -> float:
+    """The torque margin of the *commanded* peak, 1 − τ_cmd / 200 N·m, minus the torque constraint
+    (negative where a command saturated an IDU; the delivered torque is clipped, so its margin is 0 in
+    every saturated landing); the height margin as the landing measured it (up to its end or failure)."""
+    if name == "torque_margin":
+        return -float(landing.constraints["torque"])
+    return float(landing.metrics[name])
+
+
 def heldout_stats(landings: list[Any]) -> dict[str, Any]:
     safe = [all(v <= 0.0 for v in landing.constraints.values()) for landing in landings]
     stats: dict[str, Any] = {"n": len(landings), "success": sum(safe) / len(safe)}
     for name in MARGINS:
-        values = [float(landing.metrics[name]) for landing in landings]
+        values = [margin(landing, name) for landing in landings]
         stats[f"{name}_worst"] = min(values)
         stats[f"{name}_cvar"] = cvar(values, CVAR_REPORTED)
         stats[f"{name}_mean"] = math.fsum(values) / len(values)
@@ -210,8 +209,8 @@ def plot(results: dict[str, dict[str, Any]], spent: dict[str, int], path: Path) 
     fig.legend(handles, labels, loc="lower center", ncol=len(methods), fontsize=8, frameon=False)
     n = next(iter(next(iter(results.values())).values()))["n"]
     fig.suptitle(
-        f"{n} held-out conditions from the uncertainty, as drawn and with a dead IDU: four parameter sets"
-        " (margins of failed landings included; a saturated IDU's torque margin is 0)",
+        f"{n} held-out conditions from the uncertainty, as drawn and with a dead IDU"
+        " (failed landings included; torque margin of the commanded peak)",
         fontsize=10,
     )
     fig.tight_layout(rect=(0, 0.07, 1, 1))
@@ -223,7 +222,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, description=__doc__.split("\n\n")[0])
     if args.trials < 1 or args.robust < 1 or args.heldout < 1:
         raise SystemExit("error: --trials, --robust and --heldout must be >= 1")
-    leg, idu = parse_idu(args.dead_idu)
     ranges = parse_ranges(args.ranges)
     system = get_system("fllwr")
     nominal = PAPER_CASES[args.preset]
@@ -234,13 +232,12 @@ def main(argv: list[str] | None = None) -> int:
     specs = {
         "nominal": SweepSpec(conditions=nominal),
         "robust": SweepSpec(conditions=nominal, robust=robust),
-        "fault-tolerant": SweepSpec(conditions=with_dead_idu(nominal, leg, idu), robust=robust),
     }
     sets: dict[str, ComplianceParams] = {"baseline": BASELINE_PARAMS}
     spent: dict[str, int] = {"baseline": 0}
     best: dict[str, Any] = {}
     for method, spec in specs.items():
-        name = f"{args.preset}-{method}" + (f"-{args.dead_idu}" if method == "fault-tolerant" else "")
+        name = f"{args.preset}-{method}"
         print(f"sweep {name}: {args.trials} trials", flush=True)
         sets[method], spent[method], best[method] = tuned_set(name, spec, args, storage)
 
@@ -250,7 +247,6 @@ def main(argv: list[str] | None = None) -> int:
     heldouts = {
         "uncertain": drawn,
         "one dead IDU": every_idu_in_turn(drawn),
-        f"dead {args.dead_idu}": [with_dead_idu(c, leg, idu) for c in drawn],
     }
     options = system.default_options()
     results: dict[str, dict[str, Any]] = {}
@@ -259,14 +255,14 @@ def main(argv: list[str] | None = None) -> int:
         for heldout_name, conditions in heldouts.items():
             landings = land_all("fllwr", options, params, conditions, n_workers=args.n_workers)
             results[method][heldout_name] = heldout_stats(landings)
-        print(f"landed {method} on {3 * args.heldout} held-out conditions", flush=True)
+        print(f"landed {method} on {len(heldouts) * args.heldout} held-out conditions", flush=True)
 
     print(f"\nuncertainty: {' '.join(args.ranges)} around the {args.preset} paper case")
     print(f"sweeps: TPE, {args.trials} trials each, robust: {robust.describe()}\n")
     for heldout_name in heldouts:
         print(table(results, spent, heldout_name) + "\n")
     tuned = specs["nominal"].tuned
-    print("the four sets (tuned fields):\n")
+    print("the sets (tuned fields):\n")
     print(parameter_table(sets, tuned))
 
     sets_dir = args.out / "sets"

@@ -26,13 +26,6 @@ def test_every_idu_in_turn_kills_each_of_the_12_idus_once_per_12_conditions():
     assert all(c.faults.idu_scale == ((1.0,) * 3,) * 4 for c in conditions)  # inputs untouched
 
 
-def test_parse_idu_names_the_bad_value():
-    assert rc.parse_idu("leg3_thigh") == (3, "thigh")
-    for bad in ("leg5_thigh", "leg1_knee", "rocker"):
-        with pytest.raises(ValueError, match=bad):
-            rc.parse_idu(bad)
-
-
 def test_sweep_faults_flag_sets_the_base_conditions_faults():
     args = sweep.Args(preset="vertical", faults=("idu_scale.leg2_rocker=0", "latency=0.002"))
     conditions = sweep.conditions_of(args)
