@@ -43,7 +43,14 @@ from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.controller.tick import CONFIG_DTYPE, STATE_DTYPE, controller_tick
 from fllwr_gym.model import FOOT_CONTACTS_SENSED
 from fllwr_gym.sensors import roll_pitch
-from fllwr_gym.stopping import EnergyBound, energy_past_bound
+from fllwr_gym.stopping import (
+    DECIDED_CONFIG_FIELDS,
+    DECIDED_STATE_FIELDS,
+    DECIDED_STOPS,
+    EnergyBound,
+    decided_stop,
+    energy_past_bound,
+)
 
 __all__ = [
     "COMPILED_LOOP",
@@ -75,15 +82,18 @@ STOP_REASONS = (
     "body_hit_ground",
     "tipped_over",
     "unreachable_reference",
+    *DECIDED_STOPS,
 )
-"""Why a loop stops, by the code :func:`loop_tick` returns (:data:`GO_ON`: it does not)."""
+"""Why a loop stops, by the code :func:`loop_tick` returns (:data:`GO_ON`: it does not); the last ones
+only with ``stop_when_decided`` / ``stop_when_failed`` (:func:`fllwr_gym.stopping.decided_stop`)."""
 GO_ON = STOP_REASONS.index("")
 """:func:`loop_tick`'s code for a tick after which the loop goes on."""
 FIRST_CONTACT = -1
 """:func:`loop_tick`'s code for a tick after which the loop goes on and whose physics step brought the
 first contact (a tick that also stops returns its stop reason; ``LOOP_STATE_DTYPE["first_contact"]``
 holds the time either way)."""
-_DONE, _DIVERGED, _NONFINITE, _BODY_HIT, _TIPPED, _UNREACHABLE = range(1, len(STOP_REASONS))
+_DECIDED_BASE = STOP_REASONS.index(DECIDED_STOPS[0]) - 1  # + decided_stop's code (1, 2, ...)
+_DONE, _DIVERGED, _NONFINITE, _BODY_HIT, _TIPPED, _UNREACHABLE = range(1, _DECIDED_BASE + 1)
 
 DIVERGENCE_CHECKS = (
     "",
@@ -152,11 +162,18 @@ LOOP_CONFIG_DTYPE = np.dtype(
         ("max_body_penetration", np.float64),  # [m] of the body origin below the ground plane
         ("max_foot_penetration", np.float64),  # [m] of a tiptoe below the ground plane
         ("ground_normal", np.float64, (3,)),  # the ground plane's unit normal (the plane holds the origin)
+        *DECIDED_CONFIG_FIELDS,
     ],
     align=True,
 )
 LOOP_STATE_DTYPE = np.dtype(
-    [("first_contact", np.float64), ("settled_ticks", np.int64), ("divergence", np.int64)], align=True
+    [
+        ("first_contact", np.float64),
+        ("settled_ticks", np.int64),
+        ("divergence", np.int64),
+        *DECIDED_STATE_FIELDS,
+    ],
+    align=True,
 )
 
 
@@ -245,6 +262,13 @@ def loop_tick(
             return _BODY_HIT
         if max(abs(roll), abs(pitch)) > lc.tip_over_angle:
             return _TIPPED
+        if lc.stop_when_decided or lc.stop_when_failed:
+            decided = decided_stop(
+                lc, ls, s, time, qpos, qvel, roll, pitch, s.command, row[_JOINT_TORQUE : _JOINT_TORQUE + 12],
+                row[_FOOT_FORCE : _FOOT_FORCE + 4], row[_FOOT_POS : _FOOT_POS + 12],
+            )  # fmt: skip
+            if decided:
+                return _DECIDED_BASE + decided
         if not math.isnan(ls.first_contact):
             if time - ls.first_contact > lc.duration_after_touchdown:
                 return _DONE

@@ -67,11 +67,22 @@ class SimulationOptions:
     :data:`CONTROL_RATE_RANGE`, imu_rate from :data:`MIN_IMU_RATE` to control_rate, duration_after_touchdown
     from :data:`MIN_DURATION_AFTER_TOUCHDOWN` to :data:`MAX_DURATION_AFTER_TOUCHDOWN`, and
     (duration_after_touchdown + FALL_MARGIN) × control_rate at most :data:`MAX_SIMULATED_STEPS`;
-    ``early_stop`` is a bool (``TypeError`` / ``ValueError`` naming the field otherwise)."""
+    ``early_stop``, ``stop_when_decided`` and ``stop_when_failed`` are bools (``TypeError`` /
+    ``ValueError`` naming the field otherwise).
+
+    ``stop_when_decided`` (off by default, and off for the paper's figures): stop a landing as soon as
+    every metric a sweep's constraints and objectives read is decided, safe or failed; its constraint
+    values are the full landing's. ``stop_when_failed`` (off by default): stop a landing at once when it
+    has failed for good (torque over the limit, nozzle strike, bounce); its feasibility is the full
+    landing's, its constraint values only those at the stop (:mod:`fllwr_gym.stopping`). With either,
+    the metrics of the rest of the landing (settling and level times, duration, dissipated energy, slip)
+    describe only the simulated part."""
 
     start: StartMode = "touchdown"
     duration_after_touchdown: float = 3.0  # s simulated after the first touchdown at most
     early_stop: bool = True  # stop once settled (or failed)
+    stop_when_decided: bool = False  # stop once the sweep's metrics are decided (fllwr_gym.stopping)
+    stop_when_failed: bool = False  # stop at once once failed for good (fllwr_gym.stopping)
     solver: str = "vtlsa"  # force distribution: "vtlsa", "pinv" or "nonnegative"
     touchdown_detector: str = "impact"  # "impact" or the paper's "virtual_force" (controller.phases)
     imu_rate: float = IMU_RATE  # Hz

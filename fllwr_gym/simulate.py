@@ -34,7 +34,7 @@ from fllwr_gym._loop import (
 from fllwr_gym._numba_cache import record_array
 from fllwr_gym.controller.tick import NominalBody, make_config, make_state
 from fllwr_gym.kinematics import paper_to_mujoco_angles
-from fllwr_gym.metrics import landing_metrics
+from fllwr_gym.metrics import BOUNCE_LIMIT, landing_metrics
 from fllwr_gym.model import (
     ModelIndex,
     load_model,
@@ -55,7 +55,13 @@ from fllwr_gym.options import (
     START_GAP,
     SimulationOptions,
 )
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions, RobotParams
+from fllwr_gym.params import (
+    BASELINE_PARAMS,
+    NOZZLE_CLEARANCE,
+    ComplianceParams,
+    DescentConditions,
+    RobotParams,
+)
 from fllwr_gym.result import SERIES_NAMES, LandingResult, result_from_records
 from fllwr_gym.stopping import (
     CALM_ANGLE,
@@ -72,7 +78,9 @@ from fllwr_gym.stopping import (
     SETTLE_TIME,
     TIP_OVER_ANGLE,
     EnergyBound,
+    fill_decided_config,
     foot_penetration_bound,
+    start_decided_state,
 )
 from fllwr_gym.terrain import Terrain
 
@@ -302,8 +310,20 @@ def simulate_landing(
     vertical = abs(float(data.qvel[2])) + conditions.gravity * time_to_contact
     contact_speed = math.hypot(vertical, float(data.qvel[0]), float(data.qvel[1]))
     loop_configuration = _loop_config(model, index, conditions, options, max_steps, contact_speed)
+    fill_decided_config(
+        loop_configuration[0],
+        when_decided=options.stop_when_decided,
+        when_failed=options.stop_when_failed,
+        schedule=_schedule_end(params, options),
+        control_rate=options.control_rate,
+        torque_limit=robot.torque_limit,
+        nozzle_clearance=NOZZLE_CLEARANCE,
+        bounce_limit=BOUNCE_LIMIT,
+        terrain=Terrain.from_conditions(conditions),
+    )
     loop_state = record_array(np.zeros(1, LOOP_STATE_DTYPE))
     loop_state[0]["first_contact"] = math.nan
+    start_decided_state(loop_state[0])
     records = np.empty((max_steps, record_width(model.nq)))
     energy_bound = EnergyBound(mechanical_energy(model, data), robot)
     with captured_mujoco_warnings():
@@ -316,7 +336,7 @@ def simulate_landing(
             energy_bound.exceeded,
             ENERGY_CHECK_TICKS,
         )
-    failure = STOP_REASONS[stop] if STOP_REASONS[stop] != "done" else ""
+    failure = STOP_REASONS[stop] if STOP_REASONS[stop] not in ("done", "decided") else ""
     divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
     energy_end = mechanical_energy(model, data) if failure != "diverged" else math.nan
     if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
@@ -334,6 +354,7 @@ def simulate_landing(
         full_support_time=float(final["full_support_time"]),
     )
     result.metrics["divergence"] = divergence
+    result.metrics["stop_reason"] = "diverged" if failure == "diverged" else STOP_REASONS[stop]
     result.metrics.update(warning_metrics(data))
     return result
 
@@ -364,6 +385,13 @@ def controller_config(
         options.imu_period,
         options.touchdown_detector,
     )
+
+
+def _schedule_end(params: ComplianceParams, options: SimulationOptions) -> float:
+    """Time after full support by when the controller's plan is over [s]: the compression plan ended,
+    transitions 2 and 3 done (transition 3 starts at the first tick past its start: one tick more)."""
+    transition3 = params.transition3_start + 1.0 / options.control_rate + params.transition3_duration
+    return max(params.compression_duration, params.transition2_duration, transition3)
 
 
 def _loop_config(

@@ -1,21 +1,69 @@
-"""When a landing stops: the early stop of a settled landing, the tip-over, and the bounds past which a
+"""When a landing stops: the early stop of a settled landing, the tip-over, the bounds past which a
 landing has diverged (:func:`fllwr_gym.simulate_landing` hands them to the compiled loop's configuration;
 :class:`EnergyBound` is checked by the loop every :data:`ENERGY_CHECK_TICKS` ticks, through
-:func:`energy_past_bound`)."""
+:func:`energy_past_bound`), and the outcome-decided stops (:func:`decided_stop`, :class:`DecidedStop`).
+
+**Outcome-decided stops** (issue 16 item 5; both off by default, and off for the paper's figures). A
+sweep needs of a landing only the metrics its constraints and objectives read
+(:mod:`fllwr_gym.objectives`): the peak command torque and the peak delivered torque, the lowest body
+height above the ground (nozzle clearance), the highest bounce of a foot, the largest roll or pitch, and
+whether it failed. Each is a running extreme over the recorded ticks, and a stopped landing's ticks are
+the full landing's first ticks, bit for bit, so every constraint value of a stopped landing is at most
+the full landing's. The loop keeps those extremes as it goes and stops:
+
+- ``SimulationOptions.stop_when_decided``: every landing, safe or failed, as ``decided`` once all of
+  these held for :attr:`DecidedStop.hold_time` without a break (its constraint values are then the full
+  landing's, to the tolerances below, failed landings' included):
+
+  1. *stance*: the controller's phase machine is in full support (all four legs grounded; it never
+     goes back) and every foot touches the ground (an airborne foot could still bounce);
+  2. *the plan is over*: the compression plan has ended and transitions 2 and 3 are done; from here
+     the closed loop is time-invariant (constant references and gains) and converges to its stance;
+  3. *calm*: body speed and angular rate under :attr:`DecidedStop.speed` and :attr:`DecidedStop.rate`;
+  4. *torque past its peak*: every command and delivered torque now at least
+     :attr:`DecidedStop.torque_margin` under its peak so far (the stance's static load stays there);
+  5. *tilt past its largest*: the tilt now :attr:`DecidedStop.tilt_margin` under its largest so far,
+     or that largest under the margin;
+  6. *lowest height past*: the lowest clearance still reachable, the body at the lower of its height
+     now and its final height (now minus its height above the plan's end, from the controller's own
+     height estimate), less the travel of one more hold at its vertical speed, over the highest ground
+     of its path back to where full support began (where the stance pulls it; widened by
+     :attr:`DecidedStop.path_radius`: :func:`terrain_height_bound`), lies
+     :attr:`DecidedStop.clearance_margin` above the lowest so far; or, where the landing's lowest point
+     is its rest (a slow touchdown lowered by the compression plan), within
+     :attr:`DecidedStop.clearance_tolerance` of the lowest so far and that far above the nozzle
+     clearance, so that its sign cannot change.
+
+- ``SimulationOptions.stop_when_failed`` (a flag of its own): a landing that has failed for good, at
+  once, as a command over the IDU limit (``torque_saturated``), the body at or below the nozzle
+  clearance (``height_violation``) or a foot risen more than ``BOUNCE_LIMIT`` above where it touched
+  down (``bounced``) (as a divergence, a body contact and a tip-over already stop it). Its ``failure``
+  constraint, so its feasibility, is the full landing's, but its other constraint values are those at
+  the stop, lower bounds of the full landing's: a sampler that ranks infeasible trials by their
+  violations (TPE, NSGA-II) sees smaller ones (a stiff set that saturates 5 ms after touchdown shows its
+  torque violation alone, not the bounce and the nozzle strike that follow).
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from fllwr_gym._numba_cache import jit
 from fllwr_gym.params import DescentConditions, RobotParams
-from fllwr_gym.provenance import param_info
+from fllwr_gym.provenance import param, param_info, validate
+from fllwr_gym.terrain import ROCK_SLOTS, STEP_HALF_SIZE, Terrain
 
 __all__ = [
     "CALM_ANGLE",
     "CALM_RATE",
     "CALM_SPEED",
+    "DECIDED_CONFIG_FIELDS",
+    "DECIDED_STATE_FIELDS",
+    "DECIDED_STOP",
+    "DECIDED_STOPS",
     "DIVERGENCE_ENERGY_TOLERANCE",
     "DIVERGENCE_FORCE_FACTOR",
     "ENERGY_CHECK_TICKS",
@@ -26,9 +74,15 @@ __all__ = [
     "PENETRATION_FACTOR",
     "SETTLE_TIME",
     "TIP_OVER_ANGLE",
+    "DecidedStop",
     "EnergyBound",
+    "decided_stop",
     "energy_past_bound",
+    "fill_decided_config",
     "foot_penetration_bound",
+    "start_decided_state",
+    "terrain_height",
+    "terrain_height_bound",
 ]
 
 TIP_OVER_ANGLE = math.radians(45.0)
@@ -131,3 +185,299 @@ def foot_penetration_bound(mass: float, gravity: float, stiffness: float, contac
     (:data:`PENETRATION_FACTOR`)."""
     static = mass * gravity / stiffness
     return PENETRATION_FACTOR * (static + math.sqrt(static**2 + mass * contact_speed**2 / stiffness))
+
+
+# ---- The outcome-decided stop (SimulationOptions.stop_when_decided; module docstring) ----------------
+
+
+@dataclass(frozen=True)
+class DecidedStop:
+    """The thresholds of the outcome-decided stop (module docstring); :data:`DECIDED_STOP` holds the ones
+    every landing uses."""
+
+    hold_time: float = param(
+        0.1,
+        unit="s",
+        source="assumed (400 ticks at 4 kHz: a turning point of the rebound, where the body is "
+        "momentarily still, passes in a few tens of ms; every other condition must hold through it too)",
+        doc="how long every condition must hold without a break before the stop",
+        positive=True,
+    )
+    speed: float = param(
+        0.05,
+        unit="m/s",
+        source="assumed (a fortieth of the paper's 2.1 m/s touchdown; the impact is over, what remains "
+        "is the stance's slow settling, whose remaining travel the clearance condition bounds)",
+        doc="body speed under which the body counts as calm",
+        positive=True,
+    )
+    rate: float = param(
+        0.05,
+        unit="rad/s",
+        source="assumed (2.9 °/s; the paper's parabolic landing pitches back at under 1 °/s once "
+        "its compression is over)",
+        doc="body angular rate (each axis) under which the body counts as calm",
+        positive=True,
+    )
+    torque_margin: float = param(
+        20.0,
+        unit="N·m",
+        source="assumed (a tenth of the 200 N·m IDU limit; once calm, the torques are the stance's "
+        "static load, which rises by a few N·m as the body sinks to its final height)",
+        doc="how far every command and delivered torque must lie under its peak so far",
+        positive=True,
+    )
+    clearance_margin: float = param(
+        0.005,
+        unit="m",
+        source="assumed (covers the stance's overshoot of its final height and the feet sinking into "
+        "the ground; BOUNCE_LIMIT's 5 mm)",
+        doc="how far the lowest clearance still reachable must lie above the lowest so far for the "
+        "lowest so far to be the landing's",
+        positive=True,
+    )
+    clearance_tolerance: float = param(
+        0.0005,
+        unit="m",
+        source="assumed (0.19 % of the clearance constraint's 0.2575 m; the controller's estimate of the "
+        "remaining descent met the one simulated to 8 s within 0.2 mm from 1.2 s after a "
+        "1 m/s touchdown on: measured)",
+        doc="how far the clearance may still sink below the lowest so far where the landing's lowest "
+        "point is its rest (a slow touchdown that the compression plan lowers to its lowest)",
+        positive=True,
+    )
+    tilt_margin: float = param(
+        math.radians(0.5),
+        unit="rad",
+        source="assumed (the level tolerance of 000 Sec. 5, 0.5°: the attitude loop's overshoot of "
+        "level; 1.1 % of the 45° tip-over angle the tip_over constraint divides by)",
+        doc="how far the tilt now must lie under its largest so far (or that largest under it)",
+        positive=True,
+    )
+    path_radius: float = param(
+        0.02,
+        unit="m",
+        source="assumed (the stance's place moves with the feet's slip, 14 mm at most seen, "
+        "terrain.STEP_HALF_SIZE)",
+        doc="how far beside its path to its final place the body's ground is searched for its highest",
+        low=0.0,
+    )
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+DECIDED_STOP = DecidedStop()
+"""The thresholds of the outcome-decided stop."""
+
+DECIDED_STOPS = ("decided", "torque_saturated", "height_violation", "bounced")
+"""The stop reasons :func:`decided_stop` returns (1 + index; 0: go on): the landing's outcome decided and
+safe, or failed for good (the failure reasons of :func:`fllwr_gym.metrics.landing_metrics`)."""
+_GO_ON, _DECIDED, _TORQUE_SATURATED, _HEIGHT_VIOLATION, _BOUNCED = range(5)
+_FULL_SUPPORT = 2  # BodyPhase.FULL_SUPPORT (fllwr_gym.controller.phases)
+
+DECIDED_CONFIG_FIELDS = [
+    ("stop_when_decided", np.bool_),
+    ("stop_when_failed", np.bool_),
+    ("decided_hold_ticks", np.int64),
+    ("decided_hold_time", np.float64),
+    ("decided_schedule", np.float64),  # [s] after full support, by when the controller's plan is over
+    ("decided_speed", np.float64),
+    ("decided_rate", np.float64),
+    ("decided_torque_margin", np.float64),
+    ("decided_clearance_margin", np.float64),
+    ("decided_clearance_tolerance", np.float64),
+    ("decided_tilt_margin", np.float64),
+    ("decided_path_radius", np.float64),
+    ("torque_limit", np.float64),  # [N·m] RobotParams.torque_limit
+    ("nozzle_clearance", np.float64),  # [m] NOZZLE_CLEARANCE
+    ("bounce_limit", np.float64),  # [m] metrics.BOUNCE_LIMIT
+    ("terrain_rotation", np.float64, (3, 3)),  # Terrain.rotation (its third column: the plane's normal)
+    ("step_tops", np.float64, (4,)),
+    ("step_centres", np.float64, (4, 3)),
+    ("rocks", np.float64, (ROCK_SLOTS, 4)),
+    ("rock_count", np.int64),
+]
+"""Fields of the loop's configuration (``_loop.LOOP_CONFIG_DTYPE``) that :func:`decided_stop` reads."""
+DECIDED_STATE_FIELDS = [
+    ("peak_command", np.float64),  # running extremes over the recorded ticks (metrics.landing_metrics)
+    ("peak_torque", np.float64),
+    ("min_clearance", np.float64),  # since the first contact
+    ("max_tilt", np.float64),
+    ("foot_touch_z", np.float64, (4,)),  # each tiptoe's height at its first contact (NaN before)
+    ("full_support_xy", np.float64, (2,)),  # the body origin where full support began (NaN before)
+    ("decided_ticks", np.int64),  # consecutive ticks the decided conditions held
+]
+"""Fields of the loop's state (``_loop.LOOP_STATE_DTYPE``) that :func:`decided_stop` keeps."""
+
+
+def fill_decided_config(
+    c: np.void,
+    *,
+    when_decided: bool,
+    when_failed: bool,
+    schedule: float,
+    control_rate: float,
+    torque_limit: float,
+    nozzle_clearance: float,
+    bounce_limit: float,
+    terrain: Terrain,
+    thresholds: DecidedStop = DECIDED_STOP,
+) -> None:
+    """Fill the :data:`DECIDED_CONFIG_FIELDS` of the loop configuration ``c`` (one record)."""
+    c["stop_when_decided"], c["stop_when_failed"] = when_decided, when_failed
+    c["decided_hold_ticks"] = max(1, round(thresholds.hold_time * control_rate))
+    c["decided_hold_time"] = thresholds.hold_time
+    c["decided_schedule"] = schedule
+    c["decided_speed"], c["decided_rate"] = thresholds.speed, thresholds.rate
+    c["decided_torque_margin"] = thresholds.torque_margin
+    c["decided_clearance_margin"] = thresholds.clearance_margin
+    c["decided_clearance_tolerance"] = thresholds.clearance_tolerance
+    c["decided_tilt_margin"] = thresholds.tilt_margin
+    c["decided_path_radius"] = thresholds.path_radius
+    c["torque_limit"], c["nozzle_clearance"], c["bounce_limit"] = torque_limit, nozzle_clearance, bounce_limit
+    c["terrain_rotation"] = terrain.rotation
+    c["step_tops"] = terrain.step_tops
+    c["step_centres"] = terrain._step_centres()
+    c["rock_count"] = len(terrain.rocks)
+    c["rocks"][: len(terrain.rocks)] = terrain.rocks
+
+
+def start_decided_state(s: np.void) -> None:
+    """The :data:`DECIDED_STATE_FIELDS` of a loop state (one record) at the start of a landing."""
+    s["peak_command"] = s["peak_torque"] = s["max_tilt"] = 0.0
+    s["min_clearance"] = math.inf
+    s["foot_touch_z"] = math.nan
+    s["full_support_xy"] = math.nan
+    s["decided_ticks"] = 0
+
+
+@jit
+def _plane_height(r: np.ndarray, x: float, y: float) -> float:
+    return -(r[0, 2] * x + r[1, 2] * y) / r[2, 2]
+
+
+@jit
+def terrain_height(lc, x: float, y: float) -> float:
+    """The ground's height under ``(x, y)`` [m] from the terrain in the loop configuration ``lc``: the
+    highest of the plane, the steps' top faces and the rocks' upper halves (as
+    :meth:`fllwr_gym.terrain.Terrain.height`, the metrics' ground)."""
+    r = lc.terrain_rotation
+    plane = _plane_height(r, x, y)
+    height = plane
+    for i in range(4):
+        top = lc.step_tops[i]
+        if top <= 0.0:
+            continue
+        z = plane + top
+        p0, p1, p2 = x - lc.step_centres[i, 0], y - lc.step_centres[i, 1], z - lc.step_centres[i, 2]
+        along = p0 * r[0, 0] + p1 * r[1, 0] + p2 * r[2, 0]
+        across = p0 * r[0, 1] + p1 * r[1, 1] + p2 * r[2, 1]
+        if abs(along) <= STEP_HALF_SIZE[0] and abs(across) <= STEP_HALF_SIZE[1] and z > height:
+            height = z
+    for i in range(lc.rock_count):
+        rx, ry, rz, radius = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
+        rho2 = (x - rx) ** 2 + (y - ry) ** 2
+        if rho2 < radius * radius:
+            z = rz + math.sqrt(radius * radius - rho2)
+            if z > height:
+                height = z
+    return height
+
+
+@jit
+def _segment_distance(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
+    """Distance from the point ``(px, py)`` to the segment from ``(x0, y0)`` to ``(x1, y1)``."""
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    u = 0.0 if length2 == 0.0 else min(max(((px - x0) * dx + (py - y0) * dy) / length2, 0.0), 1.0)
+    return math.hypot(px - x0 - u * dx, py - y0 - u * dy)
+
+
+@jit
+def terrain_height_bound(lc, x0: float, y0: float, x1: float, y1: float, radius: float) -> float:
+    """An upper bound of the ground's height [m] anywhere within ``radius`` of the segment from
+    ``(x0, y0)`` to ``(x1, y1)``: the plane at the higher end raised by its slope over ``radius``; a step
+    whose face may reach the region, raised by its top; each rock's highest point over the region."""
+    r = lc.terrain_rotation
+    grade = math.sqrt(r[0, 2] ** 2 + r[1, 2] ** 2) / r[2, 2]
+    plane = max(_plane_height(r, x0, y0), _plane_height(r, x1, y1)) + grade * radius
+    height = plane
+    half_diagonal = math.hypot(STEP_HALF_SIZE[0], STEP_HALF_SIZE[1])
+    for i in range(4):
+        top = lc.step_tops[i]
+        cx, cy = lc.step_centres[i, 0], lc.step_centres[i, 1]
+        if top > 0.0 and _segment_distance(cx, cy, x0, y0, x1, y1) <= radius + half_diagonal:
+            height = max(height, plane + top)
+    for i in range(lc.rock_count):
+        rx, ry, rz, rock = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
+        gap = _segment_distance(rx, ry, x0, y0, x1, y1) - radius
+        if gap < rock:
+            g = max(gap, 0.0)
+            height = max(height, rz + math.sqrt(rock * rock - g * g))
+    return height
+
+
+@jit
+def decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, command, torque, foot_force, foot_pos) -> int:
+    """The outcome-decided stops (module docstring) after a recorded tick: 0 to go on, else 1 + the index
+    of its reason in :data:`DECIDED_STOPS` (``decided`` with ``lc.stop_when_decided``, the failures with
+    ``lc.stop_when_failed``). ``lc``/``ls``: the loop's configuration and state; ``s``: the
+    controller's state; ``command`` (4, 3) and ``torque`` (12,): the tick's command and delivered IDU
+    torques; ``foot_force`` (4,) and ``foot_pos`` (12,): its feet, as recorded."""
+    command_now = 0.0
+    for leg in range(4):
+        for j in range(3):
+            command_now = max(command_now, abs(command[leg, j]))
+    torque_now = 0.0
+    for i in range(12):
+        torque_now = max(torque_now, abs(torque[i]))
+    ls.peak_command = max(ls.peak_command, command_now)
+    ls.peak_torque = max(ls.peak_torque, torque_now)
+    failed = lc.stop_when_failed
+    if failed and ls.peak_command > lc.torque_limit:
+        return _TORQUE_SATURATED
+    if math.isnan(ls.first_contact):
+        return _GO_ON
+    clearance = qpos[2] - terrain_height(lc, qpos[0], qpos[1])
+    ls.min_clearance = min(ls.min_clearance, clearance)
+    if failed and ls.min_clearance <= lc.nozzle_clearance:
+        return _HEIGHT_VIOLATION
+    stance = True
+    for leg in range(4):
+        z = foot_pos[3 * leg + 2]
+        if foot_force[leg] > 0.0:
+            if math.isnan(ls.foot_touch_z[leg]):
+                ls.foot_touch_z[leg] = z
+        else:
+            stance = False
+            if failed and z - ls.foot_touch_z[leg] > lc.bounce_limit:  # False while NaN: not touched yet
+                return _BOUNCED
+    tilt = max(abs(roll), abs(pitch))
+    ls.max_tilt = max(ls.max_tilt, tilt)
+    if s.body_phase == _FULL_SUPPORT and math.isnan(ls.full_support_xy[0]):
+        ls.full_support_xy[0], ls.full_support_xy[1] = qpos[0], qpos[1]
+    decided = (
+        lc.stop_when_decided
+        and stance
+        and s.body_phase == _FULL_SUPPORT
+        and time - s.full_support_time >= lc.decided_schedule
+        and qvel[0] * qvel[0] + qvel[1] * qvel[1] + qvel[2] * qvel[2] <= lc.decided_speed**2
+        and max(abs(qvel[3]), abs(qvel[4]), abs(qvel[5])) <= lc.decided_rate
+        and command_now <= ls.peak_command - lc.decided_torque_margin
+        and torque_now <= ls.peak_torque - lc.decided_torque_margin
+        and (tilt <= ls.max_tilt - lc.decided_tilt_margin or ls.max_tilt <= lc.decided_tilt_margin)
+    )
+    if decided:  # the lowest clearance still reachable (module docstring)
+        ground = terrain_height_bound(
+            lc, qpos[0], qpos[1], ls.full_support_xy[0], ls.full_support_xy[1], lc.decided_path_radius
+        )
+        final = qpos[2] - (s.height_estimate - s.height_reference)
+        travel = abs(qvel[2]) * lc.decided_hold_time  # where it would be after one more hold at its speed
+        lowest = min(qpos[2], final) - travel - ground
+        past = lowest - lc.decided_clearance_margin >= ls.min_clearance
+        tolerance = lc.decided_clearance_tolerance
+        at_rest = lowest >= ls.min_clearance - tolerance and lowest - tolerance > lc.nozzle_clearance
+        decided = past or at_rest
+    ls.decided_ticks = ls.decided_ticks + 1 if decided else 0
+    return _DECIDED if ls.decided_ticks >= lc.decided_hold_ticks else _GO_ON
