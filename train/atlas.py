@@ -46,7 +46,15 @@ from fllwr_gym.tuning.atlas import (
     run_atlas,
     safe_intervals,
 )
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, terrain_overrides, user_errors
+from fllwr_gym.tuning.cli import (
+    check_writable,
+    cli_main,
+    field,
+    parse,
+    stop_overrides,
+    terrain_overrides,
+    user_errors,
+)
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 
 _GRID = AtlasGrid()
@@ -123,6 +131,12 @@ class Args:
         f"{SimulationOptions().duration_after_touchdown:g}; impedance: SimOptions.window, "
         f"{_IMPEDANCE_OPTIONS.sim.window:g})",
     )
+    stop_when_decided: bool = field(
+        False, "fllwr: stop each landing once its constraints and objectives are decided (as train.sweep)"
+    )
+    stop_when_failed: bool = field(
+        False, "fllwr: stop a landing at once when it fails for good (as train.sweep)"
+    )
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
@@ -160,6 +174,7 @@ def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]
     options = get_system(args.system).options_from_flags(
         duration=args.duration, torque_limit=args.torque_limit, bounce_limit=args.bounce_limit
     )
+    options = stop_overrides(args, options)
     template = SweepSpec(
         conditions=grid.base,
         objective=args.objective,

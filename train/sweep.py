@@ -5,6 +5,7 @@
     python -m train.sweep --n-trials 100 --n-workers 2                   # two processes, one journal
     python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (README)
     python -m train.sweep --system impedance-leg --vz -0.2 --n-trials 200  # 001's lander, via its env
+    python -m train.sweep --preset parabolic --stop-when-decided         # each landing stops once decided
 
 Each trial is one landing; objectives: ``margins`` (maximise torque margin and height margin, 000 Sec.
 5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
@@ -12,6 +13,12 @@ via trial.set_constraint; trial 0 is the baseline. The study resumes by name (ru
 again adds --n-trials trials). Writes OUT/best.json, OUT/pareto.json (two objectives) and the plots;
 best.json loads with fllwr_gym.io.load_params / load_conditions / load_options.
 Browse a study live: optuna-dashboard runs/sweeps/journal.log (or the PostgreSQL URL).
+
+--stop-when-decided stops each landing once every metric its constraints and objectives read is decided
+(SimulationOptions.stop_when_decided, fllwr_gym.stopping): the same feasible set and constraint values
+(python -m evaluate.decided_stopping measures it), in fewer ticks; --stop-when-failed also stops a landing
+at once when it fails for good (its violations are then those up to the stop). Both are part of the
+study's options: a study resumes only with the flags it was made with.
 
 --system impedance-leg / impedance-tripod sweeps the impedance filter of seed 001's lander instead, one
 trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gym.systems): the
@@ -34,7 +41,15 @@ from fllwr_gym.io import load_param_file
 from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, terrain_overrides, user_errors
+from fllwr_gym.tuning.cli import (
+    check_writable,
+    cli_main,
+    field,
+    parse,
+    stop_overrides,
+    terrain_overrides,
+    user_errors,
+)
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
@@ -109,6 +124,16 @@ class Args:
         f"{_DEFAULT_OPTIONS.duration_after_touchdown:g}; impedance: SimOptions.window, default 6)",
     )
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
+    stop_when_decided: bool = field(
+        False,
+        "fllwr: stop each landing once its constraints and objectives are decided (fllwr_gym.stopping): "
+        "the same feasible set and constraint values, in fewer ticks",
+    )
+    stop_when_failed: bool = field(
+        False,
+        "fllwr: stop a landing at once when it fails for good (torque over the limit, nozzle strike, "
+        "bounce): the same feasible set, but a failed trial's violations only up to the stop",
+    )
     enqueue: tuple[Path, ...] = field((), "parameter-set JSON files to try first in a new study (warm start)")
     fill_from_baseline: bool = field(
         False, "take the fields a partial --enqueue set lacks from BASELINE_PARAMS (refused otherwise)"
@@ -152,6 +177,7 @@ def conditions_of(args: Args) -> Any:
 def spec_of(args: Args) -> SweepSpec:
     system = get_system(args.system)
     options = system.options_from_flags(args.duration, args.start, args.torque_limit, args.bounce_limit)
+    options = stop_overrides(args, options)
     return SweepSpec(
         conditions=conditions_of(args),
         objective=args.objective,

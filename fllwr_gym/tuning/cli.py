@@ -42,12 +42,16 @@ __all__ = [
     "plain",
     "program",
     "report",
+    "stop_overrides",
     "terrain_overrides",
     "user_errors",
 ]
 
 TERRAIN_FLAGS = ("slope", "slope_direction", "foot_offsets", "rock_density", "rock_size", "terrain_seed")
 """The DescentConditions terrain fields the sweep and atlas commands take as flags of the same names."""
+STOP_FLAGS = ("stop_when_decided", "stop_when_failed")
+"""The SimulationOptions stops (:mod:`fllwr_gym.stopping`) the sweep and atlas commands take as flags of
+the same names (FLLWR only)."""
 
 T = TypeVar("T")
 
@@ -82,6 +86,18 @@ def terrain_overrides(args: Any) -> dict[str, Any]:
     ``DescentConditions``."""
     values = {name: getattr(args, name) for name in TERRAIN_FLAGS}
     return {name: value for name, value in values.items() if value is not None}
+
+
+def stop_overrides(args: Any, options: T) -> T:
+    """``options`` with the stops (:data:`STOP_FLAGS`) that ``args`` turns on; ``ValueError`` where the
+    system's options have no such stop (the impedance lander's)."""
+    values = {name: True for name in STOP_FLAGS if getattr(args, name)}
+    fields = {f.name for f in dataclasses.fields(options)}  # type: ignore[arg-type]
+    missing = [name for name in values if name not in fields]
+    if missing:
+        flags = " ".join("--" + name.replace("_", "-") for name in missing)
+        raise ValueError(f"{flags}: the FLLWR's stops; system {args.system!r} has none")
+    return dataclasses.replace(options, **values) if values else options  # type: ignore[type-var]
 
 
 def report(error: BaseException | str) -> NoReturn:
