@@ -61,6 +61,7 @@ __all__ = [
     "CALM_RATE",
     "CALM_SPEED",
     "DECIDED_CONFIG_FIELDS",
+    "DECIDED_METRICS",
     "DECIDED_STATE_FIELDS",
     "DECIDED_STOP",
     "DECIDED_STOPS",
@@ -269,6 +270,21 @@ class DecidedStop:
 
 DECIDED_STOP = DecidedStop()
 """The thresholds of the outcome-decided stop."""
+
+DECIDED_METRICS = (
+    "peak_torque",
+    "torque_margin",
+    "peak_command_torque",
+    "min_body_height",
+    "height_margin",
+    "bounce_height",
+    "max_roll_deg",
+    "max_pitch_deg",
+    "success",
+    "failure_reason",
+)
+"""The metrics of :func:`fllwr_gym.metrics.landing_metrics` that the decided stop keeps decided: what
+the constraints, the reward and the margins objective read (the others describe the simulated part)."""
 
 DECIDED_STOPS = ("decided", "torque_saturated", "height_violation", "bounced")
 """The stop reasons :func:`decided_stop` returns (1 + index; 0: go on): the landing's outcome decided and
