@@ -53,7 +53,7 @@ from fllwr_gym.params import (
     DescentConditions,
 )
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.simulate import SimulationOptions, landing_model, simulate_landing
 from fllwr_gym.stopping import DECIDED_STOP
 from fllwr_gym.tuning.cli import cli_main, field, parse
 
@@ -166,10 +166,12 @@ _warm: list[bool] = []
 
 def land_pair(job: Job, repeats: int = 1) -> dict[str, Any]:
     """One job landed with its options and with the stop(s) on, ``repeats`` times in alternating order;
-    the fastest run of each counts (a process's first call lands once untimed: numba's kernels load)."""
+    the fastest run of each counts (a process's first call lands once untimed: numba's kernels load; the
+    condition's prepared model is made before either is timed)."""
     if not _warm:
         simulate_landing(job.conditions, job.params, options=job.stopped)
         _warm.append(True)
+    landing_model(job.conditions, options=job.options)  # the prepared model, shared by both variants
     out: dict[str, Any] = {"name": job.name}
     walls: dict[str, list[float]] = {"full": [], "decided": []}
     results = {}

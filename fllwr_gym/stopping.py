@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fllwr_gym._numba_cache import jit
+from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.params import DescentConditions, RobotParams
 from fllwr_gym.provenance import param, param_info, validate
 from fllwr_gym.terrain import ROCK_SLOTS, STEP_HALF_SIZE, Terrain
@@ -224,7 +225,8 @@ class DecidedStop:
         20.0,
         unit="N·m",
         source="assumed (a tenth of the 200 N·m IDU limit; once calm, the torques are the stance's "
-        "static load, which rises by a few N·m as the body sinks to its final height)",
+        "static load, which rises as the body sinks to its final height: by 7.1 N·m, 38.6 to 45.7 N·m, "
+        "after the paper's vertical landing stops: measured)",
         doc="how far every command and delivered torque must lie under its peak so far",
         positive=True,
     )
@@ -287,10 +289,10 @@ DECIDED_METRICS = (
 the constraints, the reward and the margins objective read (the others describe the simulated part)."""
 
 DECIDED_STOPS = ("decided", "torque_saturated", "height_violation", "bounced")
-"""The stop reasons :func:`decided_stop` returns (1 + index; 0: go on): the landing's outcome decided and
-safe, or failed for good (the failure reasons of :func:`fllwr_gym.metrics.landing_metrics`)."""
+"""The stop reasons :func:`decided_stop` returns (1 + index; 0: go on): the metrics decided (the landing
+safe or not), or failed for good (the failure reasons of :func:`fllwr_gym.metrics.landing_metrics`)."""
 _GO_ON, _DECIDED, _TORQUE_SATURATED, _HEIGHT_VIOLATION, _BOUNCED = range(5)
-_FULL_SUPPORT = 2  # BodyPhase.FULL_SUPPORT (fllwr_gym.controller.phases)
+_FULL_SUPPORT = int(BodyPhase.FULL_SUPPORT)
 
 DECIDED_CONFIG_FIELDS = [
     ("stop_when_decided", np.bool_),

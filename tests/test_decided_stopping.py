@@ -102,13 +102,17 @@ def test_a_decided_landing_is_the_first_ticks_of_the_full_one() -> None:
 _UNCOMPILED = """
 import json, sys
 import fllwr_gym._loop as loop
+from fllwr_gym import simulate_landing
+from fllwr_gym.params import PAPER_CASES
+from evaluate.decided_stopping import corner_sets
+stiff = simulate_landing(PAPER_CASES["vertical"], corner_sets()["k0-high"], stop_when_decided=True,
+                         stop_when_failed=True)
 def never(*args):
     raise AssertionError("decided_stop called with both stops off")
 loop.decided_stop = never
-from fllwr_gym import simulate_landing
-from fllwr_gym.params import PAPER_CASES
 result = simulate_landing(PAPER_CASES["parabolic"], duration_after_touchdown=0.25, early_stop=False)
-print(json.dumps({"torque": result.joint_torque.tolist(), "qpos": result.qpos.tolist()}))
+print(json.dumps({"torque": result.joint_torque.tolist(), "qpos": result.qpos.tolist(),
+                  "stiff": [stiff.metrics["stop_reason"], stiff.qpos.tolist()]}))
 """
 
 
@@ -116,7 +120,8 @@ def test_with_both_stops_off_the_loop_never_consults_them() -> None:
     """With both flags off (the default) the loop is the loop before them: run as plain Python with the
     decided check replaced by one that fails, a landing runs through and matches the compiled one bit
     for bit; its stop reasons are those of before (the tools.landing_snapshot comparison of the whole
-    snapshot with the commit before them: 0 metrics differ)."""
+    snapshot with the commit before them: 0 metrics differ). With them on, plain Python stops a stiff
+    landing where the compiled loop does."""
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1", "PYTHONPATH": str(REPO)}
     run = subprocess.run(
         [sys.executable, "-c", _UNCOMPILED], cwd=REPO, env=env, capture_output=True, text=True, check=True,
@@ -130,6 +135,11 @@ def test_with_both_stops_off_the_loop_never_consults_them() -> None:
     assert STOP_REASONS[:7] == ("", *before, "unreachable_reference")
     options = SimulationOptions()
     assert not options.stop_when_decided and not options.stop_when_failed
+    stiff = simulate_landing(
+        PAPER_CASES["vertical"], corner_sets()["k0-high"], stop_when_decided=True, stop_when_failed=True
+    )
+    assert uncompiled["stiff"][0] == stiff.metrics["stop_reason"] == "torque_saturated"
+    np.testing.assert_array_equal(np.array(uncompiled["stiff"][1]), stiff.qpos)
 
 
 def test_the_loops_ground_is_the_metrics_ground() -> None:
