@@ -54,6 +54,7 @@ __all__ = [
     "CONDITION_SET_FORMAT",
     "CONFIG_NAME",
     "POLICY_FORMAT",
+    "PRETRAINED",
     "FixedConditions",
     "LandingPolicy",
     "PolicyLoadError",
@@ -75,6 +76,10 @@ CONDITION_SET_FORMAT = "fllwr_gym.conditions/1"
 """Value of the ``format`` key of a held-out condition set file."""
 CONFIG_NAME = "config.json"
 """The configuration file training writes beside its models (and checkpoints' parent folder)."""
+PRETRAINED = Path(__file__).resolve().parents[1] / "models" / "sac-fllwr" / "model.zip"
+"""The policy shipped in the repository (``models/sac-fllwr``: the model, its ``config.json`` and a README
+with the training command and commit); ``load_policy("pretrained")`` loads it. It lives beside the
+package in a clone (an editable install), not inside a built wheel."""
 ALGORITHMS: tuple[str, ...] = ("SAC", "PPO", "TD3")
 """The Stable-Baselines3 algorithms ``train.policy`` trains (SAC is the default)."""
 
@@ -359,7 +364,15 @@ def load_policy(
     """Load an SB3 model file and the env configuration it was trained with: ``env_kwargs`` if given,
     else the ``config.json`` beside the file (or one folder up, for checkpoints). ``PolicyLoadError``
     (a ``ValueError``) names the problem when the file is missing, not an SB3 archive, of an algorithm
-    other than the configuration's, or has other observation/action spaces than the env."""
+    other than the configuration's, or has other observation/action spaces than the env. ``"pretrained"``
+    is the policy shipped in the repository (:data:`PRETRAINED`)."""
+    if str(path) == "pretrained":
+        if not PRETRAINED.is_file():
+            raise PolicyLoadError(
+                f"no pretrained policy at {PRETRAINED}: it ships in the repository's models/ folder (a "
+                "clone with an editable install), not in a built wheel; pass the path of a model file"
+            )
+        path = PRETRAINED
     path = Path(path)
     if not path.is_file():
         raise PolicyLoadError(f"no model file at {path}")
