@@ -278,8 +278,23 @@ def faults_from_dict(values: Mapping[str, Any], what: str = "faults") -> Faults:
     return _from_dict(Faults, values, what)
 
 
+RETIRED_OPTIONS: dict[str, Any] = {"controller": "compiled"}
+"""``SimulationOptions`` fields that files and studies of 0.1.0 may hold and that are gone, with the one
+value that stays what they meant: ``controller`` (issue 12 removed the Python reference controller, the
+compiled tick being the only one)."""
+
+
 def options_from_dict(values: Mapping[str, Any], what: str = "options") -> SimulationOptions:
-    """A :class:`SimulationOptions` from a dict of its fields (missing ones: the defaults)."""
+    """A :class:`SimulationOptions` from a dict of its fields (missing ones: the defaults); a retired
+    field (:data:`RETIRED_OPTIONS`) at the value that remains is dropped, at any other refused."""
+    if isinstance(values, Mapping) and RETIRED_OPTIONS.keys() & values.keys():
+        for name, kept in RETIRED_OPTIONS.items():
+            if name in values and values[name] != kept:
+                raise ValueError(
+                    f"{what}: {name}={values[name]!r} is no longer available (only {kept!r}, now the "
+                    f"only behaviour); the file or study was made by an older fllwr_gym"
+                )
+        values = {k: v for k, v in values.items() if k not in RETIRED_OPTIONS}
     return _from_dict(SimulationOptions, values, what)
 
 

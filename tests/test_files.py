@@ -242,3 +242,12 @@ def test_one_loader_reads_the_old_files_of_every_system(tmp_path):
     assert document.conditions == wanted
     assert document.params == [CASE_A] and document.actions == [[0.0] * 6]
     assert document.options.criteria.torque_limit == 90.0
+
+
+def test_options_of_old_studies_with_the_retired_controller_field_load():
+    from fllwr_gym.fllwr_system import options_from_dict
+    from fllwr_gym.simulate import SimulationOptions
+
+    assert options_from_dict({"controller": "compiled", "start": "touchdown"}) == SimulationOptions()
+    with pytest.raises(ValueError, match="controller='reference'"):
+        options_from_dict({"controller": "reference"})
