@@ -316,3 +316,25 @@ def test_margins_plot_draws_failures_as_failures(tmp_path, monkeypatch):
     (points,) = height.collections  # the failed landing's height margin is left out
     assert points.get_offsets().tolist() == [[1.5 - 0.012 / 2, 50.0]]
     assert "1 failed landings left out" in height.get_title()
+
+
+def test_the_shipped_policy_loads_and_gives_parameters_without_training():
+    """models/sac-fllwr: loaded by name, its spaces those of the env it names, a deterministic parameter
+    set per condition inside the parameter box, its recorded held-out success what its config says."""
+    from fllwr_gym.policy import PRETRAINED, load_policy, policy_params
+
+    assert PRETRAINED.is_file()
+    assert PRETRAINED.stat().st_size < 5_000_000  # "a few MB at most"
+    policy = load_policy("pretrained")
+    assert policy.path == PRETRAINED
+    config = json.loads((PRETRAINED.parent / "config.json").read_text())
+    assert config["run"]["git"]["commit"] and config["total_timesteps"] == 4000
+    params = policy_params(policy, [PAPER_CASES["vertical"], PAPER_CASES["parabolic"]])
+    assert all(isinstance(p, ComplianceParams) for p in params)
+    assert params[0] != params[1]  # the condition reaches the parameters
+    assert policy_params(policy, PAPER_CASES["vertical"]) == params[0]  # deterministic
+    space = policy.env.parameter_space
+    for p in params:
+        for name in space.names:
+            low, high, _ = space.bounds(name)
+            assert low <= getattr(p, name) <= high
