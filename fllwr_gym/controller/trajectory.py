@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from fllwr_gym._numba_cache import jit, power
 from fllwr_gym.kinematics import body_to_leg_point, leg_ik, leg_jacobian, solve_augmented
@@ -46,7 +48,9 @@ def septic_coefficients(
     """The 8 coefficients c_n of z(τ) = Σ c_n τ^n from (position, velocity, acceleration, jerk) ``p0, v0,
     a0, j0`` at τ = 0 to ``p1, v1, a1, j1`` at τ = ``duration``, into ``out``."""
     head = (p0, v0, a0 / 2.0, j0 / 6.0)
-    rows = np.zeros((4, 4))  # the k-th derivative of Σ c_n τ^n at τ = T, on the unknown c4..c7
+    # columns[n - 4, k]: the k-th derivative of Σ c_n τ^n at τ = T, on the unknown c4..c7 (the system's
+    # matrix, column by column: its Fortran order, as LAPACK takes it)
+    columns = np.zeros((4, 4))
     target = np.zeros(4)
     target[0], target[1], target[2], target[3] = p1, v1, a1, j1
     for k in range(4):
@@ -58,11 +62,54 @@ def septic_coefficients(
             if n < 4:
                 target[k] -= term * head[n]
             else:
-                rows[k, n - 4] = term
-    tail = np.linalg.solve(rows, target)
+                columns[n - 4, k] = term
+    solve_columns_into(columns, target)
     for n in range(4):
         out[n] = head[n]
-        out[4 + n] = tail[n]
+        out[4 + n] = target[n]
+
+
+def solve_columns_into(columns: np.ndarray, b: np.ndarray) -> None:
+    """Solve ``A x = b`` for a square ``A`` given column by column (``columns[j]`` is column j, so
+    ``columns`` is ``A.T``), into ``b``; ``columns`` is overwritten. ``np.linalg.solve``; compiled, LAPACK's
+    ``dgesv`` called directly (the routine numba's ``np.linalg.solve`` calls, on the same values: the same
+    bits), without its finiteness and shape checks and copies, whose error messages alone took ~2 s of
+    the first run's compilation. A singular (or non-finite) system gives NaN (compiled) or raises
+    ``LinAlgError`` (plain Python)."""
+    b[:] = np.linalg.solve(columns.T, b)
+
+
+def _lapack_gesv():
+    try:
+        from numba.np.linalg import _LAPACK, F_INT_nptype
+
+        return _LAPACK().numba_xgesv(types.float64), F_INT_nptype
+    except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
+        return None, None
+
+
+@overload(solve_columns_into)
+def _solve_columns_into(columns, b):
+    gesv, pivot_type = _lapack_gesv()
+    if gesv is None:  # pragma: no cover
+        return lambda columns, b: _solve_with_numpy(columns, b)
+    kind = ord("d")
+
+    def solve(columns, b):
+        n = b.shape[0]
+        pivots = np.empty(n, pivot_type)
+        if gesv(kind, n, 1, columns.ctypes, n, pivots.ctypes, b.ctypes, n) != 0:
+            for i in range(n):
+                b[i] = np.nan
+
+    return solve
+
+
+@jit
+def _solve_with_numpy(columns: np.ndarray, b: np.ndarray) -> None:  # pragma: no cover
+    x = np.linalg.solve(columns.T.copy(), b)
+    for i in range(b.shape[0]):
+        b[i] = x[i]
 
 
 @jit
