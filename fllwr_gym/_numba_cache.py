@@ -19,10 +19,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-__all__ = ["COMPILED_SOURCES", "drop_stale_numba_caches", "jit", "power", "record_array"]
+__all__ = ["COMPILED_SOURCES", "drop_stale_numba_caches", "jit", "jit_inline", "power", "record_array"]
 
 _PACKAGE = Path(__file__).resolve().parent
 COMPILED_SOURCES = (
+    _PACKAGE / "_entries.py",
     _PACKAGE / "_loop.py",
     _PACKAGE / "_numba_cache.py",
     _PACKAGE / "actuation.py",
@@ -39,9 +40,15 @@ COMPILED_SOURCES = (
 """Every file that defines a kernel the control loop calls."""
 _STAMP = "numba-sources.sha256"
 
-jit = numba.njit(cache=True, fastmath=False, nogil=True)
-"""How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL. Under
+jit = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True)
+"""How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL, and
+without the C-callable wrapper numba adds for passing a kernel as a first-class function value (no
+kernel is passed so; the wrappers took ~10 % of a first run's compilation). Under
 ``NUMBA_DISABLE_JIT=1`` the kernels run as the plain Python they are written in."""
+jit_inline = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True, inline="always")
+"""How a kernel called from one place in another kernel is compiled: numba inlines its code into the
+caller's instead of compiling it on its own (each function compiled on its own costs ~0.1-0.3 s of a
+first run); called from Python, it is a kernel as any other."""
 
 
 @jit

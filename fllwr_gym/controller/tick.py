@@ -42,12 +42,23 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+from numba.extending import overload
 
-from fllwr_gym._numba_cache import jit, record_array
+from fllwr_gym._entries import call_entry, entry_address, record_address, record_at
+from fllwr_gym._numba_cache import jit, jit_inline, record_array
 from fllwr_gym.actuation import deliverable_torque
 from fllwr_gym.controller.compliance import SWITCH_FIELDS, switch_to, switch_value
-from fllwr_gym.controller.force_distribution import distribute_into, distribution_matrix_into, solver_index
+from fllwr_gym.controller.force_distribution import (
+    SOLVER_NAMES,
+    distribute_into,
+    distribution_matrix_into,
+    nonnegative_into,
+    pinv_into,
+    solver_index,
+    vtlsa_into,
+)
 from fllwr_gym.controller.phases import (
     TOUCHDOWN_DETECTORS,
     BodyPhase,
@@ -133,6 +144,8 @@ CONFIG_DTYPE = np.dtype(
         ("quat_sensor", np.int64),
         ("gyro_sensor", np.int64),
         ("accel_sensor", np.int64),
+        ("solver_entry", np.int64),  # the addresses of the optional parts' C functions (fllwr_gym._entries)
+        ("detector_entry", np.int64),
     ],
     align=True,
 )
@@ -226,6 +239,10 @@ def make_config(
     config["speed_limit"] = robot.speed_limit
     for key in ("angle", "speed", "quat", "gyro", "accel"):
         config[f"{key}_sensor"] = sensor_addresses[key]
+    if solver != "vtlsa":
+        config["solver_entry"] = entry_address(*_SOLVER_ENTRIES[solver])
+    if detector != "impact":
+        config["detector_entry"] = entry_address(*_DETECTOR_ENTRIES[detector])
     return record_array(config.reshape(1))
 
 
@@ -249,10 +266,86 @@ def make_state(config: np.ndarray) -> np.ndarray:
     return record_array(state)
 
 
+# --- the optional parts: C functions compiled for the landings that use them (fllwr_gym._entries) --------
+
+_VTLSA = SOLVER_NAMES.index("vtlsa")
+_CONFIG_TYPE = numba.from_dtype(CONFIG_DTYPE)
+_STATE_TYPE = numba.from_dtype(STATE_DTYPE)
+
+
+@jit_inline
+def _virtual_force_kernel(c, s) -> None:
+    """The virtual tiptoe forces of Eq. 19-20 into ``s.virtual_force``."""
+    tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
+        s.dq_ref - s.joint_speed
+    )
+    tiptoe_force_into(s.joint_angle, tau_virtual, c.geometry, s.virtual_force)
+
+
+def _pinv_entry(config: int, state: int) -> None:
+    s = record_at(state, _STATE_TYPE)
+    pinv_into(s.distribution, s.demand, s.forces)
+
+
+def _nonnegative_entry(config: int, state: int) -> None:
+    s = record_at(state, _STATE_TYPE)
+    nonnegative_into(s.distribution, s.demand, s.forces)
+
+
+def _virtual_force_entry(config: int, state: int) -> None:
+    _virtual_force_kernel(record_at(config, _CONFIG_TYPE), record_at(state, _STATE_TYPE))
+
+
+_SOLVER_ENTRIES = {
+    "pinv": (_pinv_entry, "the pinv force distribution", 5),
+    "nonnegative": (_nonnegative_entry, "the nonnegative force distribution", 5),
+}
+_DETECTOR_ENTRIES = {"virtual_force": (_virtual_force_entry, "the virtual-force touchdown detector", 3)}
+
+
+def _distribute(c, s) -> None:
+    """Eq. 29's vertical tiptoe forces ``s.forces`` for ``s.demand`` by the configured solver (compiled:
+    VTLSA inline, another solver through its C function)."""
+    distribute_into(c.solver, s.distribution, s.demand, s.forces)
+
+
+def _virtual_forces(c, s) -> None:
+    """The virtual tiptoe forces of Eq. 19-20 into ``s.virtual_force`` (compiled: through the
+    detector's C function)."""
+    _virtual_force_kernel(c, s)
+
+
+@overload(_distribute)
+def _distribute_compiled(c, s):
+    def distribute(c, s):
+        if c.solver == _VTLSA:
+            vtlsa_into(s.distribution, s.demand, s.forces)
+        elif c.solver_entry != 0:
+            call_entry(c.solver_entry, record_address(c), record_address(s))
+        else:  # a configuration not from make_config: no solver to call
+            for leg in range(4):
+                s.forces[leg] = math.nan
+
+    return distribute
+
+
+@overload(_virtual_forces)
+def _virtual_forces_compiled(c, s):
+    def virtual_forces(c, s):
+        if c.detector_entry != 0:
+            call_entry(c.detector_entry, record_address(c), record_address(s))
+        else:  # a configuration not from make_config: no detector to call
+            for leg in range(4):
+                for j in range(3):
+                    s.virtual_force[leg, j] = math.nan
+
+    return virtual_forces
+
+
 # --- the steps of a tick ---------------------------------------------------------------------------------
 
 
-@jit
+@jit_inline
 def _body_state(c, s) -> None:
     """Tiptoes in the body frame and the body's velocity in the level world frame (feet not slipping),
     into ``s.p_body`` / ``s.body_velocity``, with ``s.rotation`` from the IMU."""
@@ -271,7 +364,7 @@ def _body_state(c, s) -> None:
     )
 
 
-@jit
+@jit_inline
 def _start_full_support(c, s, t: float) -> None:
     s.full_support_time = t
     _body_state(c, s)
@@ -291,7 +384,7 @@ def _start_full_support(c, s, t: float) -> None:
         switch_to(s.switch[_DAMPING, leg], t, c.b2, c.transition2_duration)
 
 
-@jit
+@jit_inline
 def _tiptoe_jumps(c, s) -> None:
     """The norm of each tiptoe velocity's change since the last joint sample, into ``s.tiptoe_jump``."""
     tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
@@ -300,20 +393,18 @@ def _tiptoe_jumps(c, s) -> None:
         d1 = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1]
         d2 = s.tiptoe_velocity_now[leg, 2] - s.tiptoe_velocity[leg, 2]
         s.tiptoe_jump[leg] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if s.tick > 1 else 0.0
-        s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
+        for j in range(3):
+            s.tiptoe_velocity[leg, j] = s.tiptoe_velocity_now[leg, j]
 
 
-@jit
+@jit_inline
 def _detect_touchdown(c, s, t: float) -> None:
     """Step 1: touchdowns (and transition 1), then the body phase."""
     impact_detector = c.detector == _IMPACT
     if impact_detector:
         _tiptoe_jumps(c, s)
-    else:  # the virtual tiptoe force of Eq. 19-20
-        tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
-            s.dq_ref - s.joint_speed
-        )
-        tiptoe_force_into(s.joint_angle, tau_virtual, c.geometry, s.virtual_force)
+    else:
+        _virtual_forces(c, s)
     grounded = 0
     for leg in range(4):
         if impact_detector:
@@ -343,7 +434,7 @@ def _detect_touchdown(c, s, t: float) -> None:
     s.body_phase = phase
 
 
-@jit
+@jit_inline
 def _plan_full_support(c, s, t: float) -> None:
     """Steps 2-4 during full support: transition 3, the joint references of the compression plan, and
     the stabilizer's reference torques."""
@@ -389,7 +480,7 @@ def _plan_full_support(c, s, t: float) -> None:
         s.tiptoes_xy[leg, 0] = s.p_body[leg, 0] - c.com_xy[0]
         s.tiptoes_xy[leg, 1] = s.p_body[leg, 1] - c.com_xy[1]
     distribution_matrix_into(s.tiptoes_xy, s.distribution)
-    distribute_into(c.solver, s.distribution, s.demand, s.forces)
+    _distribute(c, s)
     vertical_force_torques_into(s.joint_angle, s.forces, c.hip_rot, c.geometry, s.tau_ref)  # Eq. 14
 
 
