@@ -74,15 +74,15 @@ def landing_metrics(
     touched = not math.isnan(first_contact) and t.size > 0
     after = t >= first_contact if touched else np.zeros(t.shape, bool)
 
-    tau = np.abs(result.joint_torque)
-    command = np.abs(result.command_torque)
     if t.size:
-        flat = int(np.argmax(tau.reshape(t.size, -1).max(axis=1)))
-        leg, joint = np.unravel_index(int(np.argmax(tau[flat])), (4, 3))
-        metrics["peak_torque"] = float(tau[flat, leg, joint])
-        metrics["peak_torque_time"] = float(t[flat])
+        # the first tick of the largest |τ| and, in it, the first joint (row-major order: leg, joint)
+        tau = np.abs(result.joint_torque.reshape(t.size, 12))
+        row, column = divmod(int(np.argmax(tau)), 12)
+        leg, joint = divmod(column, 3)
+        metrics["peak_torque"] = float(tau[row, column])
+        metrics["peak_torque_time"] = float(t[row])
         metrics["peak_torque_joint"] = f"{LEG_NAMES[leg]}_{JOINTS[joint]}"
-        metrics["peak_command_torque"] = float(command.max())
+        metrics["peak_command_torque"] = float(np.abs(result.command_torque).max())
     else:
         metrics.update(peak_torque=0.0, peak_torque_time=NEVER, peak_torque_joint="", peak_command_torque=0.0)
     metrics["torque_margin"] = 1.0 - metrics["peak_torque"] / limit
@@ -127,16 +127,19 @@ def landing_metrics(
     metrics["full_support_time"] = NEVER if math.isnan(full_support_time) else float(full_support_time)
 
     bounce, slip = 0.0, 0.0
-    for leg in range(4):
-        contact = np.flatnonzero(result.foot_force[:, leg] > 0.0)
-        if not contact.size:
+    for leg in range(4 if t.size else 0):
+        force = result.foot_force[:, leg]
+        first = int(np.argmax(force > 0.0))
+        if not force[first] > 0.0:  # never in contact
             continue
-        first = contact[0]
         foot = result.foot_pos[first:, leg]
-        airborne = result.foot_force[first:, leg] <= 0.0
+        airborne = force[first:] <= 0.0
         if airborne.any():
             bounce = max(bounce, float((foot[airborne, 2] - foot[0, 2]).max()))
-        slip = max(slip, float(np.linalg.norm(foot[:, :2] - foot[0, :2], axis=1).max()))
+        # the largest horizontal distance from where it touched down (the norm's own arithmetic: the
+        # square root of dx² + dy², taken of the largest square, as the root is monotonic)
+        dx, dy = foot[:, 0] - foot[0, 0], foot[:, 1] - foot[0, 1]
+        slip = max(slip, float(np.sqrt((dx * dx + dy * dy).max())))
     metrics["bounce_height"] = max(bounce, 0.0)
     metrics["foot_slip"] = slip
     metrics["energy_dissipated"] = float(energy_dissipated) if math.isfinite(energy_dissipated) else 0.0

@@ -42,13 +42,21 @@ SERIES_NAMES = (*RECORD_LAYOUT, "qpos")
 _INTEGER_SERIES = ("leg_phase", "body_phase")
 
 
+_BLOCKS = tuple(
+    (name, first, first + int(np.prod(shape)), shape) for name, (first, shape) in RECORD_LAYOUT.items()
+)
+
+
 def result_from_records(
     records: np.ndarray, conditions: DescentConditions, params: ComplianceParams
 ) -> LandingResult:
+    """The landing's series from the loop's ``records`` (one row per tick, :data:`RECORD_LAYOUT`): views
+    of its columns, not copies (the result owns ``records`` from here on; copying 4,000 ticks' series
+    cost a millisecond a landing), but for the phases, converted to ``int8``."""
     n = records.shape[0]
     arrays = {}
-    for name, (first, shape) in RECORD_LAYOUT.items():
-        block = records[:, first : first + int(np.prod(shape))].reshape(n, *shape)
-        arrays[name] = block.astype(np.int8) if name in _INTEGER_SERIES else block.copy()
-    arrays["qpos"] = records[:, record_width(0) :].copy()
+    for name, start, stop, shape in _BLOCKS:
+        block = records[:, start:stop].reshape(n, *shape)
+        arrays[name] = block.astype(np.int8) if name in _INTEGER_SERIES else block
+    arrays["qpos"] = records[:, record_width(0) :]
     return LandingResult(conditions=conditions, params=params, metrics={}, **arrays)

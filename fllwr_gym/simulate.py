@@ -15,6 +15,8 @@ import copy
 import dataclasses
 import functools
 import math
+import threading
+import weakref
 from typing import Protocol
 
 import mujoco
@@ -112,6 +114,46 @@ __all__ = [
 ]
 
 
+_DEFAULT_ROBOT = RobotParams()
+_DEFAULT_OPTIONS = SimulationOptions()
+_INDICES: weakref.WeakKeyDictionary[mujoco.MjModel, ModelIndex] = weakref.WeakKeyDictionary()
+
+
+def _index(model: mujoco.MjModel) -> ModelIndex:
+    """``model``'s :class:`ModelIndex`, made once per model (its addresses never change; looking them up
+    cost ~0.1 ms a landing)."""
+    index = _INDICES.get(model)
+    if index is None:
+        index = _INDICES[model] = ModelIndex(model)
+    return index
+
+
+@functools.lru_cache(maxsize=64)
+def _table1_qpos(robot: RobotParams) -> np.ndarray:
+    """The legs' MuJoCo joint coordinates of 000 Table 1 for ``robot`` (read-only; made once per robot)."""
+    qpos = paper_to_mujoco_angles(table1_joint_angles(robot))
+    qpos.setflags(write=False)
+    return qpos
+
+
+class _ThreadData(threading.local):
+    """The MjData of this thread's latest landing and its model: the next landing on the same model
+    reuses it (:func:`initial_state` resets it with ``mj_resetData``, to the state a new one starts in);
+    making one costs ~0.5 ms."""
+
+    model: mujoco.MjModel | None = None
+    data: mujoco.MjData | None = None
+
+
+_thread_data = _ThreadData()
+
+
+def _landing_data(model: mujoco.MjModel) -> mujoco.MjData:
+    if _thread_data.model is not model:
+        _thread_data.model, _thread_data.data = model, mujoco.MjData(model)
+    return _thread_data.data
+
+
 @functools.lru_cache(maxsize=8)
 def _base_model(robot: RobotParams, rocks: bytes = b"") -> mujoco.MjModel:
     """The compiled scene of ``robot`` with ``rocks`` (a (n, 4) float array's bytes) in it."""
@@ -128,8 +170,8 @@ def landing_model(
     control-rate timestep applied); a fresh copy each call, the caller's to change. Replaying
     ``LandingResult.qpos`` on it (``mj_kinematics``) shows the landing, e.g. for rendering."""
     conditions = conditions or DescentConditions()
-    robot = robot or RobotParams()
-    options = options or SimulationOptions()
+    robot = robot or _DEFAULT_ROBOT
+    options = options or _DEFAULT_OPTIONS
     return copy.deepcopy(_shared_model(robot, _model_key(conditions), options.control_rate))
 
 
@@ -157,9 +199,17 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
 
 def nominal_body(model: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions) -> NominalBody:
     """Design data the controller is given: total mass, roll/pitch inertia about the CoM, CoM offset."""
-    index = ModelIndex(model)
-    base = index.base_body
-    mujoco.mj_forward(model, data)
+    return _nominal_body(model, data, conditions, forward=True)
+
+
+def _nominal_body(
+    model: mujoco.MjModel, data: mujoco.MjData, conditions: DescentConditions, forward: bool
+) -> NominalBody:
+    """:func:`nominal_body`; ``forward=False`` where ``data`` is already forward (:func:`initial_state`
+    ended with ``mj_forward`` and nothing moved since)."""
+    base = _index(model).base_body
+    if forward:
+        mujoco.mj_forward(model, data)
     full = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
     rotation = data.xmat[base].reshape(3, 3)
@@ -193,9 +243,9 @@ def initial_state(
     start: at rest vertically at ``release_height``, placed upstream of the origin by its horizontal
     velocity times the fall time, so that it touches down over the terrain as laid out (steps under the
     feet, rocks around the origin) whatever its drift."""
-    index = ModelIndex(model)
+    index = _index(model)
     mujoco.mj_resetData(model, data)
-    data.qpos[index.leg_qpos] = paper_to_mujoco_angles(table1_joint_angles(robot))
+    data.qpos[index.leg_qpos] = _table1_qpos(robot)
     quat = np.empty(4)
     mujoco.mju_euler2Quat(quat, np.array([conditions.roll, conditions.pitch, 0.0]), "XYZ")
     data.qpos[3:7] = quat
@@ -266,7 +316,7 @@ def simulate_landing(
     :mod:`fllwr_gym.rig`)."""
     conditions = conditions or DescentConditions()
     params = params or BASELINE_PARAMS
-    robot = robot or RobotParams()
+    robot = robot or _DEFAULT_ROBOT
     for name, value, kind in (
         ("conditions", conditions, DescentConditions),
         ("params", params, ComplianceParams),
@@ -274,20 +324,22 @@ def simulate_landing(
     ):
         if not isinstance(value, kind):
             raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
-    options = dataclasses.replace(options or SimulationOptions(), **option_overrides)
+    options = options or _DEFAULT_OPTIONS
+    if option_overrides or not isinstance(options, SimulationOptions):
+        options = dataclasses.replace(options, **option_overrides)
 
     if scenario is None:
         model = _shared_model(robot, _model_key(conditions), options.control_rate)
     else:
         model = scenario.model
-    data = mujoco.MjData(model)
+    data = _landing_data(model)
     time_to_contact = initial_state(model, data, robot, conditions, options)
     if scenario is not None:
         scenario.place(model, data)
-    index = ModelIndex(model)
+    index = _index(model)
     body = scenario.nominal_body if scenario is not None else None
     if body is None:
-        body = nominal_body(model, data, conditions)
+        body = _nominal_body(model, data, conditions, forward=scenario is not None)
     config = controller_config(model, robot, params, body, options)
     state = make_state(config)
     fall = time_to_contact + FALL_MARGIN
@@ -321,8 +373,10 @@ def simulate_landing(
     energy_end = mechanical_energy(model, data) if failure != "diverged" else math.nan
     if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
         failure, divergence, energy_end = "diverged", "energy", math.nan
-    recorded = k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps)
-    result = result_from_records(records[: max(recorded, 0)], conditions, params)
+    recorded = max(k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps), 0)
+    if recorded < max_steps:  # the rows an early stop left unused go back (the result's series are views)
+        records.resize((recorded, records.shape[1]), refcheck=False)  # nothing else refers to them
+    result = result_from_records(records, conditions, params)
     final = state[0]
     result.touchdown_detected = final["touchdown_time"].copy()
     result.metrics = landing_metrics(
@@ -346,7 +400,7 @@ def controller_config(
     options: SimulationOptions,
 ) -> np.ndarray:
     """The compiled controller's configuration for a landing on ``model`` (see :mod:`.controller.tick`)."""
-    index = ModelIndex(model)
+    index = _index(model)
     addresses = {
         "angle": index.joint_angle_sensors.start,
         "speed": index.joint_speed_sensors.start,

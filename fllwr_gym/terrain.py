@@ -142,12 +142,19 @@ class Terrain:
     def height_and_normal(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ground height [m] and outward unit normal under each point ``xy`` (..., 2): the highest of
         the plane, the steps' top faces and the rocks' upper halves."""
+        return self._ground(xy, normals=True)
+
+    def height(self, xy: np.ndarray) -> np.ndarray:
+        """The ground height of :meth:`height_and_normal` alone (its normals not computed)."""
+        return self._ground(xy, normals=False)[0]
+
+    def _ground(self, xy: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
         xy = np.asarray(xy, dtype=float)
         shape = xy.shape[:-1]
         flat = xy.reshape(-1, 2)
         plane = self.plane_height(flat)
         heights = plane
-        normals = np.broadcast_to(self.normal, (flat.shape[0], 3)).copy()
+        normal = np.broadcast_to(self.normal, (flat.shape[0], 3)).copy() if normals else None
         rotation = self.rotation
         for top, centre in zip(self.step_tops, self._step_centres(), strict=True):
             if top <= 0.0:
@@ -164,12 +171,10 @@ class Terrain:
             z = zc + np.sqrt(np.where(inside, radius * radius - rho2, 0.0))
             higher = inside & (z > heights)
             heights = np.where(higher, z, heights)
-            rock_normal = np.column_stack([flat[:, 0] - x, flat[:, 1] - y, z - zc]) / radius
-            normals = np.where(higher[:, None], rock_normal, normals)
-        return heights.reshape(shape), normals.reshape(*shape, 3)
-
-    def height(self, xy: np.ndarray) -> np.ndarray:
-        return self.height_and_normal(xy)[0]
+            if normals:
+                rock_normal = np.column_stack([flat[:, 0] - x, flat[:, 1] - y, z - zc]) / radius
+                normal = np.where(higher[:, None], rock_normal, normal)
+        return heights.reshape(shape), normal.reshape(*shape, 3) if normals else None
 
     def vertical_gap(self, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """How far each sphere (``centres`` (n, 3), ``radius`` [m]) must move straight down to touch the

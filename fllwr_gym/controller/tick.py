@@ -39,6 +39,7 @@ plain Python, run it with ``NUMBA_DISABLE_JIT=1`` (every kernel is then its own 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -216,27 +217,18 @@ def make_config(
     (keys ``angle``, ``speed``, ``quat``, ``gyro``, ``accel``: first index of each block)."""
     if imu_period < 1:
         raise ValueError(f"imu_period must be >= 1 tick, got {imu_period!r}")
-    config = np.zeros((), CONFIG_DTYPE)
+    config = _robot_config(robot).copy()
     for name in _PARAM_FIELDS:
         config[name] = getattr(params, name)
-    leg = robot.leg
     config["dt"] = control_period
     config["imu_period"] = imu_period
     config["solver"] = solver_index(solver)
     config["detector"] = detector_index(detector)
-    config["geometry"] = geometry_array(leg)
-    config["hip_pos"] = robot.hip_positions
-    config["hip_rot"] = robot.hip_rotations
-    config["q_table1"] = inverse_kinematics(
-        body_to_leg(TABLE1_TIPTOES, robot.hip_positions, robot.hip_rotations), leg
-    )
     config["mass"] = body.mass
     config["inertia_xy"] = body.inertia_xy
     config["com_xy"] = body.com_offset
     config["gravity"] = body.gravity
     config["initial_vertical_velocity"] = body.initial_vertical_velocity
-    config["torque_limit"] = robot.torque_limit
-    config["speed_limit"] = robot.speed_limit
     for key in ("angle", "speed", "quat", "gyro", "accel"):
         config[f"{key}_sensor"] = sensor_addresses[key]
     if solver != "vtlsa":
@@ -244,6 +236,23 @@ def make_config(
     if detector != "impact":
         config["detector_entry"] = entry_address(*_DETECTOR_ENTRIES[detector])
     return record_array(config.reshape(1))
+
+
+@functools.lru_cache(maxsize=64)
+def _robot_config(robot: RobotParams) -> np.ndarray:
+    """A configuration holding ``robot``'s fields alone (made once per robot: its kinematics cost more
+    than the rest of a configuration)."""
+    config = np.zeros((), CONFIG_DTYPE)
+    leg = robot.leg
+    hip_positions, hip_rotations = robot.hip_positions, robot.hip_rotations
+    config["geometry"] = geometry_array(leg)
+    config["hip_pos"] = hip_positions
+    config["hip_rot"] = hip_rotations
+    config["q_table1"] = inverse_kinematics(body_to_leg(TABLE1_TIPTOES, hip_positions, hip_rotations), leg)
+    config["torque_limit"] = robot.torque_limit
+    config["speed_limit"] = robot.speed_limit
+    config.setflags(write=False)
+    return config
 
 
 def make_state(config: np.ndarray) -> np.ndarray:
