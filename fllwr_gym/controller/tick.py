@@ -70,7 +70,12 @@ from fllwr_gym.controller.phases import (
     pushes_down,
 )
 from fllwr_gym.controller.stabilizer import demand_into, impedance_torque, pid_step
-from fllwr_gym.controller.trajectory import joint_references_into, septic_coefficients, septic_state
+from fllwr_gym.controller.trajectory import (
+    LAPACK_INT,
+    joint_references_into,
+    septic_coefficients_into,
+    septic_state,
+)
 from fllwr_gym.kinematics import (
     body_state_into,
     body_to_leg,
@@ -197,6 +202,8 @@ STATE_DTYPE = np.dtype(
         ("distribution", np.float64, (3, 4)),
         ("demand", np.float64, (3,)),
         ("forces", np.float64, (4,)),
+        ("septic_work", np.float64, (5, 4)),  # septic_coefficients_into's system and its pivots
+        ("septic_pivots", LAPACK_INT, (4,)),
     ],
     align=True,
 )
@@ -385,7 +392,10 @@ def _start_full_support(c, s, t: float) -> None:
     # brake from the first tick (where their lever arms are short) instead of ramping up from zero.
     v0 = s.velocity_estimate
     a0 = v0 * v0 / (2.0 * abs(c.compression)) if c.compression < 0.0 else 0.0
-    septic_coefficients(0.0, v0, a0, 0.0, c.compression, 0.0, 0.0, 0.0, c.compression_duration, s.profile)
+    septic_coefficients_into(
+        0.0, v0, a0, 0.0, c.compression, 0.0, 0.0, 0.0, c.compression_duration, s.profile, s.septic_work,
+        s.septic_pivots,
+    )  # fmt: skip
     s.profile_t0, s.profile_duration = t, c.compression_duration
     s.pid_integral[:] = 0.0
     for leg in range(4):  # transition 2

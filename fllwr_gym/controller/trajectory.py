@@ -19,17 +19,32 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from fllwr_gym._numba_cache import jit, power
+from fllwr_gym._numba_cache import jit, jit_inline, power
 from fllwr_gym.kinematics import body_to_leg_point, leg_ik, leg_jacobian, solve_augmented
 
 __all__ = [
+    "LAPACK_INT",
     "BoundaryState",
     "SepticProfile",
     "joint_references_into",
     "septic_coefficients",
+    "septic_coefficients_into",
     "septic_jerk",
     "septic_state",
 ]
+
+
+def _lapack_gesv():
+    try:
+        from numba.np.linalg import _LAPACK, F_INT_nptype
+
+        return _LAPACK().numba_xgesv(types.float64), np.dtype(F_INT_nptype)
+    except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
+        return None, np.dtype(np.int32)
+
+
+LAPACK_INT = _lapack_gesv()[1]
+"""The integer type of LAPACK's pivot indices (:func:`septic_coefficients_into`'s ``pivots``)."""
 
 
 @jit
@@ -47,11 +62,35 @@ def septic_coefficients(
 ) -> None:
     """The 8 coefficients c_n of z(τ) = Σ c_n τ^n from (position, velocity, acceleration, jerk) ``p0, v0,
     a0, j0`` at τ = 0 to ``p1, v1, a1, j1`` at τ = ``duration``, into ``out``."""
+    septic_coefficients_into(
+        p0, v0, a0, j0, p1, v1, a1, j1, duration, out, np.empty((5, 4)), np.empty(4, LAPACK_INT)
+    )
+
+
+@jit_inline
+def septic_coefficients_into(
+    p0: float,
+    v0: float,
+    a0: float,
+    j0: float,
+    p1: float,
+    v1: float,
+    a1: float,
+    j1: float,
+    duration: float,
+    out: np.ndarray,
+    work: np.ndarray,
+    pivots: np.ndarray,
+) -> None:
+    """:func:`septic_coefficients` with its scratch arrays given (the control tick allocates nothing):
+    ``work`` (5, 4) floats, ``pivots`` (4,) of :data:`LAPACK_INT`."""
     head = (p0, v0, a0 / 2.0, j0 / 6.0)
     # columns[n - 4, k]: the k-th derivative of Σ c_n τ^n at τ = T, on the unknown c4..c7 (the system's
-    # matrix, column by column: its Fortran order, as LAPACK takes it)
-    columns = np.zeros((4, 4))
-    target = np.zeros(4)
+    # matrix, column by column: its Fortran order, as LAPACK takes it); target: the right-hand side
+    columns, target = work[:4], work[4]
+    for k in range(4):
+        for n in range(4):
+            columns[n, k] = 0.0
     target[0], target[1], target[2], target[3] = p1, v1, a1, j1
     for k in range(4):
         for n in range(k, 8):
@@ -63,15 +102,16 @@ def septic_coefficients(
                 target[k] -= term * head[n]
             else:
                 columns[n - 4, k] = term
-    solve_columns_into(columns, target)
+    solve_columns_into(columns, target, pivots)
     for n in range(4):
         out[n] = head[n]
         out[4 + n] = target[n]
 
 
-def solve_columns_into(columns: np.ndarray, b: np.ndarray) -> None:
+def solve_columns_into(columns: np.ndarray, b: np.ndarray, pivots: np.ndarray) -> None:
     """Solve ``A x = b`` for a square ``A`` given column by column (``columns[j]`` is column j, so
-    ``columns`` is ``A.T``), into ``b``; ``columns`` is overwritten. ``np.linalg.solve``; compiled, LAPACK's
+    ``columns`` is ``A.T``), into ``b``; ``columns`` and ``pivots`` (n,) of :data:`LAPACK_INT` are
+    overwritten. ``np.linalg.solve``; compiled, LAPACK's
     ``dgesv`` called directly (the routine numba's ``np.linalg.solve`` calls, on the same values: the same
     bits), without its finiteness and shape checks and copies, whose error messages alone took ~2 s of
     the first run's compilation. A singular (or non-finite) system gives NaN (compiled) or raises
@@ -79,25 +119,15 @@ def solve_columns_into(columns: np.ndarray, b: np.ndarray) -> None:
     b[:] = np.linalg.solve(columns.T, b)
 
 
-def _lapack_gesv():
-    try:
-        from numba.np.linalg import _LAPACK, F_INT_nptype
-
-        return _LAPACK().numba_xgesv(types.float64), F_INT_nptype
-    except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
-        return None, None
-
-
 @overload(solve_columns_into)
-def _solve_columns_into(columns, b):
-    gesv, pivot_type = _lapack_gesv()
+def _solve_columns_into(columns, b, pivots):
+    gesv = _lapack_gesv()[0]
     if gesv is None:  # pragma: no cover
-        return lambda columns, b: _solve_with_numpy(columns, b)
+        return lambda columns, b, pivots: _solve_with_numpy(columns, b)
     kind = ord("d")
 
-    def solve(columns, b):
+    def solve(columns, b, pivots):
         n = b.shape[0]
-        pivots = np.empty(n, pivot_type)
         if gesv(kind, n, 1, columns.ctypes, n, pivots.ctypes, b.ctypes, n) != 0:
             for i in range(n):
                 b[i] = np.nan
