@@ -565,7 +565,7 @@ def _compiled_entry() -> int:
         function.enable_caching()
         if not _cached(function):
             print(
-                "fllwr_gym: compiling the control loop (first run in this environment, ~10-30 s)...",
+                "fllwr_gym: compiling the control loop (first run in this environment, ~10 s)...",
                 file=sys.stderr,
                 flush=True,
             )

@@ -1,4 +1,4 @@
-"""The one numba decorator of the package's kernels, and the guard that keeps their on-disk caches current.
+"""The numba decorators of the package's kernels, and the guard that keeps their on-disk caches current.
 
 numba (``cache=True``) keys each function's cache on the timestamp of the file that defines it, not on
 the files of the functions it calls and inlines. The loop's kernel (``_loop.loop_tick``) inlines the
@@ -13,15 +13,24 @@ together and drops all their caches when the hash changed.
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 import numba
 import numpy as np
 
-__all__ = ["COMPILED_SOURCES", "drop_stale_numba_caches", "jit", "jit_inline", "power", "record_array"]
+__all__ = [
+    "COMPILED_SOURCES",
+    "cache_directory",
+    "drop_stale_numba_caches",
+    "jit",
+    "jit_inline",
+    "power",
+    "record_array",
+]
 
-_PACKAGE = Path(__file__).resolve().parent
+_PACKAGE = Path(os.path.abspath(__file__)).parent  # as numba names the kernels' file (cache_directory)
 COMPILED_SOURCES = (
     _PACKAGE / "_entries.py",
     _PACKAGE / "_loop.py",
@@ -73,25 +82,41 @@ def record_array(array: np.ndarray) -> np.ndarray:
 
 
 def drop_stale_numba_caches(sources: Sequence[Path]) -> None:
-    """Delete the numba cache files (``<module>.*.nbi``/``.nbc`` in ``__pycache__``) of ``sources``
-    unless their combined hash matches the one recorded beside them; then record it. A read-only
-    install (where the sources cannot change) is left as it is."""
+    """Delete the numba cache files (``<module>.*.nbi``/``.nbc``) of ``sources`` unless their combined
+    hash matches the one recorded beside them; then record it. The cache files are where numba keeps
+    them: ``__pycache__`` beside each source, or under ``NUMBA_CACHE_DIR`` when that is set
+    (:func:`cache_directory`). A read-only install (where the sources cannot change) is left as it is."""
     digest = hashlib.sha256()
     for source in sources:
         digest.update(source.name.encode())
         digest.update(source.read_bytes())
-    stamp = sources[0].parent / "__pycache__" / _STAMP
+    stamp = cache_directory(sources[0]) / _STAMP
     try:
         if stamp.exists() and stamp.read_text() == digest.hexdigest():
             return
         for source in sources:
             for pattern in (f"{source.stem}.*.nbi", f"{source.stem}.*.nbc"):
-                for cached in (source.parent / "__pycache__").glob(pattern):
+                for cached in cache_directory(source).glob(pattern):
                     cached.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:
         return
+
+
+def cache_directory(source: Path) -> Path:
+    """Where numba caches the kernels of ``source``: ``<NUMBA_CACHE_DIR>/<folder>_<sha1 of its path>``
+    when ``NUMBA_CACHE_DIR`` is set (numba's own naming), else the ``__pycache__`` beside it."""
+    if numba.config.CACHE_DIR:
+        from numba.core.caching import _CacheLocator
+
+        try:
+            subpath = _CacheLocator.get_suitable_cache_subpath(str(source))
+        except Exception:  # pragma: no cover - numba's internals moved
+            pass
+        else:
+            return Path(numba.config.CACHE_DIR) / subpath
+    return source.parent / "__pycache__"
 
 
 drop_stale_numba_caches(COMPILED_SOURCES)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fllwr_gym import kinematics
-from fllwr_gym._numba_cache import drop_stale_numba_caches, power
+from fllwr_gym._numba_cache import cache_directory, drop_stale_numba_caches, power
 from fllwr_gym.controller.force_distribution import VTLSA_GROUPS, distribution_matrix, vtlsa
 from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS
 from fllwr_gym.controller.trajectory import joint_references_into
@@ -156,6 +156,31 @@ def test_numba_cache_guard_drops_caches_of_changed_sources(tmp_path) -> None:
     assert not any(p.exists() for p in cached)
 
 
+def test_numba_cache_guard_cleans_numba_cache_dir_when_set(tmp_path, monkeypatch) -> None:
+    """With ``NUMBA_CACHE_DIR`` numba keeps the caches there (one folder per source folder), not in
+    ``__pycache__``: the guard looks where numba does."""
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path / "cache"))
+    package = tmp_path / "pkg"
+    package.mkdir()
+    source = package / "kernels.py"
+    source.write_text("x = 1\n")
+    folder = cache_directory(source)
+    assert folder.parent == tmp_path / "cache" and folder.name.startswith("pkg_")
+    folder.mkdir(parents=True)
+    cached = folder / "kernels.f-1.py311.nbi"
+    cached.write_text("")
+    drop_stale_numba_caches([source])
+    assert not cached.exists() and (folder / "numba-sources.sha256").exists()
+    cached.write_text("")
+    drop_stale_numba_caches([source])
+    assert cached.exists()
+    source.write_text("x = 2\n")
+    drop_stale_numba_caches([source])
+    assert not cached.exists()
+
+
 _CALLEE = "import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return x + {}\n"
 _CALLER = (
     "import numba\nfrom cachepkg.callee import f\n\n"
@@ -187,3 +212,46 @@ def test_numba_alone_keeps_a_cached_caller_of_an_edited_callee(tmp_path) -> None
     stat = callee.stat()
     os.utime(callee, (stat.st_atime + 10, stat.st_mtime + 10))  # a later edit, whatever the clock's grain
     assert run() == [4.0, 101.0]  # the caller still runs the old callee: stale
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_an_optional_part_is_compiled_once_and_announced_only_when_not_cached(
+    monkeypatch, capfd, cached
+) -> None:
+    import numba
+
+    from fllwr_gym import _entries
+
+    if numba.config.DISABLE_JIT:
+        pytest.skip("nothing is compiled under NUMBA_DISABLE_JIT=1")
+
+    def part(config: int, state: int) -> None:  # pragma: no cover - never compiled here
+        return None
+
+    monkeypatch.setattr(_entries, "is_cached", lambda function: cached)
+    monkeypatch.setattr(_entries.CFunc, "compile", lambda self: None)  # what it would compile or load
+    monkeypatch.setattr(_entries.CFunc, "address", 1234)
+    monkeypatch.setattr(_entries, "_compiled", {})
+    assert _entries.entry_address(part, "a part", 2) == 1234
+    assert _entries.entry_address(part, "a part", 2) == 1234
+    assert capfd.readouterr().err.count("compiling a part (first use") == (0 if cached else 1)
+
+
+@pytest.mark.parametrize(
+    ("solver", "detector"), [("vtlsa", "impact"), ("pinv", "impact"), ("vtlsa", "virtual_force")]
+)
+def test_only_the_optional_parts_a_landing_uses_get_a_c_function(solver: str, detector: str) -> None:
+    """The default solver and detector are compiled into the loop; another one's C function is made for
+    the configuration that names it (its address: the loop calls it)."""
+    import numba
+
+    from fllwr_gym.controller.tick import NominalBody, make_config
+    from fllwr_gym.params import BASELINE_PARAMS
+
+    body = NominalBody(mass=50.0, inertia_xy=(1.0, 1.0), com_offset=(0.0, 0.0), gravity=1.62,
+                       initial_vertical_velocity=-1.0)  # fmt: skip
+    addresses = dict.fromkeys(("angle", "speed", "quat", "gyro", "accel"), 0)
+    config = make_config(ROBOT, BASELINE_PARAMS, body, 2.5e-4, solver, addresses, 4, detector)[0]
+    compiled = not numba.config.DISABLE_JIT
+    assert (config["solver_entry"] != 0) == (compiled and solver != "vtlsa")
+    assert (config["detector_entry"] != 0) == (compiled and detector != "impact")

@@ -312,11 +312,11 @@ def _virtual_force_entry(config: int, state: int) -> None:
     _virtual_force_kernel(record_at(config, _CONFIG_TYPE), record_at(state, _STATE_TYPE))
 
 
-_SOLVER_ENTRIES = {
-    "pinv": (_pinv_entry, "the pinv force distribution", 5),
-    "nonnegative": (_nonnegative_entry, "the nonnegative force distribution", 5),
+_SOLVER_ENTRIES = {  # (C function, what it is, about how long it compiles [s])
+    "pinv": (_pinv_entry, "the pinv force distribution", 4),
+    "nonnegative": (_nonnegative_entry, "the nonnegative force distribution", 4),
 }
-_DETECTOR_ENTRIES = {"virtual_force": (_virtual_force_entry, "the virtual-force touchdown detector", 3)}
+_DETECTOR_ENTRIES = {"virtual_force": (_virtual_force_entry, "the virtual-force touchdown detector", 1)}
 
 
 def _distribute(c, s) -> None:
