@@ -32,7 +32,7 @@ from fllwr_gym.tuning.sweep.spec import (
     worker_sampler,
 )
 
-COMPILE_NOTE = "the first trial waits for numba to compile the control loop (about 20 s once; cached after)"
+COMPILE_NOTE = "the first trial waits for numba to compile the control loop (about 10 s once; cached after)"
 """Measured: 18.7 s for trial 0 of a fresh worktree's first sweep on a loaded 2-core machine, 0.2-0.6 s
 per trial after."""
 
