@@ -31,8 +31,11 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.sensors.r
 Each formula is written once, as a kernel in its part's module; :func:`controller_tick` composes them
 into one numba function over numpy records, so a 4 kHz tick costs about a microsecond. Configuration
 and state are numpy structured scalars (:data:`CONFIG_DTYPE`, :data:`STATE_DTYPE`); :func:`make_config`
-fills a configuration from the robot, the compliance set and the nominal body. To step through a tick in
-plain Python, run it with ``NUMBA_DISABLE_JIT=1`` (every kernel is then its own Python source;
+fills a configuration from the robot, the compliance set and the nominal body. The default solver (VTLSA)
+and touchdown detector (impact) are compiled into the tick; another solver or the virtual-force detector
+is a C function compiled on the first landing that uses it and called through its address in the
+configuration (:mod:`fllwr_gym._entries`), so a first run compiles only what it lands. To step through
+a tick in plain Python, run it with ``NUMBA_DISABLE_JIT=1`` (every kernel is then its own Python source;
 ``tests/test_compiled.py`` lands that way and compares with the compiled landing).
 """
 
