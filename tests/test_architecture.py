@@ -10,8 +10,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-FOUNDATION = ("fllwr_gym.provenance", "fllwr_gym.params", "fllwr_gym.errors", "fllwr_gym._numba_cache")
-"""Declarations with units and sources, and the numba guard: import nothing of the package above them."""
+FOUNDATION = (
+    "fllwr_gym.provenance",
+    "fllwr_gym.params",
+    "fllwr_gym.errors",
+    "fllwr_gym._numba_cache",
+    "fllwr_gym._entries",
+)
+"""Declarations with units and sources, the numba guard and the optional kernels' C-function machinery:
+import nothing of the package above them."""
 CONTROLLER = ("fllwr_gym.controller", "fllwr_gym.kinematics", "fllwr_gym.sensors", "fllwr_gym.actuation")
 """The controller: reads sensor arrays, writes torque commands; knows nothing of MuJoCo or the fronts."""
 PHYSICS = (
