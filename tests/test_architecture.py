@@ -16,8 +16,10 @@ FOUNDATION = (
     "fllwr_gym.faults",
     "fllwr_gym.errors",
     "fllwr_gym._numba_cache",
+    "fllwr_gym._entries",
 )
-"""Declarations with units and sources, and the numba guard: import nothing of the package above them."""
+"""Declarations with units and sources, the numba guard and the optional kernels' C-function machinery:
+import nothing of the package above them."""
 CONTROLLER = ("fllwr_gym.controller", "fllwr_gym.kinematics", "fllwr_gym.sensors", "fllwr_gym.actuation")
 """The controller: reads sensor arrays, writes torque commands; knows nothing of MuJoCo or the fronts."""
 PHYSICS = (

@@ -36,23 +36,38 @@ code it ran before they existed, operation for operation.
 Each formula is written once, as a kernel in its part's module; :func:`controller_tick` composes them
 into one numba function over numpy records, so a 4 kHz tick costs about a microsecond. Configuration
 and state are numpy structured scalars (:data:`CONFIG_DTYPE`, :data:`STATE_DTYPE`); :func:`make_config`
-fills a configuration from the robot, the compliance set and the nominal body. To step through a tick in
-plain Python, run it with ``NUMBA_DISABLE_JIT=1`` (every kernel is then its own Python source;
+fills a configuration from the robot, the compliance set and the nominal body. The default solver (VTLSA)
+and touchdown detector (impact) are compiled into the tick; another solver or the virtual-force detector
+is a C function compiled on the first landing that uses it and called through its address in the
+configuration (:mod:`fllwr_gym._entries`), so a first run compiles only what it lands. To step through
+a tick in plain Python, run it with ``NUMBA_DISABLE_JIT=1`` (every kernel is then its own Python source;
 ``tests/test_compiled.py`` lands that way and compares with the compiled landing).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+from numba.extending import overload
 
-from fllwr_gym._numba_cache import jit, record_array
+from fllwr_gym._entries import call_entry, entry_address, record_address, record_at
+from fllwr_gym._numba_cache import jit, jit_inline, record_array
 from fllwr_gym.actuation import deliverable_torque, faulty_idu_torque
 from fllwr_gym.controller.compliance import SWITCH_FIELDS, switch_to, switch_value
-from fllwr_gym.controller.force_distribution import distribute_into, distribution_matrix_into, solver_index
+from fllwr_gym.controller.force_distribution import (
+    SOLVER_NAMES,
+    distribute_into,
+    distribution_matrix_into,
+    nonnegative_into,
+    pinv_into,
+    solver_index,
+    vtlsa_into,
+)
 from fllwr_gym.controller.phases import (
     TOUCHDOWN_DETECTORS,
     BodyPhase,
@@ -63,7 +78,12 @@ from fllwr_gym.controller.phases import (
     pushes_down,
 )
 from fllwr_gym.controller.stabilizer import demand_into, impedance_torque, pid_step
-from fllwr_gym.controller.trajectory import joint_references_into, septic_coefficients, septic_state
+from fllwr_gym.controller.trajectory import (
+    LAPACK_INT,
+    joint_references_into,
+    septic_coefficients_into,
+    septic_state,
+)
 from fllwr_gym.faults import Faults
 from fllwr_gym.kinematics import (
     body_state_into,
@@ -151,6 +171,8 @@ CONFIG_DTYPE = np.dtype(
         ("idu_scale", np.float64, (4, 3)),
         ("torque_sensor_error", np.float64),
         ("torque_sensor_noise", np.float64),  # [N·m]
+        ("solver_entry", np.int64),  # the addresses of the optional parts' C functions (fllwr_gym._entries)
+        ("detector_entry", np.int64),
     ],
     align=True,
 )
@@ -202,6 +224,8 @@ STATE_DTYPE = np.dtype(
         ("demand", np.float64, (3,)),
         ("forces", np.float64, (4,)),
         ("readout_ring", np.float64, (READOUT_RING, READOUT_WIDTH)),  # the degraded sensors' past readouts
+        ("septic_work", np.float64, (5, 4)),  # septic_coefficients_into's system and its pivots
+        ("septic_pivots", LAPACK_INT, (4,)),
     ],
     align=True,
 )
@@ -222,29 +246,24 @@ def make_config(
     (keys ``angle``, ``speed``, ``quat``, ``gyro``, ``accel``: first index of each block)."""
     if imu_period < 1:
         raise ValueError(f"imu_period must be >= 1 tick, got {imu_period!r}")
-    config = np.zeros((), CONFIG_DTYPE)
+    config = _robot_config(robot).copy()
     for name in _PARAM_FIELDS:
         config[name] = getattr(params, name)
-    leg = robot.leg
     config["dt"] = control_period
     config["imu_period"] = imu_period
     config["solver"] = solver_index(solver)
     config["detector"] = detector_index(detector)
-    config["geometry"] = geometry_array(leg)
-    config["hip_pos"] = robot.hip_positions
-    config["hip_rot"] = robot.hip_rotations
-    config["q_table1"] = inverse_kinematics(
-        body_to_leg(TABLE1_TIPTOES, robot.hip_positions, robot.hip_rotations), leg
-    )
     config["mass"] = body.mass
     config["inertia_xy"] = body.inertia_xy
     config["com_xy"] = body.com_offset
     config["gravity"] = body.gravity
     config["initial_vertical_velocity"] = body.initial_vertical_velocity
-    config["torque_limit"] = robot.torque_limit
-    config["speed_limit"] = robot.speed_limit
     for key in ("angle", "speed", "quat", "gyro", "accel"):
         config[f"{key}_sensor"] = sensor_addresses[key]
+    if solver != "vtlsa":
+        config["solver_entry"] = entry_address(*_SOLVER_ENTRIES[solver])
+    if detector != "impact":
+        config["detector_entry"] = entry_address(*_DETECTOR_ENTRIES[detector])
     config["idu_scale"] = 1.0
     return record_array(config.reshape(1))
 
@@ -264,6 +283,23 @@ def set_faults(config: np.ndarray, faults: Faults) -> None:
     c["idu_scale"] = faults.idu_scale
     c["torque_sensor_error"] = faults.torque_sensor_error
     c["torque_sensor_noise"] = faults.torque_sensor_noise
+
+
+@functools.lru_cache(maxsize=64)
+def _robot_config(robot: RobotParams) -> np.ndarray:
+    """A configuration holding ``robot``'s fields alone (made once per robot: its kinematics cost more
+    than the rest of a configuration)."""
+    config = np.zeros((), CONFIG_DTYPE)
+    leg = robot.leg
+    hip_positions, hip_rotations = robot.hip_positions, robot.hip_rotations
+    config["geometry"] = geometry_array(leg)
+    config["hip_pos"] = hip_positions
+    config["hip_rot"] = hip_rotations
+    config["q_table1"] = inverse_kinematics(body_to_leg(TABLE1_TIPTOES, hip_positions, hip_rotations), leg)
+    config["torque_limit"] = robot.torque_limit
+    config["speed_limit"] = robot.speed_limit
+    config.setflags(write=False)
+    return config
 
 
 def make_state(config: np.ndarray) -> np.ndarray:
@@ -286,10 +322,86 @@ def make_state(config: np.ndarray) -> np.ndarray:
     return record_array(state)
 
 
+# --- the optional parts: C functions compiled for the landings that use them (fllwr_gym._entries) --------
+
+_VTLSA = SOLVER_NAMES.index("vtlsa")
+_CONFIG_TYPE = numba.from_dtype(CONFIG_DTYPE)
+_STATE_TYPE = numba.from_dtype(STATE_DTYPE)
+
+
+@jit_inline
+def _virtual_force_kernel(c, s) -> None:
+    """The virtual tiptoe forces of Eq. 19-20 into ``s.virtual_force``."""
+    tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
+        s.dq_ref - s.joint_speed
+    )
+    tiptoe_force_into(s.joint_angle, tau_virtual, c.geometry, s.virtual_force)
+
+
+def _pinv_entry(config: int, state: int) -> None:
+    s = record_at(state, _STATE_TYPE)
+    pinv_into(s.distribution, s.demand, s.forces)
+
+
+def _nonnegative_entry(config: int, state: int) -> None:
+    s = record_at(state, _STATE_TYPE)
+    nonnegative_into(s.distribution, s.demand, s.forces)
+
+
+def _virtual_force_entry(config: int, state: int) -> None:
+    _virtual_force_kernel(record_at(config, _CONFIG_TYPE), record_at(state, _STATE_TYPE))
+
+
+_SOLVER_ENTRIES = {  # (C function, what it is, about how long it compiles [s])
+    "pinv": (_pinv_entry, "the pinv force distribution", 4),
+    "nonnegative": (_nonnegative_entry, "the nonnegative force distribution", 4),
+}
+_DETECTOR_ENTRIES = {"virtual_force": (_virtual_force_entry, "the virtual-force touchdown detector", 1)}
+
+
+def _distribute(c, s) -> None:
+    """Eq. 29's vertical tiptoe forces ``s.forces`` for ``s.demand`` by the configured solver (compiled:
+    VTLSA inline, another solver through its C function)."""
+    distribute_into(c.solver, s.distribution, s.demand, s.forces)
+
+
+def _virtual_forces(c, s) -> None:
+    """The virtual tiptoe forces of Eq. 19-20 into ``s.virtual_force`` (compiled: through the
+    detector's C function)."""
+    _virtual_force_kernel(c, s)
+
+
+@overload(_distribute)
+def _distribute_compiled(c, s):
+    def distribute(c, s):
+        if c.solver == _VTLSA:
+            vtlsa_into(s.distribution, s.demand, s.forces)
+        elif c.solver_entry != 0:
+            call_entry(c.solver_entry, record_address(c), record_address(s))
+        else:  # a configuration not from make_config: no solver to call
+            for leg in range(4):
+                s.forces[leg] = math.nan
+
+    return distribute
+
+
+@overload(_virtual_forces)
+def _virtual_forces_compiled(c, s):
+    def virtual_forces(c, s):
+        if c.detector_entry != 0:
+            call_entry(c.detector_entry, record_address(c), record_address(s))
+        else:  # a configuration not from make_config: no detector to call
+            for leg in range(4):
+                for j in range(3):
+                    s.virtual_force[leg, j] = math.nan
+
+    return virtual_forces
+
+
 # --- the steps of a tick ---------------------------------------------------------------------------------
 
 
-@jit
+@jit_inline
 def _body_state(c, s) -> None:
     """Tiptoes in the body frame and the body's velocity in the level world frame (feet not slipping),
     into ``s.p_body`` / ``s.body_velocity``, with ``s.rotation`` from the IMU."""
@@ -308,7 +420,7 @@ def _body_state(c, s) -> None:
     )
 
 
-@jit
+@jit_inline
 def _start_full_support(c, s, t: float) -> None:
     s.full_support_time = t
     _body_state(c, s)
@@ -320,7 +432,10 @@ def _start_full_support(c, s, t: float) -> None:
     # brake from the first tick (where their lever arms are short) instead of ramping up from zero.
     v0 = s.velocity_estimate
     a0 = v0 * v0 / (2.0 * abs(c.compression)) if c.compression < 0.0 else 0.0
-    septic_coefficients(0.0, v0, a0, 0.0, c.compression, 0.0, 0.0, 0.0, c.compression_duration, s.profile)
+    septic_coefficients_into(
+        0.0, v0, a0, 0.0, c.compression, 0.0, 0.0, 0.0, c.compression_duration, s.profile, s.septic_work,
+        s.septic_pivots,
+    )  # fmt: skip
     s.profile_t0, s.profile_duration = t, c.compression_duration
     s.pid_integral[:] = 0.0
     for leg in range(4):  # transition 2
@@ -328,7 +443,7 @@ def _start_full_support(c, s, t: float) -> None:
         switch_to(s.switch[_DAMPING, leg], t, c.b2, c.transition2_duration)
 
 
-@jit
+@jit_inline
 def _tiptoe_jumps(c, s) -> None:
     """The norm of each tiptoe velocity's change since the last joint sample, into ``s.tiptoe_jump``."""
     tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
@@ -337,20 +452,18 @@ def _tiptoe_jumps(c, s) -> None:
         d1 = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1]
         d2 = s.tiptoe_velocity_now[leg, 2] - s.tiptoe_velocity[leg, 2]
         s.tiptoe_jump[leg] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if s.tick > 1 else 0.0
-        s.tiptoe_velocity[leg, :] = s.tiptoe_velocity_now[leg, :]
+        for j in range(3):
+            s.tiptoe_velocity[leg, j] = s.tiptoe_velocity_now[leg, j]
 
 
-@jit
+@jit_inline
 def _detect_touchdown(c, s, t: float) -> None:
     """Step 1: touchdowns (and transition 1), then the body phase."""
     impact_detector = c.detector == _IMPACT
     if impact_detector:
         _tiptoe_jumps(c, s)
-    else:  # the virtual tiptoe force of Eq. 19-20
-        tau_virtual = c.virtual_stiffness * (s.q_ref - s.joint_angle) + c.virtual_damping * (
-            s.dq_ref - s.joint_speed
-        )
-        tiptoe_force_into(s.joint_angle, tau_virtual, c.geometry, s.virtual_force)
+    else:
+        _virtual_forces(c, s)
     grounded = 0
     for leg in range(4):
         if impact_detector:
@@ -380,7 +493,7 @@ def _detect_touchdown(c, s, t: float) -> None:
     s.body_phase = phase
 
 
-@jit
+@jit_inline
 def _plan_full_support(c, s, t: float) -> None:
     """Steps 2-4 during full support: transition 3, the joint references of the compression plan, and
     the stabilizer's reference torques."""
@@ -426,7 +539,7 @@ def _plan_full_support(c, s, t: float) -> None:
         s.tiptoes_xy[leg, 0] = s.p_body[leg, 0] - c.com_xy[0]
         s.tiptoes_xy[leg, 1] = s.p_body[leg, 1] - c.com_xy[1]
     distribution_matrix_into(s.tiptoes_xy, s.distribution)
-    distribute_into(c.solver, s.distribution, s.demand, s.forces)
+    _distribute(c, s)
     vertical_force_torques_into(s.joint_angle, s.forces, c.hip_rot, c.geometry, s.tau_ref)  # Eq. 14
 
 
