@@ -38,6 +38,7 @@ from numba.core.ccallback import CFunc
 from numba.extending import intrinsic
 from numba.np.arrayobj import populate_array
 
+from fllwr_gym._entries import is_cached
 from fllwr_gym._numba_cache import jit
 from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.controller.tick import CONFIG_DTYPE, STATE_DTYPE, controller_tick
@@ -587,7 +588,7 @@ def _compiled_entry() -> int:
         signature = sigutils.normalize_signature(_ENTRY_SIGNATURE)
         function = CFunc(landing_loop, signature, locals={}, options={"nogil": True})
         function.enable_caching()
-        if not _cached(function):
+        if not is_cached(function):
             print(
                 "fllwr_gym: compiling the control loop (first run in this environment, ~10 s)...",
                 file=sys.stderr,
@@ -599,16 +600,6 @@ def _compiled_entry() -> int:
 
 
 _entries: list[CFunc] = []
-
-
-def _cached(function: CFunc) -> bool:
-    """Whether numba's cache holds ``function``'s compiled code for this environment."""
-    cache = function._cache
-    try:
-        key = cache._index_key(function._sig, function._targetdescr.target_context.codegen())
-        return key in cache._cache_file._load_index()
-    except Exception:  # numba's internals moved: say nothing rather than fail a landing
-        return True
 
 
 class _Batch:
