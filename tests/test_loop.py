@@ -105,7 +105,7 @@ def test_run_loop_refuses_arrays_the_compiled_loop_cannot_take() -> None:
 def test_the_cache_check_tells_a_compiled_loop_from_a_cold_one() -> None:
     simulate_landing(**SHORT)
     (entry,) = _loop._entries
-    assert _loop._cached(entry)
+    assert _loop.is_cached(entry)
 
     def never_compiled(model, data, sim, argument) -> None:  # pragma: no cover
         return None
@@ -113,13 +113,13 @@ def test_the_cache_check_tells_a_compiled_loop_from_a_cold_one() -> None:
     signature = _loop.sigutils.normalize_signature(_loop._ENTRY_SIGNATURE)
     cold = _loop.CFunc(never_compiled, signature, locals={}, options={})
     cold.enable_caching()
-    assert not _loop._cached(cold)
+    assert not _loop.is_cached(cold)
 
 
 @pytest.mark.parametrize("cached", [False, True])
 def test_compilation_is_announced_only_when_the_cache_is_cold(monkeypatch, capfd, cached: bool) -> None:
     monkeypatch.setattr(_loop, "_entries", [])
-    monkeypatch.setattr(_loop, "_cached", lambda function: cached)
+    monkeypatch.setattr(_loop, "is_cached", lambda function: cached)
     monkeypatch.setattr(_loop.CFunc, "compile", lambda self: None)  # what it would compile or load
     monkeypatch.setattr(_loop.CFunc, "address", 0)
     _loop._compiled_entry()
