@@ -48,6 +48,11 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "faults": ("evaluate.fault_effects", "the baseline landing with one fault at a time"),
     "impedance-leg": ("evaluate.impedance_leg_reproduce", "reproduce seed 001's impedance lander"),
     "envelope": ("evaluate.envelope", "where parameter sets land safely over 2-3 condition axes, bisected"),
+    "robust-comparison": (
+        "evaluate.robust_comparison",
+        "baseline, nominal and robust bests on held-out uncertainty",
+    ),
+    "fault-tolerance": ("evaluate.fault_tolerance", "sweeps and envelopes with one dead IDU"),
 }
 """``fllwr evaluate NAME``: (module, summary)."""
 
