@@ -35,4 +35,3 @@ def test_sweep_faults_flag_sets_the_base_conditions_faults():
     for bad, match in (("idu_scal=0", "idu_scal"), ("latency=x", "latency=x"), ("latency=-1", "-1")):
         with pytest.raises(UsageError, match=match):
             sweep.conditions_of(sweep.Args(preset="vertical", faults=(bad,)))
-
