@@ -25,7 +25,6 @@ three axes: a row per value of the third).
 
 from __future__ import annotations
 
-import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +33,15 @@ from typing import Any, Literal
 from fllwr_gym.errors import UsageError
 from fllwr_gym.io import load_param_file
 from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, parse_ranges, user_errors
+from fllwr_gym.tuning.cli import (
+    check_writable,
+    cli_main,
+    field,
+    parse,
+    parse_ranges,
+    parse_values,
+    user_errors,
+)
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,
@@ -95,24 +102,10 @@ def spec_of(args: Args) -> EnvelopeSpec:
     return EnvelopeSpec(axes[0], tuple(axes[1:]), args.cells, args.tolerance, args.scan)
 
 
-def base_fields(items: tuple[str, ...]) -> dict[str, float]:
-    """``("slope=0.15", ...)`` → ``{"slope": 0.15}``."""
-    values = {}
-    for item in items:
-        match = re.fullmatch(r"\s*([\w.]+)\s*=\s*(.+)", item)
-        if match is None:
-            raise UsageError(f"--base wants FIELD=VALUE, got {item!r}")
-        try:
-            values[match[1]] = float(match[2])
-        except ValueError:
-            raise UsageError(f"--base wants a number in FIELD=VALUE, got {item!r}") from None
-    return values
-
-
 def base_of(args: Args) -> Any:
     system = get_system(args.system)
     base = system.presets[args.preset] if system.presets else system.default_conditions()
-    values = base_fields(args.base)
+    values = parse_values(args.base, "--base")
     try:
         return system.with_axes(base, values)
     except (TypeError, ValueError) as error:
@@ -181,7 +174,9 @@ def title_of(args: Args) -> str:
     """The other conditions in words: the preset (fllwr) or the system's, and the --base fields."""
     system = get_system(args.system)
     where = f"{args.preset} preset (000 Table 3)" if system.presets else f"{system.name}'s default conditions"
-    fields = [axis_value(name, value, system.name) for name, value in base_fields(args.base).items()]
+    fields = [
+        axis_value(name, value, system.name) for name, value in parse_values(args.base, "--base").items()
+    ]
     return f"{system.name}: {where}" + "".join(f", {f}" for f in fields)
 
 

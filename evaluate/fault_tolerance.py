@@ -42,7 +42,7 @@ from fllwr_gym.tuning.envelope import (
     plot_envelopes,
     save_envelopes,
 )
-from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, optimize
+from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, finished_trials, optimize
 from fllwr_gym.tuning.sweep.results import base_trial, best_trial, feasible_trials, trial_params
 
 MARGINS = ("torque_margin", "height_margin")
@@ -63,18 +63,13 @@ class Args:
 
 def sweep_one(args: Args, idu: str, vz: float, storage: Path) -> dict[str, Any]:
     """The sweep with ``idu`` of ``args.leg`` dead at touchdown speed ``vz``: its outcome as a dict."""
-    import optuna
-
     base = PAPER_CASES["vertical"]
     conditions = dataclasses.replace(
         base, vertical_velocity=vz, faults=base.faults.with_idu(args.leg, idu, scale=0.0)
     )
     name = f"dead-leg{args.leg}-{idu}-vz{abs(vz):g}"
     settings = RunSettings(seed=args.seed, storage=str(storage), progress=False)
-    try:
-        done = len(optuna.load_study(study_name=name, storage=settings.open_storage()).trials)
-    except KeyError:
-        done = 0
+    done = finished_trials(settings.open_storage(), name)
     study = optimize(name, SweepSpec(conditions=conditions), settings, max(0, args.trials - done), log=print)
     base_t, best = base_trial(study), best_trial(study)
 

@@ -45,7 +45,7 @@ from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, Des
 from fllwr_gym.run_info import run_info
 from fllwr_gym.systems import get_system
 from fllwr_gym.tuning.cli import field, parse, parse_ranges
-from fllwr_gym.tuning.sweep import RobustObjective, RunSettings, SweepSpec, optimize
+from fllwr_gym.tuning.sweep import RobustObjective, RunSettings, SweepSpec, finished_trials, optimize
 from fllwr_gym.tuning.sweep.results import best_trial, trial_params
 from fllwr_gym.tuning.sweep.robust import cvar, land_all
 
@@ -97,15 +97,10 @@ def tuned_set(
 ) -> tuple[ComplianceParams, int, dict[str, Any]]:
     """The best set of study ``name`` run (or resumed) to ``args.trials`` trials, the landings its
     trials spent and the best trial's summary."""
-    import optuna
-
     settings = RunSettings(
         seed=args.seed, storage=str(storage), progress=False, landing_workers=args.n_workers
     )
-    try:
-        done = len(optuna.load_study(study_name=name, storage=settings.open_storage()).trials)
-    except KeyError:
-        done = 0
+    done = finished_trials(settings.open_storage(), name)
     study = optimize(name, spec, settings, max(0, args.trials - done), log=print)
     best = best_trial(study)
     per_trial = spec.robust.n if spec.robust is not None else 1

@@ -62,6 +62,7 @@ from fllwr_gym.tuning.cli import (
     field,
     parse,
     parse_ranges,
+    parse_values,
     stop_overrides,
     terrain_overrides,
     user_errors,
@@ -226,15 +227,7 @@ def faults_of(args: Args, system: Any, conditions: Any) -> Any:
     system's conditions lack or a bad value)."""
     if not args.faults:
         return conditions
-    values: dict[str, float] = {}
-    for item in args.faults:
-        name, sep, text = item.partition("=")
-        try:
-            values[f"faults.{name.strip()}"] = float(text)
-        except ValueError:
-            sep = ""
-        if not sep:
-            raise UsageError(f"--faults wants NAME=VALUE (a number), got {item!r}")
+    values = {f"faults.{name}": value for name, value in parse_values(args.faults, "--faults").items()}
     known = set(system.condition_info(conditions))
     unknown = sorted(name.removeprefix("faults.") for name in values if name not in known)
     if unknown:

@@ -44,6 +44,7 @@ from fllwr_gym.tuning.sweep import (
     SweepSpec,
     best_trial,
     feasible_trials,
+    finished_trials,
     optimize,
     pareto_front,
     study_spec,
@@ -85,10 +86,6 @@ def _warm_sets(study: optuna.Study, limit: int) -> list[tuple[ComplianceParams, 
     return [(trial_params(study, t), f"{study.study_name}#{t.number}") for t in front]
 
 
-def _n_finished(study: optuna.Study) -> int:
-    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
-
-
 def run_atlas(
     prefix: str,
     grid: Grid,
@@ -102,7 +99,6 @@ def run_atlas(
     if template.system != grid.system:
         raise ValueError(f"the grid is for system {grid.system!r}, the template for {template.system!r}")
     storage = settings.open_storage()
-    existing = {s.study_name for s in optuna.get_all_study_summaries(storage, include_best_trial=False)}
     studies: dict[str, optuna.Study] = {}
     for cell in grid.cells():
         name = grid.study_name(prefix, cell)
@@ -112,7 +108,7 @@ def run_atlas(
             other_name = grid.study_name(prefix, other)
             if other_name in studies:
                 warm += _warm_sets(studies[other_name], warm_per_neighbour)
-        done = _n_finished(optuna.load_study(study_name=name, storage=storage)) if name in existing else 0
+        done = finished_trials(storage, name)
         todo = max(0, n_trials - done)
         log(f"{name}: {done} trials done, {todo} to run, {len(warm)} warm-start sets from neighbours")
         study = optimize(name, spec, settings, todo, warm_start=warm)

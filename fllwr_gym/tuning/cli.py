@@ -115,6 +115,22 @@ def parse_ranges(
     return out
 
 
+def parse_values(items: Sequence[str], flag: str) -> dict[str, float]:
+    """``("slope=0.15", ...)`` → ``{"slope": 0.15}``: the ``FIELD=VALUE ...`` of ``flag`` (a dotted
+    field name allowed, ``idu_scale.leg1_rocker=0``); :class:`UsageError` for an item not of that form or
+    not a number. The names are checked by whatever the values are given to."""
+    values = {}
+    for item in items:
+        match = re.fullmatch(r"\s*([\w.]+)\s*=\s*(.+)", item)
+        if match is None:
+            raise UsageError(f"{flag} wants FIELD=VALUE, got {item!r}")
+        try:
+            values[match[1]] = float(match[2])
+        except ValueError:
+            raise UsageError(f"{flag} wants a number in FIELD=VALUE, got {item!r}") from None
+    return values
+
+
 def stop_overrides(args: Any, options: T) -> T:
     """``options`` with the stops (:data:`STOP_FLAGS`) that ``args`` turns on; ``ValueError`` where the
     system's options have no such stop (the impedance lander's)."""

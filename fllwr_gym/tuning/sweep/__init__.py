@@ -65,7 +65,7 @@ from fllwr_gym.tuning.sweep.results import (
     weakest_margin,
 )
 from fllwr_gym.tuning.sweep.robust import RobustObjective, cvar, tail_size
-from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, optimize
+from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, finished_trials, optimize
 from fllwr_gym.tuning.sweep.spec import (
     ACTION_ATTR,
     CONSTRAINT_NAMES_ATTR,
@@ -115,6 +115,7 @@ __all__ = [
     "export",
     "feasible",
     "feasible_trials",
+    "finished_trials",
     "improves_on",
     "make_sampler",
     "margins_summary",

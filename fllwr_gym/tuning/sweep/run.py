@@ -181,6 +181,16 @@ def _why(code: int | None) -> str:
     return f"exited with status {code}"
 
 
+def finished_trials(storage: optuna.storages.BaseStorage, name: str) -> int:
+    """How many trials of study ``name`` have finished (complete or failed; 0 if there is no such study):
+    what a job that tops a study up to a budget of trials subtracts."""
+    try:
+        study = optuna.load_study(study_name=name, storage=storage)
+    except KeyError:
+        return 0
+    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
+
+
 def optimize(
     name: str,
     spec: SweepSpec,
