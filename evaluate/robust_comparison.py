@@ -122,7 +122,7 @@ def margin(landing: Any, name: str) -> float:
 
 
 def heldout_stats(landings: list[Any]) -> dict[str, Any]:
-    safe = [all(v <= 0.0 for v in landing.constraints.values()) for landing in landings]
+    safe = [landing.safe for landing in landings]
     stats: dict[str, Any] = {"n": len(landings), "success": sum(safe) / len(safe)}
     for name in MARGINS:
         values = [margin(landing, name) for landing in landings]

@@ -32,6 +32,7 @@ __all__ = [
     "ConditionSpace",
     "Landing",
     "LandingSystem",
+    "constraints_met",
 ]
 
 P = TypeVar("P")
@@ -40,6 +41,12 @@ C = TypeVar("C")
 """Descent conditions (``DescentConditions``, ``ImpedanceConditions``)."""
 O = TypeVar("O")  # noqa: E741
 """The options of a landing (``SimulationOptions``, ``EnvOptions``)."""
+
+
+def constraints_met(constraints: Mapping[str, float]) -> bool:
+    """Whether a landing with these constraint values is safe: every one ≤ 0 (the contract every front
+    shares)."""
+    return all(v <= 0.0 for v in constraints.values())
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,11 @@ class Landing(Generic[P]):
     """The action that landed it, where the landed set is the suggested one rounded through an action."""
     result: Any = None
     """The simulator's own result (time series included), for replays and plots."""
+
+    @property
+    def safe(self) -> bool:
+        """Every constraint ≤ 0 (:func:`constraints_met`)."""
+        return constraints_met(self.constraints)
 
 
 @runtime_checkable

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from fllwr_gym.landing_system import constraints_met
 from fllwr_gym.metrics import flagged_runs
 from fllwr_gym.provenance import param_info
 
@@ -308,10 +309,6 @@ def dense_disagreements(envelope: Envelope, is_safe: SafeBatch) -> tuple[int, li
 # --- landing a set: the oracle --------------------------------------------------------------------------
 
 
-def _safe(constraints: Mapping[str, float]) -> bool:
-    return all(v <= 0.0 for v in constraints.values())
-
-
 def landing_oracle(
     system: Any,
     params: Any,
@@ -349,7 +346,7 @@ def landing_oracle(
                 metrics_only=True,
             )
             limit = system.robot.torque_limit
-            return [_safe(landing_constraints(m, torque_limit=limit)) for m in metrics]
+            return [constraints_met(landing_constraints(m, torque_limit=limit)) for m in metrics]
 
         return is_safe
 

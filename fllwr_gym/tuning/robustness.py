@@ -25,7 +25,7 @@ def _row(system_name: str, conditions: Any, landing: Any) -> dict[str, Any]:
     metrics = landing.metrics
     return {
         **system.axis_values(conditions),
-        "safe": all(v <= 0.0 for v in landing.constraints.values()),
+        "safe": landing.safe,
         "failure_reason": metrics["failure_reason"],
         **{k: metrics[k] for k in system.summary_metrics},
     }

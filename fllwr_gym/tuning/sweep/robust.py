@@ -246,7 +246,7 @@ def evaluate(
 ) -> RobustResult:
     """The statistic (:meth:`RobustObjective.aggregate`) of each of ``margin_names`` and of the reward
     over ``landings``, the share that succeeded (every constraint ≤ 0) and each landing's outcome."""
-    safe = [all(v <= 0.0 for v in landing.constraints.values()) for landing in landings]
+    safe = [landing.safe for landing in landings]
     outcomes: dict[str, list[Any]] = {
         "safe": safe,
         "failure_reason": [str(landing.metrics.get("failure_reason") or "") for landing in landings],
