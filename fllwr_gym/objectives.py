@@ -32,9 +32,13 @@ Reward (``landing_reward`` returns the terms; ``total_reward`` sums them) with t
 | reward_bounce | −w_b · min(z_b / z_lim, 10) |
 | reward_tilt | −w_θ · min(θ_max / θ_tip, 1) |
 | reward_failure | −P if the landing failed (any ``failure_reason``), else 0 |
+| reward_weakest | w_min · clip(min(torque margin, height margin), −1, 1), the weaker margin |
 
-A successful landing scores at least −w_b − w_θ and a failed one at most w_τ + w_h − P, so with
-P > w_τ + w_h + w_b + w_θ (the defaults: 4 > 3.2) every failure scores below every success.
+A successful landing scores at least −w_b − w_θ (its margins are ≥ 0) and a failed one at most
+w_τ + w_h + w_min − P, so with P > w_τ + w_h + w_min + w_b + w_θ (the defaults: 4 > 3.2) every failure
+scores below every success. ``reward_weakest`` (off by default, w_min = 0) rewards the margin a
+per-condition sweep maximises (the weaker of the two, ``evaluate.compare_methods``' optimum), for
+policies trained on it (``train.policy --weakest-weight``).
 """
 
 from __future__ import annotations
@@ -63,7 +67,14 @@ TIP_OVER_ANGLE = math.degrees(_TIP_OVER_ANGLE_RAD)
 
 CONSTRAINT_NAMES = ("torque", "clearance", "bounce", "tip_over", "failure")
 """Keys of :func:`landing_constraints`, in order."""
-REWARD_TERMS = ("reward_torque", "reward_clearance", "reward_bounce", "reward_tilt", "reward_failure")
+REWARD_TERMS = (
+    "reward_torque",
+    "reward_clearance",
+    "reward_bounce",
+    "reward_tilt",
+    "reward_failure",
+    "reward_weakest",
+)
 """Keys of :func:`landing_reward`, in order."""
 
 _BOUNCE_CAP = 10.0  # the bounce term saturates at ten times the limit, so a hop cannot dominate the sum
@@ -103,6 +114,13 @@ class RewardWeights:
         unit="-",
         source="assumed (> w_τ + w_h + w_b + w_θ = 3.2, so every failure scores below every success)",
         doc="P, penalty of a failed landing",
+        low=0.0,
+    )
+    weakest: float = param(
+        0.0,
+        unit="-",
+        source="assumed (off: the margins weigh by w_τ and w_h alone; > 0 also rewards the weaker one)",
+        doc="w_min, weight of the weaker of the torque and height margins",
         low=0.0,
     )
 
@@ -171,6 +189,7 @@ def landing_reward(
         "reward_bounce": -w.bounce * min(m["bounce_height"] / BOUNCE_LIMIT, _BOUNCE_CAP),
         "reward_tilt": -w.tilt * min(tilt / TIP_OVER_ANGLE, 1.0),
         "reward_failure": 0.0 if metrics["success"] else -w.failure,
+        "reward_weakest": w.weakest * min(max(min(torque_margin, m["height_margin"]), -1.0), 1.0),
     }
 
 

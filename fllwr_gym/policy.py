@@ -59,6 +59,7 @@ __all__ = [
     "LandingPolicy",
     "PolicyLoadError",
     "algorithm_class",
+    "atlas_transitions",
     "check_spaces",
     "env_kwargs_from_json",
     "env_kwargs_to_json",
@@ -259,6 +260,78 @@ class SuccessInfo(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(action)
         info["is_success"] = bool(info.get("success", False))
         return obs, reward, terminated, truncated, info
+
+
+# --- landings of an atlas as replay-buffer transitions ---------------------------------------------
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """One-step transitions (an episode is one landing): ``observations`` (n, m) and ``actions`` (n, k)
+    float32 in the env's normalised spaces, ``rewards`` (n,) under the env's reward weights."""
+
+    observations: NDArray[np.float32]
+    actions: NDArray[np.float32]
+    rewards: NDArray[np.float64]
+
+
+def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
+    """Every complete landing of an atlas's studies (``train.atlas``'s ``atlas.json``) as ``env``
+    transitions, to seed an off-policy learner's replay buffer (``train.policy --prefill``): the cell's
+    condition observed, the landed set as the env's action, the reward recomputed from the trial's
+    recorded metrics with ``env.reward_weights`` (the landing is the one ``env`` would simulate: the
+    atlas's simulation options must be ``env.sim_options``). ``ValueError`` naming what does not fit (a
+    system, the options, a condition outside the observed ranges, a set outside the tuned ranges)."""
+    import optuna
+
+    from fllwr_gym.objectives import landing_reward, total_reward
+    from fllwr_gym.tuning.atlas_query import load_atlas
+    from fllwr_gym.tuning.storage import open_storage
+    from fllwr_gym.tuning.sweep.results import study_spec, trial_metrics, trial_params
+
+    path = Path(atlas)
+    document = load_atlas(path)
+    if document.get("system") != "fllwr":
+        raise ValueError(f"{path}: an atlas of the {document.get('system')!r} system, not of FLLWRLanding-v0")
+    options = dataclasses.asdict(env.sim_options)
+    if document.get("options") != options:
+        raise ValueError(
+            f"{path}: its landings used options {document.get('options')}, the env's are {options}"
+        )
+    journal = Path(document["storage"])
+    if not journal.is_file():  # moved with its folder: the journal beside atlas.json
+        journal = path.parent / journal.name
+    storage = open_storage(journal)
+    space = env.parameter_space
+    fixed = [f.name for f in dataclasses.fields(space.base) if f.name not in space.names]
+    observations, actions, rewards = [], [], []
+    for cell in document["cells"]:
+        study = optuna.load_study(study_name=cell["study"], storage=storage)
+        conditions = study_spec(study).conditions
+        observation = env.conditions_to_observation(conditions)
+        for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)):
+            params = trial_params(study, trial)
+            # a field the env does not tune must be at the env's base, or the landing differs
+            for name in fixed:
+                value, base = getattr(params, name), getattr(space.base, name)
+                if value != base:
+                    raise ValueError(
+                        f"{path}: {cell['study']} trial {trial.number} landed {name}={value!r}, "
+                        f"which the env does not tune (its base: {base!r})"
+                    )
+            observations.append(observation)
+            actions.append(env.params_to_action(params))
+            terms = landing_reward(
+                trial_metrics(trial), env.reward_weights, torque_limit=env.robot.torque_limit
+            )
+            rewards.append(total_reward(terms))
+    if not rewards:
+        raise ValueError(f"{path}: its studies hold no complete landing")
+    return Transitions(
+        np.asarray(observations, dtype=np.float32),
+        np.asarray(actions, dtype=np.float32),
+        np.asarray(rewards, dtype=np.float64),
+    )
 
 
 # --- loading and using a policy --------------------------------------------------------------------

@@ -80,6 +80,7 @@ def test_reward_terms_and_their_sum() -> None:
         "reward_bounce": -10.0,  # capped at ten limits
         "reward_tilt": -0.0,
         "reward_failure": -10.0,
+        "reward_weakest": -0.0,
     }
 
 
@@ -121,3 +122,26 @@ def test_bad_weights_and_limits_raise() -> None:
         landing_constraints(metrics(), torque_limit=0.0)
     with pytest.raises(ValueError, match="RewardWeights"):
         landing_reward(metrics(), {"torque": 1.0})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("torque", "height", "weakest"),
+    [(150.0, 0.5, 0.25), (20.0, 0.3, 0.3), (500.0, 0.5, -1.0), (0.0, 3.0, 1.0), (100.0, -0.2, -0.2)],
+)
+def test_weakest_term_is_the_weaker_margin_clipped(torque: float, height: float, weakest: float) -> None:
+    m = metrics(peak_command_torque=torque, height_margin=height)
+    assert landing_reward(m)["reward_weakest"] == 0.0  # off by default: the reward is the sum of the others
+    terms = landing_reward(m, RewardWeights(weakest=2.0))
+    assert terms["reward_weakest"] == pytest.approx(2.0 * weakest)
+    assert terms["reward_weakest"] == 2.0 * min(
+        terms["reward_torque"], terms["reward_clearance"]
+    )  # w_τ = w_h = 1
+
+
+def test_failures_stay_below_successes_with_the_weakest_term_when_the_penalty_covers_it() -> None:
+    w = RewardWeights(clearance=2.0, weakest=1.0, failure=5.3)  # P > 1 + 2 + 1 + 0.2 + 1
+    worst_success = metrics(
+        peak_command_torque=200.0, height_margin=1e-9, bounce_height=BOUNCE_LIMIT, max_pitch_deg=44.999
+    )
+    best_failure = metrics(peak_command_torque=0.0, height_margin=5.0, max_pitch_deg=0.0, success=False)
+    assert total_reward(landing_reward(best_failure, w)) < total_reward(landing_reward(worst_success, w))

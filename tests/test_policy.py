@@ -9,15 +9,19 @@ import json
 from pathlib import Path
 
 import numpy as np
+import optuna
 import pytest
 
 from evaluate import compare_methods
 from fllwr_gym.batch import simulate_landings
+from fllwr_gym.errors import UsageError
 from fllwr_gym.io import params_to_dict
+from fllwr_gym.objectives import RewardWeights, landing_reward, total_reward
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.policy import (
     FixedConditions,
     PolicyLoadError,
+    atlas_transitions,
     env_kwargs_from_json,
     heldout_conditions,
     load_condition_set,
@@ -25,8 +29,11 @@ from fllwr_gym.policy import (
     make_env,
     policy_params,
 )
-from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.simulate import SimulationOptions, simulate_landing
 from fllwr_gym.tuning.cli import build_parser
+from fllwr_gym.tuning.storage import open_storage
+from fllwr_gym.tuning.sweep.results import trial_params
+from train import atlas as atlas_cli
 from train import policy as train_policy
 
 # Short landings (0.3 s after touchdown) over a narrow distribution keep each landing ~20-40 ms.
@@ -338,3 +345,74 @@ def test_the_shipped_policy_loads_and_gives_parameters_without_training():
         for name in space.names:
             low, high, _ = space.bounds(name)
             assert low <= getattr(p, name) <= high
+
+
+@pytest.fixture(scope="module")
+def tiny_atlas(tmp_path_factory) -> Path:
+    """A two-cell atlas of 0.3 s landings inside RANGES (2 trials each: the baseline and one sampled)."""
+    out = tmp_path_factory.mktemp("atlas")
+    atlas_cli.main(
+        ["--vz", "-1.8", "-2.4", "--vx", "0.2", "--payload", "120", "--n-trials", "2", "--duration", "0.3",
+         "--storage", str(out / "journal.log"), "--out", str(out), "--range-points", "3", "--no-progress"]
+    )  # fmt: skip
+    return out / "atlas.json"
+
+
+def test_atlas_transitions_are_the_env_rewards_of_the_atlas_landings(tiny_atlas):
+    atlas = json.loads(tiny_atlas.read_text())
+    weights = RewardWeights(clearance=2.0, weakest=1.5)
+    env = make_env(env_kwargs_from_json(train_policy.env_kwargs_to_json(
+        {**train_policy.env_kwargs_of(tiny_args(Path("unused"))), "reward_weights": weights}
+    )))  # fmt: skip
+    transitions = atlas_transitions(tiny_atlas, env)
+    storage = open_storage(atlas["storage"])
+    i = 0
+    for cell in atlas["cells"]:
+        study = optuna.load_study(study_name=cell["study"], storage=storage)
+        conditions = dataclasses.replace(
+            PAPER_CASES["vertical"], vertical_velocity=cell["vertical_velocity"], horizontal_velocity=0.2,
+            payload=120.0,
+        )  # fmt: skip
+        for trial in study.trials:
+            params = trial_params(study, trial)
+            landed = simulate_landing(conditions, params, options=env.sim_options)  # the landing, again
+            expected = total_reward(landing_reward(landed.metrics, weights))
+            assert transitions.rewards[i] == expected  # bit for bit: the recorded metrics are the landing's
+            np.testing.assert_array_equal(
+                transitions.observations[i], env.conditions_to_observation(conditions)
+            )
+            np.testing.assert_array_equal(transitions.actions[i], env.params_to_action(params))
+            i += 1
+    assert i == len(transitions.rewards) == 4
+    other = make_env(env_kwargs_from_json(train_policy.env_kwargs_to_json(
+        {**train_policy.env_kwargs_of(tiny_args(Path("unused"))), "sim_options": SimulationOptions()}
+    )))  # fmt: skip
+    with pytest.raises(ValueError, match="options"):
+        atlas_transitions(tiny_atlas, other)  # its landings were 0.3 s ones: not this env's
+
+
+def test_prefill_puts_the_atlas_landings_in_the_replay_buffer(tiny_atlas, tmp_path):
+    out = tmp_path / "prefilled"
+    train_policy.train(
+        tiny_args(
+            out, total_timesteps=30, eval_freq=0, checkpoint_freq=0, learning_starts=10, prefill=tiny_atlas
+        )
+    )
+    config = json.loads((out / "config.json").read_text())
+    assert config["prefill"] == {"atlas": str(tiny_atlas), "landings": 4, "of": 4}
+    model = load_policy(out / "model.zip").model
+    env = make_env(env_kwargs_from_json(config["env"]))
+    buffer = train_policy.algorithm_class("SAC")(
+        "MlpPolicy", env, seed=0, device="cpu", buffer_size=64
+    ).replay_buffer
+    assert buffer.size() == 0 and model.num_timesteps == 30  # prefilled landings are not env steps
+    sac = train_policy.algorithm_class("SAC")("MlpPolicy", env, seed=0, device="cpu", buffer_size=64)
+    train_policy.prefill_replay_buffer(sac, tiny_atlas, config["env"])
+    transitions = atlas_transitions(tiny_atlas, env)
+    assert sac.replay_buffer.size() == 4
+    np.testing.assert_array_equal(sac.replay_buffer.observations[:4, 0], transitions.observations)
+    np.testing.assert_array_equal(sac.replay_buffer.actions[:4, 0], transitions.actions)
+    np.testing.assert_array_equal(sac.replay_buffer.rewards[:4, 0], transitions.rewards.astype(np.float32))
+    assert sac.replay_buffer.dones[:4, 0].all()
+    with pytest.raises(UsageError, match="--prefill"):
+        train_policy.train(tiny_args(tmp_path / "ppo", algo="PPO", prefill=tiny_atlas))

@@ -42,6 +42,7 @@ from fllwr_gym.policy import (
     FixedConditions,
     SuccessInfo,
     algorithm_class,
+    atlas_transitions,
     check_spaces,
     env_kwargs_from_json,
     env_kwargs_to_json,
@@ -86,6 +87,17 @@ class Args:
     clearance_weight: float = field(
         1.0, "weight of the height margin in the env reward (RewardWeights.clearance)"
     )
+    failure_penalty: float = field(
+        4.0, "penalty of a failed landing in the env reward (RewardWeights.failure)"
+    )
+    weakest_weight: float = field(
+        0.0, "weight of the weaker of the two margins in the env reward (RewardWeights.weakest)"
+    )
+    prefill: Path | None = field(  # noqa: RUF009 (an immutable Path)
+        None,
+        "SAC/TD3: an atlas.json of train.atlas whose landings go into the replay buffer before training "
+        "(counted in the landings spent, not in --total-timesteps)",
+    )
     n_heldout: int = field(48, "held-out evaluation conditions (drawn with --heldout-seed)")
     heldout_seed: int = field(20_000, "seed of the held-out conditions (not a training env's seed)")
     heldout: Path | None = field(None, "held-out conditions file instead (fllwr_gym.policy format)")  # noqa: RUF009
@@ -123,7 +135,9 @@ def env_kwargs_of(args: Args) -> dict[str, Any]:
         "condition_ranges": parse_ranges(args.ranges, default=DEFAULT_CONDITION_RANGES),
         "base_conditions": args.base_conditions,
         "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
-        "reward_weights": RewardWeights(clearance=args.clearance_weight),
+        "reward_weights": RewardWeights(
+            clearance=args.clearance_weight, weakest=args.weakest_weight, failure=args.failure_penalty
+        ),
     }
 
 
@@ -207,6 +221,8 @@ def train(args: Args) -> Path:
         raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.total_timesteps < 1:
         raise UsageError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
+    if args.prefill is not None and (args.algo == "PPO" or args.resume is not None):
+        raise UsageError("--prefill fills a new SAC/TD3 run's replay buffer (not PPO's, not a resumed run's)")
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401 (SB3's TensorBoard logger needs it)
@@ -285,6 +301,9 @@ def train(args: Args) -> Path:
             model.load_replay_buffer(buffer)
     else:
         model = cls("MlpPolicy", env, seed=args.seed, device="cpu", verbose=args.verbose, **algo_kwargs)
+    if args.prefill is not None:
+        config["prefill"] = prefill_replay_buffer(model, args.prefill, env_json)
+        _write_json(out / CONFIG_NAME, config)
     formats = ["csv", *(["stdout"] if args.verbose else []), *(["tensorboard"] if args.tensorboard else [])]
     model.set_logger(configure(str(out), formats))
     callbacks: list[Any] = []
@@ -348,6 +367,28 @@ def train(args: Args) -> Path:
     if args.tensorboard:
         print(f"TensorBoard: tensorboard --logdir {out}")
     return path
+
+
+def prefill_replay_buffer(model: Any, atlas: Path, env_json: dict[str, Any]) -> dict[str, Any]:
+    """Put an atlas's landings (``fllwr_gym.policy.atlas_transitions``) into ``model``'s replay buffer, in
+    rows of one transition per training env (a remainder that fills no row is left out); returns what
+    ``config.json`` records of it."""
+    transitions = atlas_transitions(atlas, make_env(env_kwargs_from_json(env_json)))
+    n_envs = model.n_envs
+    used = len(transitions.rewards) // n_envs * n_envs
+    for start in range(0, used, n_envs):
+        rows = slice(start, start + n_envs)
+        obs = transitions.observations[rows]
+        model.replay_buffer.add(
+            obs,
+            obs,  # every episode ends after its one step: the next observation is never read
+            transitions.actions[rows],
+            transitions.rewards[rows].astype(np.float32),
+            np.ones(n_envs, dtype=bool),
+            [{} for _ in range(n_envs)],
+        )
+    print(f"prefill: {used} landings of {atlas} in the replay buffer (of {len(transitions.rewards)})")
+    return {"atlas": str(atlas), "landings": used, "of": len(transitions.rewards)}
 
 
 def heldout_report(evaluations: dict[str, Any], n: int) -> str:

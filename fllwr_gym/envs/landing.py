@@ -109,10 +109,11 @@ _DOC = """
 
     ## Rewards
 
-    ``reward = reward_torque + reward_clearance + reward_bounce + reward_tilt + reward_failure``
-    (``fllwr_gym.objectives``; the reward is their correctly rounded sum, ``math.fsum``), with τ_cmd the
-    largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min − 0.2575 m) / 0.2575 m, the
-    largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg] against 45°:
+    ``reward = reward_torque + reward_clearance + reward_bounce + reward_tilt + reward_failure +
+    reward_weakest`` (``fllwr_gym.objectives``; the reward is their correctly rounded sum, ``math.fsum``),
+    with τ_cmd the largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min − 0.2575 m) /
+    0.2575 m, the largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg] against
+    45°:
 
     | Term | Value (default weights ``RewardWeights()``) |
     |------|-------|
@@ -121,6 +122,7 @@ _DOC = """
     | reward_bounce | −0.2 · min(z_b / 5 mm, 10) |
     | reward_tilt | −1 · min(θ_max / 45°, 1) |
     | reward_failure | −4 if the landing failed (any ``failure_reason``), else 0 |
+    | reward_weakest | 0 · clip(min(torque margin, height margin), −1, 1) (off unless weighted) |
 
     Every failure scores below every success. ``info`` also carries every metric of the landing
     (``LandingResult.metrics``: ``peak_torque`` [N·m], ``torque_margin``, ``min_body_height`` [m],
