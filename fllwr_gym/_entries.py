@@ -22,8 +22,17 @@ from numba import types
 from numba.core import sigutils
 from numba.core.ccallback import CFunc
 from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
-__all__ = ["ENTRY_SIGNATURE", "call_entry", "entry_address", "record_address", "record_at"]
+__all__ = [
+    "ENTRY_SIGNATURE",
+    "array_at",
+    "call_c",
+    "call_entry",
+    "entry_address",
+    "record_address",
+    "record_at",
+]
 
 ENTRY_SIGNATURE = types.void(types.int64, types.int64)
 """An optional part's C signature: the addresses of the controller's config and state records."""
@@ -68,12 +77,53 @@ def call_entry(typingctx, function, config, state):
     return sig, codegen
 
 
+@intrinsic
+def call_c(typingctx, function, restype, arguments):
+    """``function(*arguments)`` for a C function at address ``function`` returning ``restype`` (a numba
+    type, ``types.void`` for none) of the tuple ``arguments`` (int64 and float64 values)."""
+    if not isinstance(restype, types.NumberClass) or not isinstance(arguments, types.BaseTuple):
+        return None
+    result = restype.instance_type
+    sig = result(types.int64, restype, arguments)
+
+    def codegen(context, builder, signature, args):
+        values = [builder.extract_value(args[2], i) for i in range(len(arguments))]
+        kind = ir.FunctionType(context.get_value_type(result), [context.get_value_type(t) for t in arguments])
+        return builder.call(builder.inttoptr(args[0], kind.as_pointer()), values)
+
+    return sig, codegen
+
+
+@intrinsic
+def array_at(typingctx, address, size):
+    """The 1-D float64 array of ``size`` elements at ``address`` (not owned: it lives as long as its
+    owner keeps it)."""
+    array = types.Array(types.float64, 1, "C")
+    sig = array(types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        result = context.make_array(array)(context, builder)
+        element = context.get_data_type(types.float64)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(element))
+        populate_array(
+            result,
+            data=builder.inttoptr(args[0], element.as_pointer()),
+            shape=[args[1]],
+            strides=[itemsize],
+            itemsize=itemsize,
+            meminfo=None,
+        )
+        return result._getvalue()
+
+    return sig, codegen
+
+
 _compiled: dict[Callable, CFunc] = {}
 _lock = threading.Lock()
 
 
-def entry_address(function: Callable, what: str, seconds: float) -> int:
-    """The address of ``function`` compiled as a C function of :data:`ENTRY_SIGNATURE` (once per
+def entry_address(function: Callable, what: str, seconds: float, signature=ENTRY_SIGNATURE) -> int:
+    """The address of ``function`` compiled as a C function of ``signature`` (once per
     process; numba's on-disk cache when it holds it, otherwise compiled now and announced on stderr as
     ``what``, taking about ``seconds``); 0 under ``NUMBA_DISABLE_JIT=1``."""
     if numba.config.DISABLE_JIT:
@@ -83,7 +133,7 @@ def entry_address(function: Callable, what: str, seconds: float) -> int:
         with _lock:
             compiled = _compiled.get(function)
             if compiled is None:
-                compiled = CFunc(function, sigutils.normalize_signature(ENTRY_SIGNATURE), {}, {"nogil": True})
+                compiled = CFunc(function, sigutils.normalize_signature(signature), {}, {"nogil": True})
                 compiled.enable_caching()
                 if not is_cached(compiled):
                     print(

@@ -35,13 +35,13 @@ from llvmlite import ir
 from numba import types
 from numba.core import sigutils
 from numba.core.ccallback import CFunc
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
-from fllwr_gym._entries import is_cached
+from fllwr_gym._entries import array_at, call_c, entry_address, is_cached, record_address, record_at
 from fllwr_gym._numba_cache import jit
 from fllwr_gym.controller.phases import BodyPhase
-from fllwr_gym.controller.tick import CONFIG_DTYPE, STATE_DTYPE, controller_tick
+from fllwr_gym.controller.tick import CONFIG_DTYPE, STATE_DTYPE, controller_tick, prepare_fault_entries
 from fllwr_gym.model import FOOT_CONTACTS_SENSED
 from fllwr_gym.sensors import roll_pitch
 from fllwr_gym.stopping import (
@@ -164,6 +164,7 @@ LOOP_CONFIG_DTYPE = np.dtype(
         ("max_foot_penetration", np.float64),  # [m] of a tiptoe below the ground plane
         ("ground_normal", np.float64, (3,)),  # the ground plane's unit normal (the plane holds the origin)
         *DECIDED_CONFIG_FIELDS,
+        ("decided_entry", np.int64),  # the address of _decided_entry compiled (run_loop sets it)
     ],
     align=True,
 )
@@ -184,6 +185,62 @@ def _all_finite(values: np.ndarray) -> bool:
         if not math.isfinite(v):
             return False
     return True
+
+
+def _decided(lc, ls, s, time, qpos, qvel, roll, pitch, row) -> int:
+    """:func:`fllwr_gym.stopping.decided_stop` of the tick recorded in ``row`` (compiled: through its C
+    function, :func:`_decided_entry`, compiled on the first landing that stops when decided or failed,
+    so that a landing without these stops does not compile them)."""
+    return decided_stop(
+        lc, ls, s, time, qpos, qvel, roll, pitch, s.command, row[_JOINT_TORQUE : _JOINT_TORQUE + 12],
+        row[_FOOT_FORCE : _FOOT_FORCE + 4], row[_FOOT_POS : _FOOT_POS + 12],
+    )  # fmt: skip
+
+
+@overload(_decided)
+def _decided_compiled(lc, ls, s, time, qpos, qvel, roll, pitch, row):
+    def decided(lc, ls, s, time, qpos, qvel, roll, pitch, row):
+        if lc.decided_entry == 0:  # a loop configuration run_loop has not seen: no stop to call
+            return 0
+        arguments = (
+            record_address(lc), record_address(ls), record_address(s), time, qpos.ctypes.data,
+            qpos.shape[0], qvel.ctypes.data, qvel.shape[0], roll, pitch, row.ctypes.data,
+        )  # fmt: skip
+        return call_c(lc.decided_entry, _I8, arguments)
+
+    return decided
+
+
+def _decided_entry(lc, ls, s, time, qpos, nq, qvel, nv, roll, pitch, row) -> int:
+    """:func:`_decided` as a C function of the records' and arrays' addresses."""
+    state = record_at(s, _STATE_TYPE)
+    recorded = array_at(row, _QPOS + nq)
+    return decided_stop(
+        record_at(lc, _LOOP_CONFIG_TYPE), record_at(ls, _LOOP_STATE_TYPE), state, time, array_at(qpos, nq),
+        array_at(qvel, nv), roll, pitch, state.command, recorded[_JOINT_TORQUE : _JOINT_TORQUE + 12],
+        recorded[_FOOT_FORCE : _FOOT_FORCE + 4], recorded[_FOOT_POS : _FOOT_POS + 12],
+    )  # fmt: skip
+
+
+_I8 = numba.int64
+_DECIDED_SIGNATURE = types.int64(
+    types.int64, types.int64, types.int64, types.float64, types.int64, types.int64, types.int64, types.int64,
+    types.float64, types.float64, types.int64,
+)  # fmt: skip
+
+
+def _prepare_entries(arrays: tuple[np.ndarray, ...]) -> None:
+    """Put the addresses of the C functions this landing's loop calls (the outcome-decided stops, the
+    faults) into its configurations (compiled on their first use, :func:`fllwr_gym._entries.entry_address`;
+    0 under ``NUMBA_DISABLE_JIT=1``); arrays of other dtypes are left to :func:`run_loop`'s checks."""
+    config, loop_config = arrays[0], arrays[2]
+    if config.dtype == CONFIG_DTYPE and config.shape == (1,):
+        prepare_fault_entries(config)
+    if loop_config.dtype == LOOP_CONFIG_DTYPE and loop_config.shape == (1,):
+        lc = loop_config[0]
+        if (lc["stop_when_decided"] or lc["stop_when_failed"]) and not lc["decided_entry"]:
+            address = entry_address(_decided_entry, "the outcome-decided stops", 3, _DECIDED_SIGNATURE)
+            lc["decided_entry"] = address
 
 
 @jit
@@ -264,10 +321,7 @@ def loop_tick(
         if max(abs(roll), abs(pitch)) > lc.tip_over_angle:
             return _TIPPED
         if lc.stop_when_decided or lc.stop_when_failed:
-            decided = decided_stop(
-                lc, ls, s, time, qpos, qvel, roll, pitch, s.command, row[_JOINT_TORQUE : _JOINT_TORQUE + 12],
-                row[_FOOT_FORCE : _FOOT_FORCE + 4], row[_FOOT_POS : _FOOT_POS + 12],
-            )  # fmt: skip
+            decided = _decided(lc, ls, s, time, qpos, qvel, roll, pitch, row)
             if decided:
                 return _DECIDED_BASE + decided
         if not math.isnan(ls.first_contact):
@@ -325,6 +379,7 @@ def run_loop(
     ``energy_exceeded(energy, time)`` is asked (a landing past it stops as diverged). With
     :func:`mechanical_energy` and an :class:`~fllwr_gym.stopping.EnergyBound`'s ``exceeded`` the whole
     loop runs compiled (:func:`landing_loop`); a MuJoCo error raises ``mujoco.FatalError`` either way."""
+    _prepare_entries(arrays)
     bound = getattr(energy_exceeded, "__self__", None)
     if (
         COMPILED_LOOP[0]

@@ -20,8 +20,11 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+from numba.extending import overload
 
+from fllwr_gym._entries import call_c, record_address
 from fllwr_gym._numba_cache import jit
 from fllwr_gym.faults import MAX_LATENCY_TICKS
 from fllwr_gym.kinematics import world_z_row
@@ -134,12 +137,38 @@ def _read_degraded(c, s, sensordata: np.ndarray) -> None:
     s.tick += 1
 
 
+def _degraded_readout(c, s, sensordata: np.ndarray) -> None:
+    """:func:`_read_degraded` (compiled: through its C function, whose address is ``c.sensor_entry``,
+    compiled on the first landing with faulty sensors, so that the perfect robot's does not compile it:
+    :func:`fllwr_gym.controller.tick.prepare_fault_entries`)."""
+    _read_degraded(c, s, sensordata)
+
+
+@overload(_degraded_readout)
+def _degraded_readout_compiled(c, s, sensordata):
+    def degraded_readout(c, s, sensordata):
+        if c.sensor_entry == 0:  # a configuration not prepared for faults: no readout to call
+            for leg in range(4):
+                for j in range(3):
+                    s.joint_angle[leg, j] = s.joint_speed[leg, j] = math.nan
+            s.roll = s.pitch = s.roll_rate = s.pitch_rate = s.vertical_accel = math.nan
+            s.tick += 1
+            return
+        arguments = (record_address(c), record_address(s), sensordata.ctypes.data, sensordata.shape[0])
+        call_c(c.sensor_entry, _I8, arguments)
+
+    return degraded_readout
+
+
+_I8 = numba.int64
+
+
 @jit
 def read_sensors(c, s, sensordata: np.ndarray) -> None:
     """One tick's readout into the state ``s``: the joints every tick, the IMU every ``c.imu_period``
     ticks (held in between); through the configured faults where ``c.sensor_faults``."""
     if c.sensor_faults:
-        _read_degraded(c, s, sensordata)
+        _degraded_readout(c, s, sensordata)
         return
     for leg in range(4):
         for j in range(3):

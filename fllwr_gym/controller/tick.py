@@ -55,7 +55,7 @@ import numba
 import numpy as np
 from numba.extending import overload
 
-from fllwr_gym._entries import call_entry, entry_address, record_address, record_at
+from fllwr_gym._entries import array_at, call_c, call_entry, entry_address, record_address, record_at
 from fllwr_gym._numba_cache import jit, jit_inline, record_array
 from fllwr_gym.actuation import deliverable_torque, faulty_idu_torque
 from fllwr_gym.controller.compliance import SWITCH_FIELDS, switch_to, switch_value
@@ -97,7 +97,14 @@ from fllwr_gym.kinematics import (
     vertical_force_torques_into,
 )
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
-from fllwr_gym.sensors import READOUT_RING, READOUT_WIDTH, TORQUE_CHANNEL, read_sensors, sensor_noise
+from fllwr_gym.sensors import (
+    READOUT_RING,
+    READOUT_WIDTH,
+    TORQUE_CHANNEL,
+    _read_degraded,
+    read_sensors,
+    sensor_noise,
+)
 
 __all__ = [
     "CONFIG_DTYPE",
@@ -173,6 +180,8 @@ CONFIG_DTYPE = np.dtype(
         ("torque_sensor_noise", np.float64),  # [N·m]
         ("solver_entry", np.int64),  # the addresses of the optional parts' C functions (fllwr_gym._entries)
         ("detector_entry", np.int64),
+        ("sensor_entry", np.int64),  # the faults' (prepare_fault_entries)
+        ("idu_entry", np.int64),
     ],
     align=True,
 )
@@ -283,6 +292,18 @@ def set_faults(config: np.ndarray, faults: Faults) -> None:
     c["idu_scale"] = faults.idu_scale
     c["torque_sensor_error"] = faults.torque_sensor_error
     c["torque_sensor_noise"] = faults.torque_sensor_noise
+    prepare_fault_entries(config)
+
+
+def prepare_fault_entries(config: np.ndarray) -> None:
+    """Put the addresses of the faults' C functions into a configuration whose sensors or IDUs are
+    faulty (compiled on the first such landing, announced; 0 under ``NUMBA_DISABLE_JIT=1``): the perfect
+    robot's landings never compile them."""
+    c = config[0]
+    if c["sensor_faults"] and not c["sensor_entry"]:
+        c["sensor_entry"] = entry_address(_degraded_entry, "the faulty sensors", 2, _DEGRADED_SIGNATURE)
+    if c["idu_faults"] and not c["idu_entry"]:
+        c["idu_entry"] = entry_address(_faulty_idu_entry, "the faulty IDUs", 1, _FAULTY_IDU_SIGNATURE)
 
 
 @functools.lru_cache(maxsize=64)
@@ -568,7 +589,7 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
             )  # fmt: skip
             s.command[leg, j] = command
             if c.idu_faults:
-                s.delivered[leg, j] = _faulty_idu(c, s, sensordata, leg, j, command)
+                s.delivered[leg, j] = _faulty_delivery(c, s, sensordata, leg, j, command)
             else:
                 s.delivered[leg, j] = deliverable_torque(
                     command, s.joint_speed[leg, j], c.torque_limit, c.speed_limit
@@ -587,3 +608,39 @@ def _faulty_idu(c, s, sensordata: np.ndarray, leg: int, j: int, command: float) 
     return faulty_idu_torque(
         command, speed, c.torque_limit, c.speed_limit, c.idu_scale[leg, j], c.torque_sensor_error, noise
     )
+
+
+def _faulty_delivery(c, s, sensordata: np.ndarray, leg: int, j: int, command: float) -> float:
+    """:func:`_faulty_idu` (compiled: through its C function, whose address is ``c.idu_entry``)."""
+    return _faulty_idu(c, s, sensordata, leg, j, command)
+
+
+@overload(_faulty_delivery)
+def _faulty_delivery_compiled(c, s, sensordata, leg, j, command):
+    def faulty_delivery(c, s, sensordata, leg, j, command):
+        if c.idu_entry == 0:  # a configuration not prepared for faults: no IDU to call
+            return math.nan
+        sensors = sensordata.ctypes.data
+        arguments = (record_address(c), record_address(s), sensors, sensordata.shape[0], leg, j, command)
+        return call_c(c.idu_entry, _F8, arguments)
+
+    return faulty_delivery
+
+
+_F8, _I8 = numba.float64, numba.int64
+
+
+def _degraded_entry(config: int, state: int, sensordata: int, size: int) -> int:
+    _read_degraded(record_at(config, _CONFIG_TYPE), record_at(state, _STATE_TYPE), array_at(sensordata, size))
+    return 0
+
+
+def _faulty_idu_entry(config: int, state: int, sensordata: int, size: int, leg: int, j: int, command: float):
+    c, s = record_at(config, _CONFIG_TYPE), record_at(state, _STATE_TYPE)
+    return _faulty_idu(c, s, array_at(sensordata, size), leg, j, command)
+
+
+_DEGRADED_SIGNATURE = numba.int64(numba.int64, numba.int64, numba.int64, numba.int64)
+_FAULTY_IDU_SIGNATURE = numba.float64(
+    numba.int64, numba.int64, numba.int64, numba.int64, numba.int64, numba.int64, numba.float64
+)
