@@ -5,7 +5,10 @@ other than VTLSA, the virtual-force touchdown detector: numba's BLAS/LAPACK wrap
 expressions, about half of a first run's compilation when they were inlined too) is a C function
 ``void f(int64 config, int64 state)`` of the two records' addresses, compiled on its first use (from
 numba's on-disk cache when it is there, announced on stderr otherwise) and called through its address
-(:func:`call_entry`), which :func:`fllwr_gym.controller.tick.make_config` puts in the configuration. Under
+(:func:`call_entry`), which :func:`fllwr_gym.controller.tick.make_config` puts in the configuration.
+The faulty sensors and IDUs (:func:`fllwr_gym.controller.tick.prepare_fault_entries`) and the loop's
+outcome-decided stops (``fllwr_gym._loop._decided_entry``) are C functions of other signatures, called
+through :func:`call_c`, compiled on the first landing that has faults or stops when decided. Under
 ``NUMBA_DISABLE_JIT=1`` nothing is compiled (:func:`entry_address` is 0) and the parts are called as
 Python; the same kernels either way, so the same landing bit for bit.
 """

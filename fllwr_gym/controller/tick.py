@@ -31,7 +31,9 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.sensors.r
 
 Faults (:class:`fllwr_gym.faults.Faults`, written into a configuration by :func:`set_faults`) degrade
 the sensors' readout (:func:`fllwr_gym.sensors.read_sensors`) and the IDUs; with none the tick runs the
-code it ran before they existed, operation for operation.
+code it ran before they existed, operation for operation. Compiled, the faulty readout and IDUs are C
+functions compiled on the first landing that has them (:func:`prepare_fault_entries`), so the perfect
+robot's landing does not compile them.
 
 Each formula is written once, as a kernel in its part's module; :func:`controller_tick` composes them
 into one numba function over numpy records, so a 4 kHz tick costs about a microsecond. Configuration
