@@ -175,6 +175,8 @@ def test_resume_continues_from_a_checkpoint(trained, tmp_path):
     assert config["runs"][-1]["from_timesteps"] == 180 and config["runs"][-1]["to_timesteps"] == 240
     assert config["env"] == json.loads((trained / "config.json").read_text())["env"]
     assert load_policy(tmp_path / "resumed" / "model.zip").model.num_timesteps == 240
+    with pytest.raises(UsageError, match="trained with 1 envs; resume with --n-envs 1, not 2"):
+        train_policy.train(dataclasses.replace(args, n_envs=2, out=tmp_path / "other"))
 
 
 def test_same_seed_same_policy(tmp_path):

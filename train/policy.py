@@ -240,6 +240,12 @@ def train(args: Args) -> Path:
         previous = json.loads(config_path.read_text())
         if previous.get("algorithm") != args.algo:
             raise UsageError(f"--resume: {args.resume} is a {previous.get('algorithm')} run, not {args.algo}")
+        trained_envs = previous.get("n_envs")
+        if trained_envs is not None and trained_envs != args.n_envs:  # its buffers hold rows of n_envs
+            raise UsageError(
+                f"--resume: {args.resume} was trained with {trained_envs} envs; resume with "
+                f"--n-envs {trained_envs}, not {args.n_envs}"
+            )
         env_json = previous["env"]
         heldout_json = json.loads((config_path.parent / "heldout.json").read_text())["conditions"]
     else:
