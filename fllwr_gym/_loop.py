@@ -289,7 +289,7 @@ def loop_tick(
         for i in range(3):
             row[_BODY_POS + i] = qpos[i]
             row[_BODY_VEL + i] = qvel[i]
-        roll, pitch = roll_pitch(qpos, 3)  # the free joint's orientation
+        roll, pitch = roll_pitch(qpos, np.int64(3))  # the free joint's orientation
         row[_RPY], row[_RPY + 1], row[_RPY + 2] = roll, pitch, 0.0
         touching = False
         for leg in range(4):

@@ -53,7 +53,10 @@ jit = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True)
 """How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL, and
 without the C-callable wrapper numba adds for passing a kernel as a first-class function value (no
 kernel is passed so; the wrappers took ~10 % of a first run's compilation). Under
-``NUMBA_DISABLE_JIT=1`` the kernels run as the plain Python they are written in."""
+``NUMBA_DISABLE_JIT=1`` the kernels run as the plain Python they are written in. numba compiles a kernel
+once per distinct argument types, and a constant argument (``f(x, 1)``) is typed as that literal, so the
+kernels' callers pass an index or flag they share as ``np.int64(...)`` and a record's nested array as
+its slice (``s.rotation[0:3]``: a plain array), as the other callers do (each compile ~0.1-0.3 s)."""
 jit_inline = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True, inline="always")
 """How a kernel called from one place in another kernel is compiled: numba inlines its code into the
 caller's instead of compiling it on its own (each function compiled on its own costs ~0.1-0.3 s of a

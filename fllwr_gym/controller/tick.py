@@ -436,7 +436,7 @@ def _body_state(c, s) -> None:
         c.hip_pos,
         c.hip_rot,
         c.geometry,
-        s.rotation,
+        s.rotation[0:3],  # an Array, as rotate's other callers pass: compiled once
         omega,
         s.p_body,
         s.body_velocity,
@@ -449,7 +449,7 @@ def _start_full_support(c, s, t: float) -> None:
     _body_state(c, s)
     for leg in range(4):  # the level world frame at the body origin (Sec. 4.3)
         s.world_tiptoes[leg, 0], s.world_tiptoes[leg, 1], s.world_tiptoes[leg, 2] = rotate(
-            s.rotation, s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2]
+            s.rotation[0:3], s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2]
         )
     # Start the compression at the constant deceleration that would stop the body over d, so the legs
     # brake from the first tick (where their lever arms are short) instead of ramping up from zero.
@@ -487,7 +487,7 @@ def _detect_touchdown(c, s, t: float) -> None:
         _tiptoe_jumps(c, s)
     else:
         _virtual_forces(c, s)
-    grounded = 0
+    grounded = np.int64(0)  # not a literal: body_phase_after is compiled once
     for leg in range(4):
         if impact_detector:
             others = 0.0
@@ -534,13 +534,14 @@ def _plan_full_support(c, s, t: float) -> None:
     _body_state(c, s)
     height = 0.0
     for leg in range(4):
-        world_z = rotate(s.rotation, s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2])[2]
+        world_z = rotate(s.rotation[0:3], s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2])[2]
         height += s.world_tiptoes[leg, 2] - world_z
     height /= 4.0
     s.height_estimate = height
     s.velocity_estimate += (s.body_velocity[2] - s.velocity_estimate) * c.dt / VELOCITY_BLEND_TIME
     # Eq. 27 plus the planned acceleration: Eq. 25 balances the leg forces against gravity *and* the
     # inertial force of the planned motion, so the compression's deceleration is commanded, not lagged.
+    # (The channels as int64, not literals: pid_step is compiled once, not once per channel.)
     z_accel = az_ref + pid_step(
         c.kp_height,
         c.ki_height,
@@ -549,13 +550,27 @@ def _plan_full_support(c, s, t: float) -> None:
         vz_ref - s.velocity_estimate,
         c.dt,
         s.pid_integral,
-        _HEIGHT,
+        np.int64(_HEIGHT),
     )
     roll_accel = pid_step(
-        c.kp_attitude, c.ki_attitude, c.kd_attitude, -s.roll, -s.roll_rate, c.dt, s.pid_integral, _ROLL
+        c.kp_attitude,
+        c.ki_attitude,
+        c.kd_attitude,
+        -s.roll,
+        -s.roll_rate,
+        c.dt,
+        s.pid_integral,
+        np.int64(_ROLL),
     )
     pitch_accel = pid_step(
-        c.kp_attitude, c.ki_attitude, c.kd_attitude, -s.pitch, -s.pitch_rate, c.dt, s.pid_integral, _PITCH
+        c.kp_attitude,
+        c.ki_attitude,
+        c.kd_attitude,
+        -s.pitch,
+        -s.pitch_rate,
+        c.dt,
+        s.pid_integral,
+        np.int64(_PITCH),
     )
     demand_into(c.mass, c.inertia_xy, z_accel, roll_accel, pitch_accel, c.gravity, s.demand)
     for leg in range(4):

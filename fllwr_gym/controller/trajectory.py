@@ -184,7 +184,8 @@ def joint_references_into(
         x, y, z = body_to_leg_point(
             hip_pos[i], hip_rot[i], world_tiptoes[i, 0], world_tiptoes[i, 1], world_tiptoes[i, 2] - z_ref
         )
-        reachable, s, t, r = leg_ik(x, y, z, g, 1)
+        # an Array and a non-literal knee, as inverse_kinematics_rows passes: leg_ik is compiled once
+        reachable, s, t, r = leg_ik(x, y, z, g[:], np.int64(1))
         if not reachable:
             return False
         j = leg_jacobian(s, t, r, g)
