@@ -39,7 +39,7 @@ from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
 from fllwr_gym._entries import array_at, call_c, entry_address, is_cached, record_address, record_at
-from fllwr_gym._numba_cache import jit
+from fllwr_gym._numba_cache import jit, jit_inline
 from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.controller.tick import CONFIG_DTYPE, STATE_DTYPE, controller_tick, prepare_fault_entries
 from fllwr_gym.model import FOOT_CONTACTS_SENSED
@@ -243,7 +243,7 @@ def _prepare_entries(arrays: tuple[np.ndarray, ...]) -> None:
             lc["decided_entry"] = address
 
 
-@jit
+@jit_inline
 def loop_tick(
     k: int,
     time: float,
@@ -585,7 +585,10 @@ def landing_loop(model, data, sim, argument) -> None:
     void*)``; the batch's own model and data are not used): the arrays of the :data:`LOOP_CALL_DTYPE`
     record at ``argument``, then :func:`loop_tick` and MuJoCo's ``mj_step`` in turn, the energy bound
     checked every ``call.energy_check_ticks`` ticks; the result goes to the record's last fields. One
-    function (no compiled callee of its own but the tick's) so that the first run compiles less."""
+    function (no compiled callee of its own but the tick's) so that the first run compiles less; the
+    tick (:func:`loop_tick`, and in it :func:`~fllwr_gym.controller.tick.controller_tick`) is inlined into
+    it, so that numba does not also optimise, generate and cache the whole controller's machine code for
+    each of them (~0.5 s of a first run)."""
     call = _view1(_address_of(argument), (1,), 0, _CALL_TYPE)[0]
     config = _view1(call.config, (1,), 0, _CONFIG_TYPE)
     state = _view1(call.state, (1,), 0, _STATE_TYPE)

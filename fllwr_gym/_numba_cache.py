@@ -60,7 +60,8 @@ its slice (``s.rotation[0:3]``: a plain array), as the other callers do (each co
 jit_inline = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True, inline="always")
 """How a kernel called from one place in another kernel is compiled: numba inlines its code into the
 caller's instead of compiling it on its own (each function compiled on its own costs ~0.1-0.3 s of a
-first run); called from Python, it is a kernel as any other."""
+first run, more for the loop's tick and the controller tick, whose callees' code each of them would
+optimise, generate and cache again); called from Python, it is a kernel as any other."""
 
 
 @jit

@@ -581,7 +581,7 @@ def _plan_full_support(c, s, t: float) -> None:
     vertical_force_torques_into(s.joint_angle, s.forces, c.hip_rot, c.geometry, s.tau_ref)  # Eq. 14
 
 
-@jit
+@jit_inline
 def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
     """One control tick at time ``t``: sensors → controller → IDU envelope; ``s.command`` and
     ``s.delivered`` hold the result, ``s.unreachable`` flags a void tick."""
