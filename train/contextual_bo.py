@@ -1,0 +1,240 @@
+"""Contextual Bayesian optimisation (CGP-UCB) on FLLWRLanding-v0: the baseline a policy must beat per
+landing spent.
+
+    python -m train.contextual_bo --n-landings 1000 --seed 0 --heldout runs/policy/heldout100.json
+    python -m train.contextual_bo --n-landings 1200 --seed 0   # same study again: adds 200 landings
+
+One Optuna study (fllwr_gym.tuning.contextual.ContextualGPSampler) whose search space is the env's
+observation (the 9 normalised condition fields, ``obs_<field>``, fixed per trial with enqueue_trial) and
+its action (the 11 normalised compliance parameters, ``action_<field>``); one trial is one landing of the
+env (its reward, the same one a policy maximises, clearance weight --clearance-weight), the condition of
+landing n drawn from the env's condition distribution (the one its reset samples) with the generator
+numpy.random.default_rng([CONTEXT_STREAM, seed, n]). Trial 0 lands the baseline (action 0); the first
+--n-startup-trials are random. Every --eval-every landings, ContextualModel.recommend (the posterior
+mean's maximiser over the action, at each held-out condition) gives one set per held-out condition,
+landed once each: success rate and mean margins (evaluate.compare_methods.summarise) go to
+OUT/curve.json, a list of {"landings", "seed", "success_rate", "torque_margin_mean",
+"height_margin_mean", "wall_s"} (wall_s: the study's time up to those landings, sampler and landings,
+without the evaluations), one file for every seed. OUT/evaluations.json keeps the full summaries and
+the evaluation times; OUT/timing.json the sampler's and the landing's seconds per trial by trial number.
+The study lives in OUT/journal.log (or --storage), as cbo/seed<seed>, and resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from evaluate.compare_methods import _row, summarise
+from fllwr_gym.batch import simulate_landings
+from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
+from fllwr_gym.objectives import RewardWeights
+from fllwr_gym.params import DescentConditions
+from fllwr_gym.policy import load_condition_set, make_env
+from fllwr_gym.run_info import run_info
+from fllwr_gym.simulate import SimulationOptions
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.contextual import ContextualGPSampler, fit_model
+from fllwr_gym.tuning.storage import open_storage
+
+BUDGET = 1000
+"""Landings of the default run: the GP's fit grows as n³ (README: seconds per trial against n)."""
+EVAL_EVERY = 100
+"""Landings between held-out evaluations (one point of the learning curve each)."""
+N_STARTUP = 20
+"""Random landings before the GP proposes."""
+CONTEXT_STREAM = 1818
+"""First word of the condition generator's seed ([CONTEXT_STREAM, seed, n]): no policy run's seed."""
+CURVE_KEYS = ("landings", "seed", "success_rate", "torque_margin_mean", "height_margin_mean", "wall_s")
+
+
+@dataclass(frozen=True)
+class Args:
+    n_landings: int = field(BUDGET, "landings (trials) of the study in all, counting those already run")
+    seed: int = field(0, "seed of the sampler and of the condition stream")
+    eval_every: int = field(EVAL_EVERY, "landings between held-out evaluations (and at the end)")
+    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
+    n_startup_trials: int = field(N_STARTUP, "random landings before the GP proposes")
+    refit_every: int = field(1, "fit the GP's kernel parameters every N trials (1: every trial)")
+    beta_scale: float = field(0.2, "scale of the UCB's beta_t (fllwr_gym.tuning.contextual.ucb_beta)")
+    kappa: float = field(0.0, "recommend the maximiser of mean - kappa * std (0: the posterior mean)")
+    clearance_weight: float = field(2.0, "weight of the height margin in the reward (the shipped policy's)")
+    duration: float = field(3.0, "simulated seconds after touchdown at most")
+    torch_threads: int = field(1, "torch CPU threads")
+    storage: str | None = field(None, "journal file or database URL (default: OUT/journal.log)")
+    out: Path = field(Path("runs/cbo"), "output folder")  # noqa: RUF009 (an immutable Path)
+
+
+def env_kwargs_of(args: Args) -> dict[str, Any]:
+    return {
+        "condition_ranges": DEFAULT_CONDITION_RANGES,
+        "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
+        "reward_weights": RewardWeights(clearance=args.clearance_weight),
+    }
+
+
+def context_of(env: Any, seed: int, n: int) -> DescentConditions:
+    """The condition of landing ``n``: the env's distribution, generator ``[CONTEXT_STREAM, seed, n]``."""
+    return env.sample_conditions(np.random.default_rng([CONTEXT_STREAM, seed, n]))
+
+
+def _names(env: Any) -> tuple[list[str], list[str]]:
+    return [f"obs_{n}" for n in env.observation_names], [f"action_{n}" for n in env.parameter_space.names]
+
+
+def _fixed_context(env: Any, conditions: DescentConditions) -> dict[str, float]:
+    obs_names, _ = _names(env)
+    return dict(zip(obs_names, map(float, env.conditions_to_observation(conditions)), strict=True))
+
+
+def _read_json(path: Path, default: Any) -> Any:
+    return json.loads(path.read_text()) if path.exists() else default
+
+
+def _write_json(path: Path, document: Any) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(document, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def _fail_leftovers(study: optuna.Study) -> None:
+    """One worker per study: a RUNNING or WAITING trial is left by a killed run; fail it."""
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study.tell(trial.number, state=TrialState.FAIL)
+    while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+        study.tell(study.ask(), state=TrialState.FAIL)
+
+
+def evaluate(
+    env: Any, study: optuna.Study, trials: list[Any], heldout: list[DescentConditions], args: Args
+) -> dict[str, Any]:
+    """Recommend a set for every held-out condition from the GP of ``trials`` and land each once."""
+    obs_names, action_names = _names(env)
+    start = time.perf_counter()
+    model = fit_model(study, obs_names, trials=trials)
+    actions = []
+    for conditions in heldout:
+        best = model.recommend(_fixed_context(env, conditions), kappa=args.kappa, seed=args.seed)
+        actions.append(np.array([best[n] for n in action_names], dtype=np.float32))
+    recommend_s = time.perf_counter() - start
+    params = [env.action_to_params(a) for a in actions]
+    metrics = simulate_landings(heldout, params, options=env.sim_options, n_workers=1, metrics_only=True)
+    summary = summarise("cbo", [_row(m) for m in metrics])
+    return {
+        "summary": summary,
+        "recommend_s": recommend_s,
+        "land_s": time.perf_counter() - start - recommend_s,
+    }
+
+
+def run(args: Args) -> list[dict[str, Any]]:
+    """Run (or resume) the study up to ``args.n_landings``; returns this seed's curve points."""
+    import torch
+
+    torch.set_num_threads(max(1, args.torch_threads))
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    args.out.mkdir(parents=True, exist_ok=True)
+    heldout = load_condition_set(args.heldout)
+    env = make_env(env_kwargs_of(args))
+    obs_names, action_names = _names(env)
+    sampler = ContextualGPSampler(
+        obs_names,
+        seed=args.seed,
+        n_startup_trials=args.n_startup_trials,
+        beta_scale=args.beta_scale,
+        refit_every=args.refit_every,
+    )
+    storage = open_storage(args.out / "journal.log" if args.storage is None else args.storage)
+    study = optuna.create_study(
+        study_name=f"cbo/seed{args.seed}",
+        storage=storage,
+        sampler=sampler,
+        direction="maximize",
+        load_if_exists=True,
+    )
+    study.set_user_attr("env", {"clearance_weight": args.clearance_weight, "duration": args.duration})
+    _fail_leftovers(study)
+    curve_path, evals_path, timing_path = (
+        args.out / n for n in ("curve.json", "evaluations.json", "timing.json")
+    )
+    curve = _read_json(curve_path, [])
+    evals = _read_json(evals_path, [])
+
+    def completed() -> list[Any]:
+        return sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
+
+    def write_timing() -> None:
+        timing = _read_json(timing_path, {})
+        trials = completed()
+        timing[str(args.seed)] = {k: [t.user_attrs.get(k) for t in trials] for k in ("sample_s", "land_s")}
+        _write_json(timing_path, timing)
+
+    def checkpoint(n: int) -> None:
+        if any(p["seed"] == args.seed and p["landings"] == n for p in curve):
+            return
+        trials = completed()[:n]
+        wall = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in trials)
+        result = evaluate(env, study, trials, heldout, args)
+        s = result["summary"]
+        point = {"landings": n, "seed": args.seed, "success_rate": s["success_rate"]}
+        point.update(torque_margin_mean=s["torque_margin_mean"], height_margin_mean=s["height_margin_mean"])
+        point["wall_s"] = round(wall, 1)
+        curve.append(point)
+        curve.sort(key=lambda p: (p["seed"], p["landings"]))
+        evals.append(
+            {"landings": n, "seed": args.seed, **result, "heldout": str(args.heldout), "run": run_info()}
+        )
+        _write_json(curve_path, curve)
+        _write_json(evals_path, evals)
+        print(
+            f"seed {args.seed}, {n} landings ({wall:.0f} s): success {100 * s['success_rate']:.1f} %, "
+            f"torque m. {100 * s['torque_margin_mean']:.1f} %, "
+            f"height m. {100 * s['height_margin_mean']:.1f} % "
+            f"(recommend {result['recommend_s']:.0f} s, land {result['land_s']:.0f} s)",
+            flush=True,
+        )
+
+    done = len(completed())
+    for n in range(done, args.n_landings):
+        conditions = context_of(env, args.seed, n)
+        fixed = _fixed_context(env, conditions)
+        if n == 0:
+            fixed.update({name: 0.0 for name in action_names})  # the baseline
+        study.enqueue_trial(fixed)
+        trial = study.ask()
+        start = time.perf_counter()
+        for name in obs_names:
+            trial.suggest_float(name, -1.0, 1.0)
+        action = np.array([trial.suggest_float(name, -1.0, 1.0) for name in action_names], dtype=np.float32)
+        sampled = time.perf_counter()
+        env.reset(options={"conditions": conditions})
+        _, reward, _, _, info = env.step(action)
+        landed = time.perf_counter()
+        for name in ("success", "failure_reason", "torque_margin", "height_margin"):
+            trial.set_user_attr(name, info[name] if name == "failure_reason" else float(info[name]))
+        trial.set_user_attr("sample_s", round(sampled - start, 4))
+        trial.set_user_attr("land_s", round(landed - sampled, 4))
+        study.tell(trial, float(reward))
+        if (n + 1) % args.eval_every == 0 or n + 1 == args.n_landings:
+            write_timing()
+            checkpoint(n + 1)
+    write_timing()
+    return [p for p in curve if p["seed"] == args.seed]
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> None:
+    with user_errors(ValueError, TypeError, OSError):
+        args = parse(Args, argv, __doc__)
+    run(args)
+
+
+if __name__ == "__main__":
+    main()
