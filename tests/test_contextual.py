@@ -132,6 +132,11 @@ def test_contextual_bo_script_writes_a_resumable_learning_curve(tmp_path):
     for n, trial in enumerate(trials):  # each trial's context is the drawn condition's observation
         expected = env.conditions_to_observation(contextual_bo.context_of(env, 0, n))
         assert [trial.params[name] for name in obs_names] == [float(v) for v in expected]
+    again = ["--heldout", str(heldout), "--out", str(tmp_path / "again"), "--n-startup-trials", "4"]
+    contextual_bo.main([*again, "--eval-every", "8", "--n-landings", "8"])  # same seed, same landings
+    copy = optuna.load_study(study_name="cbo/seed0", storage=open_storage(tmp_path / "again" / "journal.log"))
+    assert [t.params for t in copy.get_trials()] == [t.params for t in trials]
+    assert [t.value for t in copy.get_trials()] == [t.value for t in trials]
     contextual_bo.main([*argv, "--n-landings", "8"])  # nothing to add
     assert len(study.get_trials()) == 8
     assert json.loads((out / "curve.json").read_text()) == curve
