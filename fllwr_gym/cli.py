@@ -29,6 +29,10 @@ JOBS: dict[str, tuple[str, str]] = {
     "robustness": ("train.atlas_robustness", "which descent conditions of a grid one parameter set lands"),
     "compare-samplers": ("train.sweep_compare", "TPE, GP and random search on the parabolic case"),
     "train": ("train.policy", "train an SB3 policy (SAC/PPO/TD3): descent condition -> parameters"),
+    "contextual-bo": (
+        "train.contextual_bo",
+        "contextual BO (CGP-UCB) across descent conditions, a learning curve",
+    ),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
     "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
 }

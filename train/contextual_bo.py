@@ -32,8 +32,8 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from evaluate.compare_methods import _row, summarise
 from fllwr_gym.batch import simulate_landings
+from fllwr_gym.cli import import_job
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.params import DescentConditions
@@ -116,6 +116,8 @@ def evaluate(
     env: Any, study: optuna.Study, trials: list[Any], heldout: list[DescentConditions], args: Args
 ) -> dict[str, Any]:
     """Recommend a set for every held-out condition from the GP of ``trials`` and land each once."""
+    # compare_methods' rows and summary (an installed wheel has it as fllwr_gym.evaluate.compare_methods)
+    compare = import_job("evaluate.compare_methods")
     obs_names, action_names = _names(env)
     start = time.perf_counter()
     model = fit_model(study, obs_names, trials=trials)
@@ -126,7 +128,7 @@ def evaluate(
     recommend_s = time.perf_counter() - start
     params = [env.action_to_params(a) for a in actions]
     metrics = simulate_landings(heldout, params, options=env.sim_options, n_workers=1, metrics_only=True)
-    summary = summarise("cbo", [_row(m) for m in metrics])
+    summary = compare.summarise("cbo", [compare._row(m) for m in metrics])
     return {
         "summary": summary,
         "recommend_s": recommend_s,
