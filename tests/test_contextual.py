@@ -137,7 +137,8 @@ def test_contextual_bo_script_writes_a_resumable_learning_curve(tmp_path):
     copy = optuna.load_study(study_name="cbo/seed0", storage=open_storage(tmp_path / "again" / "journal.log"))
     assert [t.params for t in copy.get_trials()] == [t.params for t in trials]
     assert [t.value for t in copy.get_trials()] == [t.value for t in trials]
-    contextual_bo.main([*argv, "--n-landings", "8"])  # nothing to add
+    (out / "curve.json").write_text(json.dumps(curve[1:]))  # as if killed before writing its point
+    contextual_bo.main([*argv, "--n-landings", "8"])  # no landing to add: writes the missing point
     assert len(study.get_trials()) == 8
     assert json.loads((out / "curve.json").read_text()) == curve
     contextual_bo.main([*argv, "--n-landings", "10"])  # resumes: 2 more landings, the end point

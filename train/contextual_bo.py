@@ -204,6 +204,11 @@ def run(args: Args) -> list[dict[str, Any]]:
         )
 
     done = len(completed())
+    # the points a killed run did not write (each is a function of the first n trials alone)
+    for n in sorted({*range(args.eval_every, min(done, args.n_landings) + 1, args.eval_every)}):
+        checkpoint(n)
+    if done >= args.n_landings:
+        checkpoint(args.n_landings)
     for n in range(done, args.n_landings):
         conditions = context_of(env, args.seed, n)
         fixed = _fixed_context(env, conditions)
@@ -235,6 +240,9 @@ def run(args: Args) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):
         args = parse(Args, argv, __doc__)
+        for name in ("n_landings", "eval_every", "refit_every"):
+            if getattr(args, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     run(args)
 
 
