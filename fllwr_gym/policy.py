@@ -310,6 +310,8 @@ def _archive_algorithm(path: Path) -> str:
             f"{path} is not a readable Stable-Baselines3 model archive ({type(error).__name__}: {error})"
         ) from error
     name = str(module).split(".")[1].upper() if "." in str(module) else ""
+    if str(module) == "stable_baselines3.common.policies" and "clip_range" in data:
+        name = "PPO"  # PPO's ActorCriticPolicy lives in common.policies (A2C's too, without clip_range)
     if name not in ALGORITHMS:
         raise PolicyLoadError(f"{path} holds a {module} policy; supported algorithms: {ALGORITHMS}")
     return name

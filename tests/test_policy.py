@@ -184,6 +184,29 @@ def test_same_seed_same_policy(tmp_path):
     assert first != other
 
 
+def test_a_ppo_model_and_its_checkpoints_load(tmp_path):
+    """PPO's policy class is SB3's common ActorCriticPolicy (not in a ppo module): still recognised."""
+    out = tmp_path / "ppo"
+    args = tiny_args(
+        out, algo="PPO", total_timesteps=16, n_steps=8, batch_size=8, eval_freq=0, checkpoint_freq=8
+    )
+    train_policy.train(dataclasses.replace(args, initial_checkpoint=True))
+    for path in (
+        out / "model.zip",
+        out / "checkpoints" / "ckpt_0_steps.zip",
+        out / "checkpoints" / "ckpt_8_steps.zip",
+    ):
+        policy = load_policy(path)
+        assert isinstance(
+            policy.params(policy.env.sample_conditions(np.random.default_rng(0))), ComplianceParams
+        )
+    again = tmp_path / "again"  # the initial checkpoint changes nothing of the run
+    train_policy.train(dataclasses.replace(args, out=again))
+    heldout = load_condition_set(out / "heldout.json")
+    mine, theirs = (policy_params(load_policy(o / "model.zip"), heldout) for o in (out, again))
+    assert [params_to_dict(p) for p in mine] == [params_to_dict(p) for p in theirs]
+
+
 def test_heldout_set_is_seeded_and_fixed_conditions_cycle():
     kwargs = {"condition_ranges": train_policy.parse_ranges(RANGES)}
     a, b = heldout_conditions(kwargs, 5, 7), heldout_conditions(kwargs, 5, 7)

@@ -12,9 +12,10 @@ An EvalCallback lands a fixed held-out set (--n-heldout conditions drawn with --
 file --heldout) every --eval-freq steps; the best model so far is OUT/best_model.zip. Written into OUT:
 config.json (the resolved env and algorithm configuration, seeds, budget, wall time), heldout.json,
 model.zip (the final model), best_model.zip, checkpoints/ (every --checkpoint-freq steps, with the replay
-buffer for SAC/TD3), eval/evaluations.npz, progress.csv (and TensorBoard events with --tensorboard);
-the held-out evaluations are printed at the end. Load the policy with
-fllwr_gym.policy.load_policy(OUT / "model.zip") and fllwr_gym.policy.policy_params.
+buffer for SAC/TD3; with --initial-checkpoint also the untrained model, ckpt_0_steps.zip),
+eval/evaluations.npz, progress.csv (and TensorBoard events with --tensorboard); the held-out evaluations
+are printed at the end. Load the policy with fllwr_gym.policy.load_policy(OUT / "model.zip") and
+fllwr_gym.policy.policy_params.
 """
 
 from __future__ import annotations
@@ -91,6 +92,9 @@ class Args:
     heldout: Path | None = field(None, "held-out conditions file instead (fllwr_gym.policy format)")  # noqa: RUF009
     eval_freq: int = field(2000, "env steps between held-out evaluations (0: none)")
     checkpoint_freq: int = field(2000, "env steps between checkpoints (0: none)")
+    initial_checkpoint: bool = field(
+        False, "also save the untrained model as checkpoints/ckpt_0_steps.zip (a learning curve's start)"
+    )
     resume: Path | None = field(None, "checkpoint .zip to continue from (its run's config.json is used)")  # noqa: RUF009
     learning_rate: float = field(3e-4, "learning rate")
     batch_size: int = field(256, "minibatch size (PPO: 64 is typical)")
@@ -285,6 +289,9 @@ def train(args: Args) -> Path:
             model.load_replay_buffer(buffer)
     else:
         model = cls("MlpPolicy", env, seed=args.seed, device="cpu", verbose=args.verbose, **algo_kwargs)
+        if args.initial_checkpoint:  # saving draws no random numbers: the run is the same without it
+            (out / "checkpoints").mkdir(exist_ok=True)
+            model.save(out / "checkpoints" / "ckpt_0_steps.zip")
     formats = ["csv", *(["stdout"] if args.verbose else []), *(["tensorboard"] if args.tensorboard else [])]
     model.set_logger(configure(str(out), formats))
     callbacks: list[Any] = []
