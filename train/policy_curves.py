@@ -47,9 +47,18 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.errors import UsageError
-from fllwr_gym.policy import CONFIG_NAME, env_kwargs_to_json, heldout_conditions, save_condition_set
+from fllwr_gym.policy import (
+    CONFIG_NAME,
+    env_kwargs_to_json,
+    heldout_conditions,
+    load_condition_set,
+    save_condition_set,
+)
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+
+from .policy import Args as TrainArgs
+from .policy import algorithm_kwargs, env_kwargs_of, train
 
 ALGORITHMS = ("SAC", "PPO", "TD3")
 SMOKE_BUDGET = 200  # landings per run by default: a quick check that everything runs
@@ -106,8 +115,6 @@ def run_folder(args: Args, algo: str, seed: int) -> Path:
 
 def train_args(args: Args, algo: str, seed: int) -> Any:
     """The ``train.policy.Args`` of one run."""
-    from train.policy import Args as TrainArgs
-
     ppo = {"n_steps": args.ppo_n_steps, "batch_size": args.ppo_batch_size} if algo == "PPO" else {}
     return TrainArgs(
         algo=algo,  # type: ignore[arg-type]
@@ -163,8 +170,6 @@ def _within(wanted: Any, saved: Any) -> bool:
 
 def check_same_settings(folder: Path, wanted: Any) -> None:
     """``UsageError`` if the run in ``folder`` was made with other env or algorithm settings."""
-    from train.policy import algorithm_kwargs, env_kwargs_of
-
     config = json.loads((folder / CONFIG_NAME).read_text())
     env = _json(env_kwargs_to_json(env_kwargs_of(wanted)))
     algo = _json(algorithm_kwargs(wanted))
@@ -178,8 +183,6 @@ def check_same_settings(folder: Path, wanted: Any) -> None:
 
 def ensure_trained(args: Args, algo: str, seed: int) -> float:
     """Train (or continue) one run up to the budget; returns the training seconds spent now."""
-    from train.policy import train
-
     wanted = train_args(args, algo, seed)
     folder = run_folder(args, algo, seed)
     if (folder / CONFIG_NAME).is_file():
@@ -205,9 +208,6 @@ def ensure_trained(args: Args, algo: str, seed: int) -> float:
 
 def heldout_set(args: Args) -> list[Any]:
     """The held-out conditions: the file, else a draw saved there (as compare_methods' 100 were)."""
-    from fllwr_gym.policy import load_condition_set
-    from train.policy import env_kwargs_of
-
     if not args.heldout.is_file():
         env_kwargs = env_kwargs_of(train_args(args, "SAC", 0))
         conditions = heldout_conditions(env_kwargs, args.n_heldout, args.heldout_seed)
@@ -222,7 +222,10 @@ def _digest(path: Path) -> str:
 
 def land_model(path: Path, conditions: Sequence[Any], n_workers: int) -> dict[str, Any]:
     """``compare_methods.summarise`` of the deterministic policy in ``path`` on ``conditions``."""
-    from evaluate.compare_methods import _row, summarise
+    try:
+        from evaluate.compare_methods import _row, summarise
+    except ModuleNotFoundError:  # an installed wheel: the jobs are fllwr_gym.train / .evaluate
+        from fllwr_gym.evaluate.compare_methods import _row, summarise  # type: ignore[no-redef]
     from fllwr_gym.batch import simulate_landings
     from fllwr_gym.policy import load_policy
 
