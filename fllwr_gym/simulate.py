@@ -17,12 +17,12 @@ of mass) stays the perfect robot's.
 
 from __future__ import annotations
 
+import collections
 import copy
 import dataclasses
 import functools
 import math
 import threading
-import weakref
 from typing import Protocol
 
 import mujoco
@@ -133,16 +133,27 @@ __all__ = [
 
 _DEFAULT_ROBOT = RobotParams()
 _DEFAULT_OPTIONS = SimulationOptions()
-_INDICES: weakref.WeakKeyDictionary[mujoco.MjModel, ModelIndex] = weakref.WeakKeyDictionary()
+_INDEX_CACHE_SIZE = 64  # as many models as _shared_model keeps
+_INDICES: collections.OrderedDict[int, tuple[mujoco.MjModel, ModelIndex]] = collections.OrderedDict()
+_INDICES_LOCK = threading.Lock()
 
 
 def _index(model: mujoco.MjModel) -> ModelIndex:
     """``model``'s :class:`ModelIndex`, made once per model (its addresses never change; looking them up
-    cost ~0.1 ms a landing)."""
-    index = _INDICES.get(model)
-    if index is None:
-        index = _INDICES[model] = ModelIndex(model)
-    return index
+    cost ~0.1 ms a landing) and kept for the latest :data:`_INDEX_CACHE_SIZE` models. The cache holds
+    each model beside its index (so an ``id`` in it is never a new model's) and forgets the oldest:
+    the index refers to its model, so a weak-keyed cache would keep every model alive (~5 MB a
+    landing of a new condition)."""
+    key = id(model)
+    with _INDICES_LOCK:
+        entry = _INDICES.get(key)
+        if entry is None:
+            entry = _INDICES[key] = (model, ModelIndex(model))
+            if len(_INDICES) > _INDEX_CACHE_SIZE:
+                _INDICES.popitem(last=False)
+        else:
+            _INDICES.move_to_end(key)
+    return entry[1]
 
 
 @functools.lru_cache(maxsize=64)

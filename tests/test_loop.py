@@ -125,3 +125,25 @@ def test_compilation_is_announced_only_when_the_cache_is_cold(monkeypatch, capfd
     _loop._compiled_entry()
     err = capfd.readouterr().err
     assert ("compiling the control loop" in err) is not cached
+
+
+def test_models_of_past_conditions_are_freed() -> None:
+    """Landings of ever new conditions (an env's or a policy's training) keep a bounded number of models:
+    a cache whose entry refers to its model would keep every model alive (~5 MB a landing)."""
+    import dataclasses
+    import gc
+    import weakref
+
+    from fllwr_gym.simulate import SimulationOptions
+
+    options = SimulationOptions(duration_after_touchdown=0.1)
+    first = dataclasses.replace(PAPER_CASES["vertical"], payload=0.5)
+    simulate_landing(first, options=options)
+    key = simulate_module._model_key(first)
+    model = weakref.ref(
+        simulate_module._shared_model(simulate_module._DEFAULT_ROBOT, key, options.control_rate)
+    )
+    for i in range(simulate_module._INDEX_CACHE_SIZE + 2):
+        simulate_landing(dataclasses.replace(first, payload=1.0 + i), options=options)
+    gc.collect()
+    assert model() is None
