@@ -2,7 +2,7 @@
 against landings spent, several seeds each, with the atlas and the per-condition optimum as references.
 
     python -m train.policy_curves                                   # smoke run: 200 landings a run
-    python -m train.policy_curves --budget 3000 --checkpoint-every 500 --seeds 0 1 2 \\
+    python -m train.policy_curves --budget 1500 --checkpoint-every 500 --seeds 0 1 \\
         --heldout runs/policy/heldout100.json --reference runs/policy/compare-100/summary.json \\
         --atlas runs/policy/atlas-v2/atlas.json --figure docs/policy_curves.png
     python -m train.policy_curves --budget 3000 --checkpoint-every 500 --extra-curve cBO=runs/cbo/curve.json
@@ -63,22 +63,26 @@ from .policy import algorithm_kwargs, env_kwargs_of, train
 ALGORITHMS = ("SAC", "PPO", "TD3")
 SMOKE_BUDGET = 200  # landings per run by default: a quick check that everything runs
 SMOKE_CHECKPOINT_EVERY = 100
-FULL_BUDGET = 3000  # the README's comparison: --budget 3000 --checkpoint-every 500
+FULL_BUDGET = 3000  # the full comparison (the README's run, on a busy shared machine: 1500)
 FULL_CHECKPOINT_EVERY = 500
 PPO_N_STEPS = 100  # landings per PPO update: 30 updates in 3000 landings (train.policy's 256: 11)
 PPO_BATCH_SIZE = 50  # 2 minibatches × 10 epochs = 20 gradient steps per update, 600 in 3000 landings
 CLEARANCE_WEIGHT = 2.0  # the shipped policy's (models/sac-fllwr/config.json)
 METRICS = ("success_rate", "torque_margin_mean", "height_margin_mean")
 REFERENCES = ("atlas-interp", "atlas-nearest", "optimum")
+NOTES = {  # compare_methods.summarise's means are over every landing, failed ones included
+    "torque_margin_mean": "\n(over all landings, failed ones included)",
+    "height_margin_mean": "\n(all landings; a failed one stops early, so its margin is not its lowest)",
+}
 
 
 @dataclass(frozen=True)
 class Args:
     algos: tuple[Literal["SAC", "PPO", "TD3"], ...] = field(ALGORITHMS, "algorithms compared")
     seeds: tuple[int, ...] = field((0, 1, 2), "seeds of each algorithm (train.policy --seed)")
-    budget: int = field(SMOKE_BUDGET, f"landings per run (the README's comparison: {FULL_BUDGET})")
+    budget: int = field(SMOKE_BUDGET, f"landings per run (the full comparison: {FULL_BUDGET})")
     checkpoint_every: int = field(
-        SMOKE_CHECKPOINT_EVERY, f"landings between evaluated checkpoints (README: {FULL_CHECKPOINT_EVERY})"
+        SMOKE_CHECKPOINT_EVERY, f"landings between evaluated checkpoints (full: {FULL_CHECKPOINT_EVERY})"
     )
     heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file (drawn if missing)")  # noqa: RUF009
     n_heldout: int = field(100, "conditions drawn when --heldout does not exist")
@@ -368,7 +372,7 @@ def plot_curves(
         for ref in references:
             colour, style = styles[ref["method"]]
             ax.axhline(100 * ref[metric], color=colour, ls=style, lw=1.4, label=ref["label"])
-        ax.set_title(label)
+        ax.set_title(label + NOTES.get(metric, "\n(deterministic policy, each condition once)"), fontsize=10)
         ax.set_xlabel("training landings spent")
         ax.set_ylabel(f"{label} [%]")
         ax.grid(alpha=0.3)
