@@ -2,7 +2,7 @@
 against landings spent, several seeds each, with the atlas and the per-condition optimum as references.
 
     python -m train.policy_curves                                   # smoke run: 200 landings a run
-    python -m train.policy_curves --budget 1500 --checkpoint-every 500 --seeds 0 1 \\
+    python -m train.policy_curves --budget 1500 --checkpoint-every 500 --seeds 0 1 2 \\
         --heldout runs/policy/heldout100.json --reference runs/policy/compare-100/summary.json \\
         --atlas runs/policy/atlas-v2/atlas.json --figure docs/policy_curves.png
     python -m train.policy_curves --budget 3000 --checkpoint-every 500 --extra-curve cBO=runs/cbo/curve.json
