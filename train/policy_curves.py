@@ -49,6 +49,7 @@ import numpy as np
 from fllwr_gym.errors import UsageError
 from fllwr_gym.policy import (
     CONFIG_NAME,
+    env_kwargs_from_json,
     env_kwargs_to_json,
     heldout_conditions,
     load_condition_set,
@@ -177,7 +178,10 @@ def check_same_settings(folder: Path, wanted: Any) -> None:
     config = json.loads((folder / CONFIG_NAME).read_text())
     env = _json(env_kwargs_to_json(env_kwargs_of(wanted)))
     algo = _json(algorithm_kwargs(wanted))
-    same = _within(env, config.get("env")) and _within(algo, config.get("algorithm_kwargs"))
+    saved_env = config.get("env")
+    if isinstance(saved_env, Mapping):  # read as load_policy reads it: a key added since takes its default
+        saved_env = _json(env_kwargs_to_json(env_kwargs_from_json(saved_env)))
+    same = _within(env, saved_env) and _within(algo, config.get("algorithm_kwargs"))
     if config.get("algorithm") != wanted.algo or not same:
         raise UsageError(
             f"{folder} holds a run with other settings than these (env, algorithm or its arguments): "
