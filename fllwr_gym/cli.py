@@ -29,6 +29,10 @@ JOBS: dict[str, tuple[str, str]] = {
     "robustness": ("train.atlas_robustness", "which descent conditions of a grid one parameter set lands"),
     "compare-samplers": ("train.sweep_compare", "TPE, GP and random search on the parabolic case"),
     "train": ("train.policy", "train an SB3 policy (SAC/PPO/TD3): descent condition -> parameters"),
+    "policy-curves": (
+        "train.policy_curves",
+        "SAC, PPO and TD3 learning curves at equal landing budgets, several seeds",
+    ),
     "contextual-bo": (
         "train.contextual_bo",
         "contextual BO (CGP-UCB) across descent conditions, a learning curve",

@@ -7,23 +7,23 @@ against landings spent, several seeds each, with the atlas and the per-condition
         --atlas runs/policy/atlas-v2/atlas.json --figure docs/policy_curves.png
     python -m train.policy_curves --budget 3000 --checkpoint-every 500 --extra-curve cBO=runs/cbo/curve.json
 
-Each (algorithm, seed) is one ordinary ``train.policy`` run in OUT/ALGO-sSEED (its own config.json,
+Each (algorithm, seed) is one ordinary train.policy run in OUT/ALGO-sSEED (its own config.json,
 checkpoints every --checkpoint-every landings and the untrained model as ckpt_0), on one core: one
-DummyVecEnv, one torch thread, no EvalCallback. The env is the shipped policy's (``models/sac-fllwr``:
+DummyVecEnv, one torch thread, no EvalCallback. The env is the shipped policy's (models/sac-fllwr:
 the env's defaults, height margin weighted twice, --clearance-weight 2); the algorithms keep
-``train.policy``'s settings, except PPO's rollout, which at a few thousand landings is --ppo-n-steps
+train.policy's settings, except PPO's rollout, which at a few thousand landings is --ppo-n-steps
 landings per update, minibatches of --ppo-batch-size (the budget must be a multiple of --ppo-n-steps,
 so that every algorithm lands exactly --budget times).
 
 Every checkpoint, and the final model.zip, lands the held-out conditions (--heldout; if the file does
 not exist, --n-heldout conditions are drawn from the env's distribution with --heldout-seed and saved
 there) once each with its deterministic policy; the success rate and mean torque and height margins are
-``evaluate.compare_methods.summarise``'s. A checkpoint at n landings is the model after n landings'
+evaluate.compare_methods.summarise's. A checkpoint at n landings is the model after n landings'
 worth of updates (PPO: the updates of the rollouts finished by then, n rounded down to a multiple of
 --ppo-n-steps).
 
 Resumable: a run that reached the budget is not trained again, a run cut short continues from its last
-checkpoint (``train.policy --resume``), and a checkpoint already landed on the same held-out set is not
+checkpoint (train.policy --resume), and a checkpoint already landed on the same held-out set is not
 landed again (OUT/ALGO-sSEED/curve.json). Written: OUT/curves.csv and OUT/curves.json (one row per
 algorithm, seed and checkpoint) and the figure (--figure): three panels, mean over seeds as a line,
 the per-seed min–max as a band, the reference methods of --reference (a compare_methods summary.json
@@ -79,7 +79,7 @@ NOTES = {  # compare_methods.summarise's means are over every landing, failed on
 
 @dataclass(frozen=True)
 class Args:
-    algos: tuple[Literal["SAC", "PPO", "TD3"], ...] = field(ALGORITHMS, "algorithms compared")
+    algos: tuple[Literal["SAC", "PPO", "TD3"], ...] = field(ALGORITHMS, "algorithms compared", metavar="ALGO")
     seeds: tuple[int, ...] = field((0, 1, 2), "seeds of each algorithm (train.policy --seed)")
     budget: int = field(SMOKE_BUDGET, f"landings per run (the full comparison: {FULL_BUDGET})")
     checkpoint_every: int = field(
@@ -230,19 +230,18 @@ def _digest(path: Path) -> str:
 
 def land_model(path: Path, conditions: Sequence[Any], n_workers: int) -> dict[str, Any]:
     """``compare_methods.summarise`` of the deterministic policy in ``path`` on ``conditions``."""
-    try:
-        from evaluate.compare_methods import _row, summarise
-    except ModuleNotFoundError:  # an installed wheel: the jobs are fllwr_gym.train / .evaluate
-        from fllwr_gym.evaluate.compare_methods import _row, summarise  # type: ignore[no-redef]
     from fllwr_gym.batch import simulate_landings
+    from fllwr_gym.cli import import_job
     from fllwr_gym.policy import load_policy
+
+    compare = import_job("evaluate.compare_methods")  # fllwr_gym.evaluate in an installed wheel
 
     policy = load_policy(path)
     params = [policy.params(c) for c in conditions]
     metrics = simulate_landings(
         conditions, params, options=policy.sim_options, n_workers=n_workers, metrics_only=True
     )
-    return summarise(str(path), [_row(m) for m in metrics])
+    return compare.summarise(str(path), [compare._row(m) for m in metrics])
 
 
 def evaluate_run(args: Args, algo: str, seed: int, conditions: Sequence[Any]) -> list[dict[str, Any]]:
