@@ -9,8 +9,8 @@ against landings spent, several seeds each, with the atlas and the per-condition
 
 Each (algorithm, seed) is one ordinary train.policy run in OUT/ALGO-sSEED (its own config.json,
 checkpoints every --checkpoint-every landings and the untrained model as ckpt_0), on one core: one
-DummyVecEnv, one torch thread, no EvalCallback. The env is the shipped policy's (models/sac-fllwr:
-the env's defaults, height margin weighted twice, --clearance-weight 2); the algorithms keep
+DummyVecEnv, one torch thread, no EvalCallback. The env is the env's defaults with the height margin
+weighted twice (--clearance-weight 2, the README's comparison; the shipped policy used 3); the algorithms keep
 train.policy's settings, except PPO's rollout, which at a few thousand landings is --ppo-n-steps
 landings per update, minibatches of --ppo-batch-size (the budget must be a multiple of --ppo-n-steps,
 so that every algorithm lands exactly --budget times).
@@ -68,7 +68,7 @@ FULL_BUDGET = 3000  # the full comparison (the README's run, on a busy shared ma
 FULL_CHECKPOINT_EVERY = 500
 PPO_N_STEPS = 100  # landings per PPO update: 30 updates in 3000 landings (train.policy's 256: 11)
 PPO_BATCH_SIZE = 50  # 2 minibatches × 10 epochs = 20 gradient steps per update, 600 in 3000 landings
-CLEARANCE_WEIGHT = 2.0  # the shipped policy's (models/sac-fllwr/config.json)
+CLEARANCE_WEIGHT = 2.0  # the README's comparison (the previous shipped policy's; models/sac-fllwr now uses 3)
 METRICS = ("success_rate", "torque_margin_mean", "height_margin_mean")
 REFERENCES = ("atlas-interp", "atlas-nearest", "optimum")
 NOTES = {  # compare_methods.summarise's means are over every landing, failed ones included
