@@ -392,10 +392,14 @@ class FllwrSystem:
     def land(self, conditions: DescentConditions, params: ComplianceParams) -> Landing[ComplianceParams]:
         result = simulate_landing(conditions, params, self.robot, self.options)
         metrics = result.metrics
-        limit = self.robot.torque_limit
-        terms = landing_reward(metrics, self.reward_weights, torque_limit=limit)
-        constraints = landing_constraints(metrics, torque_limit=limit)
+        terms = self.reward_terms(metrics)
+        constraints = landing_constraints(metrics, torque_limit=self.robot.torque_limit)
         return Landing(metrics, terms, total_reward(terms), constraints, params, result=result)
+
+    def reward_terms(self, metrics: Mapping[str, Any]) -> dict[str, float]:
+        """The reward terms of a landing's metrics under this system's weights and IDU limit (what
+        :meth:`land` scores; also for landings recorded elsewhere, e.g. an atlas's trials)."""
+        return landing_reward(metrics, self.reward_weights, torque_limit=self.robot.torque_limit)
 
     def lander(
         self, options: SimulationOptions

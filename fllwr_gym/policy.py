@@ -284,7 +284,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
     system, the options, a condition outside the observed ranges, a set outside the tuned ranges)."""
     import optuna
 
-    from fllwr_gym.objectives import landing_reward, total_reward
+    from fllwr_gym.objectives import total_reward
     from fllwr_gym.tuning.atlas_query import load_atlas
     from fllwr_gym.tuning.storage import open_storage
     from fllwr_gym.tuning.sweep.results import study_spec, trial_metrics, trial_params
@@ -293,7 +293,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
     document = load_atlas(path)
     if document.get("system") != "fllwr":
         raise ValueError(f"{path}: an atlas of the {document.get('system')!r} system, not of FLLWRLanding-v0")
-    options = dataclasses.asdict(env.sim_options)
+    options = env.system.options_to_dict(env.sim_options)  # as the atlas document writes them
     if document.get("options") != options:
         raise ValueError(
             f"{path}: its landings used options {document.get('options')}, the env's are {options}"
@@ -321,10 +321,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
                     )
             observations.append(observation)
             actions.append(env.params_to_action(params))
-            terms = landing_reward(
-                trial_metrics(trial), env.reward_weights, torque_limit=env.robot.torque_limit
-            )
-            rewards.append(total_reward(terms))
+            rewards.append(total_reward(env.system.reward_terms(trial_metrics(trial))))
     if not rewards:
         raise ValueError(f"{path}: its studies hold no complete landing")
     return Transitions(
