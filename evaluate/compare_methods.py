@@ -162,6 +162,20 @@ def summarise(method: str, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
+def land_and_summarise(
+    method: str,
+    conditions: Sequence[DescentConditions],
+    params: Sequence[ComplianceParams],
+    options: SimulationOptions,
+    n_workers: int = 1,
+) -> dict[str, Any]:
+    """Land each condition once with its set (``simulate_landings``, metrics only) and :func:`summarise`
+    the landings: one method's row, for jobs that choose the sets their own way (train.policy_curves,
+    train.contextual_bo)."""
+    metrics = simulate_landings(conditions, params, options=options, n_workers=n_workers, metrics_only=True)
+    return summarise(method, [_row(m) for m in metrics])
+
+
 def markdown_table(summary: Sequence[Mapping[str, Any]]) -> str:
     head = (
         "| method | landings | success | torque m. mean | commanded torque m. worst | height m. mean "

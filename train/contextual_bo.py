@@ -32,7 +32,6 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from fllwr_gym.batch import simulate_landings
 from fllwr_gym.cli import import_job
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.objectives import RewardWeights
@@ -127,8 +126,7 @@ def evaluate(
         actions.append(np.array([best[n] for n in action_names], dtype=np.float32))
     recommend_s = time.perf_counter() - start
     params = [env.action_to_params(a) for a in actions]
-    metrics = simulate_landings(heldout, params, options=env.sim_options, n_workers=1, metrics_only=True)
-    summary = compare.summarise("cbo", [compare._row(m) for m in metrics])
+    summary = compare.land_and_summarise("cbo", heldout, params, env.sim_options)
     return {
         "summary": summary,
         "recommend_s": recommend_s,

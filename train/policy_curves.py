@@ -230,18 +230,13 @@ def _digest(path: Path) -> str:
 
 def land_model(path: Path, conditions: Sequence[Any], n_workers: int) -> dict[str, Any]:
     """``compare_methods.summarise`` of the deterministic policy in ``path`` on ``conditions``."""
-    from fllwr_gym.batch import simulate_landings
     from fllwr_gym.cli import import_job
     from fllwr_gym.policy import load_policy
 
     compare = import_job("evaluate.compare_methods")  # fllwr_gym.evaluate in an installed wheel
-
     policy = load_policy(path)
     params = [policy.params(c) for c in conditions]
-    metrics = simulate_landings(
-        conditions, params, options=policy.sim_options, n_workers=n_workers, metrics_only=True
-    )
-    return compare.summarise(str(path), [compare._row(m) for m in metrics])
+    return compare.land_and_summarise(str(path), conditions, params, policy.sim_options, n_workers)
 
 
 def evaluate_run(args: Args, algo: str, seed: int, conditions: Sequence[Any]) -> list[dict[str, Any]]:
