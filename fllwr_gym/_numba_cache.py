@@ -20,6 +20,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from fllwr_gym._numba_inline import share_scope_when_inlining
+
 __all__ = [
     "COMPILED_SOURCES",
     "cache_directory",
@@ -35,6 +37,7 @@ COMPILED_SOURCES = (
     _PACKAGE / "_entries.py",
     _PACKAGE / "_loop.py",
     _PACKAGE / "_numba_cache.py",
+    _PACKAGE / "_numba_inline.py",
     _PACKAGE / "actuation.py",
     _PACKAGE / "kinematics.py",
     _PACKAGE / "sensors.py",
@@ -46,8 +49,10 @@ COMPILED_SOURCES = (
     _PACKAGE / "controller" / "tick.py",
     _PACKAGE / "controller" / "trajectory.py",
 )
-"""Every file that defines a kernel the control loop calls."""
+"""Every file that defines a kernel the control loop calls, or changes how the kernels compile."""
 _STAMP = "numba-sources.sha256"
+
+share_scope_when_inlining()  # before any kernel compiles: a first run ~25 % faster (its docstring)
 
 jit = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True)
 """How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL, and
