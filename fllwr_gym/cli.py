@@ -37,6 +37,10 @@ JOBS: dict[str, tuple[str, str]] = {
         "train.contextual_bo",
         "contextual BO (CGP-UCB) across descent conditions, a learning curve",
     ),
+    "distill-policy": (
+        "train.distill_policy",
+        "a policy distilled from a contextual-BO study (its recommendations, behaviour-cloned)",
+    ),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
     "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
 }

@@ -127,7 +127,7 @@ def test_contextual_bo_script_writes_a_resumable_learning_curve(tmp_path):
     trials = study.get_trials()
     assert len(trials) == 8
     env = make_env(contextual_bo.env_kwargs_of(contextual_bo.Args()))
-    obs_names, action_names = contextual_bo._names(env)
+    obs_names, action_names = contextual_bo.param_names(env)
     assert all(trials[0].params[n] == 0.0 for n in action_names)  # trial 0: the baseline
     for n, trial in enumerate(trials):  # each trial's context is the drawn condition's observation
         expected = env.conditions_to_observation(contextual_bo.context_of(env, 0, n))

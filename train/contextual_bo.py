@@ -84,12 +84,15 @@ def context_of(env: Any, seed: int, n: int) -> DescentConditions:
     return env.sample_conditions(np.random.default_rng([CONTEXT_STREAM, seed, n]))
 
 
-def _names(env: Any) -> tuple[list[str], list[str]]:
+def param_names(env: Any) -> tuple[list[str], list[str]]:
+    """The study's parameter names: the observation's (``obs_<field>``), the action's (``action_<field>``)."""
     return [f"obs_{n}" for n in env.observation_names], [f"action_{n}" for n in env.parameter_space.names]
 
 
-def _fixed_context(env: Any, conditions: DescentConditions) -> dict[str, float]:
-    obs_names, _ = _names(env)
+def fixed_context(env: Any, conditions: DescentConditions) -> dict[str, float]:
+    """The study's context parameters of ``conditions`` (their normalised observation), to enqueue or
+    to recommend at."""
+    obs_names, _ = param_names(env)
     return dict(zip(obs_names, map(float, env.conditions_to_observation(conditions)), strict=True))
 
 
@@ -117,12 +120,12 @@ def evaluate(
     """Recommend a set for every held-out condition from the GP of ``trials`` and land each once."""
     # compare_methods' rows and summary (an installed wheel has it as fllwr_gym.evaluate.compare_methods)
     compare = import_job("evaluate.compare_methods")
-    obs_names, action_names = _names(env)
+    obs_names, action_names = param_names(env)
     start = time.perf_counter()
     model = fit_model(study, obs_names, trials=trials)
     actions = []
     for conditions in heldout:
-        best = model.recommend(_fixed_context(env, conditions), kappa=args.kappa, seed=args.seed)
+        best = model.recommend(fixed_context(env, conditions), kappa=args.kappa, seed=args.seed)
         actions.append(np.array([best[n] for n in action_names], dtype=np.float32))
     recommend_s = time.perf_counter() - start
     params = [env.action_to_params(a) for a in actions]
@@ -143,7 +146,7 @@ def run(args: Args) -> list[dict[str, Any]]:
     args.out.mkdir(parents=True, exist_ok=True)
     heldout = load_condition_set(args.heldout)
     env = make_env(env_kwargs_of(args))
-    obs_names, action_names = _names(env)
+    obs_names, action_names = param_names(env)
     sampler = ContextualGPSampler(
         obs_names,
         seed=args.seed,
@@ -209,7 +212,7 @@ def run(args: Args) -> list[dict[str, Any]]:
         checkpoint(args.n_landings)
     for n in range(done, args.n_landings):
         conditions = context_of(env, args.seed, n)
-        fixed = _fixed_context(env, conditions)
+        fixed = fixed_context(env, conditions)
         if n == 0:
             fixed.update({name: 0.0 for name in action_names})  # the baseline
         study.enqueue_trial(fixed)
