@@ -13,7 +13,8 @@ import torch
 from fllwr_gym.policy import heldout_conditions, load_policy, make_env, save_condition_set
 from fllwr_gym.tuning.storage import open_storage
 
-SMALL = ["--n-conditions", "6", "--epochs", "300", "--net-arch", "32", "32"]
+SMALL = ["--n-conditions", "6", "--epochs", "300", "--net-arch", "32", "32", "--ascent-steps", "40"]
+SMALL += ["--ascent-conditions", "16", "--ascent-learning-rate", "1e-3"]
 
 
 @pytest.fixture(scope="module")
@@ -48,6 +49,9 @@ def test_distilled_policies_load_and_write_a_curve(study_folder):
         assert policy.config["distilled"]["landings"] == n
         assert policy.env.reward_weights.clearance == 3.0  # the study's env, not the default's
         assert policy.config["algorithm"] == "SAC" and policy.config["total_timesteps"] == 0
+        distilled = policy.config["distilled"]
+        assert distilled["posterior_mean_after_ascent"] > distilled["posterior_mean_before_ascent"]
+        assert 0.0 <= distilled["cloning_summary"]["success_rate"] <= 1.0
     assert len(evals) == 2
     again, evals_again = _distil(study_folder, out)  # every point there: nothing computed again
     assert again == curve and len(evals_again) == 2
@@ -84,3 +88,28 @@ def test_a_study_that_is_not_contextual_bo_is_refused(tmp_path):
     study = optuna.create_study(study_name="cbo/seed0", storage=open_storage(tmp_path / "journal.log"))
     with pytest.raises(ValueError, match="records no env"):
         study_env_kwargs(study)
+
+
+def test_the_batch_posterior_is_the_models_own_and_differentiable(study_folder):
+    from fllwr_gym.tuning.contextual import fit_model
+    from train import contextual_bo
+
+    storage = open_storage(study_folder / "cbo" / "journal.log")
+    study = optuna.load_study(study_name="cbo/seed0", storage=storage)
+    env = make_env(contextual_bo.env_kwargs_of(contextual_bo.Args()))
+    obs_names, _ = contextual_bo.param_names(env)
+    gp = fit_model(study, obs_names)
+    rng = np.random.default_rng(5)
+    context = torch.tensor(rng.uniform(-1.0, 1.0, (4, len(gp.context))), dtype=torch.float64)
+    params = torch.tensor(rng.uniform(-1.0, 1.0, (4, len(gp.param_names))), dtype=torch.float64)
+    params.requires_grad_(True)
+    mean, var = gp.posterior_of_batch(context, params)
+    for i in range(4):
+        expected = gp.predict(
+            dict(zip(gp.context, context[i].tolist(), strict=True)),
+            dict(zip(gp.param_names, params[i].tolist(), strict=True)),
+        )
+        assert float(mean[i]) == pytest.approx(expected[0], rel=1e-12, abs=1e-12)
+        assert float(var[i].sqrt()) == pytest.approx(expected[1], rel=1e-12, abs=1e-12)
+    mean.sum().backward()
+    assert params.grad is not None and torch.isfinite(params.grad).all() and params.grad.abs().sum() > 0

@@ -1,28 +1,33 @@
-"""A policy distilled from a contextual-BO study: what the GP recommends, taught to a SAC actor, so that a
-policy learns as much per landing spent as contextual BO does (issue 18 item 4).
+"""A policy distilled from a contextual-BO study: what the GP has learnt, taught to a SAC actor, so that
+a policy learns as much per landing spent as contextual BO does (issue 18 item 4).
 
     python -m train.distill_policy --cbo runs/cbo --seed 0 --landings 100 200 300 400 500 \\
         --heldout runs/policy/heldout100.json --out runs/distill
 
-For each N of --landings: the GP of the study's first N landings (fllwr_gym.tuning.contextual.fit_model,
-the model train.contextual_bo recommends with) recommends a set for each of --n-conditions conditions
-drawn from the env's distribution (generator [DISTILL_STREAM, seed, N]), with no landing; a SAC model's
-actor (hidden layers --net-arch) is fitted to those (condition, set) pairs by behaviour cloning: the mean
-squared error of its deterministic action, --epochs full-batch Adam steps at --learning-rate. Recommending
-and fitting land nothing, so the policy at N has spent the study's N landings and no more. The model is
-saved as OUT/seed<seed>/n<N>/model.zip beside a config.json in train.policy's format (the study's env,
-clearance weight and duration included), so load_policy, policy_params and
-evaluate.compare_methods --policy take it like any trained policy. Each one lands the held-out
-conditions once (its deterministic action, as compare_methods lands a policy): OUT/curve.json gets a
-point in train.contextual_bo's curve format ({"landings", "seed", "success_rate",
-"torque_margin_mean", "height_margin_mean", "wall_s"}, wall_s the GP fit, the recommendations and the
-fit of the actor), OUT/evaluations.json the full summaries. A point already in curve.json for the same
-seed, N and held-out file is not computed again. Same study, seed and arguments: the same policy, bit
-for bit (torch on one thread, deterministic algorithms).
+For each N of --landings, from the GP of the study's first N landings (fllwr_gym.tuning.contextual.fit_model,
+the model train.contextual_bo recommends with), in two stages that land nothing:
+  1. cloning: the GP recommends a set for each of --n-conditions conditions drawn from the env's
+     distribution (generator [DISTILL_STREAM, seed, N]; ContextualModel.recommend, the maximiser of
+     the posterior mean), and a SAC model's actor (hidden layers --net-arch) is fitted to those
+     (condition, set) pairs: the mean squared error of its deterministic action, --epochs full-batch
+     Adam steps at --learning-rate;
+  2. ascent: --ascent-steps full-batch Adam steps raise the GP's posterior mean of the actor's sets at
+     --ascent-conditions further conditions of the same distribution (ContextualModel.posterior_of_batch,
+     differentiable): the posterior mean the cloning left at conditions between the recommended ones
+     (README, issue 18 item 4: the two stages measured apart).
+So the policy at N has spent the study's N landings and no more. It is saved as
+OUT/seed<seed>/n<N>/model.zip beside a config.json in train.policy's format (the study's env, clearance
+weight and duration included), so load_policy, policy_params and evaluate.compare_methods --policy take
+it like any trained policy. Each one lands the held-out conditions once (its deterministic action):
+OUT/curve.json gets a point in train.contextual_bo's curve format ({"landings", "seed", "success_rate",
+"torque_margin_mean", "height_margin_mean", "wall_s"}, wall_s the GP fit, the recommendations and both
+stages), OUT/evaluations.json the full summaries. A point already in evaluations.json for the same seed,
+N and held-out file is not computed again (other arguments: another --out). Same study, seed and
+arguments: the same policy, bit for bit (torch on one thread, deterministic algorithms).
 
-The critic is not trained: the policy is the GP's recommendations in a network, which is what makes it
-match contextual BO per landing spent; SAC trained on the same landings as a replay buffer (its critic
-learning the reward) does not: README, issue 18 item 4.
+The critic is not trained: the policy is the GP's knowledge in a network, which is what makes it match
+contextual BO per landing spent; SAC trained on the same landings as a replay buffer (its critic learning
+the reward from them) does not: README, issue 18 item 4.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ import optuna
 from optuna.trial import TrialState
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import (
     CONFIG_NAME,
     POLICY_FORMAT,
@@ -61,6 +67,10 @@ N_CONDITIONS = 300
 """Conditions recommended and fitted per policy (~0.4 s of GP work each at N = 500 on this machine)."""
 EPOCHS = 3000
 """Full-batch Adam steps of the behaviour cloning (the training error levels off by ~2000 at N = 500)."""
+ASCENT_STEPS = 300
+"""Adam steps of the ascent on the GP's posterior mean after the cloning."""
+ASCENT_CONDITIONS = 1024
+"""Conditions of the ascent's batch: the GP's mean at them costs no landing, only a kernel row each."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +83,11 @@ class Args:
     epochs: int = field(EPOCHS, "full-batch behaviour-cloning steps")
     learning_rate: float = field(1e-3, "Adam's learning rate of the behaviour cloning")
     net_arch: tuple[int, ...] = field((256, 256), "hidden layer sizes of the actor (and the unused critic)")
+    ascent_steps: int = field(
+        ASCENT_STEPS, "Adam steps raising the GP's posterior mean of the actor's sets (0: none)"
+    )
+    ascent_conditions: int = field(ASCENT_CONDITIONS, "conditions of the ascent's batch (drawn once)")
+    ascent_learning_rate: float = field(3e-4, "Adam's learning rate of the ascent")
     heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
     torch_threads: int = field(1, "torch CPU threads")
     out: Path = field(Path("runs/distill"), "output folder")  # noqa: RUF009 (an immutable Path)
@@ -127,8 +142,55 @@ def fit_actor(
     return float(loss.detach())
 
 
-def distil(study: optuna.Study, n: int, env_kwargs: dict[str, Any], args: Args, out: Path) -> dict[str, Any]:
-    """Fit, save and describe the policy distilled from the study's first ``n`` landings."""
+def ascend_posterior_mean(
+    model: Any,
+    gp: Any,
+    observations: np.ndarray,
+    action_order: Sequence[int],
+    *,
+    steps: int,
+    learning_rate: float,
+) -> tuple[float, float]:
+    """Raise the GP's posterior mean of ``model``'s deterministic actions at ``observations`` (the GP's
+    context, in :attr:`~fllwr_gym.tuning.contextual.ContextualModel.context` order) by ``steps``
+    full-batch Adam steps on the actor; ``action_order[i]`` is the action index of the GP's parameter
+    ``i``. Returns the batch's mean posterior mean before and after."""
+    import torch
+
+    obs = torch.as_tensor(observations, dtype=torch.float32)
+    context = obs.to(torch.float64)
+    order = torch.as_tensor(list(action_order))
+    actor = model.actor
+    optimiser = torch.optim.Adam(actor.parameters(), lr=learning_rate)
+
+    def mean() -> Any:
+        params = actor(obs, deterministic=True).index_select(-1, order)
+        return gp.posterior_of_batch(context, params)[0].mean()
+
+    with torch.no_grad():
+        before = float(mean())
+    actor.train()
+    for _ in range(steps):
+        optimiser.zero_grad()
+        loss = -mean()
+        loss.backward()
+        optimiser.step()
+    actor.eval()
+    with torch.no_grad():
+        after = float(mean())
+    return before, after
+
+
+def distil(
+    study: optuna.Study,
+    n: int,
+    env_kwargs: dict[str, Any],
+    heldout: Sequence[DescentConditions],
+    args: Args,
+    out: Path,
+) -> dict[str, Any]:
+    """Fit, save and describe the policy distilled from the study's first ``n`` landings; its
+    ``"distilled"`` entry holds the held-out summary of the cloned actor before the ascent."""
     from stable_baselines3 import SAC
 
     cbo = import_job("train.contextual_bo")
@@ -165,11 +227,31 @@ def distil(study: optuna.Study, n: int, env_kwargs: dict[str, Any], args: Args, 
         epochs=args.epochs,
         learning_rate=args.learning_rate,
     )
-    wall = time.perf_counter() - start
+    cloning_s = time.perf_counter() - start
+    # the cloned actor alone on the held-out conditions, so that the two stages are measured apart
+    compare = import_job("evaluate.compare_methods")
+    cloned = policy_params(model, heldout, env_kwargs=env_kwargs)
+    cloned_summary = compare.land_and_summarise("distilled-cloning", heldout, cloned, env.sim_options)
+    start = time.perf_counter()
+    before = after = None
+    if args.ascent_steps > 0:
+        if list(gp.context) != obs_names:
+            raise ValueError(f"the GP's context {list(gp.context)} is not the env's observation {obs_names}")
+        batch = [
+            env.conditions_to_observation(env.sample_conditions(rng)) for _ in range(args.ascent_conditions)
+        ]
+        before, after = ascend_posterior_mean(
+            model,
+            gp,
+            np.asarray(batch, np.float32),
+            [action_names.index(name) for name in gp.param_names],
+            steps=args.ascent_steps,
+            learning_rate=args.ascent_learning_rate,
+        )
+    wall = cloning_s + time.perf_counter() - start
     out.mkdir(parents=True, exist_ok=True)
     path = out / "model.zip"
     model.save(path)
-    heldout = load_condition_set(args.heldout)
     save_condition_set(out / "heldout.json", heldout, env=env_kwargs_to_json(env_kwargs), run=run_info())
     config = {
         "format": POLICY_FORMAT,
@@ -190,6 +272,12 @@ def distil(study: optuna.Study, n: int, env_kwargs: dict[str, Any], args: Args, 
             "learning_rate": args.learning_rate,
             "condition_stream": [DISTILL_STREAM, args.seed, n],
             "bc_mse": error,
+            "cloning_summary": cloned_summary,
+            "ascent_steps": args.ascent_steps,
+            "ascent_conditions": args.ascent_conditions,
+            "ascent_learning_rate": args.ascent_learning_rate,
+            "posterior_mean_before_ascent": before,
+            "posterior_mean_after_ascent": after,
             "recommend_s": round(recommend_s, 1),
             "wall_s": round(wall, 1),
         },
@@ -220,7 +308,7 @@ def run(args: Args) -> list[dict[str, Any]]:
         if (args.seed, n, str(args.heldout)) in done:
             continue
         folder = args.out / f"seed{args.seed}" / f"n{n}"
-        config = distil(study, n, env_kwargs, args, folder)
+        config = distil(study, n, env_kwargs, heldout, args, folder)
         policy = load_policy(folder / "model.zip")  # what a user loads
         params = policy_params(policy, heldout)
         summary = compare.land_and_summarise("distilled", heldout, params, policy.sim_options)
@@ -246,7 +334,8 @@ def run(args: Args) -> list[dict[str, Any]]:
             f"seed {args.seed}, distilled from {n} landings: success {100 * summary['success_rate']:.1f} %, "
             f"torque m. {100 * summary['torque_margin_mean']:.1f} %, "
             f"height m. {100 * summary['height_margin_mean']:.1f} % (GP and fit {point['wall_s']:.0f} s, "
-            f"behaviour-cloning error {config['distilled']['bc_mse']:.2e}); {folder / 'model.zip'}",
+            f"behaviour-cloning error {config['distilled']['bc_mse']:.2e}; the cloned actor alone: success "
+            f"{100 * config['distilled']['cloning_summary']['success_rate']:.1f} %); {folder / 'model.zip'}",
             flush=True,
         )
     return [p for p in curve if p["seed"] == args.seed]
@@ -262,7 +351,9 @@ def _positive(args: Args, names: Sequence[str]) -> None:
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError, KeyError):
         args = parse(Args, argv, __doc__)
-        _positive(args, ("n_conditions", "epochs"))
+        _positive(args, ("n_conditions", "epochs", "ascent_conditions"))
+        if args.ascent_steps < 0:
+            raise ValueError(f"--ascent-steps must be >= 0, got {args.ascent_steps}")
         if not args.landings or min(args.landings) < 1:
             raise ValueError(f"--landings must be positive landing counts, got {list(args.landings)}")
         run(args)

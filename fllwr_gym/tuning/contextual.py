@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import optuna
-from optuna.distributions import BaseDistribution
+from optuna.distributions import BaseDistribution, FloatDistribution
 from optuna.samplers import GPSampler
 from optuna.study import StudyDirection
 from optuna.trial import FrozenTrial, TrialState
@@ -166,6 +166,26 @@ class ContextualModel:
         """The parameters maximising the posterior mean (``kappa`` > 0: μ − κσ) at ``context``, with no
         trial; ``seed`` seeds the optimiser's QMC samples (same seed, same answer)."""
         return self._maximise("mean", kappa, context, np.random.RandomState(seed))
+
+    def posterior_of_batch(self, context: Any, params: Any) -> tuple[Any, Any]:
+        """Posterior mean and variance (of the standardised, maximised objective) at a batch of inputs,
+        differentiable in both: ``context`` (b, len(context)) and ``params`` (b, len(param_names))
+        torch tensors in the distributions' own units, columns in :attr:`context` and
+        :attr:`param_names` order. Every distribution must be a linear float one (as the env's
+        normalised spaces are), whose normalisation is (v − low) / (high − low)."""
+        torch = _torch()
+        low, high = [], []
+        for name in self._names:
+            d = self.search_space[name]
+            if not isinstance(d, FloatDistribution) or d.log or d.step is not None:
+                raise ValueError(f"posterior_of_batch needs linear float distributions; {name} is {d}")
+            low.append(d.low)
+            high.append(d.high)
+        columns = [*self.context_index, *(self._names.index(n) for n in self.param_names)]
+        order = torch.from_numpy(np.argsort(np.asarray(columns)))
+        values = torch.cat([context, params], dim=-1).to(torch.float64).index_select(-1, order)
+        low_t, high_t = torch.tensor(low, dtype=torch.float64), torch.tensor(high, dtype=torch.float64)
+        return self.gpr.posterior((values - low_t) / (high_t - low_t))
 
     def predict(self, context: Mapping[str, float], params: Mapping[str, float]) -> tuple[float, float]:
         """Posterior mean and standard deviation of the *standardised, maximised* objective."""
