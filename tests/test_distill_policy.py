@@ -109,7 +109,7 @@ def test_the_batch_posterior_is_the_models_own_and_differentiable(study_folder):
             dict(zip(gp.context, context[i].tolist(), strict=True)),
             dict(zip(gp.param_names, params[i].tolist(), strict=True)),
         )
-        assert float(mean[i]) == pytest.approx(expected[0], rel=1e-12, abs=1e-12)
-        assert float(var[i].sqrt()) == pytest.approx(expected[1], rel=1e-12, abs=1e-12)
+        assert float(mean[i].detach()) == pytest.approx(expected[0], rel=1e-12, abs=1e-12)
+        assert float(var[i].detach().sqrt()) == pytest.approx(expected[1], rel=1e-12, abs=1e-12)
     mean.sum().backward()
     assert params.grad is not None and torch.isfinite(params.grad).all() and params.grad.abs().sum() > 0
