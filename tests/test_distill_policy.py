@@ -113,3 +113,13 @@ def test_the_batch_posterior_is_the_models_own_and_differentiable(study_folder):
         assert float(var[i].detach().sqrt()) == pytest.approx(expected[1], rel=1e-12, abs=1e-12)
     mean.sum().backward()
     assert params.grad is not None and torch.isfinite(params.grad).all() and params.grad.abs().sum() > 0
+
+
+def test_offline_sac_on_the_studys_landings_runs(study_folder, capsys):
+    from tools import cbo_offline_sac
+
+    argv = ["--cbo", str(study_folder / "cbo"), "--heldout", str(study_folder / "heldout.json")]
+    cbo_offline_sac.main([*argv, "--landings", "8", "--gradient-steps", "5", "--net-arch", "16"])
+    assert "SAC offline on 8 landings of cbo/seed0, 5 gradient steps" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        cbo_offline_sac.main([*argv, "--landings", "9"])  # more than the study has
