@@ -62,9 +62,11 @@ __all__ = [
     "params_from_dict",
     "params_to_dict",
     "read_json",
+    "read_json_or",
     "save_param_file",
     "save_param_sets",
     "save_params",
+    "write_json_atomic",
 ]
 
 FORMAT = "fllwr_gym.param_sets/1"
@@ -161,6 +163,21 @@ def read_json(path: str | Path, error: type[Exception] = ValueError) -> Any:
             f"{path}: not valid JSON, truncated or damaged ({decode.msg} at line {decode.lineno} "
             f"column {decode.colno})"
         ) from None
+
+
+def read_json_or(path: str | Path, default: Any) -> Any:
+    """:func:`read_json` of ``path``, or ``default`` where there is no such file (a job's first run)."""
+    return read_json(path) if Path(path).exists() else default
+
+
+def write_json_atomic(path: str | Path, document: Any) -> Path:
+    """Write ``document`` as indented JSON to ``path`` through a temporary file beside it, renamed over
+    it: a job killed while writing leaves the previous file whole, never a truncated one."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(document, indent=2) + "\n")
+    tmp.replace(path)
+    return path
 
 
 def _read(path: str | Path) -> dict[str, Any]:

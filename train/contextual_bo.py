@@ -22,7 +22,6 @@ The study lives in OUT/journal.log (or --storage), as cbo/seed<seed>, and resume
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +33,7 @@ from optuna.trial import TrialState
 
 from fllwr_gym.cli import import_job
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
+from fllwr_gym.io import read_json_or, write_json_atomic
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import load_condition_set, make_env
@@ -94,16 +94,6 @@ def fixed_context(env: Any, conditions: DescentConditions) -> dict[str, float]:
     to recommend at."""
     obs_names, _ = param_names(env)
     return dict(zip(obs_names, map(float, env.conditions_to_observation(conditions)), strict=True))
-
-
-def _read_json(path: Path, default: Any) -> Any:
-    return json.loads(path.read_text()) if path.exists() else default
-
-
-def _write_json(path: Path, document: Any) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(document, indent=2) + "\n")
-    tmp.replace(path)
 
 
 def _fail_leftovers(study: optuna.Study) -> None:
@@ -167,17 +157,17 @@ def run(args: Args) -> list[dict[str, Any]]:
     curve_path, evals_path, timing_path = (
         args.out / n for n in ("curve.json", "evaluations.json", "timing.json")
     )
-    curve = _read_json(curve_path, [])
-    evals = _read_json(evals_path, [])
+    curve = read_json_or(curve_path, [])
+    evals = read_json_or(evals_path, [])
 
     def completed() -> list[Any]:
         return sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
 
     def write_timing() -> None:
-        timing = _read_json(timing_path, {})
+        timing = read_json_or(timing_path, {})
         trials = completed()
         timing[str(args.seed)] = {k: [t.user_attrs.get(k) for t in trials] for k in ("sample_s", "land_s")}
-        _write_json(timing_path, timing)
+        write_json_atomic(timing_path, timing)
 
     def checkpoint(n: int) -> None:
         if any(p["seed"] == args.seed and p["landings"] == n for p in curve):
@@ -194,8 +184,8 @@ def run(args: Args) -> list[dict[str, Any]]:
         evals.append(
             {"landings": n, "seed": args.seed, **result, "heldout": str(args.heldout), "run": run_info()}
         )
-        _write_json(curve_path, curve)
-        _write_json(evals_path, evals)
+        write_json_atomic(curve_path, curve)
+        write_json_atomic(evals_path, evals)
         print(
             f"seed {args.seed}, {n} landings ({wall:.0f} s): success {100 * s['success_rate']:.1f} %, "
             f"torque m. {100 * s['torque_margin_mean']:.1f} %, "

@@ -44,6 +44,7 @@ import optuna
 from optuna.trial import TrialState
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.io import read_json_or, write_json_atomic
 from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import (
     CONFIG_NAME,
@@ -91,16 +92,6 @@ class Args:
     heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
     torch_threads: int = field(1, "torch CPU threads")
     out: Path = field(Path("runs/distill"), "output folder")  # noqa: RUF009 (an immutable Path)
-
-
-def _read_json(path: Path, default: Any) -> Any:
-    return json.loads(path.read_text()) if path.exists() else default
-
-
-def _write_json(path: Path, document: Any) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(document, indent=2) + "\n")
-    tmp.replace(path)
 
 
 def study_env_kwargs(study: optuna.Study) -> dict[str, Any]:
@@ -302,7 +293,7 @@ def run(args: Args) -> list[dict[str, Any]]:
     heldout = load_condition_set(args.heldout)
     args.out.mkdir(parents=True, exist_ok=True)
     curve_path, evals_path = args.out / "curve.json", args.out / "evaluations.json"
-    curve, evals = _read_json(curve_path, []), _read_json(evals_path, [])
+    curve, evals = read_json_or(curve_path, []), read_json_or(evals_path, [])
     done = {(e["seed"], e["landings"], e["heldout"]) for e in evals}
     for n in sorted(set(args.landings)):
         if (args.seed, n, str(args.heldout)) in done:
@@ -328,8 +319,8 @@ def run(args: Args) -> list[dict[str, Any]]:
                 "config": config,
             }
         )
-        _write_json(curve_path, curve)
-        _write_json(evals_path, evals)
+        write_json_atomic(curve_path, curve)
+        write_json_atomic(evals_path, evals)
         print(
             f"seed {args.seed}, distilled from {n} landings: success {100 * summary['success_rate']:.1f} %, "
             f"torque m. {100 * summary['torque_margin_mean']:.1f} %, "
