@@ -53,8 +53,9 @@ def test_distilled_policies_load_and_write_a_curve(study_folder):
         assert distilled["posterior_mean_after_ascent"] > distilled["posterior_mean_before_ascent"]
         assert 0.0 <= distilled["cloning_summary"]["success_rate"] <= 1.0
     assert len(evals) == 2
-    again, evals_again = _distil(study_folder, out)  # every point there: nothing computed again
-    assert again == curve and len(evals_again) == 2
+    again, evals_again = _distil(study_folder, out, "--figure", str(study_folder / "curves.png"))
+    assert again == curve and len(evals_again) == 2  # every point there: nothing computed again
+    assert (study_folder / "curves.png").stat().st_size > 10_000
 
 
 def test_same_study_and_seed_give_the_same_policy(study_folder):

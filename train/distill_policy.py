@@ -92,6 +92,9 @@ class Args:
     heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
     torch_threads: int = field(1, "torch CPU threads")
     out: Path = field(Path("runs/distill"), "output folder")  # noqa: RUF009 (an immutable Path)
+    figure: Path | None = field(  # noqa: RUF009 (an immutable Path)
+        None, "also draw OUT's curves (every seed in it) beside the study folder's contextual-BO curve.json"
+    )
 
 
 def study_env_kwargs(study: optuna.Study) -> dict[str, Any]:
@@ -332,6 +335,35 @@ def run(args: Args) -> list[dict[str, Any]]:
     return [p for p in curve if p["seed"] == args.seed]
 
 
+def draw(args: Args) -> Path:
+    """The figure of ``args.figure``: held-out success and mean margins against landings spent of the
+    distilled policies (every seed in OUT/curve.json), of their cloned actors alone, and of contextual
+    BO's own recommendations (CBO/curve.json, the same seeds, up to the largest N distilled)."""
+    curves = import_job("train.policy_curves")
+    assert args.figure is not None
+    distilled = read_json_or(args.out / "curve.json", [])
+    if not distilled:
+        raise ValueError(f"{args.out / 'curve.json'}: no distilled policy to draw")
+    seeds = {p["seed"] for p in distilled}
+    largest = max(p["landings"] for p in distilled)
+    rows = [
+        {**p, "algo": "contextual BO (its GP recommending at each condition)"}
+        for p in read_json_or(args.cbo / "curve.json", [])
+        if p["seed"] in seeds and p["landings"] <= largest
+    ]
+    rows += [{**p, "algo": "policy distilled from it (cloning + ascent)"} for p in distilled]
+    for e in read_json_or(args.out / "evaluations.json", []):
+        cloned = e["config"]["distilled"]["cloning_summary"]
+        row = {"algo": "its cloned actor alone", "seed": e["seed"], "landings": e["landings"]}
+        rows.append({**row, **{m: cloned[m] for m in curves.METRICS}})
+    n = len(load_condition_set(args.heldout))
+    title = (
+        f"contextual BO and the policies distilled from it, seeds {' '.join(map(str, sorted(seeds)))}: "
+        f"deterministic policy / recommended sets on {n} held-out conditions ({args.heldout.name})"
+    )
+    return curves.plot_curves(rows, [], args.figure, title)
+
+
 def _positive(args: Args, names: Sequence[str]) -> None:
     for name in names:
         if getattr(args, name) < 1:
@@ -348,6 +380,8 @@ def main(argv: list[str] | None = None) -> None:
         if not args.landings or min(args.landings) < 1:
             raise ValueError(f"--landings must be positive landing counts, got {list(args.landings)}")
         run(args)
+        if args.figure is not None:
+            print(f"wrote {draw(args)}")
 
 
 if __name__ == "__main__":
