@@ -32,7 +32,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from fllwr_gym._numba_cache import jit
+from fllwr_gym._numba_cache import jit, jit_inline
 from fllwr_gym.params.robot import LegGeometry
 
 __all__ = [
@@ -116,6 +116,25 @@ def leg_spring_h(q1: float, q2: float, g: np.ndarray) -> float:
     return -g[4] * (length - g[5]) * g[2] * g[3] * math.sin(q1 - q2) / length
 
 
+_TWO_PI = 2.0 * math.pi
+
+
+@jit_inline
+def wrap_angle(angle: float) -> float:
+    """``(angle + π) % 2π − π``, the same bits, with the ``%`` (a call of the C library's ``fmod``
+    compiled) skipped where ``angle + π`` lies strictly between −2π and 2π (but for 0): there ``fmod``
+    returns its operand unchanged (it is exact), and the sign rule of Python's ``%`` (which numba follows)
+    adds 2π to a negative one."""
+    shifted = angle + math.pi
+    if 0.0 < shifted < _TWO_PI:
+        pass
+    elif -_TWO_PI < shifted < 0.0:
+        shifted += _TWO_PI
+    else:
+        shifted %= _TWO_PI
+    return shifted - math.pi
+
+
 @jit
 def leg_ik(x: float, y: float, z: float, g: np.ndarray, knee: int) -> tuple[bool, float, float, float]:
     """Eq. (2)-(5): (reachable, θs, θt, θr) of the tiptoe target (x, y, z); NaNs where unreachable.
@@ -135,7 +154,7 @@ def leg_ik(x: float, y: float, z: float, g: np.ndarray, knee: int) -> tuple[bool
         return False, math.nan, math.nan, math.nan
     knee_angle = knee * math.acos(cos_knee)  # B = θt − θr, Eq. (4)
     thigh = math.atan2(up, x) - math.atan2(ls * math.sin(knee_angle), lt - ls * math.cos(knee_angle))
-    thigh = (thigh + math.pi) % (2.0 * math.pi) - math.pi
+    thigh = wrap_angle(thigh)
     return True, side, thigh, thigh - knee_angle
 
 

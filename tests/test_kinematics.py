@@ -1,6 +1,7 @@
 """Eq. 1-15 of seed 000, each checked by its defining property (never by re-typing the equation)."""
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -38,6 +39,38 @@ def test_ik_inverts_fk_over_the_workspace(knee):
     assert np.max(both_signs[upright]) < 1e-9
     knee_angle = q_back[:, 1] - q_back[:, 2]
     assert np.all(knee * knee_angle > 0)
+
+
+def _wrap_angle_reference(angle: float) -> float:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def test_wrap_angle_is_the_modulo_bit_for_bit():
+    """leg_ik's wrap of θt skips the ``%`` where it changes nothing: the same bits as ``(θ + π) % 2π − π``
+    everywhere, compiled and as plain Python, at the interval's edges, signed zeros and non-finite values
+    included."""
+    pi, tau = np.pi, 2.0 * np.pi
+    edges = [0.0, -0.0, pi, -pi, tau, -tau, 3 * pi, -3 * pi, 1e-300, -1e-300, 5e-324, -5e-324, 1e300, -1e300,
+             np.inf, -np.inf, np.nan]  # fmt: skip
+    for edge in (pi, -pi, tau - pi, 3 * pi, -3 * pi):  # where θ + π meets 0 or 2π
+        value = edge
+        for _ in range(4):
+            value = np.nextafter(value, np.inf)
+            edges.append(value)
+        value = edge
+        for _ in range(4):
+            value = np.nextafter(value, -np.inf)
+            edges.append(value)
+    rng = np.random.default_rng(16)
+    angles = np.concatenate(
+        [edges, rng.uniform(-4 * pi, 4 * pi, 20000), rng.uniform(-pi, pi, 20000), rng.normal(0, 1e3, 2000)]
+    )
+    compiled, reference_compiled = kinematics.wrap_angle, numba.njit(_wrap_angle_reference)
+    for angle in angles:
+        expected = np.float64(_wrap_angle_reference(float(angle))).tobytes()
+        assert np.float64(reference_compiled(float(angle))).tobytes() == expected, angle
+        assert np.float64(compiled(float(angle))).tobytes() == expected, angle
+        assert np.float64(compiled.py_func(float(angle))).tobytes() == expected, angle
 
 
 def test_ik_rejects_unreachable_and_bad_targets():
