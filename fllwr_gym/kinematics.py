@@ -80,25 +80,43 @@ def geometry_array(leg: LegGeometry) -> Array:
 # --- one leg, on scalars (g: the geometry array) ----------------------------------------------------------
 
 
-@jit
-def leg_tiptoe(q0: float, q1: float, q2: float, g: np.ndarray) -> tuple[float, float, float]:
-    """Tiptoe position in the leg frame, Eq. (1)."""
-    up = g[0] * math.sin(q1) - g[1] * math.sin(q2)
-    return g[0] * math.cos(q1) - g[1] * math.cos(q2), math.cos(q0) * up, math.sin(q0) * up
+@jit_inline
+def leg_trig(q0: float, q1: float, q2: float) -> tuple[float, float, float, float, float, float]:
+    """(cos θs, sin θs, cos θt, sin θt, cos θr, sin θr): what :func:`trig_tiptoe` and
+    :func:`trig_jacobian` take, so that a tick computes them once for both."""
+    return math.cos(q0), math.sin(q0), math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2)
 
 
-@jit
-def leg_jacobian(q0: float, q1: float, q2: float, g: np.ndarray):
-    """Rows of the velocity Jacobian ∂P_tip/∂q of Eq. (1), Eq. (6)-(7), each a 3-tuple."""
-    cs, ss = math.cos(q0), math.sin(q0)
-    ct, st = math.cos(q1), math.sin(q1)
-    cr, sr = math.cos(q2), math.sin(q2)
+@jit_inline
+def trig_tiptoe(trig, g: np.ndarray) -> tuple[float, float, float]:
+    """:func:`leg_tiptoe` of the joint angles whose :func:`leg_trig` is ``trig``."""
+    cs, ss, ct, st, cr, sr = trig
+    up = g[0] * st - g[1] * sr
+    return g[0] * ct - g[1] * cr, cs * up, ss * up
+
+
+@jit_inline
+def trig_jacobian(trig, g: np.ndarray):
+    """:func:`leg_jacobian` of the joint angles whose :func:`leg_trig` is ``trig``."""
+    cs, ss, ct, st, cr, sr = trig
     up = g[0] * st - g[1] * sr
     return (
         (0.0, -g[0] * st, g[1] * sr),
         (-ss * up, g[0] * cs * ct, -g[1] * cs * cr),
         (cs * up, g[0] * ss * ct, -g[1] * ss * cr),
     )
+
+
+@jit
+def leg_tiptoe(q0: float, q1: float, q2: float, g: np.ndarray) -> tuple[float, float, float]:
+    """Tiptoe position in the leg frame, Eq. (1)."""
+    return trig_tiptoe(leg_trig(q0, q1, q2), g)
+
+
+@jit
+def leg_jacobian(q0: float, q1: float, q2: float, g: np.ndarray):
+    """Rows of the velocity Jacobian ∂P_tip/∂q of Eq. (1), Eq. (6)-(7), each a 3-tuple."""
+    return trig_jacobian(leg_trig(q0, q1, q2), g)
 
 
 @jit
@@ -191,15 +209,21 @@ def jacobian_transpose_times(j, f0: float, f1: float, f2: float) -> tuple[float,
     )
 
 
-@jit
-def leg_tiptoe_velocity(q0: float, q1: float, q2: float, dq0: float, dq1: float, dq2: float, g: np.ndarray):
-    """J(q) q̇: the tiptoe's velocity relative to its hip, leg frame (y_l: the body's up)."""
-    j = leg_jacobian(q0, q1, q2, g)
+@jit_inline
+def trig_tiptoe_velocity(trig, dq0: float, dq1: float, dq2: float, g: np.ndarray):
+    """:func:`leg_tiptoe_velocity` of the joint angles whose :func:`leg_trig` is ``trig``."""
+    j = trig_jacobian(trig, g)
     return (
         j[0][0] * dq0 + j[0][1] * dq1 + j[0][2] * dq2,
         j[1][0] * dq0 + j[1][1] * dq1 + j[1][2] * dq2,
         j[2][0] * dq0 + j[2][1] * dq1 + j[2][2] * dq2,
     )
+
+
+@jit
+def leg_tiptoe_velocity(q0: float, q1: float, q2: float, dq0: float, dq1: float, dq2: float, g: np.ndarray):
+    """J(q) q̇: the tiptoe's velocity relative to its hip, leg frame (y_l: the body's up)."""
+    return trig_tiptoe_velocity(leg_trig(q0, q1, q2), dq0, dq1, dq2, g)
 
 
 @jit
@@ -236,13 +260,19 @@ def body_to_leg_point(hip_pos: np.ndarray, hip_rot: np.ndarray, x: float, y: flo
     return rotate_back(hip_rot, x - hip_pos[0], y - hip_pos[1], z - hip_pos[2])
 
 
-@jit
-def leg_joint_torque(q0: float, q1: float, q2: float, f0: float, f1: float, f2: float, g: np.ndarray):
-    """IDU torques that balance a tiptoe force, ``τ = J_vᵀ F_tip + H``, Eq. (14)."""
-    j = leg_jacobian(q0, q1, q2, g)
+@jit_inline
+def trig_joint_torque(trig, q1: float, q2: float, f0: float, f1: float, f2: float, g: np.ndarray):
+    """:func:`leg_joint_torque` of the joint angles ``(θs, q1, q2)`` whose :func:`leg_trig` is ``trig``."""
+    j = trig_jacobian(trig, g)
     h = leg_spring_h(q1, q2, g)
     t0, t1, t2 = jacobian_transpose_times(j, f0, f1, f2)
     return t0, t1 + h, t2 - h
+
+
+@jit
+def leg_joint_torque(q0: float, q1: float, q2: float, f0: float, f1: float, f2: float, g: np.ndarray):
+    """IDU torques that balance a tiptoe force, ``τ = J_vᵀ F_tip + H``, Eq. (14)."""
+    return trig_joint_torque(leg_trig(q0, q1, q2), q1, q2, f0, f1, f2, g)
 
 
 @jit
@@ -379,13 +409,18 @@ def body_state_into(
     omega,
     p_body: np.ndarray,
     velocity: np.ndarray,
+    trig: np.ndarray,
 ) -> None:
     """Tiptoes in the body frame (4, 3) and the body's velocity in the level world frame (3,), from the
-    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs."""
+    joints and the IMU, assuming the feet do not slip: v_b = −R_b (ω × ᵇP + ᵇṖ), averaged over the legs;
+    ``trig`` (4, 6) gets each leg's :func:`leg_trig` (for :func:`vertical_force_torques_into`)."""
     velocity[:] = 0.0
     for i in range(4):
-        p_leg = leg_tiptoe(q[i, 0], q[i, 1], q[i, 2], g)
-        v_leg = leg_tiptoe_velocity(q[i, 0], q[i, 1], q[i, 2], dq[i, 0], dq[i, 1], dq[i, 2], g)
+        t = leg_trig(q[i, 0], q[i, 1], q[i, 2])
+        for n in range(6):
+            trig[i, n] = t[n]
+        p_leg = trig_tiptoe(t, g)
+        v_leg = trig_tiptoe_velocity(t, dq[i, 0], dq[i, 1], dq[i, 2], g)
         px, py, pz = leg_to_body_point(hip_pos[i], hip_rot[i], p_leg[0], p_leg[1], p_leg[2])
         p_body[i, 0], p_body[i, 1], p_body[i, 2] = px, py, pz
         w0 = omega[1] * pz - omega[2] * py
@@ -401,13 +436,15 @@ def body_state_into(
 
 @jit
 def vertical_force_torques_into(
-    q: np.ndarray, forces: np.ndarray, hip_rot: np.ndarray, g: np.ndarray, out: np.ndarray
+    q: np.ndarray, trig: np.ndarray, forces: np.ndarray, hip_rot: np.ndarray, g: np.ndarray, out: np.ndarray
 ) -> None:
     """Eq. 14 for tiptoes pushing straight down (body frame) with the ground's vertical forces ``forces``:
-    F_leg = R_iᵀ (0, 0, −F_i)."""
+    F_leg = R_iᵀ (0, 0, −F_i); ``trig`` (4, 6) holds each leg's :func:`leg_trig` of ``q``
+    (:func:`body_state_into`'s)."""
     for i in range(4):
-        out[i, 0], out[i, 1], out[i, 2] = leg_joint_torque(
-            q[i, 0],
+        t = (trig[i, 0], trig[i, 1], trig[i, 2], trig[i, 3], trig[i, 4], trig[i, 5])
+        out[i, 0], out[i, 1], out[i, 2] = trig_joint_torque(
+            t,
             q[i, 1],
             q[i, 2],
             -hip_rot[i, 2, 0] * forces[i],

@@ -228,6 +228,7 @@ STATE_DTYPE = np.dtype(
         # work arrays of one tick, kept here so that a tick allocates nothing
         ("rotation", np.float64, (3, 3)),
         ("p_body", np.float64, (4, 3)),
+        ("joint_trig", np.float64, (4, 6)),  # kinematics.leg_trig of joint_angle (body_state_into's)
         ("body_velocity", np.float64, (3,)),
         ("tau_virtual", np.float64, (4, 3)),
         ("tiptoes_xy", np.float64, (4, 2)),
@@ -440,6 +441,7 @@ def _body_state(c, s) -> None:
         omega,
         s.p_body,
         s.body_velocity,
+        s.joint_trig,
     )
 
 
@@ -578,7 +580,8 @@ def _plan_full_support(c, s, t: float) -> None:
         s.tiptoes_xy[leg, 1] = s.p_body[leg, 1] - c.com_xy[1]
     distribution_matrix_into(s.tiptoes_xy, s.distribution)
     _distribute(c, s)
-    vertical_force_torques_into(s.joint_angle, s.forces, c.hip_rot, c.geometry, s.tau_ref)  # Eq. 14
+    # Eq. 14, with the joint angles' sines and cosines _body_state computed
+    vertical_force_torques_into(s.joint_angle, s.joint_trig, s.forces, c.hip_rot, c.geometry, s.tau_ref)
 
 
 @jit_inline
