@@ -205,6 +205,7 @@ STATE_DTYPE = np.dtype(
         ("pid_integral", np.float64, (3,)),  # height, roll, pitch
         ("q_ref", np.float64, (4, 3)),
         ("dq_ref", np.float64, (4, 3)),
+        ("references_of", np.float64, (2,)),  # the plan's z and v_z that q_ref, dq_ref were computed for
         ("tau_ref", np.float64, (4, 3)),
         ("height_estimate", np.float64),
         ("velocity_estimate", np.float64),
@@ -338,6 +339,7 @@ def make_state(config: np.ndarray) -> np.ndarray:
     s["switch"][_STIFFNESS, :, _START] = c["k0"]
     s["switch"][_DAMPING, :, _START] = c["b0"]
     s["q_ref"] = c["q_table1"]
+    s["references_of"] = np.nan
     s["height_estimate"] = np.nan
     s["height_reference"] = np.nan
     s["stiffness"] = c["k0"]
@@ -462,6 +464,7 @@ def _start_full_support(c, s, t: float) -> None:
         s.septic_pivots,
     )  # fmt: skip
     s.profile_t0, s.profile_duration = t, c.compression_duration
+    s.references_of[:] = math.nan  # the references of no plan yet
     s.pid_integral[:] = 0.0
     for leg in range(4):  # transition 2
         switch_to(s.switch[_STIFFNESS, leg], t, c.k2, c.transition2_duration)
@@ -519,6 +522,12 @@ def _detect_touchdown(c, s, t: float) -> None:
 
 
 @jit_inline
+def _same_bits(a: float, b: float) -> bool:
+    """Whether ``a`` and ``b`` are the same float, bit for bit (signed zeros told apart; NaN never)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@jit_inline
 def _plan_full_support(c, s, t: float) -> None:
     """Steps 2-4 during full support: transition 3, the joint references of the compression plan, and
     the stabilizer's reference torques."""
@@ -528,11 +537,15 @@ def _plan_full_support(c, s, t: float) -> None:
             switch_to(s.switch[_DAMPING, leg], t, c.b3, c.transition3_duration)
     z_ref, vz_ref, az_ref = septic_state(s.profile, s.profile_t0, s.profile_duration, t)
     s.height_reference = z_ref
-    if not joint_references_into(
-        s.world_tiptoes, z_ref, vz_ref, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref
-    ):
-        s.unreachable = True
-        return
+    # the references are a function of the plan's z and v_z alone (the recorded tiptoes and the robot held):
+    # computed again only when either changed (once the plan is over, they hold)
+    if not (_same_bits(z_ref, s.references_of[0]) and _same_bits(vz_ref, s.references_of[1])):
+        if not joint_references_into(
+            s.world_tiptoes, z_ref, vz_ref, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref
+        ):
+            s.unreachable = True
+            return
+        s.references_of[0], s.references_of[1] = z_ref, vz_ref
     _body_state(c, s)
     height = 0.0
     for leg in range(4):
