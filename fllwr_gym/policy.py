@@ -63,6 +63,7 @@ __all__ = [
     "check_spaces",
     "env_kwargs_from_json",
     "env_kwargs_to_json",
+    "fill_replay_buffer",
     "heldout_conditions",
     "load_condition_set",
     "load_policy",
@@ -329,6 +330,26 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
         np.asarray(actions, dtype=np.float32),
         np.asarray(rewards, dtype=np.float64),
     )
+
+
+def fill_replay_buffer(model: Any, transitions: Transitions) -> int:
+    """Put ``transitions`` into an off-policy SB3 ``model``'s replay buffer, in rows of one transition
+    per training env (a remainder that fills no row is left out); returns how many went in. Every episode
+    ends after its one step, so the next observation (never read) is the observation itself."""
+    n_envs = model.n_envs
+    used = len(transitions.rewards) // n_envs * n_envs
+    for start in range(0, used, n_envs):
+        rows = slice(start, start + n_envs)
+        obs = transitions.observations[rows]
+        model.replay_buffer.add(
+            obs,
+            obs,
+            transitions.actions[rows],
+            transitions.rewards[rows].astype(np.float32),
+            np.ones(n_envs, dtype=bool),
+            [{} for _ in range(n_envs)],
+        )
+    return used
 
 
 # --- loading and using a policy --------------------------------------------------------------------

@@ -47,6 +47,7 @@ from fllwr_gym.policy import (
     check_spaces,
     env_kwargs_from_json,
     env_kwargs_to_json,
+    fill_replay_buffer,
     heldout_conditions,
     load_condition_set,
     make_env,
@@ -383,23 +384,10 @@ def train(args: Args) -> Path:
 
 
 def prefill_replay_buffer(model: Any, atlas: Path, env_json: dict[str, Any]) -> dict[str, Any]:
-    """Put an atlas's landings (``fllwr_gym.policy.atlas_transitions``) into ``model``'s replay buffer, in
-    rows of one transition per training env (a remainder that fills no row is left out); returns what
-    ``config.json`` records of it."""
+    """Put an atlas's landings (``fllwr_gym.policy.atlas_transitions``) into ``model``'s replay buffer
+    (``fllwr_gym.policy.fill_replay_buffer``); returns what ``config.json`` records of it."""
     transitions = atlas_transitions(atlas, make_env(env_kwargs_from_json(env_json)))
-    n_envs = model.n_envs
-    used = len(transitions.rewards) // n_envs * n_envs
-    for start in range(0, used, n_envs):
-        rows = slice(start, start + n_envs)
-        obs = transitions.observations[rows]
-        model.replay_buffer.add(
-            obs,
-            obs,  # every episode ends after its one step: the next observation is never read
-            transitions.actions[rows],
-            transitions.rewards[rows].astype(np.float32),
-            np.ones(n_envs, dtype=bool),
-            [{} for _ in range(n_envs)],
-        )
+    used = fill_replay_buffer(model, transitions)
     print(f"prefill: {used} landings of {atlas} in the replay buffer (of {len(transitions.rewards)})")
     return {"atlas": str(atlas), "landings": used, "of": len(transitions.rewards)}
 
