@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
 
 from fllwr_gym.cli import import_job
-from fllwr_gym.policy import load_condition_set, make_env, policy_params
+from fllwr_gym.policy import Transitions, fill_replay_buffer, load_condition_set, make_env, policy_params
 from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 from fllwr_gym.tuning.storage import open_storage
 
@@ -52,12 +51,7 @@ def run(args: Args) -> dict[str, float]:
     env_kwargs = distill.study_env_kwargs(study)
     env = make_env(env_kwargs)
     obs_names, action_names = cbo.param_names(env)
-    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
-    if len(trials) < args.landings:
-        raise ValueError(
-            f"study {study.study_name} has {len(trials)} complete landings, fewer than {args.landings}"
-        )
-    trials = trials[: args.landings]
+    trials = cbo.first_landings(study, args.landings)
     model = SAC(
         "MlpPolicy",
         env,
@@ -66,11 +60,12 @@ def run(args: Args) -> dict[str, float]:
         buffer_size=max(1, args.landings),
         policy_kwargs={"net_arch": list(args.net_arch)},
     )
-    for trial in trials:
-        obs = np.array([[trial.params[n] for n in obs_names]], dtype=np.float32)
-        action = np.array([[trial.params[n] for n in action_names]], dtype=np.float32)
-        reward = np.array([trial.value], dtype=np.float32)
-        model.replay_buffer.add(obs, obs, action, reward, np.ones(1, dtype=bool), [{}])
+    transitions = Transitions(
+        np.array([[t.params[n] for n in obs_names] for t in trials], dtype=np.float32),
+        np.array([[t.params[n] for n in action_names] for t in trials], dtype=np.float32),
+        np.array([t.value for t in trials], dtype=np.float64),
+    )
+    fill_replay_buffer(model, transitions)
     model.set_logger(configure(None, []))
     model.train(gradient_steps=args.gradient_steps, batch_size=model.batch_size)
     heldout = load_condition_set(args.heldout)

@@ -89,6 +89,19 @@ def param_names(env: Any) -> tuple[list[str], list[str]]:
     return [f"obs_{n}" for n in env.observation_names], [f"action_{n}" for n in env.parameter_space.names]
 
 
+def completed_trials(study: optuna.Study) -> list[Any]:
+    """The study's complete trials, its landings, in the order they were run."""
+    return sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
+
+
+def first_landings(study: optuna.Study, n: int) -> list[Any]:
+    """The study's first ``n`` landings; ``ValueError`` naming the count where it has fewer."""
+    trials = completed_trials(study)
+    if len(trials) < n:
+        raise ValueError(f"study {study.study_name} has {len(trials)} complete landings, fewer than {n}")
+    return trials[:n]
+
+
 def fixed_context(env: Any, conditions: DescentConditions) -> dict[str, float]:
     """The study's context parameters of ``conditions`` (their normalised observation), to enqueue or
     to recommend at."""
@@ -160,19 +173,16 @@ def run(args: Args) -> list[dict[str, Any]]:
     curve = read_json_or(curve_path, [])
     evals = read_json_or(evals_path, [])
 
-    def completed() -> list[Any]:
-        return sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
-
     def write_timing() -> None:
         timing = read_json_or(timing_path, {})
-        trials = completed()
+        trials = completed_trials(study)
         timing[str(args.seed)] = {k: [t.user_attrs.get(k) for t in trials] for k in ("sample_s", "land_s")}
         write_json_atomic(timing_path, timing)
 
     def checkpoint(n: int) -> None:
         if any(p["seed"] == args.seed and p["landings"] == n for p in curve):
             return
-        trials = completed()[:n]
+        trials = completed_trials(study)[:n]
         wall = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in trials)
         result = evaluate(env, study, trials, heldout, args)
         s = result["summary"]
@@ -194,7 +204,7 @@ def run(args: Args) -> list[dict[str, Any]]:
             flush=True,
         )
 
-    done = len(completed())
+    done = len(completed_trials(study))
     # the points a killed run did not write (each is a function of the first n trials alone)
     for n in sorted({*range(args.eval_every, min(done, args.n_landings) + 1, args.eval_every)}):
         checkpoint(n)

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial
 
 from fllwr_gym.cli import import_job
 from fllwr_gym.io import read_json_or, write_json_atomic
@@ -177,24 +177,22 @@ def ascend_posterior_mean(
 
 def distil(
     study: optuna.Study,
-    n: int,
+    landings: Sequence[FrozenTrial],
     env_kwargs: dict[str, Any],
     heldout: Sequence[DescentConditions],
     args: Args,
     out: Path,
 ) -> dict[str, Any]:
-    """Fit, save and describe the policy distilled from the study's first ``n`` landings; its
+    """Fit, save and describe the policy distilled from ``landings``, the study's first n; its
     ``"distilled"`` entry holds the held-out summary of the cloned actor before the ascent."""
     from stable_baselines3 import SAC
 
     cbo = import_job("train.contextual_bo")
     env = make_env(env_kwargs)
     obs_names, action_names = cbo.param_names(env)
-    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)), key=lambda t: t.number)
-    if len(trials) < n:
-        raise ValueError(f"study {study.study_name} has {len(trials)} complete landings, fewer than {n}")
+    n = len(landings)
     start = time.perf_counter()
-    gp = fit_model(study, obs_names, trials=trials[:n])
+    gp = fit_model(study, obs_names, trials=landings)
     rng = np.random.default_rng([DISTILL_STREAM, args.seed, n])
     observations, actions = [], []
     for _ in range(args.n_conditions):
@@ -286,6 +284,7 @@ def run(args: Args) -> list[dict[str, Any]]:
     this seed's curve points."""
     import torch
 
+    cbo = import_job("train.contextual_bo")
     compare = import_job("evaluate.compare_methods")
     torch.set_num_threads(max(1, args.torch_threads))
     torch.use_deterministic_algorithms(True)
@@ -298,11 +297,12 @@ def run(args: Args) -> list[dict[str, Any]]:
     curve_path, evals_path = args.out / "curve.json", args.out / "evaluations.json"
     curve, evals = read_json_or(curve_path, []), read_json_or(evals_path, [])
     done = {(e["seed"], e["landings"], e["heldout"]) for e in evals}
+    landings = cbo.first_landings(study, max(args.landings))  # read once, for every N
     for n in sorted(set(args.landings)):
         if (args.seed, n, str(args.heldout)) in done:
             continue
         folder = args.out / f"seed{args.seed}" / f"n{n}"
-        config = distil(study, n, env_kwargs, heldout, args, folder)
+        config = distil(study, landings[:n], env_kwargs, heldout, args, folder)
         policy = load_policy(folder / "model.zip")  # what a user loads
         params = policy_params(policy, heldout)
         summary = compare.land_and_summarise("distilled", heldout, params, policy.sim_options)
