@@ -144,11 +144,9 @@ def wrap_angle(angle: float) -> float:
     returns its operand unchanged (it is exact), and the sign rule of Python's ``%`` (which numba follows)
     adds 2π to a negative one."""
     shifted = angle + math.pi
-    if 0.0 < shifted < _TWO_PI:
-        pass
-    elif -_TWO_PI < shifted < 0.0:
+    if -_TWO_PI < shifted < 0.0:
         shifted += _TWO_PI
-    else:
+    elif not 0.0 < shifted < _TWO_PI:
         shifted %= _TWO_PI
     return shifted - math.pi
 
