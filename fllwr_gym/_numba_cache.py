@@ -12,22 +12,28 @@ together and drops all their caches when the hash changed.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
-from collections.abc import Sequence
+import threading
+import types
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core.registry import CPUDispatcher
 
 from fllwr_gym._numba_inline import share_scope_when_inlining
 
 __all__ = [
     "COMPILED_SOURCES",
+    "Kernel",
     "cache_directory",
     "drop_stale_numba_caches",
     "jit",
     "jit_inline",
+    "kernels_as_python",
     "power",
     "record_array",
 ]
@@ -54,15 +60,78 @@ _STAMP = "numba-sources.sha256"
 
 share_scope_when_inlining()  # before any kernel compiles: a first run ~25 % faster (its docstring)
 
-jit = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True)
-"""How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL, and
-without the C-callable wrapper numba adds for passing a kernel as a first-class function value (no
-kernel is passed so; the wrappers took ~10 % of a first run's compilation). Under
-``NUMBA_DISABLE_JIT=1`` the kernels run as the plain Python they are written in. numba compiles a kernel
-once per distinct argument types, and a constant argument (``f(x, 1)``) is typed as that literal, so the
-kernels' callers pass an index or flag they share as ``np.int64(...)`` and a record's nested array as
-its slice (``s.rotation[0:3]``: a plain array), as the other callers do (each compile ~0.1-0.3 s)."""
-jit_inline = numba.njit(cache=True, fastmath=False, nogil=True, no_cfunc_wrapper=True, inline="always")
+_as_python = threading.local()
+
+
+class Kernel(CPUDispatcher):
+    """A kernel as its compiled callers call it: compiled without numba's CPython wrapper, the code that
+    converts Python objects to and from the kernel's arguments. Every kernel but the loop's own entry is
+    called by other compiled code, and a first run compiled ~50 of them, each with a wrapper nothing
+    called (about a third of a small kernel's compile). Called from Python, a kernel runs
+    :attr:`from_python`, the same function compiled with the wrapper on its first such call; inside
+    :func:`kernels_as_python` it runs as plain Python instead."""
+
+    @property
+    def from_python(self) -> CPUDispatcher:
+        """This kernel compiled with numba's CPython wrapper (on first use; cached on disk in files of its
+        own, named ``<name>_from_python``, as numba's cache index does not tell the two builds apart)."""
+        twin = self.__dict__.get("_from_python")
+        if twin is None:
+            function = self.py_func
+            same = types.FunctionType(
+                function.__code__, function.__globals__, function.__name__, function.__defaults__,
+                function.__closure__,
+            )  # fmt: skip
+            same.__qualname__ = f"{function.__qualname__}_from_python"
+            same.__module__, same.__doc__ = function.__module__, function.__doc__
+            options = {
+                k: v for k, v in self.targetoptions.items() if k not in ("no_cpython_wrapper", "nopython")
+            }
+            twin = self.__dict__.setdefault("_from_python", numba.njit(cache=True, **options)(same))
+        return twin
+
+    def __call__(self, *args: object, **kwargs: object) -> object:
+        if getattr(_as_python, "depth", 0):
+            return self.py_func(*args, **kwargs)
+        return self.from_python(*args, **kwargs)
+
+
+@contextlib.contextmanager
+def kernels_as_python() -> Iterator[None]:
+    """Within it, a kernel called from Python on this thread runs as the plain Python it is written in,
+    and so do the kernels it calls: nothing compiles. For the few calls a landing's setup makes (the
+    Table 1 joint angles), which compiling would add ~0.5 s to a first run. The kernels compute the same
+    bits either way (``tests/test_compiled.py`` lands the paper cases both ways)."""
+    _as_python.depth = getattr(_as_python, "depth", 0) + 1
+    try:
+        yield
+    finally:
+        _as_python.depth -= 1
+
+
+def _kernel_decorator(**options: object) -> Callable[[Callable], Callable]:
+    def decorate(function: Callable) -> Callable:
+        if numba.config.DISABLE_JIT:
+            return function
+        kernel = Kernel(
+            function, locals={}, targetoptions={"nopython": True, **options, "no_cpython_wrapper": True}
+        )
+        kernel.enable_caching()
+        return kernel
+
+    return decorate
+
+
+jit = _kernel_decorator(fastmath=False, nogil=True, no_cfunc_wrapper=True)
+"""How every kernel is compiled: cached on disk, IEEE arithmetic (no fastmath), without the GIL, without
+the C-callable wrapper numba adds for passing a kernel as a first-class function value (no kernel is
+passed so; those wrappers took ~10 % of a first run's compilation) and without the CPython wrapper
+(:class:`Kernel`). Under ``NUMBA_DISABLE_JIT=1`` the kernels run as the plain Python they are written in.
+numba compiles a kernel once per distinct argument types, and a constant argument (``f(x, 1)``) is typed
+as that literal, so the kernels' callers pass an index or flag they share as ``np.int64(...)`` and a
+record's nested array as its slice (``s.rotation[0:3]``: a plain array), as the other callers do (each
+compile ~0.1-0.3 s)."""
+jit_inline = _kernel_decorator(fastmath=False, nogil=True, no_cfunc_wrapper=True, inline="always")
 """How a kernel called from one place in another kernel is compiled: numba inlines its code into the
 caller's instead of compiling it on its own (each function compiled on its own costs ~0.1-0.3 s of a
 first run, more for the loop's tick and the controller tick, whose callees' code each of them would

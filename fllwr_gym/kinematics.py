@@ -32,8 +32,9 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from fllwr_gym._numba_cache import jit, jit_inline
-from fllwr_gym.params.robot import LegGeometry
+from fllwr_gym._numba_cache import jit, jit_inline, kernels_as_python
+from fllwr_gym.params.constants import TABLE1_TIPTOES
+from fllwr_gym.params.robot import LegGeometry, RobotParams
 
 __all__ = [
     "LegGeometry",
@@ -50,6 +51,7 @@ __all__ = [
     "spring_correction",
     "spring_energy",
     "spring_length",
+    "table1_joint_angles",
     "tiptoe_force",
     "tiptoe_world",
 ]
@@ -580,6 +582,14 @@ def body_to_leg(p_body: ArrayLike, hip_position: ArrayLike, hip_rotation: ArrayL
     p, pos, rot, lead = _frames(p_body, hip_position, hip_rotation)
     rows = [body_to_leg_point(pos[i], rot[i], p[i, 0], p[i, 1], p[i, 2]) for i in range(p.shape[0])]
     return np.array(rows, dtype=float).reshape(*lead, 3)
+
+
+def table1_joint_angles(robot: RobotParams) -> Array:
+    """Paper joint angles ``[θs, θt, θr]`` (4, 3) that put the tiptoes at 000 Table 1. The kernels run as
+    plain Python here (the same bits): a first landing need not compile them for four points."""
+    with kernels_as_python():
+        p_leg = body_to_leg(TABLE1_TIPTOES, robot.hip_positions, robot.hip_rotations)
+        return inverse_kinematics(p_leg, robot.leg)
 
 
 def tiptoe_world(

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fllwr_gym._numba_cache import jit
+from fllwr_gym._numba_cache import jit, kernels_as_python
 from fllwr_gym.controller.phases import BodyPhase
 from fllwr_gym.params import DescentConditions, RobotParams
 from fllwr_gym.provenance import param, param_info, validate
@@ -168,7 +168,8 @@ class EnergyBound:
         return DIVERGENCE_ENERGY_TOLERANCE * (abs(self.start) + 1.0)
 
     def exceeded(self, energy: float, time: float) -> bool:
-        return energy_past_bound(energy, time, self.start, self.idu_power, self.slack)
+        with kernels_as_python():  # the compiled loop has its own check; nothing to compile for Python
+            return energy_past_bound(energy, time, self.start, self.idu_power, self.slack)
 
 
 @jit

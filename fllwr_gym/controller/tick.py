@@ -89,16 +89,15 @@ from fllwr_gym.controller.trajectory import (
 from fllwr_gym.faults import Faults
 from fllwr_gym.kinematics import (
     body_state_into,
-    body_to_leg,
     geometry_array,
-    inverse_kinematics,
     rotate,
     rotation_into,
+    table1_joint_angles,
     tiptoe_force_into,
     tiptoe_velocity_into,
     vertical_force_torques_into,
 )
-from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams, RobotParams
+from fllwr_gym.params import ComplianceParams, RobotParams
 from fllwr_gym.sensors import (
     READOUT_RING,
     READOUT_WIDTH,
@@ -320,7 +319,7 @@ def _robot_config(robot: RobotParams) -> np.ndarray:
     config["geometry"] = geometry_array(leg)
     config["hip_pos"] = hip_positions
     config["hip_rot"] = hip_rotations
-    config["q_table1"] = inverse_kinematics(body_to_leg(TABLE1_TIPTOES, hip_positions, hip_rotations), leg)
+    config["q_table1"] = table1_joint_angles(robot)
     config["torque_limit"] = robot.torque_limit
     config["speed_limit"] = robot.speed_limit
     config.setflags(write=False)

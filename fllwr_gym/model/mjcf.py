@@ -19,14 +19,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from fllwr_gym.kinematics import body_to_leg, inverse_kinematics, paper_to_mujoco_angles
+from fllwr_gym.kinematics import paper_to_mujoco_angles, table1_joint_angles
 from fllwr_gym.params import (
     CONTROL_RATE,
     LEG_NAMES,
     LUNAR_GRAVITY,
     PAPER_PAYLOAD,
     PAPER_RELEASE_HEIGHT,
-    TABLE1_TIPTOES,
     GroundParams,
     RobotParams,
 )
@@ -88,12 +87,6 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation).ravel())
     return quat
-
-
-def table1_joint_angles(robot: RobotParams) -> np.ndarray:
-    """Paper joint angles ``[θs, θt, θr]`` (4, 3) that put the tiptoes at 000 Table 1."""
-    p_leg = body_to_leg(TABLE1_TIPTOES, robot.hip_positions, robot.hip_rotations)
-    return inverse_kinematics(p_leg, robot.leg)
 
 
 def robot_xml(
