@@ -34,16 +34,26 @@ __all__ = [
 ]
 
 
-def _lapack_gesv():
+def _lapack_int() -> np.dtype:
     try:
-        from numba.np.linalg import _LAPACK, F_INT_nptype
-
-        return _LAPACK().numba_xgesv(types.float64), np.dtype(F_INT_nptype)
+        from numba.np.linalg import F_INT_nptype
     except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
-        return None, np.dtype(np.int32)
+        return np.dtype(np.int32)
+    return np.dtype(F_INT_nptype)
 
 
-LAPACK_INT = _lapack_gesv()[1]
+def _lapack_gesv():
+    """numba's binding of LAPACK's ``dgesv`` (looked up when a kernel solving a system compiles: it
+    imports ``scipy.linalg``, ~0.12 s, which a process whose kernels come from the cache need not)."""
+    try:
+        from numba.np.linalg import _LAPACK
+
+        return _LAPACK().numba_xgesv(types.float64)
+    except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
+        return None
+
+
+LAPACK_INT = _lapack_int()
 """The integer type of LAPACK's pivot indices (:func:`septic_coefficients_into`'s ``pivots``)."""
 
 
@@ -121,7 +131,7 @@ def solve_columns_into(columns: np.ndarray, b: np.ndarray, pivots: np.ndarray) -
 
 @overload(solve_columns_into)
 def _solve_columns_into(columns, b, pivots):
-    gesv = _lapack_gesv()[0]
+    gesv = _lapack_gesv()
     if gesv is None:  # pragma: no cover
         return lambda columns, b, pivots: _solve_with_numpy(columns, b)
     kind = ord("d")
