@@ -405,7 +405,7 @@ def _run_python(
     config, state, loop_config, loop_state, records = arrays
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
-    tick, step = loop_tick, mujoco.mj_step
+    tick, step = getattr(loop_tick, "from_python", loop_tick), mujoco.mj_step  # no Kernel.__call__ a tick
     energy_at_touchdown = math.nan
     touched = False
     for k in range(max_steps + 1):
