@@ -101,7 +101,8 @@ def kernels_as_python() -> Iterator[None]:
     """Within it, a kernel called from Python on this thread runs as the plain Python it is written in,
     and so do the kernels it calls: nothing compiles. For the few calls a landing's setup makes (the
     Table 1 joint angles), which compiling would add ~0.5 s to a first run. The kernels compute the same
-    bits either way (``tests/test_compiled.py`` lands the paper cases both ways)."""
+    bits either way: ``tests/test_compiled.py`` lands a landing both ways, ``tests/test_kernel_dispatch.py``
+    compares the setup's kinematics."""
     _as_python.depth = getattr(_as_python, "depth", 0) + 1
     try:
         yield
