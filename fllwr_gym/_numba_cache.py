@@ -65,11 +65,10 @@ _as_python = threading.local()
 
 class Kernel(CPUDispatcher):
     """A kernel as its compiled callers call it: compiled without numba's CPython wrapper, the code that
-    converts Python objects to and from the kernel's arguments. Every kernel but the loop's own entry is
-    called by other compiled code, and a first run compiled ~50 of them, each with a wrapper nothing
-    called (about a third of a small kernel's compile). Called from Python, a kernel runs
-    :attr:`from_python`, the same function compiled with the wrapper on its first such call; inside
-    :func:`kernels_as_python` it runs as plain Python instead."""
+    converts Python objects to and from the kernel's arguments. A first landing compiled ~50 kernels for
+    the loop, each with a wrapper nothing called (about a third of a small kernel's compile). Called from
+    Python, a kernel runs :attr:`from_python`, the same function compiled with the wrapper on its first
+    such call; inside :func:`kernels_as_python` it runs as plain Python instead."""
 
     @property
     def from_python(self) -> CPUDispatcher:

@@ -37,14 +37,15 @@ __all__ = [
 def _lapack_int() -> np.dtype:
     try:
         from numba.np.linalg import F_INT_nptype
-    except Exception:  # pragma: no cover - numba's internals moved: compile np.linalg.solve instead
+    except Exception:  # pragma: no cover - numba's internals moved: np.linalg.solve, the pivots unused
         return np.dtype(np.int32)
     return np.dtype(F_INT_nptype)
 
 
 def _lapack_gesv():
-    """numba's binding of LAPACK's ``dgesv`` (looked up when a kernel solving a system compiles: it
-    imports ``scipy.linalg``, ~0.12 s, which a process whose kernels come from the cache need not)."""
+    """numba's binding of LAPACK's ``dgesv``, looked up when a kernel solving a system compiles, not when
+    ``fllwr_gym`` is imported: it imports ``scipy.linalg`` (~0.12 s; numba imports it again anyway when it
+    first compiles or loads a kernel)."""
     try:
         from numba.np.linalg import _LAPACK
 
