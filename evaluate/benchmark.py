@@ -9,7 +9,9 @@ landing (a limp robot would not), a row of ``ctrl`` copied per step: once as a P
 ``mujoco.mj_step`` (what any Python loop driving MuJoCo pays), once compiled (numba calling MuJoCo's C
 ``mj_step``, as the landing's compiled loop does: the physics alone, the honest reference for it). The
 landing is timed both ways too: its compiled loop (what ``simulate_landing`` runs) and the Python loop
-(one ``mj_step`` and one compiled tick per tick from Python, the same landing bit for bit).
+(one ``mj_step`` and one compiled tick per tick from Python, the same landing bit for bit). The bare
+loops run with MuJoCo's profiler timer off, as a landing does (the same physics work); one more
+compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step.
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -52,6 +54,7 @@ def time_solvers(calls: int = 20000) -> None:
     demand = np.array([1500.0, 12.0, -8.0])
     rows = []
     for name in sorted(SOLVERS):
+        distribute(xy, demand, name)  # compiled (or loaded from the cache) before it is timed
         start = time.perf_counter()
         for _ in range(calls):
             distribute(xy, demand, name)
@@ -99,8 +102,17 @@ def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, o
         _loop.COMPILED_LOOP[0], simulate_module.run_loop = True, _loop.run_loop
 
 
-def _replay(conditions, robot, options, result, compiled: bool) -> tuple[float, float]:
-    """Seconds of the bare replay of ``result``'s torques, and how far it ends from the landing."""
+def _replay(conditions, robot, options, result, compiled: bool, timed: bool = False) -> tuple[float, float]:
+    """Seconds of the bare replay of ``result``'s torques, and how far it ends from the landing. With
+    MuJoCo's profiler timer off, as a landing runs (:class:`fllwr_gym._loop.profiler_timer_off`), unless
+    ``timed`` (the bindings' default, for the physics' own saving)."""
+    if timed:
+        return _bare_replay(conditions, robot, options, result, compiled)
+    with _loop.profiler_timer_off():
+        return _bare_replay(conditions, robot, options, result, compiled)
+
+
+def _bare_replay(conditions, robot, options, result, compiled: bool) -> tuple[float, float]:
     steps = result.t.size
     model = landing_model(conditions, robot, options)
     data = mujoco.MjData(model)
@@ -139,7 +151,7 @@ def main(argv: list[str] | None = None) -> None:
     for compiled in (True, False):  # compile the kernels, fill caches
         _, _, result = _timed_landing(conditions, options, compiled)
         _replay(conditions, robot, options, result, compiled)
-    keys = ("full", "full_python", "loop", "loop_python", "bare", "bare_python")
+    keys = ("full", "full_python", "loop", "loop_python", "bare", "bare_python", "bare_timed")
     times: dict[str, list[float]] = {key: [] for key in keys}
     errors = []
     for _ in range(args.repeats):
@@ -155,6 +167,9 @@ def main(argv: list[str] | None = None) -> None:
             seconds, error = _replay(conditions, robot, options, result, compiled)
             times[key].append(seconds)
             errors.append(error)
+        seconds, error = _replay(conditions, robot, options, result, compiled=True, timed=True)
+        times["bare_timed"].append(seconds)
+        errors.append(error)
     steps = result.t.size
     median = {key: statistics.median(values) for key, values in times.items()}
     least = {key: min(values) for key, values in times.items()}
@@ -168,6 +183,7 @@ def main(argv: list[str] | None = None) -> None:
         ("  its loop alone (run_loop), Python", "loop_python"),
         ("bare mj_step, compiled loop", "bare"),
         ("bare mj_step, Python loop", "bare_python"),
+        ("bare mj_step, compiled loop, profiler timer on", "bare_timed"),
     )
     for label, key in rows:
         print(
@@ -186,6 +202,11 @@ def main(argv: list[str] | None = None) -> None:
             f"non-physics {extra:.1f} µs/tick"
         )
     print("(the shared machine's noise only adds time, so the minima are the steadier estimate)")
+    saved = (median["bare_timed"] - median["bare"]) / steps * 1e6
+    print(
+        f"MuJoCo's profiler timer (the bindings' mjcb_time, off in a landing and in the bare loops above): "
+        f"{saved:.2f} µs/step ({median['bare_timed'] / median['bare']:.3f} of the bare loop without it)"
+    )
     inside = (median["loop"] - median["bare"]) / steps * 1e6
     outside = (median["full"] - median["loop"]) * 1e3
     print(

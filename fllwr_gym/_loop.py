@@ -68,6 +68,7 @@ __all__ = [
     "loop_tick",
     "mechanical_energy",
     "mujoco_function",
+    "profiler_timer_off",
     "record_width",
     "run_loop",
     "warning_metrics",
@@ -790,6 +791,44 @@ class captured_mujoco_warnings:
 
     def __exit__(self, *exc: object) -> None:
         _capture.depth -= 1
+
+
+class profiler_timer_off:
+    """MuJoCo's profiler timer off while this thread runs a landing, and back on when the process's last
+    landing ends. The Python bindings set MuJoCo's ``mjcb_time`` callback (a C global) to a clock, which
+    ``mj_step`` reads twice in each of the 16 sections it times (``data.timer``): 32 clock reads, ~0.6 µs
+    of this model's ~12 µs step (``python -m evaluate.benchmark``). Nothing in the physics reads the timer, so a
+    landing is the same bit for bit; only the landing's own ``data.timer`` durations stay 0. While a
+    landing runs, another thread's ``mj_step`` is not timed either. A timer someone set meanwhile
+    (``mjcb_time`` no longer the null this put there) is left as it is."""
+
+    _lock = threading.Lock()
+    _depth = 0
+    _saved: int | None = None
+
+    def __enter__(self) -> None:
+        if _TIMER is None:
+            return
+        cls = type(self)
+        with cls._lock:
+            if cls._depth == 0:
+                cls._saved, _TIMER.value = _TIMER.value, None
+            cls._depth += 1
+
+    def __exit__(self, *exc: object) -> None:
+        if _TIMER is None:
+            return
+        cls = type(self)
+        with cls._lock:
+            cls._depth -= 1
+            if cls._depth == 0:
+                if _TIMER.value is None:
+                    _TIMER.value = cls._saved
+                cls._saved = None
+
+
+_TIMER = ctypes.c_void_p.in_dll(_MJ, "mjcb_time") if _MJ is not None else None
+"""MuJoCo's ``mjcb_time`` (the C global) in the library the bindings run on."""
 
 
 def warning_metrics(data: mujoco.MjData) -> dict[str, float | str]:

@@ -35,6 +35,7 @@ from fllwr_gym._loop import (
     STOP_REASONS,
     captured_mujoco_warnings,
     mechanical_energy,
+    profiler_timer_off,
     record_width,
     run_loop,
     warning_metrics,
@@ -437,7 +438,7 @@ def simulate_landing(
     start_decided_state(loop_state[0])
     records = np.empty((max_steps, record_width(model.nq)))
     energy_bound = EnergyBound(mechanical_energy(model, data), robot)
-    with captured_mujoco_warnings():
+    with captured_mujoco_warnings(), profiler_timer_off():
         k, stop, energy_at_touchdown = run_loop(
             model,
             data,

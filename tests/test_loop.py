@@ -147,3 +147,42 @@ def test_models_of_past_conditions_are_freed() -> None:
         simulate_landing(dataclasses.replace(first, payload=1.0 + i), options=options)
     gc.collect()
     assert model() is None
+
+
+@pytest.mark.skipif(_loop._TIMER is None, reason="MuJoCo's library not found: the loop runs in Python")
+@pytest.mark.parametrize("compiled", [True, False])
+def test_mujoco_profiler_timer_is_off_during_a_landing_and_restored_after(compiled: bool) -> None:
+    """The landing's steps are counted in its data's timer but not timed (``mjcb_time`` null while it
+    runs); afterwards the bindings' clock is back, so the same data's next step is timed."""
+    clock = _loop._TIMER.value
+    assert clock is not None  # the bindings set it at import
+    result = land(compiled, PAPER_CASES["vertical"], duration_after_touchdown=0.1)
+    assert _loop._TIMER.value == clock
+    rate = simulate_module.SimulationOptions().control_rate
+    model = simulate_module._shared_model(
+        simulate_module._DEFAULT_ROBOT, simulate_module._model_key(result.conditions), rate
+    )
+    data = simulate_module._landing_data(model)
+    step = data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
+    assert step.number >= result.t.size - 1 and step.duration == 0.0
+    mujoco.mj_step(model, data)
+    assert step.duration > 0.0
+
+
+def test_the_profiler_timer_comes_back_after_nested_and_threaded_landings() -> None:
+    """Landings on two threads at once: the timer is off until the last one ends, then restored."""
+    clock = _loop._TIMER.value
+    seen = []
+
+    def landing() -> None:
+        with _loop.profiler_timer_off():
+            seen.append(_loop._TIMER.value)
+            simulate_landing(PAPER_CASES["vertical"], duration_after_touchdown=0.1)
+            seen.append(_loop._TIMER.value)
+
+    threads = [threading.Thread(target=landing) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert seen == [None] * 4 and _loop._TIMER.value == clock
