@@ -10,8 +10,13 @@ physics step of the whole landing, the largest change of the peak IDU torque [%]
 height [mm] against the default, how many landings changed their success, and whether every landing
 stays within the tolerances the issue names (:data:`TOLERANCES`). Each variant runs through
 :func:`fllwr_gym.simulate_landing`'s ``scenario`` on a copy of the landing's model with the option
-changed (nothing else differs). Timing is the landing's wall time over its steps, summed over the set,
-the fastest of ``--repeats`` interleaved passes; compare the ratios to the default of the same run.
+changed (nothing else differs). Timing: each landing is landed ``--repeats`` times with every variant,
+the variants in an order rotated from landing to landing and repeat to repeat, so that the machine's
+drift falls on all of them alike; a variant's cost is the sum over the set of each landing's fastest
+run, over its steps. The variants that land bit for bit as the default (``identical``) do the same
+work, so their ratios show how far the timing itself can be trusted in that run.
+
+    python -m tools.physics_options --random 10 --repeats 5 --variants "solver PGS" "iterations 5"
 """
 
 from __future__ import annotations
@@ -74,7 +79,10 @@ class _OnModel:
 class Args:
     random: int = field(50, "random landings on flat ground (as many on uneven ground)")
     seed: int = field(0, "seed of the random landings")
-    repeats: int = field(2, "passes over the set, variants interleaved; each variant's fastest pass counts")
+    repeats: int = field(2, "runs of each landing with each variant, interleaved; the fastest counts")
+    variants: tuple[str, ...] = field(
+        (), "variants to compare with the default (names of VARIANTS; all if none)"
+    )
     out: Path = field(Path("runs/physics_options"), "folder for results.json")  # noqa: RUF009
 
 
@@ -86,18 +94,38 @@ def _scenario(conditions, apply: Callable[[mujoco.MjModel], None]) -> _OnModel:
     return _OnModel(model=model, nominal_body=None)
 
 
-def land_all(random: int, seed: int, apply: Callable[[mujoco.MjModel], None]) -> tuple[list[dict], float]:
-    """Every landing's metrics with ``apply`` on its model, and µs per physics step over the set."""
-    rows, seconds, steps = [], 0.0, 0
-    for name, conditions, params, start in fllwr_landings(random, seed):
-        scenario = _scenario(conditions, apply)
-        began = time.perf_counter()
-        result = simulate_landing(conditions, params, start=start, scenario=scenario)
-        seconds += time.perf_counter() - began
-        steps += len(result.t)
-        m = result.metrics
-        rows.append({"name": name, **{k: m[k] for k in ("peak_torque", "min_body_height", "success")}})
-    return rows, 1e6 * seconds / max(steps, 1)
+def _row(name: str, metrics: dict) -> dict:
+    return {"name": name, **{k: metrics[k] for k in ("peak_torque", "min_body_height", "success")}}
+
+
+def land_all(
+    random: int, seed: int, variants: list[str], repeats: int
+) -> tuple[dict[str, list[dict]], dict[str, float]]:
+    """Every landing's metrics under each variant, and each variant's µs per physics step over the set
+    (each landing's fastest of ``repeats`` runs, the variants' order rotated, see the module's text)."""
+    rows: dict[str, list[dict]] = {name: [] for name in variants}
+    seconds = dict.fromkeys(variants, 0.0)
+    steps = dict.fromkeys(variants, 0)
+    for i, (name, conditions, params, start) in enumerate(fllwr_landings(random, seed)):
+        scenarios = {variant: _scenario(conditions, VARIANTS[variant]) for variant in variants}
+        fastest: dict[str, float] = {}
+        landed: dict[str, tuple[dict, int]] = {}
+        for repeat in range(repeats):
+            shift = (i + repeat) % len(variants)
+            for variant in variants[shift:] + variants[:shift]:
+                began = time.perf_counter()
+                result = simulate_landing(conditions, params, start=start, scenario=scenarios[variant])
+                elapsed = time.perf_counter() - began
+                row = _row(name, result.metrics)
+                if landed.setdefault(variant, (row, len(result.t)))[0] != row:
+                    raise RuntimeError(f"variant {variant!r} landed {name} differently on a second run")
+                fastest[variant] = min(fastest.get(variant, elapsed), elapsed)
+        for variant in variants:
+            row, n = landed[variant]
+            rows[variant].append(row)
+            seconds[variant] += fastest[variant]
+            steps[variant] += n
+    return rows, {v: 1e6 * seconds[v] / max(steps[v], 1) for v in variants}
 
 
 def compare(reference: list[dict], rows: list[dict]) -> dict[str, float]:
@@ -115,14 +143,11 @@ def compare(reference: list[dict], rows: list[dict]) -> dict[str, float]:
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, description=__doc__.split("\n\n")[0])
-    landed: dict[str, list[dict]] = {}
-    costs: dict[str, float] = {}
-    for _ in range(max(args.repeats, 1)):  # interleaved passes: the machine's noise hits every variant
-        for name, apply in VARIANTS.items():
-            rows, cost = land_all(args.random, args.seed, apply)
-            if landed.setdefault(name, rows) != rows:
-                raise RuntimeError(f"variant {name!r} landed differently on a second pass")
-            costs[name] = min(costs.get(name, cost), cost)
+    unknown = [name for name in args.variants if name not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown variant(s) {unknown}; VARIANTS has {list(VARIANTS)}")
+    variants = ["default", *[name for name in (args.variants or VARIANTS) if name != "default"]]
+    landed, costs = land_all(args.random, args.seed, variants, max(args.repeats, 1))
     reference = landed["default"]
     print(f"{len(reference)} landings per variant; tolerances: peak torque ±0.5 %, lowest height ±0.5 mm")
     print(f"{'variant':18s} {'µs/step':>8s} {'ratio':>6s} {'Δ peak max':>11s} {'Δ lowest max':>13s} "
