@@ -796,11 +796,11 @@ class captured_mujoco_warnings:
 class profiler_timer_off:
     """MuJoCo's profiler timer off while this thread runs a landing, and back on when the process's last
     landing ends. The Python bindings set MuJoCo's ``mjcb_time`` callback (a C global) to a clock, which
-    ``mj_step`` reads twice in each of the 16 sections it times (``data.timer``): 32 clock reads, ~0.6 µs
-    of this model's ~12 µs step (``python -m evaluate.benchmark``). Nothing in the physics reads the timer, so a
-    landing is the same bit for bit; only the landing's own ``data.timer`` durations stay 0. While a
-    landing runs, another thread's ``mj_step`` is not timed either. A timer someone set meanwhile
-    (``mjcb_time`` no longer the null this put there) is left as it is."""
+    ``mj_step`` reads twice in each of the 16 sections it times (``data.timer``): 32 clock reads, 0.7-0.8
+    µs of this model's 12.3-12.4 µs step (``python -m evaluate.benchmark``). Nothing in the physics
+    reads the timer, so a landing is the same bit for bit; only the landing's own ``data.timer``
+    durations stay 0. While a landing runs, another thread's ``mj_step`` is not timed either. A timer
+    someone set meanwhile (``mjcb_time`` no longer the null this put there) is left as it is."""
 
     _lock = threading.Lock()
     _depth = 0
