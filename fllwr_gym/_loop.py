@@ -54,6 +54,7 @@ from fllwr_gym.stopping import (
 )
 
 __all__ = [
+    "ACCELEROMETER",
     "COMPILED_LOOP",
     "DIVERGENCE_CHECKS",
     "FIRST_CONTACT",
@@ -62,10 +63,13 @@ __all__ = [
     "LOOP_STATE_DTYPE",
     "RECORD_LAYOUT",
     "STOP_REASONS",
+    "accelerometer_into",
     "call_mujoco",
     "captured_mujoco_warnings",
     "landing_loop",
+    "lazy_accelerometer",
     "loop_tick",
+    "make_accelerometer_lazy",
     "mechanical_energy",
     "mujoco_function",
     "profiler_timer_off",
@@ -359,6 +363,74 @@ def mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(data.energy[0] + data.energy[1])
 
 
+ACCELEROMETER = "imu_accel"
+"""The name of the IMU's accelerometer in the robot's MJCF (``fllwr_gym/model/mjcf.py``)."""
+
+
+def make_accelerometer_lazy(model: mujoco.MjModel) -> bool:
+    """Make ``model``'s IMU accelerometer one the landing loop fills itself, on the steps before an IMU
+    sample only; returns whether it did. MuJoCo computes an accelerometer in every step's sensor stage,
+    and it alone there needs ``mj_rnePostConstraint`` (~6 % of this model's step), while the controller
+    reads it every ``imu_period``-th tick. The sensor becomes a position-stage user sensor, so that
+    ``mj_step`` skips that call, and :func:`landing_loop` steps through ``mj_step``'s own sequence
+    (the checks, ``mj_forward``, ``mj_Euler``) with ``mj_rnePostConstraint`` and
+    ``mj_objectAcceleration`` of the sensor's site in between where a sample is due: the sensor's own
+    computation on the same data, so the same bits (``tests/test_loop.py``). A model this does not fit
+    (another integrator, ``mjENBL_FWDINV``, a cutoff, no such sensor) is left as it is."""
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
+    if (
+        sensor < 0
+        or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_ACCELEROMETER
+        or model.sensor_objtype[sensor] != mujoco.mjtObj.mjOBJ_SITE
+        or model.sensor_cutoff[sensor] != 0.0
+        or not _fits_lazy_accelerometer(model)
+    ):
+        return False
+    model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_USER
+    model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_POS
+    return True
+
+
+def _fits_lazy_accelerometer(model: mujoco.MjModel) -> bool:
+    """Whether ``mj_step`` on ``model`` is the sequence :func:`landing_loop` runs for a lazy
+    accelerometer (the checks, ``mj_forward``, ``mj_Euler``)."""
+    euler = model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    return euler and not model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV
+
+
+def lazy_accelerometer(model: mujoco.MjModel) -> tuple[int, int] | None:
+    """(site id, first sensordata index) of ``model``'s accelerometer made lazy by
+    :func:`make_accelerometer_lazy`, or None."""
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
+    if sensor < 0 or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_USER:
+        return None
+    return int(model.sensor_objid[sensor]), int(model.sensor_adr[sensor])
+
+
+def accelerometer_into(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """The lazy accelerometer's reading of ``data``'s forward state into its ``sensordata`` (after
+    ``mj_forward``; nothing for a model without a lazy accelerometer)."""
+    lazy = lazy_accelerometer(model)
+    if lazy is not None:
+        site, address = lazy
+        acceleration = np.empty(6)
+        mujoco.mj_rnePostConstraint(model, data)
+        mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_SITE, site, acceleration, 1)
+        data.sensordata[address : address + 3] = acceleration[3:]
+
+
+def _step_sampling(model: mujoco.MjModel, data: mujoco.MjData, sample: bool) -> None:
+    """``mj_step`` (Euler) of a model with a lazy accelerometer, read where ``sample``: what
+    :func:`landing_loop` calls, from Python."""
+    mujoco.mj_checkPos(model, data)
+    mujoco.mj_checkVel(model, data)
+    mujoco.mj_forward(model, data)
+    mujoco.mj_checkAcc(model, data)
+    if sample:
+        accelerometer_into(model, data)
+    mujoco.mj_Euler(model, data)
+
+
 COMPILED_LOOP = [True]
 """Whether :func:`run_loop` may run the compiled loop (``[False]``: always the Python loop, e.g. for the
 benchmark's comparison; both give the same landing, bit for bit)."""
@@ -381,6 +453,12 @@ def run_loop(
     :func:`mechanical_energy` and an :class:`~fllwr_gym.stopping.EnergyBound`'s ``exceeded`` the whole
     loop runs compiled (:func:`landing_loop`); a MuJoCo error raises ``mujoco.FatalError`` either way."""
     _prepare_entries(arrays)
+    if lazy_accelerometer(model) is not None and not _fits_lazy_accelerometer(model):
+        raise ValueError(
+            f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which steps "
+            f"with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
+            f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
+        )
     bound = getattr(energy_exceeded, "__self__", None)
     if (
         COMPILED_LOOP[0]
@@ -406,7 +484,9 @@ def _run_python(
     config, state, loop_config, loop_state, records = arrays
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
-    tick, step = getattr(loop_tick, "from_python", loop_tick), mujoco.mj_step  # no Kernel.__call__ a tick
+    tick = getattr(loop_tick, "from_python", loop_tick)  # no Kernel.__call__ a tick
+    lazy = lazy_accelerometer(model) is not None
+    imu_period = int(config[0]["imu_period"]) if config.dtype == CONFIG_DTYPE else 1
     energy_at_touchdown = math.nan
     touched = False
     for k in range(max_steps + 1):
@@ -423,14 +503,30 @@ def _run_python(
         if k % energy_check_ticks == 0 and energy_exceeded(energy(model, data), data.time):
             loop_state[0]["divergence"] = DIVERGENCE_CHECKS.index("energy")
             return k, _DIVERGED, energy_at_touchdown
-        step(model, data)
+        if lazy:
+            _step_sampling(model, data, int(state[0]["tick"]) % imu_period == 0)
+        else:
+            mujoco.mj_step(model, data)
     raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
 
 
 # ---- The compiled loop: MuJoCo's C functions called from numba --------------------------------------
 
 
-_C_FUNCTIONS = ("mj_step", "mj_energyPos", "mj_energyVel", "mjb_makeBatch", "mjb_deleteBatch", "mjb_apply")
+_STEP_FUNCTIONS = (
+    "mj_step",
+    "mj_energyPos",
+    "mj_energyVel",
+    "mj_checkPos",
+    "mj_checkVel",
+    "mj_forward",
+    "mj_checkAcc",
+    "mj_Euler",
+    "mj_rnePostConstraint",
+    "mj_objectAcceleration",
+)
+"""MuJoCo's C functions :func:`landing_loop` calls (by address, fields of :data:`LOOP_CALL_DTYPE`)."""
+_C_FUNCTIONS = (*_STEP_FUNCTIONS, "mjb_makeBatch", "mjb_deleteBatch", "mjb_apply")
 
 
 def _mujoco_library() -> ctypes.CDLL | None:
@@ -475,9 +571,7 @@ def mujoco_function(name: str) -> int:
 
 LOOP_CALL_DTYPE = np.dtype(
     [
-        ("mj_step", np.int64),  # addresses of MuJoCo's C functions
-        ("mj_energyPos", np.int64),
-        ("mj_energyVel", np.int64),
+        *((name, np.int64) for name in _STEP_FUNCTIONS),  # addresses of MuJoCo's C functions
         ("model", np.int64),  # mjModel*, mjData*
         ("data", np.int64),
         ("time", np.int64),  # &d->time, d->energy, d->qpos ... d->warning (mjWarningStat pairs of int)
@@ -503,6 +597,9 @@ LOOP_CALL_DTYPE = np.dtype(
         ("record_width", np.int64),
         ("max_steps", np.int64),
         ("energy_check_ticks", np.int64),
+        ("accelerometer_site", np.int64),  # LazyAccelerometer's site (-1: the model has no lazy one)
+        ("accelerometer_address", np.int64),  # its first sensordata index
+        ("acceleration", np.int64),  # 6 float64 for mj_objectAcceleration's result
         ("energy_start", np.float64),  # the EnergyBound
         ("idu_power", np.float64),
         ("energy_slack", np.float64),
@@ -525,6 +622,34 @@ def call_mujoco(typingctx, function, model, data):
         kind = ir.FunctionType(ir.VoidType(), [pointer, pointer])
         callee = builder.inttoptr(args[0], kind.as_pointer())
         builder.call(callee, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def object_acceleration(typingctx, function, model, data, site, result):
+    """MuJoCo's ``mj_objectAcceleration(model, data, mjOBJ_SITE, site, result, 1)`` at address
+    ``function``: the site's angular and linear acceleration in its own frame into the 6 float64 at
+    ``result``."""
+    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        pointer, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        double = ir.DoubleType().as_pointer()
+        kind = ir.FunctionType(ir.VoidType(), [pointer, pointer, i32, i32, double, i32])
+        callee = builder.inttoptr(args[0], kind.as_pointer())
+        builder.call(
+            callee,
+            [
+                builder.inttoptr(args[1], pointer),
+                builder.inttoptr(args[2], pointer),
+                ir.Constant(i32, int(mujoco.mjtObj.mjOBJ_SITE)),
+                builder.trunc(args[3], i32),
+                builder.inttoptr(args[4], double),
+                ir.Constant(i32, 1),
+            ],
+        )
         return context.get_dummy_value()
 
     return sig, codegen
@@ -604,6 +729,7 @@ def landing_loop(model, data, sim, argument) -> None:
     records = _view2(call.records, (call.record_rows, call.record_width), 0, _F8)
     time = _view1(call.time, (1,), 0, _F8)
     energy = _view1(call.energy, (2,), 0, _F8)
+    acceleration = _view1(call.acceleration, (6,), 0, _F8)
     energy_at_touchdown = math.nan
     touched = False
     for k in range(call.max_steps + 1):
@@ -628,7 +754,25 @@ def landing_loop(model, data, sim, argument) -> None:
                 loop_state[0].divergence = _ENERGY
                 call.last_call, call.stop, call.energy_at_touchdown = k, _DIVERGED, energy_at_touchdown
                 return
-        call_mujoco(call.mj_step, call.model, call.data)
+        if call.accelerometer_site < 0:
+            call_mujoco(call.mj_step, call.model, call.data)
+        else:  # mj_step's own sequence (Euler), the accelerometer computed only for an IMU sample
+            call_mujoco(call.mj_checkPos, call.model, call.data)
+            call_mujoco(call.mj_checkVel, call.model, call.data)
+            call_mujoco(call.mj_forward, call.model, call.data)
+            call_mujoco(call.mj_checkAcc, call.model, call.data)
+            if state[0].tick % config[0].imu_period == 0:
+                call_mujoco(call.mj_rnePostConstraint, call.model, call.data)
+                object_acceleration(
+                    call.mj_objectAcceleration,
+                    call.model,
+                    call.data,
+                    call.accelerometer_site,
+                    call.acceleration,
+                )
+                for i in range(3):
+                    sensordata[call.accelerometer_address + i] = acceleration[3 + i]
+            call_mujoco(call.mj_Euler, call.model, call.data)
     call.last_call, call.stop = -1, GO_ON  # unreachable: loop_tick ends every loop at its last call
 
 
@@ -707,7 +851,12 @@ def _run_compiled(
     warning = data.warning
     call = np.zeros(1, LOOP_CALL_DTYPE)
     c = call[0]
-    c["mj_step"], c["mj_energyPos"], c["mj_energyVel"] = _FUNCTIONS
+    for name, address in zip(_STEP_FUNCTIONS, _FUNCTIONS, strict=True):
+        c[name] = address
+    lazy = lazy_accelerometer(model)
+    c["accelerometer_site"], c["accelerometer_address"] = lazy if lazy is not None else (-1, -1)
+    acceleration = np.empty(6)
+    c["acceleration"] = acceleration.ctypes.data
     c["model"], c["data"] = model._address, data._address
     c["time"] = data.energy.ctypes.data - 8  # mjData: mjtNum time; mjtNum energy[2];
     c["energy"] = data.energy.ctypes.data
@@ -750,7 +899,7 @@ def _layout_holds() -> bool:
 
 
 if _MJ is not None and _layout_holds():
-    _FUNCTIONS = tuple(mujoco_function(name) for name in _C_FUNCTIONS[:3])
+    _FUNCTIONS = tuple(mujoco_function(name) for name in _STEP_FUNCTIONS)
 else:  # pragma: no cover - MuJoCo builds without the batch API, or another mjData layout
     COMPILED_LOOP[0] = False
 

@@ -33,7 +33,9 @@ from fllwr_gym._loop import (
     LOOP_CONFIG_DTYPE,
     LOOP_STATE_DTYPE,
     STOP_REASONS,
+    accelerometer_into,
     captured_mujoco_warnings,
+    make_accelerometer_lazy,
     mechanical_energy,
     profiler_timer_off,
     record_width,
@@ -231,6 +233,7 @@ def _shared_model(robot: RobotParams, key: tuple, control_rate: float) -> mujoco
     set_ground(model, ground)
     set_terrain(model, terrain)
     _set_model_faults(model, robot, faults)
+    make_accelerometer_lazy(model)
     return model
 
 
@@ -438,6 +441,7 @@ def simulate_landing(
     start_decided_state(loop_state[0])
     records = np.empty((max_steps, record_width(model.nq)))
     energy_bound = EnergyBound(mechanical_energy(model, data), robot)
+    accelerometer_into(model, data)  # the first tick's IMU sample, from the last mj_forward's state
     with captured_mujoco_warnings(), profiler_timer_off():
         k, stop, energy_at_touchdown = run_loop(
             model,

@@ -54,6 +54,7 @@ def test_a_mujoco_error_in_the_compiled_loop_raises_as_from_the_bindings(monkeyp
 
     def broken(*args):
         model = copy.deepcopy(shared(*args))
+        _make_eager(model)  # mj_step itself, which checks the integrator
         model.opt.integrator = 99
         return model
 
@@ -153,7 +154,9 @@ def test_models_of_past_conditions_are_freed() -> None:
 @pytest.mark.parametrize("compiled", [True, False])
 def test_mujoco_profiler_timer_is_off_during_a_landing_and_restored_after(compiled: bool) -> None:
     """The landing's steps are counted in its data's timer but not timed (``mjcb_time`` null while it
-    runs); afterwards the bindings' clock is back, so the same data's next step is timed."""
+    runs); afterwards the bindings' clock is back, so the same data's next step is timed (the
+    integrator's timer: the loop runs ``mj_step``'s sequence itself, ``_loop.make_accelerometer_lazy``,
+    and the setup's ``mj_forward`` runs timed)."""
     clock = _loop._TIMER.value
     assert clock is not None  # the bindings set it at import
     result = land(compiled, PAPER_CASES["vertical"], duration_after_touchdown=0.1)
@@ -163,10 +166,10 @@ def test_mujoco_profiler_timer_is_off_during_a_landing_and_restored_after(compil
         simulate_module._DEFAULT_ROBOT, simulate_module._model_key(result.conditions), rate
     )
     data = simulate_module._landing_data(model)
-    step = data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
-    assert step.number >= result.t.size - 1 and step.duration == 0.0
+    advance = data.timer[int(mujoco.mjtTimer.mjTIMER_ADVANCE)]  # the integrator's, each step's alone
+    assert advance.number >= result.t.size - 1 and advance.duration == 0.0
     mujoco.mj_step(model, data)
-    assert step.duration > 0.0
+    assert advance.duration > 0.0
 
 
 def test_the_profiler_timer_comes_back_after_nested_and_threaded_landings() -> None:
@@ -186,3 +189,88 @@ def test_the_profiler_timer_comes_back_after_nested_and_threaded_landings() -> N
     for thread in threads:
         thread.join()
     assert seen == [None] * 4 and _loop._TIMER.value == clock
+
+
+def _make_eager(model: mujoco.MjModel) -> None:
+    """``model``'s accelerometer MuJoCo's own sensor again (computed in every step)."""
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, _loop.ACCELEROMETER)
+    model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_ACCELEROMETER
+    model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_ACC
+    assert _loop.lazy_accelerometer(model) is None
+
+
+def test_a_lazy_accelerometer_on_another_integrator_is_refused(monkeypatch) -> None:
+    shared = simulate_module._shared_model
+
+    def rk4(*args):
+        model = copy.deepcopy(shared(*args))
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        return model
+
+    monkeypatch.setattr(simulate_module, "_shared_model", rk4)
+    with pytest.raises(ValueError, match="integrator = 1"):
+        simulate_landing(**SHORT)
+
+
+def _eager(monkeypatch) -> None:
+    """Landings from here on with MuJoCo's own accelerometer computed in every step (no lazy one)."""
+    monkeypatch.setattr(simulate_module, "make_accelerometer_lazy", lambda model: False)
+    simulate_module._shared_model.cache_clear()
+
+
+LAZY_CASES = [
+    (PAPER_CASES["vertical"], {"duration_after_touchdown": 0.3}),
+    (PAPER_CASES["parabolic"], {"duration_after_touchdown": 0.3, "start": "release"}),
+    (PAPER_CASES["vertical"], {"duration_after_touchdown": 0.2, "imu_rate": 4000.0}),  # a sample every tick
+    (PAPER_CASES["vertical"], {"duration_after_touchdown": 0.2, "imu_rate": 1000.0}),
+]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_lazy_accelerometer_lands_as_mujocos_own_bit_for_bit(monkeypatch, compiled: bool) -> None:
+    """The flight model's accelerometer, filled by the loop on the steps before an IMU sample only, gives
+    every landing bit for bit as MuJoCo's sensor computed in every step: perfect and imperfect sensors
+    (noise, bias, latency), IMU rates that do and do not divide the control rate, both start modes."""
+    import dataclasses
+
+    from fllwr_gym.faults import Faults
+
+    noisy = Faults(imu_noise=0.0035, imu_accel_noise=0.05, imu_accel_bias=0.02, latency=0.002)
+    cases = [
+        *LAZY_CASES,
+        (dataclasses.replace(PAPER_CASES["vertical"], faults=noisy), {"duration_after_touchdown": 0.3}),
+    ]
+    model = simulate_module._shared_model(
+        simulate_module._DEFAULT_ROBOT, simulate_module._model_key(cases[0][0]), 4000.0
+    )
+    assert _loop.lazy_accelerometer(model) is not None
+    lazy = [land(compiled, conditions, **options) for conditions, options in cases]
+    _eager(monkeypatch)
+    assert _loop.lazy_accelerometer(simulate_module.landing_model(cases[0][0])) is None
+    for (conditions, options), first in zip(cases, lazy, strict=True):
+        assert_same_landing(first, land(compiled, conditions, **options))
+    simulate_module._shared_model.cache_clear()
+
+
+def test_the_lazy_accelerometer_reads_as_mujocos_sensor() -> None:
+    """On a landing's states, accelerometer_into gives the sensor's reading of the same forward state."""
+    conditions = PAPER_CASES["vertical"]
+    result = simulate_landing(conditions, duration_after_touchdown=0.3)
+    lazy_model = simulate_module.landing_model(conditions)
+    _, address = _loop.lazy_accelerometer(lazy_model)
+    eager_model = simulate_module.landing_model(conditions)
+    _make_eager(eager_model)
+    lazy, eager = mujoco.MjData(lazy_model), mujoco.MjData(eager_model)
+    rows = np.linspace(0, result.t.size - 1, 40).astype(int)
+    readings = []
+    for row in rows:
+        for data, model in ((lazy, lazy_model), (eager, eager_model)):
+            data.qpos[:] = result.qpos[row]
+            data.qvel[:] = 0.1 * np.sin(np.arange(model.nv) + row)  # a moving state, contacts and all
+            mujoco.mj_forward(model, data)
+        _loop.accelerometer_into(lazy_model, lazy)
+        np.testing.assert_array_equal(
+            lazy.sensordata[address : address + 3], eager.sensordata[address : address + 3]
+        )
+        readings.append(eager.sensordata[address : address + 3].copy())
+    assert np.ptp(np.array(readings), axis=0).min() > 0.0  # the readings vary: the test compares something
