@@ -372,10 +372,10 @@ def make_accelerometer_lazy(model: mujoco.MjModel) -> bool:
     sample only; returns whether it did. MuJoCo computes an accelerometer in every step's sensor stage,
     and it alone there needs ``mj_rnePostConstraint`` (~6 % of this model's step), while the controller
     reads it every ``imu_period``-th tick. The sensor becomes a position-stage user sensor, so that
-    ``mj_step`` skips that call, and :func:`landing_loop` steps through ``mj_step``'s own sequence
-    (the checks, ``mj_forward``, ``mj_Euler``) with ``mj_rnePostConstraint`` and
-    ``mj_objectAcceleration`` of the sensor's site in between where a sample is due: the sensor's own
-    computation on the same data, so the same bits (``tests/test_loop.py``). A model this does not fit
+    ``mj_step`` skips that call. Before an IMU sample, :func:`landing_loop` steps through ``mj_step``'s
+    own sequence (the checks, ``mj_forward``, ``mj_Euler``) with ``mj_rnePostConstraint`` and
+    ``mj_objectAcceleration`` of the sensor's site in between: the sensor's own computation on the same
+    data, so the same bits (``tests/test_loop.py``). A model this does not fit
     (another integrator, ``mjENBL_FWDINV``, a cutoff, no such sensor) is left as it is."""
     sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
     if (
@@ -412,22 +412,24 @@ def accelerometer_into(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     ``mj_forward``; nothing for a model without a lazy accelerometer)."""
     lazy = lazy_accelerometer(model)
     if lazy is not None:
-        site, address = lazy
-        acceleration = np.empty(6)
-        mujoco.mj_rnePostConstraint(model, data)
-        mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_SITE, site, acceleration, 1)
-        data.sensordata[address : address + 3] = acceleration[3:]
+        _accelerometer_at(model, data, *lazy, np.empty(6))
 
 
-def _step_sampling(model: mujoco.MjModel, data: mujoco.MjData, sample: bool) -> None:
-    """``mj_step`` (Euler) of a model with a lazy accelerometer, read where ``sample``: what
-    :func:`landing_loop` calls, from Python."""
+def _accelerometer_at(model, data, site: int, address: int, acceleration: np.ndarray) -> None:
+    mujoco.mj_rnePostConstraint(model, data)
+    mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_SITE, site, acceleration, 1)
+    data.sensordata[address : address + 3] = acceleration[3:]
+
+
+def _step_sampling(model, data, site: int, address: int, acceleration: np.ndarray) -> None:
+    """``mj_step`` (Euler) of a model with a lazy accelerometer at ``site`` and ``address``, the
+    accelerometer read in it: what :func:`landing_loop` runs before an IMU sample, from Python
+    (``mj_step`` itself on the other steps: the same sequence)."""
     mujoco.mj_checkPos(model, data)
     mujoco.mj_checkVel(model, data)
     mujoco.mj_forward(model, data)
     mujoco.mj_checkAcc(model, data)
-    if sample:
-        accelerometer_into(model, data)
+    _accelerometer_at(model, data, site, address, acceleration)
     mujoco.mj_Euler(model, data)
 
 
@@ -485,8 +487,9 @@ def _run_python(
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
     tick = getattr(loop_tick, "from_python", loop_tick)  # no Kernel.__call__ a tick
-    lazy = lazy_accelerometer(model) is not None
+    lazy = lazy_accelerometer(model)
     imu_period = int(config[0]["imu_period"]) if config.dtype == CONFIG_DTYPE else 1
+    acceleration = np.empty(6)
     energy_at_touchdown = math.nan
     touched = False
     for k in range(max_steps + 1):
@@ -503,8 +506,8 @@ def _run_python(
         if k % energy_check_ticks == 0 and energy_exceeded(energy(model, data), data.time):
             loop_state[0]["divergence"] = DIVERGENCE_CHECKS.index("energy")
             return k, _DIVERGED, energy_at_touchdown
-        if lazy:
-            _step_sampling(model, data, int(state[0]["tick"]) % imu_period == 0)
+        if lazy is not None and int(state[0]["tick"]) % imu_period == 0:
+            _step_sampling(model, data, *lazy, acceleration)
         else:
             mujoco.mj_step(model, data)
     raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
@@ -754,24 +757,19 @@ def landing_loop(model, data, sim, argument) -> None:
                 loop_state[0].divergence = _ENERGY
                 call.last_call, call.stop, call.energy_at_touchdown = k, _DIVERGED, energy_at_touchdown
                 return
-        if call.accelerometer_site < 0:
+        if call.accelerometer_site < 0 or state[0].tick % config[0].imu_period != 0:
             call_mujoco(call.mj_step, call.model, call.data)
-        else:  # mj_step's own sequence (Euler), the accelerometer computed only for an IMU sample
+        else:  # before an IMU sample: mj_step's own sequence (Euler), with the accelerometer in it
             call_mujoco(call.mj_checkPos, call.model, call.data)
             call_mujoco(call.mj_checkVel, call.model, call.data)
             call_mujoco(call.mj_forward, call.model, call.data)
             call_mujoco(call.mj_checkAcc, call.model, call.data)
-            if state[0].tick % config[0].imu_period == 0:
-                call_mujoco(call.mj_rnePostConstraint, call.model, call.data)
-                object_acceleration(
-                    call.mj_objectAcceleration,
-                    call.model,
-                    call.data,
-                    call.accelerometer_site,
-                    call.acceleration,
-                )
-                for i in range(3):
-                    sensordata[call.accelerometer_address + i] = acceleration[3 + i]
+            call_mujoco(call.mj_rnePostConstraint, call.model, call.data)
+            object_acceleration(
+                call.mj_objectAcceleration, call.model, call.data, call.accelerometer_site, call.acceleration
+            )
+            for i in range(3):
+                sensordata[call.accelerometer_address + i] = acceleration[3 + i]
             call_mujoco(call.mj_Euler, call.model, call.data)
     call.last_call, call.stop = -1, GO_ON  # unreachable: loop_tick ends every loop at its last call
 
