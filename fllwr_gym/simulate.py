@@ -199,7 +199,10 @@ def landing_model(
 ) -> mujoco.MjModel:
     """The MuJoCo model a landing of ``conditions`` runs on (payload, gravity, ground, terrain and the
     control-rate timestep applied); a fresh copy each call, the caller's to change. Replaying
-    ``LandingResult.qpos`` on it (``mj_kinematics``) shows the landing, e.g. for rendering."""
+    ``LandingResult.qpos`` on it (``mj_kinematics``) shows the landing, e.g. for rendering. Its IMU
+    accelerometer is the landing loop's to fill (:func:`fllwr_gym._loop.make_accelerometer_lazy`):
+    ``mj_step`` leaves it alone; ``fllwr_gym._loop.accelerometer_into(model, data)`` after
+    ``mj_forward`` gives MuJoCo's reading."""
     conditions = conditions or DescentConditions()
     robot = robot or _DEFAULT_ROBOT
     options = options or _DEFAULT_OPTIONS
