@@ -600,7 +600,7 @@ LOOP_CALL_DTYPE = np.dtype(
         ("record_width", np.int64),
         ("max_steps", np.int64),
         ("energy_check_ticks", np.int64),
-        ("accelerometer_site", np.int64),  # LazyAccelerometer's site (-1: the model has no lazy one)
+        ("accelerometer_site", np.int64),  # the lazy accelerometer's site (-1: none; make_accelerometer_lazy)
         ("accelerometer_address", np.int64),  # its first sensordata index
         ("acceleration", np.int64),  # 6 float64 for mj_objectAcceleration's result
         ("energy_start", np.float64),  # the EnergyBound
