@@ -453,14 +453,19 @@ def run_loop(
     the loop's config and state, and the records; every ``energy_check_ticks`` ticks
     ``energy_exceeded(energy, time)`` is asked (a landing past it stops as diverged). With
     :func:`mechanical_energy` and an :class:`~fllwr_gym.stopping.EnergyBound`'s ``exceeded`` the whole
-    loop runs compiled (:func:`landing_loop`); a MuJoCo error raises ``mujoco.FatalError`` either way."""
+    loop runs compiled (:func:`landing_loop`); a MuJoCo error raises ``mujoco.FatalError`` either way.
+    ``data`` is in the state of its last ``mj_forward``: a lazy accelerometer's first sample is read
+    from it (:func:`make_accelerometer_lazy`)."""
     _prepare_entries(arrays)
-    if lazy_accelerometer(model) is not None and not _fits_lazy_accelerometer(model):
-        raise ValueError(
-            f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which steps "
-            f"with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
-            f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
-        )
+    lazy = lazy_accelerometer(model)
+    if lazy is not None:
+        if not _fits_lazy_accelerometer(model):
+            raise ValueError(
+                f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which "
+                f"steps with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
+                f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
+            )
+        _accelerometer_at(model, data, *lazy, np.empty(6))  # the first tick's IMU sample
     bound = getattr(energy_exceeded, "__self__", None)
     if (
         COMPILED_LOOP[0]
@@ -469,8 +474,8 @@ def run_loop(
         and isinstance(bound, EnergyBound)
         and getattr(energy_exceeded, "__func__", None) is EnergyBound.exceeded
     ):
-        return _run_compiled(model, data, max_steps, arrays, bound, energy_check_ticks)
-    return _run_python(model, data, max_steps, arrays, energy, energy_exceeded, energy_check_ticks)
+        return _run_compiled(model, data, max_steps, arrays, bound, energy_check_ticks, lazy)
+    return _run_python(model, data, max_steps, arrays, energy, energy_exceeded, energy_check_ticks, lazy)
 
 
 def _run_python(
@@ -481,13 +486,14 @@ def _run_python(
     energy: Callable[[mujoco.MjModel, mujoco.MjData], float],
     energy_exceeded: Callable[[float, float], bool],
     energy_check_ticks: int,
+    lazy: tuple[int, int] | None,
 ) -> tuple[int, int, float]:
-    """:func:`run_loop` in Python: one :func:`loop_tick` and one ``mujoco.mj_step`` call per tick."""
+    """:func:`run_loop` in Python: one :func:`loop_tick` and one ``mujoco.mj_step`` call per tick
+    (``lazy``: the model's :func:`lazy_accelerometer`)."""
     config, state, loop_config, loop_state, records = arrays
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
     tick = getattr(loop_tick, "from_python", loop_tick)  # no Kernel.__call__ a tick
-    lazy = lazy_accelerometer(model)
     imu_period = int(config[0]["imu_period"]) if config.dtype == CONFIG_DTYPE else 1
     acceleration = np.empty(6)
     energy_at_touchdown = math.nan
@@ -829,6 +835,7 @@ def _run_compiled(
     arrays: tuple[np.ndarray, ...],
     bound: EnergyBound,
     energy_check_ticks: int,
+    lazy: tuple[int, int] | None,
 ) -> tuple[int, int, float]:
     """:func:`run_loop` as one compiled call (:func:`landing_loop` run by ``mjb_apply``)."""
     config, state, loop_config, loop_state, records = arrays
@@ -851,7 +858,6 @@ def _run_compiled(
     c = call[0]
     for name, address in zip(_STEP_FUNCTIONS, _FUNCTIONS, strict=True):
         c[name] = address
-    lazy = lazy_accelerometer(model)
     c["accelerometer_site"], c["accelerometer_address"] = lazy if lazy is not None else (-1, -1)
     acceleration = np.empty(6)
     c["acceleration"] = acceleration.ctypes.data

@@ -33,7 +33,6 @@ from fllwr_gym._loop import (
     LOOP_CONFIG_DTYPE,
     LOOP_STATE_DTYPE,
     STOP_REASONS,
-    accelerometer_into,
     captured_mujoco_warnings,
     make_accelerometer_lazy,
     mechanical_energy,
@@ -444,7 +443,6 @@ def simulate_landing(
     start_decided_state(loop_state[0])
     records = np.empty((max_steps, record_width(model.nq)))
     energy_bound = EnergyBound(mechanical_energy(model, data), robot)
-    accelerometer_into(model, data)  # the first tick's IMU sample, from the last mj_forward's state
     with captured_mujoco_warnings(), profiler_timer_off():
         k, stop, energy_at_touchdown = run_loop(
             model,
