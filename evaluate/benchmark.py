@@ -11,7 +11,10 @@ landing (a limp robot would not), a row of ``ctrl`` copied per step: once as a P
 landing is timed both ways too: its compiled loop (what ``simulate_landing`` runs) and the Python loop
 (one ``mj_step`` and one compiled tick per tick from Python, the same landing bit for bit). The bare
 loops run with MuJoCo's profiler timer off, as a landing does (the same physics work); one more
-compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step.
+compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step. And
+one Python bare loop as the benchmark ran when issue 16 was filed: the bindings' timer on, and MuJoCo
+computing the IMU's accelerometer in every step, as the MJCF defines it (the loop computes it for the
+IMU's samples only, :func:`fllwr_gym._loop.make_accelerometer_lazy`): the issue's own reference.
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -102,19 +105,24 @@ def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, o
         _loop.COMPILED_LOOP[0], simulate_module.run_loop = True, _loop.run_loop
 
 
-def _replay(conditions, robot, options, result, compiled: bool, timed: bool = False) -> tuple[float, float]:
+def _replay(
+    conditions, robot, options, result, compiled: bool, timed: bool = False, eager: bool = False
+) -> tuple[float, float]:
     """Seconds of the bare replay of ``result``'s torques, and how far it ends from the landing. With
     MuJoCo's profiler timer off, as a landing runs (:class:`fllwr_gym._loop.profiler_timer_off`), unless
-    ``timed`` (the bindings' default, for the physics' own saving)."""
+    ``timed`` (the bindings' default, for the physics' own saving); on the landing's model, unless
+    ``eager`` (MuJoCo's own accelerometer in every step, :func:`fllwr_gym._loop.make_accelerometer_eager`)."""
     if timed:
-        return _bare_replay(conditions, robot, options, result, compiled)
+        return _bare_replay(conditions, robot, options, result, compiled, eager)
     with _loop.profiler_timer_off():
-        return _bare_replay(conditions, robot, options, result, compiled)
+        return _bare_replay(conditions, robot, options, result, compiled, eager)
 
 
-def _bare_replay(conditions, robot, options, result, compiled: bool) -> tuple[float, float]:
+def _bare_replay(conditions, robot, options, result, compiled: bool, eager: bool) -> tuple[float, float]:
     steps = result.t.size
     model = landing_model(conditions, robot, options)
+    if eager:
+        _loop.make_accelerometer_eager(model)
     data = mujoco.MjData(model)
     initial_state(model, data, robot, conditions, options)
     controls = np.zeros((steps, model.nu))
@@ -151,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
     for compiled in (True, False):  # compile the kernels, fill caches
         _, _, result = _timed_landing(conditions, options, compiled)
         _replay(conditions, robot, options, result, compiled)
-    keys = ("full", "full_python", "loop", "loop_python", "bare", "bare_python", "bare_timed")
+    keys = ("full", "full_python", "loop", "loop_python", "bare", "bare_python", "bare_timed", "as_filed")
     times: dict[str, list[float]] = {key: [] for key in keys}
     errors = []
     for _ in range(args.repeats):
@@ -170,6 +178,9 @@ def main(argv: list[str] | None = None) -> None:
         seconds, error = _replay(conditions, robot, options, result, compiled=True, timed=True)
         times["bare_timed"].append(seconds)
         errors.append(error)
+        seconds, error = _replay(conditions, robot, options, result, compiled=False, timed=True, eager=True)
+        times["as_filed"].append(seconds)
+        errors.append(error)
     steps = result.t.size
     median = {key: statistics.median(values) for key, values in times.items()}
     least = {key: min(values) for key, values in times.items()}
@@ -184,6 +195,7 @@ def main(argv: list[str] | None = None) -> None:
         ("bare mj_step, compiled loop", "bare"),
         ("bare mj_step, Python loop", "bare_python"),
         ("bare mj_step, compiled loop, profiler timer on", "bare_timed"),
+        ("bare mj_step, Python loop, as when #16 was filed", "as_filed"),
     )
     for label, key in rows:
         print(
@@ -194,6 +206,7 @@ def main(argv: list[str] | None = None) -> None:
         ("compiled landing / compiled bare (the honest ratio)", "full", "bare"),
         ("compiled landing / Python bare", "full", "bare_python"),
         ("Python-loop landing / Python bare (the loop before #16)", "full_python", "bare_python"),
+        ("compiled landing / Python bare as when #16 was filed", "full", "as_filed"),
     ):
         ratio, fastest = median[full] / median[bare], least[full] / least[bare]
         extra = (median[full] - median[bare]) / steps * 1e6

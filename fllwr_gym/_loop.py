@@ -69,6 +69,7 @@ __all__ = [
     "landing_loop",
     "lazy_accelerometer",
     "loop_tick",
+    "make_accelerometer_eager",
     "make_accelerometer_lazy",
     "mechanical_energy",
     "mujoco_function",
@@ -389,6 +390,16 @@ def make_accelerometer_lazy(model: mujoco.MjModel) -> bool:
     model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_USER
     model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_POS
     return True
+
+
+def make_accelerometer_eager(model: mujoco.MjModel) -> None:
+    """Undo :func:`make_accelerometer_lazy` on ``model``: its accelerometer MuJoCo's own sensor again,
+    computed in every step's sensor stage (as the MJCF defines it). Nothing for a model without a lazy
+    accelerometer."""
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
+    if lazy_accelerometer(model) is not None:
+        model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_ACCELEROMETER
+        model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_ACC
 
 
 def _fits_lazy_accelerometer(model: mujoco.MjModel) -> bool:

@@ -193,9 +193,11 @@ def test_the_profiler_timer_comes_back_after_nested_and_threaded_landings() -> N
 
 def _make_eager(model: mujoco.MjModel) -> None:
     """``model``'s accelerometer MuJoCo's own sensor again (computed in every step)."""
+    assert _loop.lazy_accelerometer(model) is not None
+    _loop.make_accelerometer_eager(model)
     sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, _loop.ACCELEROMETER)
-    model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_ACCELEROMETER
-    model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_ACC
+    assert model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_ACCELEROMETER
+    assert model.sensor_needstage[sensor] == mujoco.mjtStage.mjSTAGE_ACC
     assert _loop.lazy_accelerometer(model) is None
 
 
