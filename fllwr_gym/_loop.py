@@ -38,6 +38,7 @@ from numba.core.ccallback import CFunc
 from numba.extending import intrinsic, overload
 from numba.np.arrayobj import populate_array
 
+from fllwr_gym import _compile_helper
 from fllwr_gym._entries import array_at, call_c, entry_address, is_cached, record_address, record_at
 from fllwr_gym._numba_cache import jit, jit_inline
 from fllwr_gym.controller.phases import BodyPhase
@@ -806,13 +807,18 @@ def _compiled_entry() -> int:
         signature = sigutils.normalize_signature(_ENTRY_SIGNATURE)
         function = CFunc(landing_loop, signature, locals={}, options={"nogil": True})
         function.enable_caching()
+        helper = None
         if not is_cached(function):
             print(
                 "fllwr_gym: compiling the control loop (first run in this environment, ~10 s)...",
                 file=sys.stderr,
                 flush=True,
             )
-        function.compile()
+            helper = _compile_helper.start()  # a second core compiles the tick's late kernels meanwhile
+        try:
+            function.compile()
+        finally:
+            _compile_helper.stop(helper)
         _entries.append(function)  # keeps its code alive
         return function.address
 

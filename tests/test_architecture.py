@@ -26,6 +26,7 @@ PHYSICS = (
     "fllwr_gym.model",
     "fllwr_gym.terrain",
     "fllwr_gym._loop",
+    "fllwr_gym._compile_helper",
     "fllwr_gym.stopping",
     "fllwr_gym.options",
     "fllwr_gym.result",
