@@ -84,35 +84,32 @@ def stop(helper: subprocess.Popen | None) -> None:
 
 def compile_kernels() -> None:
     """Compile (and so cache) the kernels of the tick's full-support stage for the types the loop calls
-    them with (its configuration and state records as the loop views them: 1-element C arrays). In the
-    reverse of the loop's order, so that the loop, typing forward, meets kernels already done: the
-    Eq. 14 torques and the force distribution (the stage's last calls), the reference IK (its largest),
-    then the rest of the stage. The calls of the first and third are the stage's own, written out
+    them with (its configuration and state records as the loop views them: 1-element C arrays). The
+    loop, typing forward, needs the body state first, then the reference IK, the force distribution and
+    the Eq. 14 torques; this child, ~1 s behind at its start, compiles the largest and latest first: the
+    IK, the torques, the body state, the distribution (one driver, so one compiler pipeline), then the
+    rest of the stage. The calls of the IK and the torques are the stage's own, written out
     (``tests/test_compile_helper.py`` checks that each gives a signature the loop uses)."""
     import numba
     from numba import types
 
     from fllwr_gym._loop import _CONFIG_TYPE, _STATE_TYPE
-    from fllwr_gym.controller.tick import _distribute, _plan_full_support
+    from fllwr_gym.controller.tick import _body_state, _distribute, _plan_full_support
     from fllwr_gym.controller.trajectory import joint_references_into
     from fllwr_gym.kinematics import vertical_force_torques_into
 
-    def torques(config, state, t):
-        c, s = config[0], state[0]
-        vertical_force_torques_into(s.joint_angle, s.joint_trig, s.forces, c.hip_rot, c.geometry, s.tau_ref)
-
-    def distribution(config, state, t):
-        _distribute(config[0], state[0])
-
-    def references(config, state, t):
+    def largest(config, state, t):
         c, s = config[0], state[0]
         joint_references_into(s.world_tiptoes, t, t, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref)
+        vertical_force_torques_into(s.joint_angle, s.joint_trig, s.forces, c.hip_rot, c.geometry, s.tau_ref)
+        _body_state(c, s)
+        _distribute(c, s)
 
     def stage(config, state, t):
         _plan_full_support(config[0], state[0], t)
 
     signature = types.void(types.Array(_CONFIG_TYPE, 1, "C"), types.Array(_STATE_TYPE, 1, "C"), types.float64)
-    for driver in (torques, distribution, references, stage):
+    for driver in (largest, stage):
         numba.njit(signature, nogil=True, no_cpython_wrapper=True)(driver)
 
 

@@ -25,13 +25,15 @@ _KERNELS = textwrap.dedent(
     from fllwr_gym.controller.compliance import switch_to
     from fllwr_gym.controller.force_distribution import vtlsa_into
     from fllwr_gym.controller.trajectory import joint_references_into
-    from fllwr_gym.kinematics import vertical_force_torques_into
+    from fllwr_gym.kinematics import body_state_into, rotation_into, vertical_force_torques_into
 
     KERNELS = {
         "vertical_force_torques_into": vertical_force_torques_into,
         "vtlsa_into": vtlsa_into,
         "joint_references_into": joint_references_into,
         "switch_to": switch_to,
+        "body_state_into": body_state_into,
+        "rotation_into": rotation_into,
     }
     """
 )
