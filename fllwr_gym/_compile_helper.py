@@ -51,7 +51,7 @@ def start() -> subprocess.Popen | None:
     """The helper, started (None where :func:`should_start` says no, or where it cannot start). It
     imports this process's ``fllwr_gym`` (its folder first on ``PYTHONPATH``) and uses the same numba
     cache (the environment, ``NUMBA_CACHE_DIR`` included, is inherited); its output is discarded."""
-    if not should_start():
+    if not should_start() or not sys.executable:  # no interpreter to start: compile alone, as before
         return None
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parent.parent)
@@ -65,7 +65,7 @@ def start() -> subprocess.Popen | None:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-    except OSError:  # no interpreter to start (an embedded Python): compile alone, as before
+    except OSError:  # the interpreter would not start (an embedded Python): compile alone, as before
         return None
 
 
