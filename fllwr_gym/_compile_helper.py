@@ -4,10 +4,11 @@ numba compiles one function at a time in a process (a global compiler lock), and
 landing loop is ~8 s of that (README, Speed, item 3). Typing the loop compiles each kernel the tick
 calls, in the order of the tick's code, and the full-support stage
 (:func:`~fllwr_gym.controller.tick._plan_full_support`: the reference inverse kinematics, the body
-state, the force distribution, the Eq. 14 torques; ~1.8 s of that compile) comes late in it. So when
-the loop is not in numba's on-disk cache, :func:`start` runs this module in a child process, which
-compiles that stage's kernels for the same argument types (it calls the same inline stage on records of
-the same dtypes), and numba's cache hands them to the loop's typing when it gets there; a kernel the
+state, the force distribution, the Eq. 14 torques; ~2 s of the 3.7 s of kernel compiles in a traced
+cold start) comes late in it. So when the loop is not in numba's on-disk cache, :func:`start` runs this
+module in a child process, which compiles that stage's kernels for the same argument types (it calls
+the stage, and a few of the stage's calls written out, on records of the same dtypes), and numba's
+cache hands them to the loop's typing when it gets there; a kernel the
 child has not finished by then the loop compiles itself, as before. The same compiler on the same
 source: the same machine code, so the same landing bit for bit. :func:`stop` ends the child once the
 loop is compiled (numba writes each cache file under a temporary name and renames it, so a child
