@@ -21,6 +21,7 @@ IMU's samples only, :func:`fllwr_gym._loop.make_accelerometer_lazy`): the issue'
 
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
 from dataclasses import dataclass
@@ -112,9 +113,7 @@ def _replay(
     MuJoCo's profiler timer off, as a landing runs (:class:`fllwr_gym._loop.profiler_timer_off`), unless
     ``timed`` (the bindings' default, for the physics' own saving); on the landing's model, unless
     ``eager`` (MuJoCo's own accelerometer in every step, :func:`fllwr_gym._loop.make_accelerometer_eager`)."""
-    if timed:
-        return _bare_replay(conditions, robot, options, result, compiled, eager)
-    with _loop.profiler_timer_off():
+    with contextlib.nullcontext() if timed else _loop.profiler_timer_off():
         return _bare_replay(conditions, robot, options, result, compiled, eager)
 
 

@@ -379,7 +379,7 @@ def make_accelerometer_lazy(model: mujoco.MjModel) -> bool:
     ``mj_objectAcceleration`` of the sensor's site in between: the sensor's own computation on the same
     data, so the same bits (``tests/test_loop.py``). A model this does not fit
     (another integrator, ``mjENBL_FWDINV``, a cutoff, no such sensor) is left as it is."""
-    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
+    sensor = _accelerometer_sensor(model)
     if (
         sensor < 0
         or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_ACCELEROMETER
@@ -397,10 +397,15 @@ def make_accelerometer_eager(model: mujoco.MjModel) -> None:
     """Undo :func:`make_accelerometer_lazy` on ``model``: its accelerometer MuJoCo's own sensor again,
     computed in every step's sensor stage (as the MJCF defines it). Nothing for a model without a lazy
     accelerometer."""
-    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
-    if lazy_accelerometer(model) is not None:
+    sensor = _accelerometer_sensor(model)
+    if sensor >= 0 and model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_USER:
         model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_ACCELEROMETER
         model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_ACC
+
+
+def _accelerometer_sensor(model: mujoco.MjModel) -> int:
+    """The id of ``model``'s sensor named :data:`ACCELEROMETER` (-1: none)."""
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
 
 
 def _fits_lazy_accelerometer(model: mujoco.MjModel) -> bool:
@@ -413,7 +418,7 @@ def _fits_lazy_accelerometer(model: mujoco.MjModel) -> bool:
 def lazy_accelerometer(model: mujoco.MjModel) -> tuple[int, int] | None:
     """(site id, first sensordata index) of ``model``'s accelerometer made lazy by
     :func:`make_accelerometer_lazy`, or None."""
-    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
+    sensor = _accelerometer_sensor(model)
     if sensor < 0 or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_USER:
         return None
     return int(model.sensor_objid[sensor]), int(model.sensor_adr[sensor])
