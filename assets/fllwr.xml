@@ -26,10 +26,10 @@
         <geom type="capsule" size="0.025" rgba="0.75 0.75 0.78 1"/>
       </default>
       <default class="foot">
-        <geom type="sphere" size="0.02" rgba="0.15 0.15 0.15 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+        <geom type="sphere" size="0.02" rgba="0.15 0.15 0.15 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
       </default>
       <default class="spring">
-        <tendon stiffness="8000.0" springlength="0.1868" width="0.008" rgba="0.9 0.6 0.1 1"/>
+        <tendon stiffness="8000.0" springlength="0.1999" width="0.008" rgba="0.9 0.6 0.1 1"/>
       </default>
     </default>
   </default>
@@ -37,28 +37,28 @@
   <worldbody>
     <body name="base" pos="0 0 2.25" childclass="fllwr">
       <freejoint name="root"/>
-      <inertial pos="0.0 0.0 0.12125" mass="21.6" diaginertia="0.8780512500000001 0.8780512500000001 1.296"/>
-      <geom name="body" type="box" pos="0.0 0.0 0.12125" size="0.3 0.3 0.17875" rgba="0.8 0.68 0.3 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001"/>
+      <inertial pos="0.0 0.0 0.12125" mass="21.6" diaginertia="1.6880512500000002 1.6880512500000002 2.9160000000000004"/>
+      <geom name="body" type="box" pos="0.0 0.0 0.12125" size="0.45 0.45 0.17875" rgba="0.8 0.68 0.3 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001"/>
       <site name="imu" pos="0 0 0"/>
       <body name="payload">
         <inertial pos="0 0 0" mass="140.0" diaginertia="1.9833333333333336 1.9833333333333336 3.7333333333333343"/>
         <geom name="payload" type="box" size="0.2 0.2 0.05" rgba="0.3 0.45 0.7 1"/>
       </body>
-      <body name="leg1_hip" pos="0.3 0.3 0.0" quat="-0.27059805007309845 -0.27059805007309845 0.6532814824381882 0.6532814824381883">
+      <body name="leg1_hip" pos="0.45 0.45 0.0" quat="-0.27059805007309845 -0.27059805007309845 0.6532814824381882 0.6532814824381883">
         <inertial pos="0 0 0" mass="2.5" diaginertia="0.0064 0.0064 0.0064"/>
         <joint name="leg1_side" class="side"/>
         <geom name="leg1_hip" class="hip"/>
         <body name="leg1_thigh">
-          <inertial pos="0.25 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.01875 0.01875"/>
+          <inertial pos="0.2625 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.020671875000000003 0.020671875000000003"/>
           <joint name="leg1_thigh" class="thigh"/>
-          <geom name="leg1_thigh" class="link" fromto="0 0 0 0.5 0 0"/>
-          <site name="leg1_spring_thigh" pos="0.38 0.0 0.0"/>
-          <body name="leg1_shank" pos="0.5 0.0 0.0">
-            <inertial pos="-0.5 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.09166666666666667 0.09166666666666667"/>
+          <geom name="leg1_thigh" class="link" fromto="0 0 0 0.525 0 0"/>
+          <site name="leg1_spring_thigh" pos="0.405 0.0 0.0"/>
+          <body name="leg1_shank" pos="0.525 0.0 0.0">
+            <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg1_knee" class="knee"/>
-            <geom name="leg1_shank" class="link" fromto="0.12 0 0 -1.0 0 0"/>
+            <geom name="leg1_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
             <site name="leg1_spring_shank" pos="0.12 0.0 0.0"/>
-            <body name="leg1_foot" pos="-1.0 0.0 0.0">
+            <body name="leg1_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
               <geom name="leg1_foot" class="foot"/>
               <site name="leg1_tiptoe"/>
@@ -66,21 +66,21 @@
           </body>
         </body>
       </body>
-      <body name="leg2_hip" pos="-0.3 0.3 0.0" quat="0.6532814824381883 0.6532814824381882 -0.27059805007309845 -0.27059805007309845">
+      <body name="leg2_hip" pos="-0.45 0.45 0.0" quat="0.6532814824381883 0.6532814824381882 -0.27059805007309845 -0.27059805007309845">
         <inertial pos="0 0 0" mass="2.5" diaginertia="0.0064 0.0064 0.0064"/>
         <joint name="leg2_side" class="side"/>
         <geom name="leg2_hip" class="hip"/>
         <body name="leg2_thigh">
-          <inertial pos="0.25 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.01875 0.01875"/>
+          <inertial pos="0.2625 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.020671875000000003 0.020671875000000003"/>
           <joint name="leg2_thigh" class="thigh"/>
-          <geom name="leg2_thigh" class="link" fromto="0 0 0 0.5 0 0"/>
-          <site name="leg2_spring_thigh" pos="0.38 0.0 0.0"/>
-          <body name="leg2_shank" pos="0.5 0.0 0.0">
-            <inertial pos="-0.5 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.09166666666666667 0.09166666666666667"/>
+          <geom name="leg2_thigh" class="link" fromto="0 0 0 0.525 0 0"/>
+          <site name="leg2_spring_thigh" pos="0.405 0.0 0.0"/>
+          <body name="leg2_shank" pos="0.525 0.0 0.0">
+            <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg2_knee" class="knee"/>
-            <geom name="leg2_shank" class="link" fromto="0.12 0 0 -1.0 0 0"/>
+            <geom name="leg2_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
             <site name="leg2_spring_shank" pos="0.12 0.0 0.0"/>
-            <body name="leg2_foot" pos="-1.0 0.0 0.0">
+            <body name="leg2_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
               <geom name="leg2_foot" class="foot"/>
               <site name="leg2_tiptoe"/>
@@ -88,21 +88,21 @@
           </body>
         </body>
       </body>
-      <body name="leg3_hip" pos="-0.3 -0.3 0.0" quat="0.6532814824381883 0.6532814824381882 0.27059805007309845 0.27059805007309845">
+      <body name="leg3_hip" pos="-0.45 -0.45 0.0" quat="0.6532814824381883 0.6532814824381882 0.27059805007309845 0.27059805007309845">
         <inertial pos="0 0 0" mass="2.5" diaginertia="0.0064 0.0064 0.0064"/>
         <joint name="leg3_side" class="side"/>
         <geom name="leg3_hip" class="hip"/>
         <body name="leg3_thigh">
-          <inertial pos="0.25 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.01875 0.01875"/>
+          <inertial pos="0.2625 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.020671875000000003 0.020671875000000003"/>
           <joint name="leg3_thigh" class="thigh"/>
-          <geom name="leg3_thigh" class="link" fromto="0 0 0 0.5 0 0"/>
-          <site name="leg3_spring_thigh" pos="0.38 0.0 0.0"/>
-          <body name="leg3_shank" pos="0.5 0.0 0.0">
-            <inertial pos="-0.5 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.09166666666666667 0.09166666666666667"/>
+          <geom name="leg3_thigh" class="link" fromto="0 0 0 0.525 0 0"/>
+          <site name="leg3_spring_thigh" pos="0.405 0.0 0.0"/>
+          <body name="leg3_shank" pos="0.525 0.0 0.0">
+            <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg3_knee" class="knee"/>
-            <geom name="leg3_shank" class="link" fromto="0.12 0 0 -1.0 0 0"/>
+            <geom name="leg3_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
             <site name="leg3_spring_shank" pos="0.12 0.0 0.0"/>
-            <body name="leg3_foot" pos="-1.0 0.0 0.0">
+            <body name="leg3_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
               <geom name="leg3_foot" class="foot"/>
               <site name="leg3_tiptoe"/>
@@ -110,21 +110,21 @@
           </body>
         </body>
       </body>
-      <body name="leg4_hip" pos="0.3 -0.3 0.0" quat="0.27059805007309845 0.27059805007309845 0.6532814824381882 0.6532814824381883">
+      <body name="leg4_hip" pos="0.45 -0.45 0.0" quat="0.27059805007309845 0.27059805007309845 0.6532814824381882 0.6532814824381883">
         <inertial pos="0 0 0" mass="2.5" diaginertia="0.0064 0.0064 0.0064"/>
         <joint name="leg4_side" class="side"/>
         <geom name="leg4_hip" class="hip"/>
         <body name="leg4_thigh">
-          <inertial pos="0.25 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.01875 0.01875"/>
+          <inertial pos="0.2625 0.0 0.0" mass="0.9" diaginertia="0.0002812500000000001 0.020671875000000003 0.020671875000000003"/>
           <joint name="leg4_thigh" class="thigh"/>
-          <geom name="leg4_thigh" class="link" fromto="0 0 0 0.5 0 0"/>
-          <site name="leg4_spring_thigh" pos="0.38 0.0 0.0"/>
-          <body name="leg4_shank" pos="0.5 0.0 0.0">
-            <inertial pos="-0.5 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.09166666666666667 0.09166666666666667"/>
+          <geom name="leg4_thigh" class="link" fromto="0 0 0 0.525 0 0"/>
+          <site name="leg4_spring_thigh" pos="0.405 0.0 0.0"/>
+          <body name="leg4_shank" pos="0.525 0.0 0.0">
+            <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg4_knee" class="knee"/>
-            <geom name="leg4_shank" class="link" fromto="0.12 0 0 -1.0 0 0"/>
+            <geom name="leg4_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
             <site name="leg4_spring_shank" pos="0.12 0.0 0.0"/>
-            <body name="leg4_foot" pos="-1.0 0.0 0.0">
+            <body name="leg4_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
               <geom name="leg4_foot" class="foot"/>
               <site name="leg4_tiptoe"/>

@@ -31,18 +31,18 @@
   </worldbody>
 
   <contact>
-    <pair name="leg1_ground" geom1="leg1_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg2_ground" geom1="leg2_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg3_ground" geom1="leg3_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg4_ground" geom1="leg4_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg1_step" geom1="leg1_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg2_step" geom1="leg2_foot" geom2="leg2_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg3_step" geom1="leg3_foot" geom2="leg3_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
-    <pair name="leg4_step" geom1="leg4_foot" geom2="leg4_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7617.156226686389 -1269.5260377810648" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg1_ground" geom1="leg1_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg2_ground" geom1="leg2_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg3_ground" geom1="leg3_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg4_ground" geom1="leg4_foot" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg1_step" geom1="leg1_foot" geom2="leg1_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg2_step" geom1="leg2_foot" geom2="leg2_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg3_step" geom1="leg3_foot" geom2="leg3_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
+    <pair name="leg4_step" geom1="leg4_foot" geom2="leg4_step" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
     <pair name="body_ground" geom1="body" geom2="floor" condim="3" friction="0.8 0.8 0.005 0.0001 0.0001"/>
   </contact>
 
   <keyframe>
-    <key name="release" qpos="0.0 0.0 2.25 1.0 0.0 0.0 0.0 0.0 2.685019061806912 -1.3579815593348539 0.0 2.685019061806912 -1.3579815593348539 0.0 2.685019061806912 -1.3579815593348539 0.0 2.685019061806912 -1.3579815593348539"/>
+    <key name="release" qpos="0.0 0.0 2.25 1.0 0.0 0.0 0.0 0.0 2.750826218152567 -1.1722193382030466 0.0 2.750826218152567 -1.1722193382030466 0.0 2.750826218152567 -1.1722193382030466 0.0 2.750826218152567 -1.1722193382030466"/>
   </keyframe>
 </mujoco>

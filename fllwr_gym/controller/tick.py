@@ -82,6 +82,7 @@ from fllwr_gym.controller.phases import (
 from fllwr_gym.controller.stabilizer import demand_into, impedance_torque, pid_step
 from fllwr_gym.controller.trajectory import (
     LAPACK_INT,
+    compression_plan,
     joint_references_into,
     septic_coefficients_into,
     septic_state,
@@ -98,6 +99,7 @@ from fllwr_gym.kinematics import (
     vertical_force_torques_into,
 )
 from fllwr_gym.params import ComplianceParams, RobotParams
+from fllwr_gym.params.compliance import SHORTEST_COMPRESSION
 from fllwr_gym.sensors import (
     READOUT_RING,
     READOUT_WIDTH,
@@ -454,15 +456,15 @@ def _start_full_support(c, s, t: float) -> None:
         s.world_tiptoes[leg, 0], s.world_tiptoes[leg, 1], s.world_tiptoes[leg, 2] = rotate(
             s.rotation[0:3], s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2]
         )
-    # Start the compression at the constant deceleration that would stop the body over d, so the legs
-    # brake from the first tick (where their lever arms are short) instead of ramping up from zero.
-    v0 = s.velocity_estimate
-    a0 = v0 * v0 / (2.0 * abs(c.compression)) if c.compression < 0.0 else 0.0
+    # The compression joins the body's motion (Sec. 4.3's flexible impact): it starts at the body's
+    # vertical velocity with zero acceleration and jerk, ends at rest with zero acceleration and jerk, and
+    # its depth and duration are fitted to the touchdown speed so that it only decelerates.
+    v0 = min(s.velocity_estimate, 0.0)
+    depth, duration = compression_plan(c.compression, c.compression_duration, -v0, SHORTEST_COMPRESSION)
     septic_coefficients_into(
-        0.0, v0, a0, 0.0, c.compression, 0.0, 0.0, 0.0, c.compression_duration, s.profile, s.septic_work,
-        s.septic_pivots,
-    )  # fmt: skip
-    s.profile_t0, s.profile_duration = t, c.compression_duration
+        0.0, v0, 0.0, 0.0, depth, 0.0, 0.0, 0.0, duration, s.profile, s.septic_work, s.septic_pivots
+    )
+    s.profile_t0, s.profile_duration = t, duration
     s.references_of[:] = math.nan  # the references of no plan yet
     s.pid_integral[:] = 0.0
     for leg in range(4):  # transition 2

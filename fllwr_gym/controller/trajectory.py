@@ -24,8 +24,10 @@ from fllwr_gym.kinematics import body_to_leg_point, leg_ik, leg_jacobian, solve_
 
 __all__ = [
     "LAPACK_INT",
+    "SMOOTH_STOP_RATIO",
     "BoundaryState",
     "SepticProfile",
+    "compression_plan",
     "joint_references_into",
     "septic_coefficients",
     "septic_coefficients_into",
@@ -56,6 +58,31 @@ def _lapack_gesv():
 
 LAPACK_INT = _lapack_int()
 """The integer type of LAPACK's pivot indices (:func:`septic_coefficients_into`'s ``pivots``)."""
+
+
+SMOOTH_STOP_RATIO = (6.0 / 7.0, 8.0 / 7.0)
+"""The range of ρ = 2|d| / (w T), the plan's depth against the distance covered at constant speed w over T
+halved, within which Eq. 21 from (v0 = −w, a0 = j0 = 0) to rest at d with zero acceleration and jerk has a
+planned acceleration ≥ 0 throughout (a pure deceleration: the legs never have to pull the body down). ρ = 1
+is the symmetric smooth stop. Property of Eq. 21, verified by ``tests/test_trajectory.py`` on the solved
+plans: the acceleration stays ≥ 0 at both ends of the range and turns negative just outside it."""
+
+
+@jit
+def compression_plan(depth: float, duration: float, speed: float, shortest: float) -> tuple[float, float]:
+    """The compression actually planned for a body descending at ``speed`` = w ≥ 0 [m/s] at full support:
+    ``(depth, duration)`` from the tuned d ≤ 0 [m] and T [s], moved into :data:`SMOOTH_STOP_RATIO` so that
+    the plan is a pure deceleration. A slow touchdown (ρ above the range: d is deeper than the body would
+    go) plans a shallower stroke over T; a fast one (ρ below: the body would pass d) stops sooner, within
+    d, in no less than ``shortest`` [s]. A body not descending (w = 0) plans no compression."""
+    if speed <= 0.0:
+        return 0.0, duration
+    ratio = 2.0 * abs(depth) / (speed * duration)
+    if ratio > SMOOTH_STOP_RATIO[1]:
+        return -SMOOTH_STOP_RATIO[1] * speed * duration / 2.0, duration
+    if ratio < SMOOTH_STOP_RATIO[0]:
+        return depth, max(2.0 * abs(depth) / (SMOOTH_STOP_RATIO[0] * speed), shortest)
+    return depth, duration
 
 
 @jit

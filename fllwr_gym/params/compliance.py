@@ -7,10 +7,16 @@ from dataclasses import dataclass
 
 from fllwr_gym.provenance import param, validate
 
-__all__ = ["BASELINE_PARAMS", "ComplianceParams"]
+__all__ = ["BASELINE_PARAMS", "SHORTEST_COMPRESSION", "ComplianceParams"]
 
 _UNPUBLISHED = "assumed (000 prints no value; BASELINE_PARAMS holds the values calibrated against 000 Sec. 5)"
 """Source of a default the paper does not print: a starting point, not the calibrated baseline."""
+
+
+SHORTEST_COMPRESSION = 0.02
+"""Shortest compression the controller plans [s] (assumed: 80 ticks of the 4 kHz loop, the bound of
+``ComplianceParams.compression_duration``; a touchdown too fast to stop within d in longer still plans
+this)."""
 
 
 @dataclass(frozen=True)
@@ -86,12 +92,18 @@ class ComplianceParams:
         -0.35,
         unit="m",
         source=_UNPUBLISHED,
-        doc="d = z_body1 − z_body0, planned active compression (Eq. 22)",
+        doc="d = z_body1 − z_body0, the deepest active compression planned (Eq. 22; shallower for a slow "
+        "touchdown)",
         low=-0.5,
         high=0.0,
     )
     compression_duration: float = param(
-        0.40, unit="s", source=_UNPUBLISHED, doc="T of Eq. 21-22", low=0.02, high=2.0
+        0.40,
+        unit="s",
+        source=_UNPUBLISHED,
+        doc="T of Eq. 21-22, the longest the compression lasts (shorter when d is reached sooner)",
+        low=SHORTEST_COMPRESSION,
+        high=2.0,
     )
     kp_height: float = param(100.0, unit="1/s²", source=_UNPUBLISHED, doc="k_p,z of Eq. 27", low=0.0)
     ki_height: float = param(10.0, unit="1/s³", source=_UNPUBLISHED, doc="k_i,z of Eq. 27", low=0.0)

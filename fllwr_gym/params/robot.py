@@ -43,9 +43,10 @@ class RobotParams:
         40.0, unit="kg", source="000 Sec. 2", doc="robot mass without payload", positive=True
     )
     hip_offset: float = param(
-        0.30,
+        0.45,
         unit="m",
-        source="assumed (body corner of a 0.60 m square body inside the 1.35 m envelope, 000 Sec. 2)",
+        source="assumed (python -m tools.leg_geometry: with the thigh and shank below, the thigh IDU carries "
+        "the larger torque in buffering and the spring lowers the peak, 000 Sec. 3.2)",
         doc="magnitude of x and y of each hip (side-joint centre) in the body frame",
         positive=True,
     )
@@ -56,16 +57,16 @@ class RobotParams:
         doc="z of each hip in the body frame",
     )
     thigh_length: float = param(
-        0.50,
+        0.525,
         unit="m",
-        source="assumed (assets/README.md: splits the Table 1 lever arm between thigh and rocker IDUs)",
+        source="assumed (python -m tools.leg_geometry: the thigh's lever arm exceeds the rocker's in buffering)",
         doc="L_t, thigh joint to knee",
         positive=True,
     )
     shank_length: float = param(
-        1.00,
+        0.95,
         unit="m",
-        source="assumed (assets/README.md: reaches Table 1 with the knee at B ≈ 78°)",
+        source="assumed (python -m tools.leg_geometry: reaches Table 1 with the knee at B ≈ 67°)",
         doc="L_s, knee to tiptoe",
         positive=True,
     )
@@ -91,14 +92,14 @@ class RobotParams:
         low=0.0,
     )
     spring_rest_length: float = param(
-        0.1868,
+        0.1999,
         unit="m",
         source="assumed (the spring's length at the Table 1 posture, so it is near neutral in flight)",
         doc="L_ps0, passive spring free length",
         positive=True,
     )
     body_half_width: float = param(
-        0.30, unit="m", source="assumed (= hip_offset)", doc="half side of the square body box", positive=True
+        0.45, unit="m", source="assumed (= hip_offset)", doc="half side of the square body box", positive=True
     )
     body_bottom: float = param(
         0.0575,
