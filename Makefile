@@ -5,7 +5,8 @@
 #               writing runs/sweeps/slope/landing_comparison.png
 #   make test   set up .venv and run lint + the test suite (what CI runs)
 # and: make parabolic (the same sweep of the paper's parabolic case, for which the baseline was calibrated),
-#      make reproduce (the paper's two baseline landings, table + figures in runs/reproduce/)
+#      make reproduce (the paper's two baseline landings, table + figures in runs/reproduce/),
+#      make docs (install the docs extra and serve the documentation site at http://127.0.0.1:8000)
 VENV ?= .venv
 PYTHON ?= python3
 PY := $(VENV)/bin/python
@@ -14,7 +15,7 @@ export MPLBACKEND := Agg
 DEMO_TRIALS ?= 200
 DEMO_CONDITION ?= --preset vertical --slope 0.15
 
-.PHONY: setup demo parabolic reproduce test
+.PHONY: setup demo parabolic reproduce test docs docs-build
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -38,3 +39,13 @@ test: setup
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q
+
+$(VENV)/.docs-installed: $(VENV)/.installed pyproject.toml
+	$(VENV)/bin/pip install -q -e ".[docs]"
+	touch $@
+
+docs: $(VENV)/.docs-installed
+	$(PY) -m mkdocs serve
+
+docs-build: $(VENV)/.docs-installed
+	$(PY) -m mkdocs build --strict --site-dir $${DOCS_SITE_DIR:-build/site}

@@ -5,6 +5,7 @@
     fllwr evaluate compare --heldout ... --policy ...  # = python -m evaluate.compare_methods ...
     fllwr reproduce --out runs/reproduce               # = python -m evaluate.reproduce_paper ...
     fllwr JOB --help                                   # the job's flags
+    fllwr --version                                    # the package's version
 
 Each subcommand runs the ``main()`` of its module with the rest of the command line. From the repository
 the modules are the top-level ``train/``, ``evaluate/`` and ``tools/`` folders (``python -m train.sweep``
@@ -43,6 +44,7 @@ JOBS: dict[str, tuple[str, str]] = {
     ),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
     "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
+    "repair-journal": ("tools.repair_journal", "a repaired copy of a damaged journal file, and a report"),
 }
 """``fllwr NAME``: (module, summary)."""
 
@@ -97,10 +99,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     prog = program(default="fllwr")
     jobs: dict[str, tuple[str, str]] = {**JOBS, "evaluate": ("", f"evaluation jobs: {prog} evaluate --help")}
+    if args[:1] in (["--version"], ["-V"]):
+        from fllwr_gym import __version__
+
+        print(f"{prog} {__version__}")
+        return 0
     if args[:1] == ["evaluate"]:
         prog, jobs, args = f"{prog} evaluate", EVALUATE_JOBS, args[1:]
     if not args or args[0] in ("-h", "--help"):
-        extra = "" if jobs is EVALUATE_JOBS else f"\n{prog} JOB --help lists a job's flags."
+        extra = "" if jobs is EVALUATE_JOBS else f"\n{prog} JOB --help lists a job's flags; {prog} --version the version."
         print(_usage(prog, jobs, extra))
         return 0 if args else 2
     name, rest = args[0], args[1:]
