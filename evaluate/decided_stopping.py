@@ -65,12 +65,15 @@ TOLERANCES = {
     "clearance": 2.0 * DECIDED_STOP.clearance_tolerance / NOZZLE_CLEARANCE,
     "bounce": 1e-3,
     "tip_over": 2.0 * math.degrees(DECIDED_STOP.tilt_margin) / TIP_OVER_ANGLE,
+    "joint_overspeed": 1e-3,
+    "settling": 0.0,
     "failure": 0.0,
 }
 """Largest admissible constraint difference of a landing stopped as ``decided`` against the full landing
 [-]: 0.2 N·m of peak command (of 200 N·m), twice ``DecidedStop.clearance_tolerance`` of lowest height
 (1 mm of 0.2575 m: the tolerance and the height estimate's error), 5 µm of bounce (of 5 mm), twice
-``DecidedStop.tilt_margin`` of tilt (1° of 45°), and the failure flag exactly."""
+``DecidedStop.tilt_margin`` of tilt (1° of 45°), 5 mrad/s of peak joint speed (of 5.236 rad/s), and the
+settling and failure constraints exactly (a decided landing has settled)."""
 
 
 def corner_sets() -> dict[str, ComplianceParams]:

@@ -27,7 +27,14 @@ import numpy as np
 
 from fllwr_gym.faults import Faults
 from fllwr_gym.landing_system import ConditionRange, ConditionSpace, Landing
-from fllwr_gym.objectives import RewardWeights, landing_constraints, landing_reward, total_reward
+from fllwr_gym.objectives import (
+    CONSTRAINT_NAMES,
+    RewardWeights,
+    check_margin,
+    landing_constraints,
+    landing_reward,
+    total_reward,
+)
 from fllwr_gym.parameter_space import DEFAULT_TUNED, LOG_DECADE, ParameterSpace
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions, RobotParams
 from fllwr_gym.provenance import check_type, param_info
@@ -301,11 +308,13 @@ def options_from_dict(values: Mapping[str, Any], what: str = "options") -> Simul
 @dataclass(frozen=True)
 class FllwrSystem:
     """The FLLWR: :func:`~fllwr_gym.simulate_landing` with ``options`` on ``robot``, rewarded with
-    ``reward_weights``; margins (torque margin, height margin)."""
+    ``reward_weights``; margins (torque margin, height margin); ``margin``: the design margin its
+    constraints require (:func:`~fllwr_gym.objectives.landing_constraints`, 0 by default)."""
 
     options: SimulationOptions = field(default_factory=SimulationOptions)
     robot: RobotParams = field(default_factory=RobotParams)
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
+    margin: float = 0.0
 
     name: ClassVar[str] = "fllwr"
     env_id: ClassVar[str] = "FLLWRLanding-v0"
@@ -314,7 +323,7 @@ class FllwrSystem:
         "reward": ("reward",),
     }
     margin_names: ClassVar[tuple[str, ...]] = ("torque_margin", "height_margin")
-    constraint_names: ClassVar[tuple[str, ...]] = ("torque", "clearance", "bounce", "tip_over", "failure")
+    constraint_names: ClassVar[tuple[str, ...]] = CONSTRAINT_NAMES
     summary_metrics: ClassVar[tuple[str, ...]] = (
         "torque_margin",
         "height_margin",
@@ -337,6 +346,7 @@ class FllwrSystem:
         return "best safe set per descent condition (red ×: no safe set found)"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "margin", check_margin(self.margin))
         if not isinstance(self.robot, RobotParams):
             raise ValueError(f"robot must be a RobotParams, got {type(self.robot).__name__}")
         if not isinstance(self.reward_weights, RewardWeights):
@@ -393,8 +403,18 @@ class FllwrSystem:
         result = simulate_landing(conditions, params, self.robot, self.options)
         metrics = result.metrics
         terms = self.reward_terms(metrics)
-        constraints = landing_constraints(metrics, torque_limit=self.robot.torque_limit)
+        constraints = self.constraints(metrics)
         return Landing(metrics, terms, total_reward(terms), constraints, params, result=result)
+
+    def constraints(self, metrics: Mapping[str, Any]) -> dict[str, float]:
+        """The constraint values of a landing's metrics under this system's IDU ratings and margin (what
+        :meth:`land` records)."""
+        return landing_constraints(
+            metrics,
+            torque_limit=self.robot.torque_limit,
+            speed_limit=self.robot.speed_limit,
+            margin=self.margin,
+        )
 
     def reward_terms(self, metrics: Mapping[str, Any]) -> dict[str, float]:
         """The reward terms of a landing's metrics under this system's weights and IDU limit (what

@@ -8,19 +8,15 @@ h_c = 0.2575 m the clearance requirement (000 Sec. 6); z_b = ``bounce_height`` a
 :data:`~fllwr_gym.metrics.BOUNCE_LIMIT` (5 mm); θ_max = max(``max_roll_deg``, ``max_pitch_deg``) and
 θ_tip = :data:`TIP_OVER_ANGLE` (45°).
 
-Constraints (``landing_constraints``; each ≤ 0 where that requirement holds):
-
-| name | value | violated when |
-|------|-------|---------------|
-| torque | τ_cmd / τ_max − 1 | a command exceeds the IDU limit (``torque_saturated``) |
-| clearance | (h_c − h_min) / h_c = −height_margin | the body origin comes below 0.2575 m |
-| bounce | z_b / z_lim − 1 | a foot rises more than 5 mm after touching down |
-| tip_over | θ_max / θ_tip − 1 | the body tilts past 45° |
-| failure | 0 if ``success`` else 1 | the landing failed for any reason |
-
-``failure`` makes "all constraints ≤ 0" the same as ``metrics["success"]`` exactly (a landing can also
-fail by divergence, a body contact or a height of exactly h_c); the other four give the sampler the
-size of each violation.
+Constraints (``landing_constraints``; each ≤ 0 where that requirement holds, :data:`CONSTRAINTS`; the
+table is ``docs/constraints.md``, rendered by :func:`constraints_markdown`). ``margin`` = m is the
+design margin a landing must keep (0 by default): the capacities (the IDU torque and speed ratings, the
+nozzle clearance) count as met only with a fraction m of them to spare, so every landing feasible at m
+is feasible at any smaller margin, and at m = 0 "all constraints ≤ 0" is ``metrics["success"]``
+exactly (``failure`` makes it so: a landing can also fail by divergence, a body contact or a height of
+exactly h_c; the others give the sampler the size of each violation). The bounce and tip-over limits
+are not capacities a design spends (a hop and a tilt are judged as they are), so the margin leaves
+them alone; the settling requirement is a yes or no of the landing's end, likewise.
 
 Reward (``landing_reward`` returns the terms; ``total_reward`` sums them) with the weights of
 :class:`RewardWeights` (w_τ, w_h, w_b, w_θ, P):
@@ -47,16 +43,20 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from fllwr_gym.metrics import BOUNCE_LIMIT
-from fllwr_gym.params import IDU_TORQUE_LIMIT
+from fllwr_gym.metrics import BOUNCE_LIMIT, SETTLE_HEIGHT_TOLERANCE, SETTLE_HOLD, SETTLE_SPEED
+from fllwr_gym.params import IDU_SPEED_LIMIT, IDU_TORQUE_LIMIT
 from fllwr_gym.provenance import param, validate
 from fllwr_gym.simulate import TIP_OVER_ANGLE as _TIP_OVER_ANGLE_RAD
 
 __all__ = [
+    "CONSTRAINTS",
     "CONSTRAINT_NAMES",
     "REWARD_TERMS",
     "TIP_OVER_ANGLE",
+    "Constraint",
     "RewardWeights",
+    "check_margin",
+    "constraints_markdown",
     "landing_constraints",
     "landing_reward",
     "total_reward",
@@ -65,8 +65,78 @@ __all__ = [
 TIP_OVER_ANGLE = math.degrees(_TIP_OVER_ANGLE_RAD)
 """Roll or pitch past which the robot has tipped over [deg] (the tip-over stop of ``simulate_landing``)."""
 
-CONSTRAINT_NAMES = ("torque", "clearance", "bounce", "tip_over", "failure")
+
+@dataclass(frozen=True)
+class Constraint:
+    """One constraint of :func:`landing_constraints`: its name, its value and when it is violated."""
+
+    name: str
+    value: str
+    violated: str
+
+
+CONSTRAINTS = (
+    Constraint(
+        "torque",
+        "τ_cmd / τ_max − (1 − m)",
+        "a command exceeds the IDU torque rating (200 N·m, 000 Sec. 2.3) less the margin; at m = 0 the "
+        "landing fails as `torque_saturated`",
+    ),
+    Constraint(
+        "clearance",
+        "m − height_margin = m − (h_min − h_c) / h_c",
+        "the body origin comes below the nozzle clearance h_c = 0.2575 m (000 Sec. 6) raised by the "
+        "margin; at m = 0 the landing fails as `height_violation`",
+    ),
+    Constraint(
+        "bounce",
+        "z_b / z_lim − 1",
+        "a foot rises more than z_lim = 5 mm above where it touched down (`bounced`)",
+    ),
+    Constraint(
+        "tip_over",
+        "θ_max / θ_tip − 1",
+        "the body tilts past θ_tip = 45° (`tipped_over`)",
+    ),
+    Constraint(
+        "joint_overspeed",
+        "ω_peak / ω_max − (1 − m)",
+        "a joint turns faster than the IDU speed rating ω_max = 5.236 rad/s (000 Sec. 2.3) less the "
+        "margin, at any time from the first contact on; at m = 0 the landing fails as `joint_overspeed`",
+    ),
+    Constraint(
+        "settling",
+        "settle_excess if the landing failed as `not_settled`, else 0",
+        f"the body has not settled by the end of the simulated window: over its last {SETTLE_HOLD:g} s, "
+        f"its height strays more than {1000 * SETTLE_HEIGHT_TOLERANCE:g} mm from its final value or its "
+        f"vertical speed exceeds {SETTLE_SPEED:g} m/s (`not_settled`)",
+    ),
+    Constraint("failure", "0 if `success` else 1", "the landing failed for any reason"),
+)
+"""The constraints of :func:`landing_constraints`, in order (module docstring)."""
+CONSTRAINT_NAMES = tuple(c.name for c in CONSTRAINTS)
 """Keys of :func:`landing_constraints`, in order."""
+SYMBOLS = (
+    ("τ_cmd", "`peak_command_torque`: the controller's largest IDU command, before the IDU clips it [N·m]"),
+    ("τ_max", "the IDU torque rating, `RobotParams.torque_limit` (200 N·m, 000 Sec. 2.3)"),
+    ("h_min", "`min_body_height`: the body origin's lowest height above the ground below it [m]"),
+    ("h_c", "the nozzle clearance requirement, 0.2575 m (000 Sec. 6)"),
+    ("z_b", "`bounce_height`: the highest a foot rose above where it touched down [m]"),
+    ("θ_max", "max(`max_roll_deg`, `max_pitch_deg`) [deg]"),
+    (
+        "ω_peak",
+        "`peak_joint_speed`: the largest joint speed of the twelve IDU joints from the first contact on "
+        "(MuJoCo's joint velocities) [rad/s]",
+    ),
+    ("ω_max", "the IDU speed rating, `RobotParams.speed_limit` (5.236 rad/s, 000 Sec. 2.3)"),
+    (
+        "settle_excess",
+        "over the window's last settling hold, the largest of the height's distance from its final "
+        "value over its tolerance and the vertical speed over its limit, minus 1 (≤ 0: settled)",
+    ),
+    ("m", "the required design margin, `margin` (0 by default; `--margin` of the sweeps and the atlas)"),
+)
+"""The symbols of the constraints table."""
 REWARD_TERMS = (
     "reward_torque",
     "reward_clearance",
@@ -78,7 +148,15 @@ REWARD_TERMS = (
 """Keys of :func:`landing_reward`, in order."""
 
 _BOUNCE_CAP = 10.0  # the bounce term saturates at ten times the limit, so a hop cannot dominate the sum
-_NEEDED = ("peak_command_torque", "height_margin", "bounce_height", "max_roll_deg", "max_pitch_deg")
+_NEEDED = (
+    "peak_command_torque",
+    "height_margin",
+    "bounce_height",
+    "max_roll_deg",
+    "max_pitch_deg",
+    "peak_joint_speed",
+    "settle_excess",
+)
 
 
 @dataclass(frozen=True)
@@ -144,29 +222,73 @@ def _numbers(metrics: Mapping[str, object]) -> dict[str, float]:
     return out
 
 
-def _limit(torque_limit: float) -> float:
-    if not (isinstance(torque_limit, int | float) and math.isfinite(torque_limit) and torque_limit > 0):
-        raise ValueError(f"torque_limit must be a finite number > 0 N·m, got {torque_limit!r}")
-    return float(torque_limit)
+def _limit(limit: float, name: str = "torque_limit", unit: str = "N·m") -> float:
+    if not (isinstance(limit, int | float) and math.isfinite(limit) and limit > 0):
+        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {limit!r}")
+    return float(limit)
+
+
+def check_margin(margin: object) -> float:
+    """``margin`` as a float, or ``ValueError`` unless it is a finite number in [0, 1)."""
+    if isinstance(margin, bool) or not isinstance(margin, int | float) or not 0.0 <= margin < 1.0:
+        raise ValueError(f"margin must be a number in [0, 1) (a fraction of each rating), got {margin!r}")
+    return float(margin)
 
 
 def landing_constraints(
-    metrics: Mapping[str, object], *, torque_limit: float = IDU_TORQUE_LIMIT
+    metrics: Mapping[str, object],
+    *,
+    torque_limit: float = IDU_TORQUE_LIMIT,
+    speed_limit: float = IDU_SPEED_LIMIT,
+    margin: float = 0.0,
 ) -> dict[str, float]:
-    """The constraint values of a landing (≤ 0 feasible; table in the module docstring).
+    """The constraint values of a landing (≤ 0 feasible; :data:`CONSTRAINTS`, module docstring).
 
-    ``torque_limit`` is τ_max [N·m] (``RobotParams.torque_limit``). Raises ``ValueError`` naming a
-    missing or non-finite metric.
+    ``torque_limit`` is τ_max [N·m] (``RobotParams.torque_limit``), ``speed_limit`` ω_max [rad/s]
+    (``RobotParams.speed_limit``), ``margin`` the required design margin m in [0, 1). Raises
+    ``ValueError`` naming a missing or non-finite metric or a bad limit or margin.
     """
     m = _numbers(metrics)
+    margin = check_margin(margin)
     tilt = max(m["max_roll_deg"], m["max_pitch_deg"])
+    reason = metrics.get("failure_reason", "" if metrics["success"] else None)
+    if not isinstance(reason, str):
+        raise ValueError(f"metrics['failure_reason'] must be a str, got {reason!r}")
     return {
-        "torque": m["peak_command_torque"] / _limit(torque_limit) - 1.0,
-        "clearance": -m["height_margin"],
+        "torque": m["peak_command_torque"] / _limit(torque_limit, "torque_limit", "N·m") - 1.0 + margin,
+        "clearance": -m["height_margin"] + margin,
         "bounce": m["bounce_height"] / BOUNCE_LIMIT - 1.0,
         "tip_over": tilt / TIP_OVER_ANGLE - 1.0,
+        "joint_overspeed": m["peak_joint_speed"] / _limit(speed_limit, "speed_limit", "rad/s") - 1.0 + margin,
+        "settling": max(m["settle_excess"], 0.0) if reason == "not_settled" else 0.0,
         "failure": 0.0 if metrics["success"] else 1.0,
     }
+
+
+def constraints_markdown() -> str:
+    """``docs/constraints.md``: the table of :data:`CONSTRAINTS` and their symbols (``python -m
+    tools.constraints_table`` writes it; a test fails when the file is stale)."""
+    lines = [
+        "# Constraints",
+        "",
+        "<!-- Generated from fllwr_gym/objectives.py by `python -m tools.constraints_table`; do not edit -->",
+        "",
+        "A landing's constraints (`fllwr_gym.objectives.landing_constraints`, the env's",
+        "`info['constraint_*']`, the sweeps' `trial.set_constraint`): each ≤ 0 where its requirement",
+        "holds. With the design margin m = 0 (the default), every constraint ≤ 0 exactly when the landing",
+        "succeeds (`metrics['success']`); a margin m > 0 asks for a fraction m of the IDU torque and speed",
+        "ratings and of the nozzle clearance to spare.",
+        "",
+        "| name | value | violated when |",
+        "| --- | --- | --- |",
+        *(f"| `{c.name}` | {c.value} | {c.violated} |" for c in CONSTRAINTS),
+        "",
+        "| symbol | meaning |",
+        "| --- | --- |",
+        *(f"| {symbol} | {meaning} |" for symbol, meaning in SYMBOLS),
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def landing_reward(
@@ -196,3 +318,4 @@ def landing_reward(
 def total_reward(terms: Mapping[str, float]) -> float:
     """The reward: the correctly rounded sum (``math.fsum``) of the terms, whatever their order."""
     return math.fsum(terms.values())
+

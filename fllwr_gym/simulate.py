@@ -45,7 +45,7 @@ from fllwr_gym._numba_cache import record_array
 from fllwr_gym.controller.tick import NominalBody, make_config, make_state, set_faults
 from fllwr_gym.faults import PERFECT
 from fllwr_gym.kinematics import paper_to_mujoco_angles
-from fllwr_gym.metrics import BOUNCE_LIMIT, landing_metrics
+from fllwr_gym.metrics import BOUNCE_LIMIT, SETTLE_HOLD, SETTLE_SPEED, landing_metrics
 from fllwr_gym.model import (
     ModelIndex,
     load_model,
@@ -437,6 +437,9 @@ def simulate_landing(
         nozzle_clearance=NOZZLE_CLEARANCE,
         bounce_limit=BOUNCE_LIMIT,
         terrain=Terrain.from_conditions(conditions),
+        settle_speed=SETTLE_SPEED,
+        settle_hold=SETTLE_HOLD,
+        leg_dofs=index.leg_dof,
     )
     loop_state = record_array(np.zeros(1, LOOP_STATE_DTYPE))
     loop_state[0]["first_contact"] = math.nan

@@ -24,7 +24,14 @@ the full landing's. The loop keeps those extremes as it goes and stops:
      :attr:`DecidedStop.torque_margin` under its peak so far (the stance's static load stays there);
   5. *tilt past its largest*: the tilt now :attr:`DecidedStop.tilt_margin` under its largest so far,
      or that largest under the margin;
-  6. *lowest height past*: the lowest clearance still reachable, the body at the lower of its height
+  6. *joints past their peak*: every joint's speed now at most :attr:`DecidedStop.joint_speed_fraction`
+     of the peak so far (the joints' speed is a running extreme too, the ``joint_overspeed``
+     constraint's);
+  7. *settled*: the body's vertical speed within ``metrics.SETTLE_SPEED`` for the last
+     ``metrics.SETTLE_HOLD`` and a tick more, so that the stopped landing is settled by the metrics'
+     criterion (the hold moves the body by at most SETTLE_SPEED × SETTLE_HOLD, inside the settled
+     height band) and the ``settling`` constraint is decided;
+  8. *lowest height past*: the lowest clearance still reachable, the body at the lower of its height
      now and its final height (now minus its height above the plan's end, from the controller's own
      height estimate), less the travel of one more hold at its vertical speed, over the highest ground
      of its path back to where full support began (where the stance pulls it; widened by
@@ -258,6 +265,15 @@ class DecidedStop:
         doc="how far the tilt now must lie under its largest so far (or that largest under it)",
         positive=True,
     )
+    joint_speed_fraction: float = param(
+        0.5,
+        unit="-",
+        source="assumed (calm joints turn at a few hundredths of a rad/s against a peak of several "
+        "rad/s in the impact; a fraction, so that a slow landing's small peak does not keep it going)",
+        doc="the fraction of its peak so far under which every joint's speed must lie now",
+        low=0.0,
+        high=1.0,
+    )
     path_radius: float = param(
         0.02,
         unit="m",
@@ -283,6 +299,10 @@ DECIDED_METRICS = (
     "bounce_height",
     "max_roll_deg",
     "max_pitch_deg",
+    "peak_joint_speed",
+    "joint_speed_margin",
+    "settled",
+    "settle_excess",
     "success",
     "failure_reason",
 )
@@ -308,6 +328,10 @@ DECIDED_CONFIG_FIELDS = [
     ("decided_clearance_tolerance", np.float64),
     ("decided_tilt_margin", np.float64),
     ("decided_path_radius", np.float64),
+    ("decided_joint_fraction", np.float64),
+    ("decided_settle_speed", np.float64),  # [m/s] metrics.SETTLE_SPEED
+    ("decided_settle_ticks", np.int64),  # ticks of metrics.SETTLE_HOLD, and one more
+    ("leg_dofs", np.int64, (4, 3)),  # the qvel addresses of [side, thigh, knee] per leg
     ("torque_limit", np.float64),  # [N·m] RobotParams.torque_limit
     ("nozzle_clearance", np.float64),  # [m] NOZZLE_CLEARANCE
     ("bounce_limit", np.float64),  # [m] metrics.BOUNCE_LIMIT
@@ -326,6 +350,8 @@ DECIDED_STATE_FIELDS = [
     ("foot_touch_z", np.float64, (4,)),  # each tiptoe's height at its first contact (NaN before)
     ("full_support_xy", np.float64, (2,)),  # the body origin where full support began (NaN before)
     ("decided_ticks", np.int64),  # consecutive ticks the decided conditions held
+    ("peak_joint_speed", np.float64),  # since the first contact [rad/s]
+    ("settle_ticks", np.int64),  # consecutive ticks since the first contact with |v_z| <= settle speed
 ]
 """Fields of the loop's state (``_loop.LOOP_STATE_DTYPE``) that :func:`decided_stop` keeps."""
 
@@ -342,8 +368,14 @@ def fill_decided_config(
     bounce_limit: float,
     terrain: Terrain,
     thresholds: DecidedStop = DECIDED_STOP,
+    settle_speed: float = math.inf,
+    settle_hold: float = 0.0,
+    leg_dofs: np.ndarray | None = None,
 ) -> None:
-    """Fill the :data:`DECIDED_CONFIG_FIELDS` of the loop configuration ``c`` (one record)."""
+    """Fill the :data:`DECIDED_CONFIG_FIELDS` of the loop configuration ``c`` (one record).
+    ``settle_speed`` [m/s] and ``settle_hold`` [s]: the metrics' settled criterion
+    (``metrics.SETTLE_SPEED``, ``metrics.SETTLE_HOLD``; by default none); ``leg_dofs``: the legs'
+    qvel addresses (``ModelIndex.leg_dof``; by default those after the free joint's 6)."""
     c["stop_when_decided"], c["stop_when_failed"] = when_decided, when_failed
     c["decided_hold_ticks"] = max(1, round(thresholds.hold_time * control_rate))
     c["decided_hold_time"] = thresholds.hold_time
@@ -354,6 +386,10 @@ def fill_decided_config(
     c["decided_clearance_tolerance"] = thresholds.clearance_tolerance
     c["decided_tilt_margin"] = thresholds.tilt_margin
     c["decided_path_radius"] = thresholds.path_radius
+    c["decided_joint_fraction"] = thresholds.joint_speed_fraction
+    c["decided_settle_speed"] = settle_speed
+    c["decided_settle_ticks"] = round(settle_hold * control_rate) + 1
+    c["leg_dofs"] = np.arange(6, 18).reshape(4, 3) if leg_dofs is None else leg_dofs
     c["torque_limit"], c["nozzle_clearance"], c["bounce_limit"] = torque_limit, nozzle_clearance, bounce_limit
     c["terrain_rotation"] = terrain.rotation
     c["step_tops"] = terrain.step_tops
@@ -369,6 +405,8 @@ def start_decided_state(s: np.void) -> None:
     s["foot_touch_z"] = math.nan
     s["full_support_xy"] = math.nan
     s["decided_ticks"] = 0
+    s["peak_joint_speed"] = 0.0
+    s["settle_ticks"] = 0
 
 
 @jit
@@ -472,6 +510,12 @@ def decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, command, torque, foot
             stance = False
             if failed and z - ls.foot_touch_z[leg] > lc.bounce_limit:  # False while NaN: not touched yet
                 return _BOUNCED
+    joint_now = 0.0
+    for leg in range(4):
+        side, thigh, knee = qvel[lc.leg_dofs[leg, 0]], qvel[lc.leg_dofs[leg, 1]], qvel[lc.leg_dofs[leg, 2]]
+        joint_now = max(joint_now, abs(side), abs(thigh), abs(thigh + knee))  # θs, θt, θr = θt + knee
+    ls.peak_joint_speed = max(ls.peak_joint_speed, joint_now)
+    ls.settle_ticks = ls.settle_ticks + 1 if abs(qvel[2]) <= lc.decided_settle_speed else 0
     tilt = max(abs(roll), abs(pitch))
     ls.max_tilt = max(ls.max_tilt, tilt)
     if s.body_phase == _FULL_SUPPORT and math.isnan(ls.full_support_xy[0]):
@@ -486,6 +530,8 @@ def decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, command, torque, foot
         and command_now <= ls.peak_command - lc.decided_torque_margin
         and torque_now <= ls.peak_torque - lc.decided_torque_margin
         and (tilt <= ls.max_tilt - lc.decided_tilt_margin or ls.max_tilt <= lc.decided_tilt_margin)
+        and joint_now <= lc.decided_joint_fraction * ls.peak_joint_speed
+        and ls.settle_ticks >= lc.decided_settle_ticks
     )
     if decided:  # the lowest clearance still reachable (module docstring)
         ground = terrain_height_bound(

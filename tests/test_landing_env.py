@@ -110,7 +110,10 @@ def test_reward_terms_sum_to_the_reward_and_constraints_are_reported() -> None:
                 "bounce_height",
                 "max_roll_deg",
                 "max_pitch_deg",
+                "peak_joint_speed",
+                "settle_excess",
                 "success",
+                "failure_reason",
             )
         }
         assert {f"constraint_{k}": v for k, v in landing_constraints(metrics).items()} == {

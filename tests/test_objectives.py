@@ -16,6 +16,7 @@ from fllwr_gym.objectives import (
     landing_reward,
     total_reward,
 )
+from fllwr_gym.params import IDU_SPEED_LIMIT
 
 
 def metrics(**kw: object) -> dict[str, object]:
@@ -25,6 +26,8 @@ def metrics(**kw: object) -> dict[str, object]:
         "bounce_height": 0.0,
         "max_roll_deg": 2.0,
         "max_pitch_deg": 9.0,
+        "peak_joint_speed": 0.5 * IDU_SPEED_LIMIT,
+        "settle_excess": -0.5,
         "success": True,
         "failure_reason": "",
     }
@@ -40,6 +43,8 @@ def test_constraints_of_a_safe_landing() -> None:
         "clearance": -0.5,
         "bounce": -1.0,
         "tip_over": 9.0 / 45.0 - 1.0,
+        "joint_overspeed": -0.5,
+        "settling": 0.0,
         "failure": 0.0,
     }
     assert all(v <= 0 for v in c.values())
@@ -52,9 +57,19 @@ def test_constraints_of_violations() -> None:
             height_margin=-0.1,
             bounce_height=2 * BOUNCE_LIMIT,
             max_roll_deg=50.0,
+            peak_joint_speed=2 * IDU_SPEED_LIMIT,
+            settle_excess=3.0,
             success=False,
             failure_reason="torque_saturated",
         )
+    )
+    assert c["joint_overspeed"] == pytest.approx(1.0)
+    assert c["settling"] == 0.0  # charged only to a landing that failed as not_settled
+    assert (
+        landing_constraints(metrics(settle_excess=3.0, success=False, failure_reason="not_settled"))[
+            "settling"
+        ]
+        == 3.0
     )
     assert c["torque"] == pytest.approx(0.3) and c["clearance"] == pytest.approx(0.1)
     assert c["bounce"] == pytest.approx(1.0) and c["tip_over"] == pytest.approx(50.0 / TIP_OVER_ANGLE - 1.0)

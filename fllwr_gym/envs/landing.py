@@ -128,8 +128,9 @@ _DOC = """
     (``LandingResult.metrics``: ``peak_torque`` [N·m], ``torque_margin``, ``min_body_height`` [m],
     ``height_margin``, ``max_roll_deg``, ``max_pitch_deg`` [deg], times [s], ``bounce_height``,
     ``foot_slip`` [m], ``energy_dissipated`` [J], ``success``, ``failure_reason`` ...), the constraint
-    values ``constraint_torque``, ``constraint_clearance``, ``constraint_bounce``, ``constraint_tip_over``
-    and ``constraint_failure`` (≤ 0 feasible, for Optuna's ``trial.set_constraint``), the simulated
+    values ``constraint_torque``, ``constraint_clearance``, ``constraint_bounce``, ``constraint_tip_over``,
+    ``constraint_joint_overspeed``, ``constraint_settling`` and ``constraint_failure`` (≤ 0 feasible, for
+    Optuna's ``trial.set_constraint``; ``docs/constraints.md``; shifted by ``margin``), the simulated
     parameters ``param_<field>`` and the conditions ``condition_<field>``.
 
     ## Starting State
@@ -158,6 +159,7 @@ _DOC = """
     | ``robot`` | ``RobotParams()`` | the robot |
     | ``sim_options`` | ``SimulationOptions()`` | start, time after touchdown [s], rates [Hz] ... |
     | ``reward_weights`` | ``RewardWeights()`` | weights of the reward terms [-] |
+    | ``margin`` | 0 | design margin the constraints require, a fraction of each rating in [0, 1) [-] |
     | ``render_mode`` | ``None`` | ``"human"``, ``"rgb_array"`` or ``"rgb_array_list"`` |
     | ``width``, ``height`` | 480, 360 | frame size [pixel] |
     | ``camera`` | ``"side"`` | a view of ``VIEWS`` (``"side"``, ``"front"``, ``"above"``) or an MJCF camera |
@@ -209,6 +211,7 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         robot: RobotParams | None = None,
         sim_options: SimulationOptions | Mapping[str, Any] | None = None,
         reward_weights: RewardWeights | None = None,
+        margin: float = 0.0,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
@@ -225,7 +228,10 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         if not isinstance(robot, RobotParams):
             raise ValueError(f"robot must be a RobotParams, got {type(robot).__name__}")
         system = FllwrSystem(
-            coerce_options(sim_options), robot, RewardWeights() if reward_weights is None else reward_weights
+            coerce_options(sim_options),
+            robot,
+            RewardWeights() if reward_weights is None else reward_weights,
+            margin=margin,
         )
         condition_space = system.condition_space(
             DEFAULT_CONDITION_RANGES if condition_ranges is None else condition_ranges

@@ -334,7 +334,6 @@ def landing_oracle(
 
     if isinstance(system, FllwrSystem):
         from fllwr_gym.batch import simulate_landings
-        from fllwr_gym.objectives import landing_constraints
 
         def is_safe(points: list[Point]) -> list[bool]:
             metrics = simulate_landings(
@@ -345,8 +344,7 @@ def landing_oracle(
                 n_workers=n_workers,
                 metrics_only=True,
             )
-            limit = system.robot.torque_limit
-            return [constraints_met(landing_constraints(m, torque_limit=limit)) for m in metrics]
+            return [constraints_met(system.constraints(m)) for m in metrics]
 
         return is_safe
 
