@@ -107,7 +107,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args[:1] == ["evaluate"]:
         prog, jobs, args = f"{prog} evaluate", EVALUATE_JOBS, args[1:]
     if not args or args[0] in ("-h", "--help"):
-        extra = "" if jobs is EVALUATE_JOBS else f"\n{prog} JOB --help lists a job's flags; {prog} --version the version."
+        extra = ""
+        if jobs is not EVALUATE_JOBS:
+            extra = f"\n{prog} JOB --help lists a job's flags; {prog} --version the version."
         print(_usage(prog, jobs, extra))
         return 0 if args else 2
     name, rest = args[0], args[1:]
