@@ -16,7 +16,9 @@ The pieces, in the level world frame of the landing (the first touchdown is plan
 - **Rocks.** ``rock_density`` rocks per m² (a Poisson count) over the square of half side
   :data:`ROCK_FIELD_HALF` around the origin, at uniform random positions drawn from ``terrain_seed``,
   each a sphere half-buried in the plane (centre on the plane) whose diameter is ``rock_size`` times a
-  uniform factor in :data:`ROCK_SIZE_SPREAD`. Rocks overlap neither each other nor a step.
+  uniform factor in :data:`ROCK_SIZE_SPREAD`. Rocks overlap neither each other nor a step: every rock
+  drawn is placed (a field denser than :data:`MAX_ROCK_COVERAGE`, or a rock that finds no room, is
+  refused with a ``ValueError`` naming the values, never thinned silently).
 
 Why rocks are spheres and not a MuJoCo height field (``hfield``): the height field's collision with a
 sphere is a union of triangular prisms, one contact per prism the sphere touches. Measured on a flat
@@ -45,6 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "HIDDEN_Z",
+    "MAX_ROCK_COVERAGE",
     "ROCK_FIELD_HALF",
     "ROCK_SIZE_SPREAD",
     "ROCK_SLOTS",
@@ -65,8 +68,17 @@ ROCK_SLOTS = 96
 the highest admissible density, 10 rocks/m² over 5.76 m²)."""
 HIDDEN_Z = -10.0
 """Where an unused step waits, out of every foot's reach [m]."""
-_PLACEMENT_TRIES = 20
-"""Draws per rock before a rock that keeps overlapping its neighbours is left out."""
+MAX_ROCK_COVERAGE = 0.5
+"""Largest admissible mean share of the rock field the rocks cover, rock_density × π E[r²] [-] (assumed:
+just below 0.547, the jamming limit of discs placed one by one at random without overlap (Feder,
+J. Theor. Biol. 87, 1980), where the last rocks find no room; a denser field of large rocks is refused,
+as 10 rocks/m² of 0.4 m, 1.36, whose draw placed 36.5 of 58.7 rocks on average before: measured over
+30 seeds)."""
+_PLACEMENT_TRIES = 2000
+"""Draws per rock before a rock that keeps overlapping its neighbours (or a step) is refused
+(``ValueError``) [-] (assumed: near :data:`MAX_ROCK_COVERAGE` a draw lands in free room a few times
+in a hundred, so a rock finds room within 2000 draws but for ~1e-18; the draws of a field that needed
+no more than the 20 of before are unchanged)."""
 
 
 def _plane_rotation(slope: float, direction: float) -> np.ndarray:
@@ -275,13 +287,25 @@ def _draw_rocks(
     """Rocks (n, 4) of a Poisson process over the rock field, from ``seed`` alone (same seed, same rocks)."""
     if density <= 0.0:
         return np.zeros((0, 4))
+    spread_low, spread_high = ROCK_SIZE_SPREAD
+    mean_square_radius = (
+        (0.5 * size) ** 2 * (spread_high**3 - spread_low**3) / (3.0 * (spread_high - spread_low))
+    )
+    coverage = density * math.pi * mean_square_radius
+    if coverage > MAX_ROCK_COVERAGE:
+        most = MAX_ROCK_COVERAGE / (math.pi * mean_square_radius)
+        raise ValueError(
+            f"DescentConditions.rock_density = {density!r} /m² of rock_size = {size!r} m rocks would cover "
+            f"{coverage:.2f} of the ground, more than MAX_ROCK_COVERAGE = {MAX_ROCK_COVERAGE:g} (there is no "
+            f"room for them without overlap); use rock_density <= {most:.3g} /m² for this size"
+        )
     rng = np.random.default_rng(seed)
     area = (2.0 * ROCK_FIELD_HALF) ** 2
     count = min(int(rng.poisson(density * area)), ROCK_SLOTS)
     n = rotation[:, 2]
     steps = [(xy, top) for xy, top in zip(step_xy, step_tops, strict=True) if top > 0.0]
     rocks: list[tuple[float, float, float, float]] = []
-    for _ in range(count):
+    for placed in range(count):
         for _ in range(_PLACEMENT_TRIES):
             x, y = rng.uniform(-ROCK_FIELD_HALF, ROCK_FIELD_HALF, 2)
             radius = 0.5 * size * rng.uniform(*ROCK_SIZE_SPREAD)
@@ -295,4 +319,10 @@ def _draw_rocks(
             z = -(n[0] * x + n[1] * y) / n[2]
             rocks.append((float(x), float(y), float(z), float(radius)))
             break
+        else:
+            raise ValueError(
+                f"DescentConditions.rock_density = {density!r} /m² of rock_size = {size!r} m rocks "
+                f"(terrain_seed = {seed!r}): rock {placed + 1} of {count} found no room without overlapping "
+                f"another rock or a step in {_PLACEMENT_TRIES} draws; lower rock_density or rock_size"
+            )
     return np.array(rocks, dtype=float).reshape(-1, 4)

@@ -11,7 +11,7 @@ from conftest import hold_posture_ctrl, stance_data
 from fllwr_gym.model import ModelIndex, load_model, set_terrain
 from fllwr_gym.params import TABLE1_TIPTOES, DescentConditions, GroundParams, RobotParams
 from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
-from fllwr_gym.terrain import ROCK_FIELD_HALF, ROCK_SLOTS, Terrain
+from fllwr_gym.terrain import MAX_ROCK_COVERAGE, ROCK_FIELD_HALF, ROCK_SIZE_SPREAD, ROCK_SLOTS, Terrain
 
 ROBOT = RobotParams()
 FLAT = DescentConditions(vertical_velocity=-1.5)
@@ -28,7 +28,7 @@ TERRAINS = {
     ),
     "rocks, seed 3": dataclasses.replace(FLAT, rock_density=8.0, rock_size=0.2, terrain_seed=3),
     "rocks on a slope, seed 11": dataclasses.replace(
-        FLAT, slope=0.15, slope_direction=0.4, rock_density=10.0, rock_size=0.25, terrain_seed=11
+        FLAT, slope=0.15, slope_direction=0.4, rock_density=8.0, rock_size=0.25, terrain_seed=11
     ),
     "rocks and steps, seed 5": dataclasses.replace(
         FLAT, foot_offsets=(0.0, 0.08, 0.0, 0.0), rock_density=6.0, rock_size=0.3, terrain_seed=5
@@ -110,7 +110,7 @@ def test_slope_tilts_the_contact_normal_and_the_ground():
 
 
 def test_rocks_are_seeded_inside_their_field_and_do_not_overlap():
-    c = dataclasses.replace(FLAT, rock_density=10.0, rock_size=0.3, terrain_seed=7)
+    c = dataclasses.replace(FLAT, rock_density=5.0, rock_size=0.3, terrain_seed=7)
     rocks = Terrain.from_conditions(c).rocks
     again = Terrain.from_conditions(dataclasses.replace(c, slope=0.0)).rocks
     other = Terrain.from_conditions(dataclasses.replace(c, terrain_seed=8)).rocks
@@ -124,6 +124,28 @@ def test_rocks_are_seeded_inside_their_field_and_do_not_overlap():
     np.fill_diagonal(gaps, 1.0)
     assert gaps.min() >= 0.0
     assert Terrain.from_conditions(FLAT).rocks.shape == (0, 4)
+
+
+def _coverage(density: float, size: float) -> float:
+    low, high = ROCK_SIZE_SPREAD
+    return density * math.pi * (0.5 * size) ** 2 * (high**3 - low**3) / (3.0 * (high - low))
+
+
+@pytest.mark.parametrize("size", [0.05, 0.1, 0.2, 0.3, 0.4])
+def test_every_rock_drawn_is_placed_up_to_the_coverage_limit(size):
+    """The field holds the Poisson count it drew, at every admissible density, the densest included;
+    past MAX_ROCK_COVERAGE a field is refused with the values named, never thinned silently."""
+    area = (2.0 * ROCK_FIELD_HALF) ** 2
+    densest = min(10.0, 0.999 * MAX_ROCK_COVERAGE / _coverage(1.0, size))
+    for density in (0.5 * densest, densest):
+        for seed in range(4):
+            c = dataclasses.replace(FLAT, rock_density=density, rock_size=size, terrain_seed=seed)
+            drawn = min(int(np.random.default_rng(seed).poisson(density * area)), ROCK_SLOTS)
+            assert len(Terrain.from_conditions(c).rocks) == drawn, (size, density, seed)
+    if densest < 10.0:
+        c = dataclasses.replace(FLAT, rock_density=min(10.0, 1.05 * densest), rock_size=size)
+        with pytest.raises(ValueError, match=r"rock_density = .* rock_size = .*MAX_ROCK_COVERAGE"):
+            Terrain.from_conditions(c)
 
 
 def test_rock_contact_keeps_the_kelvin_voigt_law():
