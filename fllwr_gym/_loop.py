@@ -466,7 +466,11 @@ def run_loop(
 ) -> tuple[int, int, float]:
     """Alternate :func:`loop_tick` and ``mj_step`` until a stop; returns the last call's index, the stop
     reason's index in :data:`STOP_REASONS` and the mechanical energy (``energy(model, data)``, e.g.
-    :func:`mechanical_energy`) at the first contact. ``arrays`` are the controller's config and state,
+    :func:`mechanical_energy`) at the first contact: of the state the step that brought it started from
+    (``mj_step`` leaves ``data``'s kinematics and mass matrix at that state, so the call sees it whole,
+    with its ``qpos`` and ``qvel`` put back for it: MuJoCo's own energy of that state, as
+    ``mjENBL_ENERGY`` reports it after the step), so that the contact's first step counts in the energy
+    dissipated. ``arrays`` are the controller's config and state,
     the loop's config and state, and the records; every ``energy_check_ticks`` ticks
     ``energy_exceeded(energy, time)`` is asked (a landing past it stops as diverged). With
     :func:`mechanical_energy` and an :class:`~fllwr_gym.stopping.EnergyBound`'s ``exceeded`` the whole
@@ -515,6 +519,7 @@ def _run_python(
     acceleration = np.empty(6)
     energy_at_touchdown = math.nan
     touched = False
+    before_q, before_v = qpos.copy(), qvel.copy()  # the state the step just taken started from
     for k in range(max_steps + 1):
         code = tick(
             k, data.time, config, state, loop_config, loop_state, qpos, qvel, sensordata, site_xpos, ctrl,
@@ -523,12 +528,17 @@ def _run_python(
         if code != GO_ON:
             if not touched and not math.isnan(loop_state[0]["first_contact"]):
                 touched = True
+                now_q, now_v = qpos.copy(), qvel.copy()
+                qpos[:], qvel[:] = before_q, before_v  # the first contact's step: energy before it
                 energy_at_touchdown = energy(model, data)
+                qpos[:], qvel[:] = now_q, now_v
             if code != FIRST_CONTACT:
                 return k, code, energy_at_touchdown
         if k % energy_check_ticks == 0 and energy_exceeded(energy(model, data), data.time):
             loop_state[0]["divergence"] = DIVERGENCE_CHECKS.index("energy")
             return k, _DIVERGED, energy_at_touchdown
+        if not touched:
+            before_q[:], before_v[:] = qpos, qvel
         if lazy is not None and int(state[0]["tick"]) % imu_period == 0:
             _step_sampling(model, data, *lazy, acceleration)
         else:
@@ -626,6 +636,7 @@ LOOP_CALL_DTYPE = np.dtype(
         ("accelerometer_site", np.int64),  # the lazy accelerometer's site (-1: none; make_accelerometer_lazy)
         ("accelerometer_address", np.int64),  # its first sensordata index
         ("acceleration", np.int64),  # 6 float64 for mj_objectAcceleration's result
+        ("before", np.int64),  # 2 (nq + nv) float64: the state before the latest step (until the contact)
         ("energy_start", np.float64),  # the EnergyBound
         ("idu_power", np.float64),
         ("energy_slack", np.float64),
@@ -732,6 +743,26 @@ _LOOP_STATE_TYPE = numba.from_dtype(LOOP_STATE_DTYPE)
 _CALL_TYPE = numba.from_dtype(LOOP_CALL_DTYPE)
 
 
+@jit_inline
+def _keep_state(before: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """``qpos`` and ``qvel`` into the first nq + nv floats of ``before``."""
+    nq = qpos.shape[0]
+    for i in range(nq):
+        before[i] = qpos[i]
+    for i in range(qvel.shape[0]):
+        before[nq + i] = qvel[i]
+
+
+@jit_inline
+def _swap_state(before: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """Exchange ``qpos`` and ``qvel`` with the state kept in ``before``."""
+    nq = qpos.shape[0]
+    for i in range(nq):
+        before[i], qpos[i] = qpos[i], before[i]
+    for i in range(qvel.shape[0]):
+        before[nq + i], qvel[i] = qvel[i], before[nq + i]
+
+
 def landing_loop(model, data, sim, argument) -> None:
     """:func:`_run_python` compiled, as ``mjb_apply``'s function (``void f(const mjModel*, mjData*, int,
     void*)``; the batch's own model and data are not used): the arrays of the :data:`LOOP_CALL_DTYPE`
@@ -756,8 +787,10 @@ def landing_loop(model, data, sim, argument) -> None:
     time = _view1(call.time, (1,), 0, _F8)
     energy = _view1(call.energy, (2,), 0, _F8)
     acceleration = _view1(call.acceleration, (6,), 0, _F8)
+    before = _view1(call.before, (2 * (call.nq + call.nv),), 0, _F8)  # the step's start, and a spare
     energy_at_touchdown = math.nan
     touched = False
+    _keep_state(before, qpos, qvel)
     for k in range(call.max_steps + 1):
         code = loop_tick(
             k, time[0], config, state, loop_config, loop_state, qpos, qvel, sensordata, site_xpos, ctrl,
@@ -766,9 +799,11 @@ def landing_loop(model, data, sim, argument) -> None:
         if code != GO_ON:
             if not touched and not math.isnan(loop_state[0].first_contact):
                 touched = True
+                _swap_state(before, qpos, qvel)  # the first contact's step: energy before it
                 call_mujoco(call.mj_energyPos, call.model, call.data)  # mechanical_energy
                 call_mujoco(call.mj_energyVel, call.model, call.data)
                 energy_at_touchdown = energy[0] + energy[1]
+                _swap_state(before, qpos, qvel)
             if code != FIRST_CONTACT:
                 call.last_call, call.stop, call.energy_at_touchdown = k, code, energy_at_touchdown
                 return
@@ -780,6 +815,8 @@ def landing_loop(model, data, sim, argument) -> None:
                 loop_state[0].divergence = _ENERGY
                 call.last_call, call.stop, call.energy_at_touchdown = k, _DIVERGED, energy_at_touchdown
                 return
+        if not touched:
+            _keep_state(before, qpos, qvel)
         if call.accelerometer_site < 0 or state[0].tick % config[0].imu_period != 0:
             call_mujoco(call.mj_step, call.model, call.data)
         else:  # before an IMU sample: mj_step's own sequence (Euler), with the accelerometer in it
@@ -883,6 +920,8 @@ def _run_compiled(
     c["accelerometer_site"], c["accelerometer_address"] = lazy if lazy is not None else (-1, -1)
     acceleration = np.empty(6)
     c["acceleration"] = acceleration.ctypes.data
+    before = np.empty(2 * (model.nq + model.nv))
+    c["before"] = before.ctypes.data
     c["model"], c["data"] = model._address, data._address
     c["time"] = data.energy.ctypes.data - 8  # mjData: mjtNum time; mjtNum energy[2];
     c["energy"] = data.energy.ctypes.data

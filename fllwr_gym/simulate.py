@@ -458,7 +458,10 @@ def simulate_landing(
         )
     failure = STOP_REASONS[stop] if STOP_REASONS[stop] not in ("done", "decided") else ""
     divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
-    energy_end = mechanical_energy(model, data) if failure != "diverged" else math.nan
+    energy_end = math.nan
+    if failure != "diverged":  # the final state's own energy (mj_step left the kinematics one step behind)
+        mujoco.mj_forward(model, data)
+        energy_end = mechanical_energy(model, data)
     if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
         failure, divergence, energy_end = "diverged", "energy", math.nan
     recorded = max(k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps), 0)

@@ -63,7 +63,8 @@ def test_a_mujoco_error_in_the_compiled_loop_raises_as_from_the_bindings(monkeyp
         with pytest.raises(mujoco.FatalError, match="invalid integrator"):
             land(compiled, **SHORT)
     monkeypatch.undo()
-    assert simulate_landing(**SHORT).metrics["success"]  # the thread's batch still works
+    again = simulate_landing(**SHORT).metrics  # the thread's batch still works (too short to settle)
+    assert again["stop_reason"] == "done" and again["failure_reason"] == "not_settled"
 
 
 def test_landings_on_threads_each_run_their_own_batch() -> None:
