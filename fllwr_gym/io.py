@@ -27,10 +27,13 @@ out: those take the dataclass defaults, so that files written before a field exi
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+import os
+import tempfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +54,7 @@ __all__ = [
     "FORMAT",
     "ParamFileError",
     "ParamSetFile",
+    "atomic_path",
     "conditions_from_dict",
     "conditions_to_dict",
     "load_conditions",
@@ -66,7 +70,9 @@ __all__ = [
     "save_param_file",
     "save_param_sets",
     "save_params",
+    "write_atomic",
     "write_json_atomic",
+    "write_text_atomic",
 ]
 
 FORMAT = "fllwr_gym.param_sets/1"
@@ -113,10 +119,7 @@ def _header(
 
 
 def _write(path: str | Path, document: dict[str, Any]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_clean(document), indent=2) + "\n")
-    return path
+    return write_atomic(path, json.dumps(_clean(document), indent=2) + "\n")
 
 
 def save_params(
@@ -170,14 +173,47 @@ def read_json_or(path: str | Path, default: Any) -> Any:
     return read_json(path) if Path(path).exists() else default
 
 
-def write_json_atomic(path: str | Path, document: Any) -> Path:
-    """Write ``document`` as indented JSON to ``path`` through a temporary file beside it, renamed over
-    it: a job killed while writing leaves the previous file whole, never a truncated one."""
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write the file to; renamed over ``path`` when the block ends
+    without an error, removed otherwise: a job killed or out of disk while writing leaves the previous
+    file whole, never a truncated one (write, flush to disk, then rename)."""
     path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(document, indent=2) + "\n")
-    tmp.replace(path)
-    return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_atomic(path: str | Path, data: bytes | str) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_path`."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+    return Path(path)
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    return write_atomic(path, text)
+
+
+def write_json_atomic(path: str | Path, document: Any) -> Path:
+    """Write ``document`` as indented JSON to ``path`` (:func:`write_atomic`)."""
+    return write_atomic(path, json.dumps(document, indent=2) + "\n")
 
 
 def _read(path: str | Path) -> dict[str, Any]:

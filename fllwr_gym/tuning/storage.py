@@ -1,9 +1,10 @@
 """Where studies live, and how a dead worker's trial is failed and retried.
 
 * No ``--storage`` (or a file path): an embedded journal file, :data:`DEFAULT_JOURNAL`
-  (``JournalStorage(JournalFileBackend(path))``): no server, safe for several worker processes on one
-  machine (the file is locked for each append; a lock left by a killed worker is broken after
-  :data:`JOURNAL_LOCK_GRACE` seconds). Keep it on a local disk, not NFS.
+  (``JournalStorage(JournalFileBackend(path))`` on the path made absolute): no server, safe for several
+  worker processes on one machine (the file is locked for each append; a lock left by a killed worker is
+  broken after :data:`JOURNAL_LOCK_GRACE` seconds, and a lock that stays taken ends the wait with a
+  one-line error naming it). Keep it on a local disk, not NFS.
 * ``postgresql://user:password@host:port/db`` (or any SQLAlchemy URL): ``RDBStorage`` with heartbeats
   (``heartbeat_interval``, ``grace_period``) and ``RetryHeartbeatStaleTrialCallback``: a trial whose
   worker stopped beating for ``grace_period`` seconds is failed by the next worker that starts a trial,
@@ -11,10 +12,13 @@
 
 The journal file survives torn writes (:class:`SafeJournalFileBackend`): a record cut short (a worker
 killed mid-append, a full disk) is found when the journal is opened and before each append, and
-repaired: the damaged bytes go to ``JOURNAL.torn-<UTC time>`` next to it, every complete record stays
-(:func:`repair_journal`). An append that fails (``OSError``, e.g. errno 28, no space left) is cut back
-to the bytes before it and raises :class:`JournalWriteError` with a one-line message: what was written
-before stays readable.
+repaired: the cut bytes go to ``JOURNAL.torn-<UTC time>`` next to it, every complete record stays
+(:func:`repair_journal`). Any other damage (a changed byte, a line that is no record, a copied
+CREATE_TRIAL line, an empty file) is refused with a one-line error naming its byte offset, the file
+left as it was: ``fllwr repair-journal`` writes a repaired copy in which every intact trial keeps its
+number and values (:mod:`fllwr_gym.tuning.journal`). An append that fails (``OSError``, e.g. errno 28,
+no space left) is cut back to the bytes before it and raises :class:`JournalWriteError` with a one-line
+message: what was written before stays readable.
 
 The journal storage has no heartbeat: a SIGKILLed worker leaves its trial RUNNING for ever. Every worker
 here records who runs a trial (:data:`WORKER_ATTR`: host, pid and the process's start time, so a reused
@@ -29,7 +33,6 @@ queues the retry.
 from __future__ import annotations
 
 import datetime
-import json
 import os
 import socket
 import warnings
@@ -41,14 +44,19 @@ from typing import Any
 import optuna
 from optuna.exceptions import UpdateFinishedTrialError
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage, RetryHeartbeatStaleTrialCallback
-from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
+from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal._file import BaseJournalFileLock
 from optuna.trial import TrialState
 
 from fllwr_gym.errors import UserError
+from fllwr_gym.tuning import journal
+from fllwr_gym.tuning.journal import JournalDamagedError, JournalLock, JournalLockError
 
 __all__ = [
     "DEFAULT_JOURNAL",
     "WORKER_ATTR",
+    "JournalDamagedError",
+    "JournalLockError",
     "JournalWriteError",
     "SafeJournalFileBackend",
     "StorageError",
@@ -75,9 +83,6 @@ RECOVERED_ATTR = "recovered"
 
 TORN_SUFFIX = ".torn-"
 """A repaired journal's damaged bytes go to ``JOURNAL.torn-<UTC time>`` beside it."""
-_RECORD_START = b'{"op_code"'
-"""Every journal record Optuna writes starts with these bytes (``json.dumps`` of a dict whose first key
-is ``op_code``)."""
 
 
 class StorageError(UserError):
@@ -90,41 +95,8 @@ class JournalWriteError(UserError, OSError):
     before it are intact. ``errno`` is the underlying error's."""
 
 
-def _record(line: bytes) -> bool:
-    """Is ``line`` (without its newline) one complete journal record?"""
-    try:
-        return isinstance(json.loads(line), dict)
-    except ValueError:  # JSONDecodeError and UnicodeDecodeError
-        return False
-
-
-def _split_damage(data: bytes) -> tuple[list[bytes], list[bytes]]:
-    """(complete records, damaged fragments) of a journal's bytes. A line that is not a record may be a
-    torn record with a complete one appended onto it: its longest tail that starts a record and parses
-    is kept; the rest of it, and a last line that is no record, are damage."""
-    kept: list[bytes] = []
-    damaged: list[bytes] = []
-    lines = data.split(b"\n")
-    for i, line in enumerate(lines):
-        last = i == len(lines) - 1
-        if last and not line:
-            break  # the file ends with a newline
-        if _record(line):
-            kept.append(line)
-            continue
-        start = line.find(_RECORD_START, 1)
-        while start != -1 and not _record(line[start:]):
-            start = line.find(_RECORD_START, start + 1)
-        if start == -1:
-            damaged.append(line)
-        else:
-            damaged.append(line[:start])
-            kept.append(line[start:])
-    return kept, damaged
-
-
 @contextmanager
-def _locked(lock: JournalFileSymlinkLock) -> Iterator[None]:
+def _locked(lock: BaseJournalFileLock) -> Iterator[None]:
     lock.acquire()
     try:
         yield
@@ -148,19 +120,26 @@ def _fsync_dir(path: Path) -> None:
 
 
 def repair_journal(path: str | Path, *, locked: bool = False) -> Path | None:
-    """Repair the journal file ``path`` if a record in it was cut short; returns the file the damaged
-    bytes were moved to (``path.torn-<UTC time>``, one fragment a line), or None where nothing was torn.
+    """Mend the journal file ``path`` if a record in it was cut short (a kill or a full disk
+    mid-append); returns the file the cut bytes were moved to (``path.torn-<UTC time>``, one fragment a
+    line), or None where nothing was torn. :class:`~fllwr_gym.tuning.journal.JournalDamagedError`, the
+    file unchanged, for any other damage (see :mod:`fllwr_gym.tuning.journal`).
 
     Every complete record is kept, in order, including one appended onto a torn line (that is what
-    other workers wrote, unaware of the torn bytes, which they skip). A torn last line is cut off in
-    place; damage inside the file rewrites it (a new file renamed over the old one). Takes the journal's
-    lock unless ``locked`` (the caller holds it)."""
+    Optuna's own writer does, unaware of the torn bytes; no process could read past them, so no trial
+    number counted them). A torn last line is cut off in place; a torn line inside the file rewrites it
+    (a new file renamed over the old one). Takes the journal's lock unless ``locked`` (the caller holds
+    it)."""
     path = Path(path)
     if not locked:
-        with _locked(JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)):
+        with _locked(JournalLock(path, grace_period=JOURNAL_LOCK_GRACE)):
             return repair_journal(path, locked=True)
+    journal.check_empty(path)
     data = path.read_bytes() if path.exists() else b""
-    kept, damaged = _split_damage(data)
+    lines = journal.scan(data)
+    journal.check(path, lines)
+    kept = [line.raw for line in lines if line.kind == "record"]
+    damaged = [line.raw for line in lines if line.kind == "torn"]
     good = b"".join(line + b"\n" for line in kept)
     if not damaged:
         if data != good:  # a complete last record that lacks only its newline
@@ -194,17 +173,23 @@ def repair_journal(path: str | Path, *, locked: bool = False) -> Path | None:
 
 
 class SafeJournalFileBackend(JournalFileBackend):
-    """Optuna's ``JournalFileBackend`` that repairs a torn journal when opened and before each append
-    (:func:`repair_journal`), and leaves no torn record itself: an append that fails is cut back to the
-    journal's previous size and raises :class:`JournalWriteError`. ``repaired``: where the damage found
-    on opening went (None: there was none)."""
+    """Optuna's ``JournalFileBackend`` on the journal's absolute path, locked by
+    :class:`~fllwr_gym.tuning.journal.JournalLock`, that checks the journal when opened and mends a
+    torn one then and before each append (:func:`repair_journal`), writes each record with its checksum
+    and leaves no torn record itself: an append that fails is cut back to the journal's previous size
+    and raises :class:`JournalWriteError`. ``repaired``: where the damage found on opening went (None:
+    there was none)."""
 
-    def __init__(self, file_path: str | Path, lock_obj: JournalFileSymlinkLock | None = None) -> None:
-        path = Path(file_path)
-        lock_obj = lock_obj or JournalFileSymlinkLock(str(path), grace_period=JOURNAL_LOCK_GRACE)
-        super().__init__(str(path), lock_obj=lock_obj)
+    def __init__(self, file_path: str | Path, lock_obj: BaseJournalFileLock | None = None) -> None:
+        path = Path(file_path).resolve()
+        lock_obj = lock_obj or JournalLock(path, grace_period=JOURNAL_LOCK_GRACE)
         self._path = path
-        with _locked(self._lock):
+        with _locked(lock_obj):
+            journal.check_empty(path)
+            try:
+                super().__init__(str(path), lock_obj=lock_obj)  # creates a missing journal
+            except OSError as error:
+                raise StorageError(f"journal {path} cannot be created: {error.strerror or error}") from None
             self.repaired = repair_journal(path, locked=True)
 
     def _torn_tail(self) -> bool:
@@ -215,11 +200,16 @@ class SafeJournalFileBackend(JournalFileBackend):
             return f.read(1) != b"\n"
 
     def append_logs(self, logs: list[dict[str, Any]]) -> None:
-        data = "".join(json.dumps(log, separators=(",", ":")) + "\n" for log in logs).encode("utf-8")
+        data = b"".join(journal.encode(log) for log in logs)
         with _locked(self._lock):
             if self._torn_tail():
                 repair_journal(self._path, locked=True)
-            fd = os.open(self._path, os.O_WRONLY | os.O_APPEND)
+            try:
+                fd = os.open(self._path, os.O_WRONLY | os.O_APPEND)
+            except OSError as error:
+                raise JournalWriteError(
+                    f"journal {self._path} cannot be written: {error.strerror or error}"
+                ) from None
             try:
                 size = os.fstat(fd).st_size
                 try:
@@ -273,8 +263,19 @@ def open_storage(
     (``max_retry`` retries of one trial at most; None: no limit)."""
     target = str(DEFAULT_JOURNAL if url is None else url)
     if not _is_url(target):
-        path = Path(target)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = Path(target).expanduser().resolve()
+        if path.is_dir():
+            raise StorageError(
+                f"storage {target} is a folder; name a journal file in it ({path / 'journal.log'})"
+            )
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise StorageError(
+                f"storage {target}: its folder cannot be created ({error.strerror or error})"
+            ) from None
+        if path.exists() and not os.access(path, os.R_OK | os.W_OK):
+            raise StorageError(f"storage {target} is not readable and writable by this user")
         return JournalStorage(SafeJournalFileBackend(path))
     from sqlalchemy.exc import SQLAlchemyError
 

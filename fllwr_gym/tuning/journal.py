@@ -1,0 +1,685 @@
+"""The journal file's integrity: checksummed records, a check that refuses damage, a repaired copy, a lock.
+
+Optuna numbers studies and trials by counting the CREATE records it replays, so a record dropped from
+the middle of a journal gives every later trial another trial's records. Hence:
+
+* every record this package writes carries a checksum of its own bytes (``"crc32"``, its last key;
+  Optuna ignores it), so a changed byte is found;
+* :func:`scan` sorts a journal's lines into records, a torn tail (a record cut short by a kill or a full
+  disk, the only damage mended in place: nothing follows it) and damage (a line that is no record, a
+  record whose checksum or fields are wrong, a copied CREATE_TRIAL line);
+* :func:`check` raises :class:`JournalDamagedError` for damage, naming the line and its byte offset,
+  and changes nothing;
+* :func:`repair_copy` writes a repaired copy beside the journal (``fllwr repair-journal``), keeping each
+  trial's numbering: a damaged CREATE record is replaced by a placeholder in the same place, so that
+  every intact record still belongs to the trial it was written for; a trial that lost a record and
+  is left unfinished is failed; the report says what could not be kept;
+* :class:`JournalLock` is Optuna's symlink lock with an absolute target, a stale lock broken after a
+  grace period (a dangling link included) and a bounded wait: :class:`JournalLockError` names the lock
+  file and how to remove it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import errno
+import json
+import os
+import re
+import time
+import uuid
+import zlib
+from collections import Counter
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from optuna.storages.journal import JournalFileSymlinkLock
+
+from fllwr_gym.errors import UserError
+
+__all__ = [
+    "CRC_KEY",
+    "JournalDamagedError",
+    "JournalLock",
+    "JournalLockError",
+    "Line",
+    "check",
+    "encode",
+    "repair_copy",
+    "scan",
+]
+
+CRC_KEY = "crc32"
+"""The key of each record's checksum: CRC-32 of the record's JSON without it (the bytes before
+``,"crc32":N}`` followed by ``}``)."""
+_CRC_TAIL = re.compile(rb',"crc32":(\d{1,10})\}$')
+_RECORD_START = b'{"op_code"'
+LOCK_WAIT = 120.0
+"""Seconds a journal operation waits for the lock before :class:`JournalLockError`."""
+EMPTY_AGE = 60.0
+"""An existing zero-length journal older than this [s] is refused (a younger one is a journal another
+process is creating)."""
+
+_STR, _INT, _DICT, _LIST, _NUM = (str,), (int,), (dict,), (list,), (int, float)
+_ANY = (object,)
+_OPS: dict[int, tuple[str, dict[str, tuple[type, ...]], dict[str, tuple[type, ...]]]] = {
+    0: ("CREATE_STUDY", {"study_name": _STR, "directions": _LIST}, {}),
+    1: ("DELETE_STUDY", {"study_id": _INT}, {}),
+    2: ("SET_STUDY_USER_ATTR", {"study_id": _INT, "user_attr": _DICT}, {}),
+    3: ("SET_STUDY_SYSTEM_ATTR", {"study_id": _INT, "system_attr": _DICT}, {}),
+    4: (
+        "CREATE_TRIAL",
+        {"study_id": _INT, "datetime_start": (str, type(None))},
+        {
+            "state": _INT,
+            "value": (int, float, type(None)),
+            "values": (list, type(None)),
+            "datetime_complete": (str, type(None)),
+            "distributions": _DICT,
+            "params": _DICT,
+            "user_attrs": _DICT,
+            "system_attrs": _DICT,
+            "intermediate_values": _DICT,
+        },
+    ),
+    5: (
+        "SET_TRIAL_PARAM",
+        {"trial_id": _INT, "param_name": _STR, "param_value_internal": _NUM, "distribution": _STR},
+        {},
+    ),
+    6: (
+        "SET_TRIAL_STATE_VALUES",
+        {"trial_id": _INT, "state": _INT, "values": (list, type(None))},
+        {"datetime_start": _STR, "datetime_complete": _STR},
+    ),
+    7: ("SET_TRIAL_INTERMEDIATE_VALUE", {"trial_id": _INT, "step": _INT, "intermediate_value": _NUM}, {}),
+    8: ("SET_TRIAL_USER_ATTR", {"trial_id": _INT, "user_attr": _DICT}, {}),
+    9: ("SET_TRIAL_SYSTEM_ATTR", {"trial_id": _INT, "system_attr": _DICT}, {}),
+}
+"""Optuna's journal operations: (name, required fields, optional fields), ``worker_id`` aside."""
+CREATE_STUDY, CREATE_TRIAL, SET_TRIAL_STATE_VALUES, SET_TRIAL_SYSTEM_ATTR = 0, 4, 6, 9
+REPAIR_ATTR = "journal_repair"
+"""System attribute of a trial whose CREATE record :func:`repair_copy` rebuilt (what was lost)."""
+
+
+class JournalDamagedError(UserError):
+    """A journal with damage that cannot be mended in place without changing what other records mean;
+    the file is left as it was. ``offset``: the byte offset of the first damaged line."""
+
+    def __init__(self, message: str, offset: int = 0) -> None:
+        super().__init__(message)
+        self.offset = offset
+
+
+class JournalLockError(UserError):
+    """The journal's lock stayed taken past :data:`LOCK_WAIT` seconds."""
+
+
+def encode(log: dict[str, Any]) -> bytes:
+    """One record as a journal line (with its newline), its checksum appended."""
+    body = json.dumps(log, separators=(",", ":")).encode("utf-8")
+    return body[:-1] + b',"%s":%d}\n' % (CRC_KEY.encode(), zlib.crc32(body))
+
+
+@dataclasses.dataclass
+class Line:
+    """One line of a journal: ``kind`` is ``record``, ``torn`` (a record cut short, mended by cutting
+    it off), ``damaged`` or ``duplicate``; ``record`` the parsed record (checksum removed) of a
+    ``record`` or ``duplicate``; ``reason`` why it is not a record."""
+
+    offset: int
+    number: int
+    raw: bytes
+    kind: str
+    record: dict[str, Any] | None = None
+    reason: str = ""
+    fixed: bytes | None = None
+    """A damaged line's bytes with one byte set back by its checksum, where exactly one such byte
+    makes it an intact record."""
+
+
+def _problem(raw: bytes) -> tuple[dict[str, Any] | None, str]:
+    """(record, "") for an intact record line (without its newline), else (None, what is wrong)."""
+    if not raw:
+        return None, "an empty line"
+    try:
+        record = json.loads(raw)
+    except RecursionError:
+        return None, "not JSON (nested too deeply)"
+    except ValueError:  # JSONDecodeError, UnicodeDecodeError
+        return None, "not JSON"
+    if not isinstance(record, dict) or "op_code" not in record:
+        return None, "JSON but not a journal record (no op_code)"
+    op = record["op_code"]
+    if type(op) is not int or op not in _OPS:
+        return None, f"unknown op_code {op!r}"
+    name, required, optional = _OPS[op]
+    if CRC_KEY in record:
+        match = _CRC_TAIL.search(raw)
+        crc = record.pop(CRC_KEY)
+        if match is None or int(match[1]) != crc or zlib.crc32(raw[: match.start()] + b"}") != crc:
+            return None, f"{name} record whose checksum does not match its bytes"
+    if not isinstance(record.get("worker_id"), str):
+        return None, f"{name} record without a worker_id"
+    for key in required:
+        if key not in record:
+            return None, f"{name} record without its {key}"
+    for key, value in record.items():
+        types = required.get(key) or optional.get(key)
+        if key in ("op_code", "worker_id"):
+            continue
+        if types is None:
+            return None, f"{name} record with an unknown field {key!r}"
+        if not isinstance(value, types) or (types is _INT and isinstance(value, bool)):
+            return None, f"{name} record whose {key} is a {type(value).__name__}"
+    attr = record.get("user_attr", record.get("system_attr"))
+    if op in (2, 3, 8, 9) and len(attr) != 1:
+        return None, f"{name} record with {len(attr)} attributes (1 expected)"
+    return record, ""
+
+
+def _complete_prefix(raw: bytes) -> bool:
+    """Does ``raw`` start with a whole JSON value (then it is not a record cut short)?"""
+    try:
+        json.JSONDecoder().raw_decode(raw.decode("utf-8", "replace"))
+    except (ValueError, RecursionError):
+        return False
+    return True
+
+
+def _torn_prefix(raw: bytes, last: bool = False) -> bool:
+    """Could ``raw`` be the start of a record cut short (a kill or a full disk mid-append)? Inside the
+    file (``last`` False) only one without a checksum: a line of this package's that reached its
+    checksum was written whole and then damaged."""
+    if last:
+        return _RECORD_START.startswith(raw[: len(_RECORD_START)]) and not _complete_prefix(raw)
+    return raw.startswith(_RECORD_START) and CRC_KEY.encode() not in raw and not _complete_prefix(raw)
+
+
+def scan(data: bytes) -> list[Line]:
+    """The lines of a journal's bytes, sorted (see :class:`Line`). A line that is a torn record with a
+    complete record appended onto it (what Optuna's own writer does after a tear) counts as a torn line
+    and a record, both at their offsets."""
+    lines: list[Line] = []
+    creates: set[bytes] = set()
+    offset = 0
+    pieces = data.split(b"\n")
+    for number, raw in enumerate(pieces, start=1):
+        last = number == len(pieces)
+        if last and not raw:
+            break
+        record, reason = _problem(raw)
+        if record is not None:
+            kind = "record"
+            if record["op_code"] == CREATE_TRIAL:
+                if raw in creates:
+                    kind, reason = "duplicate", "a copy of an earlier CREATE_TRIAL line"
+                creates.add(raw)
+            lines.append(Line(offset, number, raw, kind, record, reason))
+        elif last and _torn_prefix(raw, last=True):
+            lines.append(Line(offset, number, raw, "torn", reason="a record cut short at the end"))
+        else:
+            start = raw.find(_RECORD_START, 1)
+            while start != -1 and _problem(raw[start:])[0] is None:
+                start = raw.find(_RECORD_START, start + 1)
+            if start != -1 and _torn_prefix(raw[:start]):
+                tail, _ = _problem(raw[start:])
+                lines.append(Line(offset, number, raw[:start], "torn", reason="a record cut short"))
+                lines.append(Line(offset + start, number, raw[start:], "record", tail))
+            else:
+                lines.append(Line(offset, number, raw, "damaged", reason=reason, fixed=_corrected(raw)))
+        offset += len(raw) + 1
+    return lines
+
+
+def _corrected(raw: bytes) -> bytes | None:
+    """``raw`` with one byte changed back so that its checksum matches and it is an intact record;
+    None where no such byte, or more than one, exists (or it has no readable checksum)."""
+    match = _CRC_TAIL.search(raw)
+    if match is None or len(raw) > 1 << 16:
+        return None
+    body = raw[: match.start()] + b"}"
+    crc = int(match[1])
+    found: list[bytes] = []
+    if zlib.crc32(body) != crc and _problem(body)[0] is not None:  # the checksum's digits changed
+        found.append(body[:-1] + b',"%s":%d}' % (CRC_KEY.encode(), zlib.crc32(body)))
+    head = 0
+    for i in range(len(body) - 1):
+        rest = body[i + 1 :]
+        for value in range(256):
+            if value != body[i] and zlib.crc32(rest, zlib.crc32(bytes((value,)), head)) == crc:
+                candidate = raw[:i] + bytes((value,)) + raw[i + 1 :]
+                if _problem(candidate)[0] is not None:
+                    found.append(candidate)
+        head = zlib.crc32(body[i : i + 1], head)
+    return found[0] if len(found) == 1 else None
+
+
+def check(path: Path, lines: list[Line]) -> None:
+    """Raise :class:`JournalDamagedError` for the first damaged or duplicate line of ``lines`` (from
+    :func:`scan` of ``path``)."""
+    bad = [line for line in lines if line.kind in ("damaged", "duplicate")]
+    if bad:
+        first = bad[0]
+        more = f" (and {len(bad) - 1} more line(s))" if len(bad) > 1 else ""
+        raise JournalDamagedError(
+            f"journal {path}: line {first.number} at byte {first.offset} is damaged: {first.reason}{more}; "
+            f"nothing was changed. `fllwr repair-journal --journal {path}` writes a repaired copy and a "
+            "report of what it could not keep",
+            first.offset,
+        )
+
+
+def check_empty(path: Path) -> None:
+    """Refuse an existing zero-length journal older than :data:`EMPTY_AGE` seconds: it held studies
+    once, or it is not a journal (a new one is created by the first command that uses it)."""
+    try:
+        stat = path.stat()
+    except FileNotFoundError:
+        return
+    if stat.st_size == 0 and time.time() - stat.st_mtime > EMPTY_AGE:
+        raise JournalDamagedError(
+            f"journal {path} is empty (0 bytes): it holds no study; restore it from a backup, or remove "
+            "it to start a new journal",
+            0,
+        )
+
+
+# -- the repaired copy ------------------------------------------------------------------------------
+
+_SALVAGE = {
+    "op_code": re.compile(rb'op_code"?:(\d+)'),
+    "study_id": re.compile(rb'"study_id":(\d+)'),
+    "trial_id": re.compile(rb'"trial_id":(\d+)'),
+    "worker_id": re.compile(rb'"worker_id":"([\w.-]+)"'),
+    "datetime_start": re.compile(rb'"datetime_start":"([0-9T:.+-]+)"'),
+    "study_name": re.compile(rb'"study_name":"((?:[^"\\]|\\.)*)"'),
+    "directions": re.compile(rb'"directions":\[([0-9, ]*)\]'),
+}
+
+
+def _salvage(raw: bytes, key: str) -> str | None:
+    match = _SALVAGE[key].search(raw)
+    return None if match is None else match[1].decode("utf-8", "replace")
+
+
+def _trial_ref(record: dict[str, Any] | None) -> int | None:
+    return record.get("trial_id") if record is not None and record["op_code"] not in (0, 4) else None
+
+
+@dataclasses.dataclass
+class RepairReport:
+    """What :func:`repair_copy` did: ``dropped`` (offset, line, why) of lines not kept, ``placeholders``
+    (offset, what) of CREATE records rebuilt, ``failed`` trial ids left unfinished and failed,
+    ``damaged_trials`` trial ids that lost a record, ``kept`` records kept (``corrected``: (offset,
+    line) of those with one changed byte set back by their checksum)."""
+
+    source: Path
+    out: Path
+    kept: int = 0
+    corrected: list[tuple[int, int]] = dataclasses.field(default_factory=list)
+    dropped: list[tuple[int, int, str]] = dataclasses.field(default_factory=list)
+    placeholders: list[tuple[int, str]] = dataclasses.field(default_factory=list)
+    failed: list[str] = dataclasses.field(default_factory=list)
+    damaged_trials: list[str] = dataclasses.field(default_factory=list)
+    studies: dict[str, dict[str, int]] = dataclasses.field(default_factory=dict)
+
+    def text(self) -> str:
+        rows = [
+            f"journal {self.source} repaired into {self.out}",
+            f"{self.kept} record(s) kept as written; {len(self.dropped)} line(s) not kept; "
+            f"{len(self.placeholders)} CREATE record(s) rebuilt in place",
+        ]
+        rows += [
+            f"  byte {offset} (line {number}): one changed byte set back by its checksum"
+            for offset, number in self.corrected
+        ]
+        rows += [f"  byte {offset} (line {number}): not kept: {why}" for offset, number, why in self.dropped]
+        rows += [f"  byte {offset}: rebuilt: {what}" for offset, what in self.placeholders]
+        rows += [f"  {what}: lost a record" for what in self.damaged_trials]
+        rows += [f"  {what}: left unfinished by the damage, failed" for what in self.failed]
+        rows += ["studies in the copy (trials by state):"]
+        rows += [
+            f"  {name}: " + ", ".join(f"{count} {state}" for state, count in sorted(counts.items()))
+            for name, counts in self.studies.items()
+        ]
+        return "\n".join(rows) + "\n"
+
+
+def _references(lines: list[Line], start: int) -> tuple[list[tuple[int, int, str]], int | None]:
+    """(trial_id, line index, worker) of the trial records from ``start`` on, and the index of the
+    first intact CREATE_TRIAL from ``start`` on (None: none)."""
+    refs, next_create = [], None
+    for i in range(start, len(lines)):
+        record = lines[i].record if lines[i].kind == "record" else None
+        if record is None:
+            continue
+        if record["op_code"] == CREATE_TRIAL and next_create is None:
+            next_create = i
+        trial = _trial_ref(record)
+        if trial is not None:
+            refs.append((trial, i, record["worker_id"]))
+    return refs, next_create
+
+
+def _violations(records: Iterable[dict[str, Any]]) -> int:
+    """How many of ``records`` a sound journal could not hold: one naming a study or trial not created
+    yet, changing a finished trial, or starting one that was not waiting. A rebuilt CREATE_TRIAL
+    (``"unknown": True``) may start in any state."""
+    names: set[str] = set()
+    trials: list[int | None] = []  # state by trial id; None: not known
+    bad = 0
+    for record in records:
+        op = record["op_code"]
+        if op == CREATE_STUDY:
+            names.add(record["study_name"])
+        elif "study_id" in record and record["study_id"] >= len(names):
+            bad += 1
+        elif op == CREATE_TRIAL:
+            trials.append(None if record.get("unknown") else record.get("state", 0))
+        elif isinstance(record.get("trial_id"), int):
+            trial = record["trial_id"]
+            state = trials[trial] if trial < len(trials) else -1
+            if state == -1 or state in (1, 2, 3):  # none, or COMPLETE, PRUNED, FAIL
+                bad += 1
+            elif op == SET_TRIAL_STATE_VALUES:
+                if record["state"] == 0 and state not in (None, 4):  # RUNNING only from WAITING
+                    bad += 1
+                else:
+                    trials[trial] = record["state"]
+    return bad
+
+
+def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
+    """Write a repaired copy of the journal ``path`` to ``out`` (which must not exist); the journal is
+    only read. Every intact record is kept, in order, and keeps the trial and study it was written for;
+    see the module's description."""
+    from optuna.storages.journal._storage import JournalStorageReplayResult
+    from optuna.trial import TrialState
+
+    path, out = Path(path), Path(out)
+    lines = scan(path.read_bytes())
+    report = RepairReport(path, out)
+    output: list[bytes] = []
+    studies: list[str] = []  # names, by study id
+    trial_study: list[int] = []  # study id, by trial id
+    touched: dict[int, str] = {}  # trial id → why
+    last_start: str | None = None
+
+    so_far: list[dict[str, Any]] = []  # the records of ``output``
+
+    def keep(record: dict[str, Any]) -> None:
+        output.append(encode(record))
+        so_far.append(record)
+
+    pieces: list[Line] = []
+    for line in lines:
+        if line.kind == "damaged" and line.fixed is not None:
+            line.kind, line.raw, line.record = "record", line.fixed, _problem(line.fixed)[0]
+            report.corrected.append((line.offset, line.number))
+        pieces += _pieces(line) if line.kind == "damaged" else [line]
+    lines = pieces
+    i = 0
+    while i < len(lines):
+        line, record = lines[i], lines[i].record
+        if line.kind == "record" and record is not None:
+            report.kept += 1
+            output.append(line.raw + b"\n")
+            so_far.append(record)
+            op = record["op_code"]
+            if op == CREATE_STUDY and record["study_name"] not in studies:
+                studies.append(record["study_name"])
+            elif op == CREATE_TRIAL and record["study_id"] < len(studies):
+                trial_study.append(record["study_id"])
+            if isinstance(record.get("datetime_start"), str):
+                last_start = record["datetime_start"]
+            i += 1
+            continue
+        run = i  # the damaged lines up to the next record: which CREATE records did they hold?
+        while i < len(lines) and lines[i].kind != "record":
+            i += 1
+        damaged = [line for line in lines[run:i] if line.kind == "damaged"]
+        for line in lines[run:i]:
+            report.dropped.append((line.offset, line.number, f"{line.reason}: {line.raw[:60]!r}"))
+        if not damaged:
+            continue
+        raw = b"".join(line.raw for line in damaged)
+        rest = [line.record for line in lines[i:] if line.kind == "record" and line.record is not None]
+        names = [m[1].decode("utf-8", "replace") for m in _SALVAGE["study_name"].finditer(raw)]
+        names = [n for n in names if n not in studies]
+        names += [f"repaired-study-{damaged[0].offset}-{k}" for k in range(len(damaged) + 1)]
+        said = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
+        options = {}
+        most = len(damaged) + 1  # a changed newline joins two records into one damaged line
+        for n_studies in range(most + 1):
+            for n_trials in range(most - n_studies + 1):
+                if n_trials and not (studies or n_studies):
+                    continue
+                made = [{"op_code": 0, "study_name": name} for name in names[:n_studies]]
+                some = max(len(studies) + n_studies - 1, 0)  # which study does not matter here
+                made += [{"op_code": 4, "study_id": some, "unknown": True}] * n_trials
+                misses = abs(said[b"0"] - n_studies) + abs(said[b"4"] - n_trials)
+                options[n_studies, n_trials] = (_violations([*so_far, *made, *rest]), misses, n_trials)
+        n_studies, n_trials = min(options, key=options.__getitem__)
+        offset = damaged[0].offset
+        for name in names[:n_studies]:
+            directions = [int(d) for d in (_salvage(raw, "directions") or "1").split(",") if d.strip()]
+            keep({"op_code": 0, "worker_id": "journal-repair", "study_name": name, "directions": directions})
+            studies.append(name)
+            report.placeholders.append((offset, f"CREATE_STUDY of study {name!r}"))
+        creates = [d for d in damaged if _salvage(d.raw, "op_code") == str(CREATE_TRIAL)] + damaged
+        for piece in creates[:n_trials]:
+            trial_id = len(trial_study)
+            study = _placeholder_study(lines, i - 1, trial_id, trial_study, piece.raw, len(studies))
+            refs, _ = _references(lines, i)
+            workers = Counter(w for t, _, w in refs if t == trial_id)
+            worker = workers.most_common(1)[0][0] if workers else "journal-repair"
+            start = _salvage(piece.raw, "datetime_start")
+            try:
+                datetime.datetime.fromisoformat(start or "")
+            except ValueError:
+                start = last_start
+            keep({"op_code": 4, "worker_id": worker, "study_id": study, "datetime_start": start})
+            so_far[-1]["unknown"] = True
+            why = f"its CREATE_TRIAL record (byte {piece.offset}) was damaged and rebuilt"
+            keep(
+                {
+                    "op_code": SET_TRIAL_SYSTEM_ATTR,
+                    "worker_id": "journal-repair",
+                    "trial_id": trial_id,
+                    "system_attr": {REPAIR_ATTR: why},
+                }
+            )
+            trial_study.append(study)
+            touched[trial_id] = why
+            report.placeholders.append(
+                (piece.offset, f"CREATE_TRIAL of trial id {trial_id} (study {studies[study]!r})")
+            )
+        for piece in damaged:
+            trial = _salvage(piece.raw, "trial_id")
+            if trial is not None and int(trial) < len(trial_study):
+                touched.setdefault(
+                    int(trial), f"a record of it (byte {piece.offset}) was damaged and dropped"
+                )
+
+    replay = JournalStorageReplayResult("journal-repair-")
+    replay.apply_logs(json.loads(row) for row in output)
+    if report.dropped:
+        for trial_id in _moved_on(so_far):
+            if replay._trials[trial_id].state == TrialState.RUNNING:
+                touched.setdefault(trial_id, "its worker went on to other trials: its last record was lost")
+    for trial_id, why in sorted(touched.items()):
+        trial = replay._trials.get(trial_id)
+        if trial is None:
+            continue
+        study_name = replay._studies[replay._trial_id_to_study_id[trial_id]].study_name
+        name = f"trial {trial.number} of study {study_name!r}"
+        report.damaged_trials.append(f"{name} ({why})")
+        if trial.state in (TrialState.RUNNING, TrialState.WAITING):
+            now = datetime.datetime.now(datetime.UTC).isoformat(timespec="microseconds")
+            keep(
+                {
+                    "op_code": SET_TRIAL_STATE_VALUES,
+                    "worker_id": "journal-repair",
+                    "trial_id": trial_id,
+                    "state": TrialState.FAIL.value,
+                    "values": None,
+                    "datetime_complete": now,
+                }
+            )
+            report.failed.append(name)
+    replay = JournalStorageReplayResult("journal-repair-")
+    replay.apply_logs(json.loads(row) for row in output)
+    for study_id, study in replay._studies.items():
+        states = Counter(replay._trials[t].state.name for t in replay._study_id_to_trial_ids[study_id])
+        report.studies[study.study_name] = dict(states)
+    _write_new(out, b"".join(output))
+    return report
+
+
+_OP = re.compile(rb'"op_code"')
+
+
+def _pieces(line: Line) -> list[Line]:
+    """A damaged line cut before each ``"op_code"`` in it (a changed newline joins two records): the
+    longest start of each piece that is an intact record is kept as one, the rest stays damaged."""
+    starts = [max(m.start() - 1, 0) for m in _OP.finditer(line.raw)]
+    starts = sorted({0, *starts})
+    out: list[Line] = []
+    for start, end in zip(starts, [*starts[1:], len(line.raw)], strict=True):
+        raw = line.raw[start:end]
+        offset = line.offset + start
+        record = None
+        for cut in range(len(raw), max(len(raw) - 4, 0), -1):  # the record, then up to 3 bytes of junk
+            record = _problem(raw[:cut])[0]
+            if record is not None:
+                out.append(Line(offset, line.number, raw[:cut], "record", record))
+                if cut < len(raw):
+                    out.append(Line(offset + cut, line.number, raw[cut:], "damaged", reason=line.reason))
+                break
+        if record is None:
+            out.append(Line(offset, line.number, raw, "damaged", reason=line.reason))
+    return out
+
+
+def _moved_on(records: list[dict[str, Any]]) -> set[int]:
+    """The trials whose worker (the ``worker_id`` that created or started it) wrote a record of another
+    trial after it: a worker runs one trial at a time, so it had finished."""
+    owner: dict[int, str] = {}
+    current: dict[str, int] = {}  # worker → the trial it runs
+    done: set[int] = set()
+    n_trials = 0
+    for record in records:
+        op, worker = record["op_code"], record["worker_id"]
+        if op == CREATE_TRIAL:
+            trial, n_trials = n_trials, n_trials + 1
+            if record.get("state", 0) != 0:
+                continue  # created waiting or finished: not run by this worker (yet)
+        elif isinstance(record.get("trial_id"), int):
+            trial = record["trial_id"]
+            if op == SET_TRIAL_STATE_VALUES and record["state"] != 0 and owner.get(trial) == worker:
+                current.pop(worker, None)
+                continue
+            if not (op == SET_TRIAL_STATE_VALUES and record["state"] == 0) and owner.get(trial) != worker:
+                continue
+        else:
+            continue
+        previous = current.get(worker)
+        if previous is not None and previous != trial:
+            done.add(previous)
+        owner[trial], current[worker] = worker, trial
+    return done
+
+
+def _placeholder_study(
+    lines: list[Line], i: int, trial_id: int, trial_study: list[int], raw: bytes, n_studies: int
+) -> int:
+    """The study of a rebuilt CREATE_TRIAL. Its worker is the one that wrote the records naming the
+    trial (or as much of the damaged record's as can be read); the study is the one read from the
+    damaged record where that worker created trials in it, else the study of the nearest trial that
+    worker created (before it, then after), else of the trial before it."""
+    refs, _ = _references(lines, i + 1)
+    workers = {w for t, _, w in refs if t == trial_id}
+    salvaged_worker = _salvage(raw, "worker_id")
+    if salvaged_worker:
+        workers.add(salvaged_worker)
+    nearest: list[int] = []
+    for line in [*reversed(lines[: i + 1]), *lines[i + 1 :]]:
+        record = line.record if line.kind == "record" else None
+        if record is not None and record["op_code"] == CREATE_TRIAL and record["worker_id"] in workers:
+            if record["study_id"] < n_studies:
+                nearest.append(record["study_id"])
+    salvaged = _salvage(raw, "study_id")
+    if salvaged is not None and int(salvaged) < n_studies and (not nearest or int(salvaged) in nearest):
+        return int(salvaged)
+    if nearest:
+        return nearest[0]
+    return trial_study[-1] if trial_study else n_studies - 1
+
+
+def _write_new(path: Path, data: bytes) -> None:
+    """Write ``data`` to the new file ``path`` (refused where it exists) through a temporary file."""
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        with open(tmp, "xb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.link(tmp, path)  # fails where ``path`` exists: nothing is overwritten
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+# -- the lock ---------------------------------------------------------------------------------------
+
+
+class JournalLock(JournalFileSymlinkLock):
+    """Optuna's symlink lock on ``path`` (made absolute, so that the link never dangles), that breaks a
+    lock older than ``grace_period`` seconds whatever it is (a link, dangling or not, a file), sleeps
+    between tries, and gives up after ``wait`` seconds with :class:`JournalLockError`."""
+
+    def __init__(self, path: str | Path, grace_period: int = 5, wait: float | None = None) -> None:
+        absolute = os.path.abspath(path)
+        super().__init__(absolute, grace_period=grace_period)
+        self.wait = LOCK_WAIT if wait is None else wait
+
+    def acquire(self) -> bool:
+        begun = time.monotonic()
+        sleep = 0.001
+        seen: tuple[float, float] | None = None  # (the lock's mtime, when first seen)
+        while True:
+            try:
+                os.symlink(self._lock_target_file, self._lock_file)
+                return True
+            except FileExistsError:
+                pass
+            except OSError as error:
+                raise JournalLockError(
+                    f"journal lock {self._lock_file} cannot be created "
+                    f"({os.strerror(error.errno or errno.EIO)})"
+                ) from None
+            now = time.monotonic()
+            try:
+                mtime = os.lstat(self._lock_file).st_mtime
+            except FileNotFoundError:
+                continue  # released between the two calls
+            except OSError:
+                mtime = 0.0
+            if seen is None or seen[0] != mtime:
+                seen = (mtime, now)
+            stale = now - seen[1] > self.grace_period or time.time() - mtime > self.grace_period
+            if stale:
+                try:
+                    self.release()
+                    continue
+                except RuntimeError:
+                    pass  # another process broke it first, or it cannot be removed
+            if now - begun > self.wait:
+                raise JournalLockError(
+                    f"journal lock {self._lock_file} still taken after {self.wait:.0f} s; if no sweep or "
+                    f"atlas is using the journal, remove it (rm {self._lock_file}) and run again"
+                )
+            time.sleep(sleep)
+            sleep = min(2 * sleep, 0.1)

@@ -1,0 +1,328 @@
+"""Damage inside a journal never gives one trial another's records: it is refused, the file left as it
+was, and ``fllwr repair-journal`` writes a copy in which every intact trial keeps its number and values."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from functools import cache
+from pathlib import Path
+
+import optuna
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from optuna.trial import TrialState
+
+from fllwr_gym.tuning import journal
+from fllwr_gym.tuning.journal import JournalDamagedError, JournalLock, JournalLockError, repair_copy
+from fllwr_gym.tuning.storage import open_storage
+
+optuna.logging.set_verbosity(optuna.logging.ERROR)
+ROOT = Path(__file__).resolve().parents[1]
+STUDIES = ("a", "b")
+
+
+def objective(trial: optuna.Trial) -> float:
+    x = trial.suggest_float("x", 0.0, 1.0)
+    n = trial.suggest_int("n", 1, 9)
+    trial.set_user_attr("twice", 2 * x)
+    trial.report(x * n, step=0)
+    if trial.number == 2:
+        raise optuna.TrialPruned()
+    return x * n
+
+
+@cache
+def sound_journal() -> bytes:
+    """A journal of two studies whose trials interleave: suggested, enqueued, added complete, pruned."""
+    folder = Path(os.environ.get("TMPDIR", "/tmp")) / f"fllwr-journal-{os.getpid()}"
+    folder.mkdir(exist_ok=True)
+    path = folder / "journal.log"
+    path.unlink(missing_ok=True)
+    # two sweeps at once, each its own process (worker) as the sweep command runs them
+    a = optuna.create_study(
+        study_name="a", storage=open_storage(path), sampler=optuna.samplers.RandomSampler(1)
+    )
+    b = optuna.create_study(
+        study_name="b", storage=open_storage(path), sampler=optuna.samplers.RandomSampler(2)
+    )
+    b.enqueue_trial({"x": 0.5, "n": 3})
+    for _ in range(4):
+        a.optimize(objective, n_trials=2)
+        b.optimize(objective, n_trials=1)
+    a.add_trial(
+        optuna.create_trial(params={"x": 0.25, "n": 2}, distributions=a.trials[0].distributions, value=0.5)
+    )
+    data = path.read_bytes()
+    path.unlink()
+    folder.rmdir()
+    return data
+
+
+def snapshot(storage: optuna.storages.BaseStorage) -> dict[tuple[str, int], tuple]:
+    """(study, number) → (state, params, values, user attrs, intermediate values) of every trial."""
+    out = {}
+    for summary in optuna.get_all_study_summaries(storage, include_best_trial=False):
+        for t in optuna.load_study(study_name=summary.study_name, storage=storage).trials:
+            out[summary.study_name, t.number] = (
+                t.state,
+                t.params,
+                t.values,
+                t.user_attrs,
+                t.intermediate_values,
+            )
+    return out
+
+
+def owners(data: bytes) -> list[tuple[int, int, set[tuple[str, int]]]]:
+    """(start, end, trials the line belongs to) of each line of a sound journal: a CREATE_TRIAL line and
+    every record naming its trial belong to it, a CREATE_STUDY line to every trial of the study."""
+    names: list[str] = []
+    trial_key: list[tuple[str, int]] = []
+    rows: list[tuple[int, int, set[tuple[str, int]]]] = []
+    study_rows: dict[str, tuple[int, int]] = {}
+    offset = 0
+    for raw in lines_of(data):
+        record = json.loads(raw)
+        span = (offset, offset + len(raw) + 1)
+        offset = span[1]
+        if record["op_code"] == 0:
+            names.append(record["study_name"])
+            study_rows[record["study_name"]] = span
+        elif record["op_code"] == 4:
+            name = names[record["study_id"]]
+            trial_key.append((name, sum(1 for k in trial_key if k[0] == name)))
+            rows.append((*span, {trial_key[-1]}))
+        elif "trial_id" in record:
+            rows.append((*span, {trial_key[record["trial_id"]]}))
+    for name, span in study_rows.items():
+        rows.append((*span, {key for key in trial_key if key[0] == name}))
+    return rows
+
+
+def write(path: Path, data: bytes) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data)
+    return path
+
+
+def refused_untouched(path: Path) -> JournalDamagedError:
+    before = path.read_bytes()
+    with pytest.raises(JournalDamagedError) as caught:
+        open_storage(path)
+    message = str(caught.value)
+    assert "\n" not in message and f"byte {caught.value.offset}" in message and str(path) in message
+    assert "repair-journal" in message
+    assert path.read_bytes() == before
+    return caught.value
+
+
+def repaired(path: Path) -> dict[tuple[str, int], tuple]:
+    out = path.with_name(path.name + ".repaired")
+    repair_copy(path, out)
+    return snapshot(open_storage(out))
+
+
+def lines_of(data: bytes) -> list[bytes]:
+    return data.split(b"\n")[:-1]
+
+
+def trial_line(data: bytes, nth: int) -> int:
+    """Index of the ``nth`` CREATE_TRIAL line."""
+    creates = [i for i, raw in enumerate(lines_of(data)) if json.loads(raw)["op_code"] == 4]
+    return creates[nth]
+
+
+def replace_line(data: bytes, index: int, raw: bytes | None, extra: bytes | None = None) -> bytes:
+    rows = lines_of(data)
+    rows[index : index + 1] = [r for r in (raw, extra) if r is not None]
+    return b"".join(r + b"\n" for r in rows)
+
+
+def test_the_sound_journal_has_every_kind_of_trial(tmp_path):
+    trials = snapshot(open_storage(write(tmp_path / "j.log", sound_journal())))
+    states = {state for state, *_ in trials.values()}
+    assert {TrialState.COMPLETE, TrialState.PRUNED} <= states and TrialState.RUNNING not in states
+    assert {name for name, _ in trials} == set(STUDIES) and len(trials) >= 12
+
+
+@pytest.mark.parametrize("nth", [1, 6])
+@pytest.mark.parametrize("damage", ["flip", "patch"])
+def test_a_damaged_create_trial_is_refused_and_the_copy_keeps_every_trial(tmp_path, nth, damage):
+    """One changed byte in (or a 16-byte garbage patch over) a CREATE_TRIAL record: the open refuses,
+    and the repaired copy rebuilds the record in place: every trial keeps its number and values, none
+    is left RUNNING."""
+    data = sound_journal()
+    sound = snapshot(open_storage(write(tmp_path / "sound.log", data)))
+    index = trial_line(data, nth)
+    start = sum(len(r) + 1 for r in lines_of(data)[:index])
+    raw = bytearray(lines_of(data)[index])
+    if damage == "flip":
+        raw[len(raw) // 2] ^= 0x01
+    else:
+        raw[4:20] = b"\x00garbage\xff#!%$@*&"
+    path = write(tmp_path / "j.log", replace_line(data, index, bytes(raw)))
+    assert refused_untouched(path).offset == start
+    copy = repaired(path)
+    assert set(copy) == set(sound)
+    assert all(state != TrialState.RUNNING for state, *_ in copy.values())
+    differ = [key for key in sound if copy[key] != sound[key]]  # the damaged one, if it lost its values
+    assert len(differ) <= 1 and all(copy[key][0] == TrialState.FAIL for key in differ)
+
+
+@pytest.mark.parametrize(
+    "what", ["non-record", "list", "empty-line", "duplicate-create", "duplicate-block", "bad-field"]
+)
+def test_lines_that_are_no_record_are_refused_and_dropped_by_the_repair(tmp_path, what):
+    data = sound_journal()
+    sound = snapshot(open_storage(write(tmp_path / "sound.log", data)))
+    rows = lines_of(data)
+    i = trial_line(data, 3)
+    if what == "non-record":
+        rows.insert(i, b'{"hello": "world"}')
+    elif what == "list":
+        rows.insert(i, b"[1, 2]")
+    elif what == "empty-line":
+        rows.insert(i, b"")
+    elif what == "duplicate-create":
+        rows.insert(i + 2, rows[i])
+    elif what == "duplicate-block":
+        rows[i + 6 : i + 6] = rows[i : i + 6]
+    else:
+        record = json.loads(rows[i])
+        record.pop(journal.CRC_KEY)
+        record["study_id"] = "0"
+        rows[i] = json.dumps(record, separators=(",", ":")).encode()
+    path = write(tmp_path / "j.log", b"".join(r + b"\n" for r in rows))
+    refused_untouched(path)
+    assert repaired(path) == sound
+
+
+def test_an_old_empty_journal_is_refused_and_a_new_one_is_created(tmp_path):
+    path = write(tmp_path / "j.log", b"")
+    old = time.time() - 2 * journal.EMPTY_AGE
+    os.utime(path, (old, old))
+    with pytest.raises(JournalDamagedError, match="empty"):
+        open_storage(path)
+    os.utime(path, None)  # one another process has just created
+    assert not optuna.get_all_study_summaries(open_storage(path))
+    fresh = tmp_path / "new" / "j.log"
+    optuna.create_study(study_name="s", storage=open_storage(fresh))
+    assert fresh.stat().st_size > 0
+
+
+def test_records_from_optuna_without_a_checksum_are_read(tmp_path):
+    """A journal written by Optuna's own writer (no checksums) opens, and takes checksummed records."""
+    path = tmp_path / "j.log"
+    plain = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
+    optuna.create_study(study_name="s", storage=plain).optimize(objective, n_trials=3)
+    study = optuna.load_study(study_name="s", storage=open_storage(path))
+    study.optimize(objective, n_trials=2)
+    assert len(snapshot(open_storage(path))) == 5
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
+    | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])
+)
+def test_random_damage_never_changes_an_intact_trial(tmp_path, damage):
+    """Bytes of a real journal changed at random (single bytes or a patch): the open either mends it
+    (a torn end) or refuses it untouched; then every trial whose lines (and its study's creation) are
+    intact is found with its own number and values, and no trial is left RUNNING."""
+    data = sound_journal()
+    sound = snapshot(open_storage(write(tmp_path / "sound.log", data)))
+    broken = bytearray(data)
+    for where, value in damage:
+        start = where % len(data)
+        patch = bytes([value]) if isinstance(value, int) else value
+        broken[start : start + len(patch)] = patch[: len(data) - start]
+    changed = {i for i in range(len(data)) if broken[i] != data[i]}
+    intact = set(sound)
+    for start, end, keys in owners(data):
+        if any(start <= i < end for i in changed):
+            intact -= keys
+    folder = tmp_path / f"case{len(list(tmp_path.iterdir()))}"
+    path = write(folder / "j.log", bytes(broken))
+    try:
+        found = snapshot(open_storage(path))
+    except JournalDamagedError as error:
+        assert path.read_bytes() == bytes(broken) and "\n" not in str(error)
+        found = repaired(path)
+    for key in intact:
+        assert found.get(key) == sound[key], key
+    assert all(state != TrialState.RUNNING for state, *_ in found.values())
+
+
+def test_repair_journal_command_writes_a_copy_and_a_report(tmp_path):
+    data = sound_journal()
+    index = trial_line(data, 2)
+    raw = bytearray(lines_of(data)[index])
+    raw[30] ^= 0x20
+    path = write(tmp_path / "j.log", replace_line(data, index, bytes(raw)))
+    command = [sys.executable, "-m", "fllwr_gym", "repair-journal", "--journal", str(path)]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    out = path.with_name("j.log.repaired")
+    report = path.with_name("j.log.repaired.txt")
+    assert (
+        out.exists() and report.exists() and path.read_bytes() == bytes(replace_line(data, index, bytes(raw)))
+    )
+    assert "rebuilt" in report.read_text() and str(out) in done.stdout
+    again = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and again.stderr.count("\n") == 1 and "exists" in again.stderr
+    missing = [sys.executable, "-m", "fllwr_gym", "repair-journal", "--journal", str(tmp_path / "none.log")]
+    done = subprocess.run(missing, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "none.log" in done.stderr
+
+
+# -- the lock -----------------------------------------------------------------------------------------
+
+
+def test_the_dangling_lock_a_kill_leaves_is_broken(tmp_path, monkeypatch):
+    """kill -9 while appending left ``runs/sweeps/journal.log.lock -> runs/sweeps/journal.log``
+    (relative to the lock's folder: dangling); Optuna's loop spun on it at full CPU for ever."""
+    monkeypatch.chdir(tmp_path)
+    folder = Path("runs/sweeps")
+    folder.mkdir(parents=True)
+    path = folder / "journal.log"
+    optuna.create_study(study_name="s", storage=open_storage(path)).optimize(objective, n_trials=1)
+    lock = folder / "journal.log.lock"
+    os.symlink("runs/sweeps/journal.log", lock)
+    old = time.time() - 60
+    os.utime(lock, (old, old), follow_symlinks=False)
+    assert not lock.exists() and lock.is_symlink()  # dangling
+    begun = time.monotonic()
+    study = optuna.load_study(study_name="s", storage=open_storage(path))
+    study.optimize(objective, n_trials=1)
+    assert time.monotonic() - begun < 10 and len(study.trials) == 2 and not lock.is_symlink()
+
+
+def test_a_new_dangling_lock_is_broken_after_the_grace_period(tmp_path):
+    path = tmp_path / "j.log"
+    path.touch()
+    os.symlink("nowhere/j.log", tmp_path / "j.log.lock")
+    lock = JournalLock(path, grace_period=1, wait=20)
+    begun = time.monotonic()
+    lock.acquire()
+    assert 0.9 < time.monotonic() - begun < 10
+    assert os.readlink(tmp_path / "j.log.lock") == str(path)  # absolute: never dangles
+    lock.release()
+
+
+def test_a_lock_that_stays_taken_ends_the_wait_with_one_line(tmp_path):
+    path = tmp_path / "j.log"
+    path.touch()
+    (tmp_path / "j.log.lock").mkdir()  # not a link: cannot be broken by removing it
+    (tmp_path / "j.log.lock" / "x").touch()
+    lock = JournalLock(path, grace_period=1000, wait=0.3)
+    begun = time.monotonic()
+    with pytest.raises(JournalLockError) as caught:
+        lock.acquire()
+    message = str(caught.value)
+    assert time.monotonic() - begun < 5 and "\n" not in message
+    assert f"rm {tmp_path / 'j.log.lock'}" in message
