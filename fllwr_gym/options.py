@@ -18,6 +18,7 @@ __all__ = [
     "MAX_SIMULATED_STEPS",
     "MIN_DURATION_AFTER_TOUCHDOWN",
     "MIN_IMU_RATE",
+    "RATE_AGREEMENT",
     "START_GAP",
     "SimulationOptions",
     "StartMode",
@@ -34,9 +35,16 @@ StartMode = Literal["touchdown", "release"]
 CONTROL_RATE_RANGE = (2000.0, 100_000.0)
 """Admissible ``control_rate`` [Hz], also the physics rate. Low end: the paper's parabolic case at
 1 kHz saturates the IDUs (200 N·m, against 161.3 N·m at 000 Sec. 2.4's 4 kHz) and at 500 Hz the body
-hits the ground, while 2 kHz and 8 kHz agree with 4 kHz to 0.4 N·m and 0.1 mm (measured, baseline set):
+hits the ground, while 2 kHz and 8 kHz agree with 4 kHz within :data:`RATE_AGREEMENT` (measured on the
+paper's vertical and parabolic cases, baseline set, on the model of this release: peak torque within
+0.75 and 0.69 N·m, lowest body height within 0.33 and 0.38 mm; an earlier model of the legs measured
+3.3 N·m and 1.9 mm on the vertical case, so the figures move with the model, the bound holds):
 the ground contact and the joint impedance need a step of 0.5 ms or less. High end: 25 times the
 paper's loop, i.e. 25 times its time and memory per simulated second, with nothing left to gain."""
+RATE_AGREEMENT = (5.0, 0.0025)
+"""How far a landing at either end of 2-8 kHz may lie from the paper's 4 kHz: peak torque [N·m] and
+lowest body height [m] (assumed: 2.5 % of the 200 N·m IDU limit, 1 % of the 0.2575 m clearance;
+``tests/test_control_rate.py`` checks it on the paper's cases)."""
 MIN_IMU_RATE = 100.0
 """Lowest admissible ``imu_rate`` [Hz] (000 Sec. 2.4: 500 Hz): the attitude loop holds each IMU sample
 until the next; at 100 Hz the paper's parabolic case peaks at 164.1 N·m, at 50 Hz at 169.8 N·m, against
