@@ -27,17 +27,15 @@ out: those take the dataclass defaults, so that files written before a field exi
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
-import os
-import tempfile
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fllwr_gym.atomic import atomic_path, save_figure, write_atomic, write_json_atomic, write_text_atomic
 from fllwr_gym.errors import UserError
 from fllwr_gym.fllwr_system import (
     conditions_from_dict,
@@ -67,6 +65,7 @@ __all__ = [
     "params_to_dict",
     "read_json",
     "read_json_or",
+    "save_figure",
     "save_param_file",
     "save_param_sets",
     "save_params",
@@ -171,49 +170,6 @@ def read_json(path: str | Path, error: type[Exception] = ValueError) -> Any:
 def read_json_or(path: str | Path, default: Any) -> Any:
     """:func:`read_json` of ``path``, or ``default`` where there is no such file (a job's first run)."""
     return read_json(path) if Path(path).exists() else default
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """A temporary path beside ``path`` to write the file to; renamed over ``path`` when the block ends
-    without an error, removed otherwise: a job killed or out of disk while writing leaves the previous
-    file whole, never a truncated one (write, flush to disk, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_atomic(path: str | Path, data: bytes | str) -> Path:
-    """Write ``data`` (text as UTF-8) to ``path`` through :func:`atomic_path`."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-    return Path(path)
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    return write_atomic(path, text)
-
-
-def write_json_atomic(path: str | Path, document: Any) -> Path:
-    """Write ``document`` as indented JSON to ``path`` (:func:`write_atomic`)."""
-    return write_atomic(path, json.dumps(document, indent=2) + "\n")
 
 
 def _read(path: str | Path) -> dict[str, Any]:

@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from fllwr_gym.atomic import write_atomic
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.errors import UserError
 from fllwr_gym.io import (
@@ -215,7 +216,7 @@ def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions]
     path.parent.mkdir(parents=True, exist_ok=True)
     document = {"format": CONDITION_SET_FORMAT, **header}
     document["conditions"] = [conditions_to_dict(c) for c in conditions]
-    path.write_text(json.dumps(document, indent=2) + "\n")
+    write_atomic(path, json.dumps(document, indent=2) + "\n")
     return path
 
 

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from fllwr_gym.atomic import atomic_path
 from fllwr_gym.model import ModelIndex
 from fllwr_gym.params import DescentConditions, RobotParams
 from fllwr_gym.simulate import LandingResult, SimulationOptions, initial_state, landing_model
@@ -136,7 +137,8 @@ def save_frame(frame: NDArray[np.uint8], path: str | Path) -> Path:
     from PIL import Image
 
     path = Path(path)
-    Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(path, format="PNG", optimize=True)
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.asarray(frame, dtype=np.uint8)).save(tmp, format="PNG", optimize=True)
     return path
 
 
@@ -150,9 +152,10 @@ def save_video(frames: Sequence[NDArray[np.uint8]], path: str | Path, fps: float
         raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
     path = Path(path)
     images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
-    images[0].save(
-        path, format="GIF", save_all=True, append_images=images[1:], duration=round(1000.0 / fps), loop=0
-    )
+    with atomic_path(path) as tmp:
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=round(1000.0 / fps), loop=0
+        )
     return path
 
 

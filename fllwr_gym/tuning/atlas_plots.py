@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from fllwr_gym.atomic import save_figure
 from fllwr_gym.provenance import param_info
 from fllwr_gym.systems import get_system
 from fllwr_gym.tuning.robustness import safe_intervals
@@ -109,7 +110,7 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
     figure.suptitle(system.atlas_title(atlas.get("options", {}).get("criteria", {})))
     figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
     return path
 
@@ -160,6 +161,6 @@ def plot_ranges(ranges: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     ax.grid(axis="x", alpha=0.3)
     figure.tight_layout()
     path = Path(path)
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
     return path

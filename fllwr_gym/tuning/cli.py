@@ -174,13 +174,20 @@ def cli_main(main: F) -> F:
 
 
 def check_writable(folder: Path, flag: str = "--out") -> Path:
-    """Create ``folder`` and write a file in it, or raise :class:`UsageError` naming it (run before the
-    work, so that hours of trials are not lost to an export that cannot be written)."""
+    """Create ``folder`` and write 64 KiB to a file in it (to disk), or raise :class:`UsageError` naming
+    it (run before the work, so that hours of trials are not lost to an export that cannot be written;
+    a full disk fails it too)."""
     try:
+        if folder.exists() and not folder.is_dir():
+            raise UsageError(f"{flag} {folder} is a file, not a folder")
         folder.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-test-")
-        os.close(fd)
-        os.unlink(probe)
+        try:
+            os.write(fd, b"\0" * 65536)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(probe)
     except OSError as error:
         raise UsageError(f"{flag} {folder} is not writable ({error.strerror or error})") from None
     return folder

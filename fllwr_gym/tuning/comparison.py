@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from fllwr_gym.atomic import save_figure
 from fllwr_gym.params import NOZZLE_CLEARANCE, RobotParams
 from fllwr_gym.simulate import LandingResult
 from fllwr_gym.terrain import Terrain
@@ -118,6 +119,6 @@ def _plot(
     if title:
         figure.suptitle(title, fontsize=11)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
     return path

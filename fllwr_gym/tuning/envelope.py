@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from fllwr_gym.atomic import save_figure, write_atomic
 from fllwr_gym.landing_system import constraints_met
 from fllwr_gym.metrics import flagged_runs
 from fllwr_gym.provenance import param_info
@@ -425,7 +426,7 @@ def save_envelopes(
     path.parent.mkdir(parents=True, exist_ok=True)
     document = {**report.to_dict(), **{k: v for k, v in extra.items() if v is not None}}
     document["run"] = dict(run) if run is not None else run_info()
-    path.write_text(json.dumps(document, indent=2) + "\n")
+    write_atomic(path, json.dumps(document, indent=2) + "\n")
     return path
 
 
@@ -609,6 +610,6 @@ def plot_envelopes(
     )
     figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     figure.tight_layout(rect=(0, 0.05, 1, 1))
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, dpi=120)
     plt.close(figure)
     return path

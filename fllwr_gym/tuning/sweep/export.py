@@ -12,6 +12,8 @@ from typing import Any
 import optuna
 from optuna.trial import FrozenTrial
 
+from fllwr_gym.atomic import atomic_path, write_atomic
+from fllwr_gym.errors import UserError
 from fllwr_gym.io import save_param_file
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.comparison import plot_landing_comparison
@@ -79,9 +81,7 @@ def save_robust(study: optuna.Study, path: str | Path) -> Path:
         "best": _robust_entry(best, names) if best is not None else None,
         "run": run_info(),
     }
-    path = Path(path)
-    path.write_text(json.dumps(document, indent=1) + "\n")
-    return path
+    return write_atomic(path, json.dumps(document, indent=1) + "\n")
 
 
 def trials_table(study: optuna.Study) -> tuple[list[str], list[dict[str, Any]]]:
@@ -115,7 +115,7 @@ def save_trials_csv(study: optuna.Study, path: str | Path) -> Path:
     lacks a column."""
     columns, rows = trials_table(study)
     path = Path(path)
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=columns, restval="")
         writer.writeheader()
         writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
@@ -128,8 +128,26 @@ def export(
     """Write ``best.json`` (:func:`best_trial`), ``pareto.json`` (two objectives: the Pareto set, by
     torque margin), each with the versions and git commit that made it (``source.run``), ``trials.csv``
     (:func:`save_trials_csv`), for a robust study ``robust.json`` (:func:`save_robust`) and, with
-    ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths."""
-    out = Path(out)
+    ``plots``, the PNGs of :func:`plot_study` into ``out``. Returns the paths.
+
+    Each file is written whole or not at all (:mod:`fllwr_gym.atomic`): a full disk keeps the previous
+    files and raises :class:`ExportError`, one line."""
+    try:
+        return _export(study, Path(out), storage, plots)
+    except OSError as error:
+        reason = error.strerror or str(error)
+        raise ExportError(
+            f"export to {out}: {reason} (errno {error.errno}); the files there are kept as they were and "
+            f"the study {study.study_name!r} is kept in {describe_storage(storage)}: free space and run "
+            "the command again to export it"
+        ) from None
+
+
+class ExportError(UserError, OSError):
+    """A sweep's files could not be written (a full disk); the previous ones are whole."""
+
+
+def _export(study: optuna.Study, out: Path, storage: str | None, plots: bool) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     spec = study_spec(study)
     where = describe_storage(storage)

@@ -12,6 +12,7 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from fllwr_gym.atomic import save_figure
 from fllwr_gym.provenance import param_info
 from fllwr_gym.tuning.sweep.results import (
     base_trial,
@@ -31,7 +32,7 @@ def _save(axes: Any, path: Path) -> Path:
     figure = first.get_figure()
     figure.set_size_inches(max(figure.get_size_inches()[0], 8.0), max(figure.get_size_inches()[1], 5.0))
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
     return path
 
