@@ -1,14 +1,13 @@
-"""The Pareto plot of the baseline calibration (:mod:`evaluate.calibrate_baseline`), issue 14 item 1.
+"""The Pareto plot of the baseline calibration (:mod:`evaluate.calibrate_baseline`).
 
-Left, stage 1: its two objectives, both in units of an acceptance band (1 = the band's edge, drawn): the
-parabolic pitch peak's error against the worst error of the peak torques and lowest heights; every
-trial, the feasible ones (success, level within 3 s, vertical attitude < 2°) in colour, their Pareto
-front joined. Middle, stage 2, the trade-off between the two figures that cannot both be met: the
-parabolic pitch peak (the paper's sign: its −7.898° is negative) against the lowest-height order
-(parabolic − vertical lowest body height; the paper's −1.8 mm, < 0 required), for every trial of both
-stages that meets every other criterion, stage 2's front joined. Right: the feasible trials of both
-stages, pitch against the parabolic peak IDU torque (the first trade-off stage 1 met). Paper values,
-band edges, the start set (the pre-issue-14 baseline) and the chosen set are marked in each.
+Left: the study's two objectives, both in units of an acceptance band (1 = the band's edge, drawn): the
+worst error of the magnitudes (peak torques, lowest heights, parabolic pitch) against the worst error of
+the timing (peak torque and lowest height after touchdown). Every trial in grey; those meeting every hard
+constraint (the paper's mechanism: thigh peak in the compression, side joints held, no overspeed, settled,
+the lowest-height order) in colour, their Pareto front joined; the chosen set marked. Trials that meet every
+constraint but the side hold or the thigh peak in orange. Right: those trials' vertical against parabolic
+peak IDU torque, with the paper's values and bands. Delivered
+torque is clipped at the 200 N·m IDU limit, so no trial can show more.
 """
 
 from __future__ import annotations
@@ -21,117 +20,62 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import optuna
 
-from evaluate.calibrate_baseline import (
-    PAPER,
-    criteria,
-    objectives,
-    order_mm,
-    pareto_front,
-    stage2_constraints,
-    violations,
-)
+from evaluate.calibrate_baseline import MAGNITUDES, MECHANISM_WORDS, feasible, pareto_front, unmet
 
 Trial = optuna.trial.FrozenTrial
 CAP = 6.0
 """Band-unit axes are clipped here."""
 
 
-def _stage1_feasible(trial: Trial) -> bool:
-    return all(c <= 0.0 for c in violations(criteria(trial.user_attrs)))
-
-
-def _stage2_feasible(trial: Trial) -> bool:
-    return all(c <= 0.0 for c in stage2_constraints(trial))
-
-
-def _band_units(trial: Trial) -> tuple[float, float]:
-    f1, f2 = objectives(criteria(trial.user_attrs))
-    return min(f1, CAP), min(f2, CAP)
-
-
-def _pitch_order(trial: Trial) -> tuple[float, float]:
-    return trial.user_attrs["parabolic_pitch_paper_deg"], order_mm(trial.user_attrs)
-
-
-def _pitch_torque(trial: Trial) -> tuple[float, float]:
-    return trial.user_attrs["parabolic_pitch_paper_deg"], trial.user_attrs["parabolic_peak_torque"]
-
-
-def _scatter(axis, trials, coords, **style) -> None:
-    if trials:
-        x, y = zip(*(coords(t) for t in trials), strict=True)
-        axis.scatter(x, y, **style)
-
-
-def _front(axis, trials, coords, pareto_coords, label) -> None:
-    if not trials:
-        return
-    front = [trials[i] for i in pareto_front([pareto_coords(t) for t in trials])]
-    x, y = zip(*(coords(t) for t in front), strict=True)
-    axis.plot(x, y, "-o", c="tab:red", ms=3, lw=1, label=f"{label} ({len(front)})")
-
-
-def plot_pareto(path: Path, stage1: list[Trial], stage2: list[Trial], baseline: Trial, chosen: Trial) -> None:
-    """Write the three-panel figure to ``path``."""
-    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(19, 6.0))
-    pitch, pitch_band, _ = PAPER["parabolic_pitch_paper_deg"]
-    pitch_edges = (pitch * (1 + pitch_band), pitch * (1 - pitch_band))
-
-    feasible1 = [t for t in stage1 if _stage1_feasible(t)]
-    _scatter(
-        left, [t for t in stage1 if not _stage1_feasible(t)], _band_units, s=6, c="0.8", label="infeasible"
-    )
-    _scatter(left, feasible1, _band_units, s=8, c="tab:blue", label=f"feasible ({len(feasible1)})")
-    _front(left, feasible1, _band_units, _band_units, "feasible Pareto front")
-    left.axvline(1.0, c="k", ls="--", lw=0.8)
-    left.axhline(1.0, c="k", ls="--", lw=0.8, label="band edge (1)")
-    left.set_xlabel("|parabolic pitch peak error| / (30 % of 7.898°) [band units]")
-    left.set_ylabel("worst |error| of peak torques (±10 %), lowest heights (±5 %) [band units]")
-    left.set_xlim(0, CAP)
-    left.set_ylim(0, CAP)
-    left.set_title(f"stage 1 ({len(stage1)} trials): objectives, clipped at {CAP:g}")
-
-    rest1 = [t for t in stage1 if _stage2_feasible(t)]
-    rest2 = [t for t in stage2 if _stage2_feasible(t)]
-    _scatter(middle, rest1, _pitch_order, s=8, c="tab:cyan", label=f"stage 1 ({len(rest1)})")
-    _scatter(middle, rest2, _pitch_order, s=8, c="tab:purple", label=f"stage 2 ({len(rest2)})")
-    _front(
-        middle,
-        rest1 + rest2,
-        _pitch_order,
-        lambda t: (objectives(criteria(t.user_attrs))[0], order_mm(t.user_attrs)),
-        "Pareto front, |pitch error| vs order",
-    )
-    middle.axhline(0.0, c="k", ls="--", lw=0.8, label="order edge (parabolic = vertical)")
-    middle.plot([pitch], [1000.0 * (0.3965 - 0.3983)], "k+", ms=14, mew=2, label="paper")
-    middle.set_xlabel("parabolic max pitch, paper's sign [°] (band dashed)")
-    middle.set_ylabel("parabolic − vertical lowest body height [mm] (< 0 required)")
-    middle.set_title("trials meeting every other criterion: pitch vs lowest-height order")
-
-    both = feasible1 + [t for t in stage2 if _stage1_feasible(t)]
-    _scatter(right, both, _pitch_torque, s=8, c="tab:blue", label=f"feasible, both stages ({len(both)})")
-    value, band, _ = PAPER["parabolic_peak_torque"]
-    for edge in (value * (1 - band), value * (1 + band)):
-        right.axhline(edge, c="k", ls="--", lw=0.8)
-    right.plot([pitch], [value], "k+", ms=14, mew=2, label="paper (bands dashed)")
-    right.set_xlabel("parabolic max pitch, paper's sign [°]")
-    right.set_ylabel("parabolic peak IDU torque [N·m]")
-    right.set_title("feasible trials: pitch vs parabolic peak torque")
-
-    for axis in (middle, right):
-        for edge in pitch_edges:
-            axis.axvline(edge, c="k", ls="--", lw=0.8)
-    places = {left: "upper right", middle: "upper right", right: "lower left"}
-    for axis, coords in ((left, _band_units), (middle, _pitch_order), (right, _pitch_torque)):
-        for trial, marker, colour, label in (
-            (baseline, "s", "tab:orange", "start: pre-issue-14 baseline"),
-            (chosen, "*", "tab:green", "chosen"),
-        ):
-            x, y = coords(trial)
-            axis.plot([x], [y], marker, c=colour, ms=13, mec="k", label=label)
-        axis.legend(fontsize=8, loc=places[axis], framealpha=0.9)
-        axis.grid(alpha=0.3)
-    fig.suptitle("baseline calibration against 000 Sec. 5 (release timeline, issue 14 bands)")
+def plot_pareto(path: Path, trials: list[Trial], chosen: Trial | None = None) -> None:
+    ok = [t for t in trials if feasible(t.user_attrs["constraints"])]
+    near = [
+        t
+        for t in trials
+        if not feasible(t.user_attrs["constraints"])
+        and set(unmet(t.user_attrs["constraints"])) <= set(MECHANISM_WORDS)
+    ]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 5))
+    coords = [(min(t.values[0], CAP), min(t.values[1], CAP)) for t in trials]
+    left.scatter(*zip(*coords, strict=True), s=6, c="0.75", label=f"all trials ({len(trials)})")
+    if ok:
+        ok_coords = [(min(t.values[0], CAP), min(t.values[1], CAP)) for t in ok]
+        left.scatter(
+            *zip(*ok_coords, strict=True), s=14, c="tab:blue", label=f"every hard constraint met ({len(ok)})"
+        )
+        front = [ok_coords[i] for i in pareto_front(ok_coords)]
+        left.plot(*zip(*front, strict=True), c="tab:blue", lw=1, label="their Pareto front")
+    if near:
+        near_coords = [(min(t.values[0], CAP), min(t.values[1], CAP)) for t in near]
+        left.scatter(*zip(*near_coords, strict=True), s=14, c="tab:orange",
+                     label=f"all met but the side hold / thigh peak ({len(near)})")  # fmt: skip
+    left.axvline(1.0, c="k", ls=":", lw=1)
+    left.axhline(1.0, c="k", ls=":", lw=1)
+    if chosen is not None:
+        star = (min(chosen.values[0], CAP), min(chosen.values[1], CAP))
+        left.scatter(*star, marker="*", s=220, c="tab:red", label=f"chosen (trial {chosen.number})", zorder=5)
+    left.set_xlabel("worst magnitude error [bands] (torque ±10 %, height ±5 %, pitch ±30 %)")
+    left.set_ylabel("worst timing error [bands] (±0.03 s after touchdown)")
+    left.set_title(f"objectives (clipped at {CAP:g} bands)")
+    left.legend(fontsize=8)
+    v_paper, v_band, _ = MAGNITUDES["vertical_peak_torque"]
+    p_paper, p_band, _ = MAGNITUDES["parabolic_peak_torque"]
+    for group, colour, label in ((ok, "tab:blue", "every hard constraint met"),
+                                 (near, "tab:orange", "all met but the side hold / thigh peak")):  # fmt: skip
+        if group:
+            right.scatter([t.user_attrs["vertical_peak_torque"] for t in group],
+                          [t.user_attrs["parabolic_peak_torque"] for t in group], s=14, c=colour,
+                          label=f"{label} ({len(group)})")  # fmt: skip
+    right.axvspan(v_paper - v_band, v_paper + v_band, color="tab:green", alpha=0.15, label="paper ± 10 %")
+    right.axhspan(p_paper - p_band, p_paper + p_band, color="tab:green", alpha=0.15)
+    right.scatter([v_paper], [p_paper], marker="x", s=80, c="k", label="paper (155, 167.6 N·m)")
+    if chosen is not None:
+        star = (chosen.user_attrs["vertical_peak_torque"], chosen.user_attrs["parabolic_peak_torque"])
+        right.scatter(*star, marker="*", s=220, c="tab:red", label="chosen", zorder=5)
+    right.set_xlabel("vertical peak IDU torque [N·m] (delivered, clipped at 200)")
+    right.set_ylabel("parabolic peak IDU torque [N·m] (delivered, clipped at 200)")
+    right.set_title("peak torques of the trials that land both cases")
+    right.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

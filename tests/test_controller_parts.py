@@ -6,8 +6,9 @@ import pytest
 from fllwr_gym.controller.compliance import CoefficientSwitch
 from fllwr_gym.controller.force_distribution import SOLVERS, distribute, distribution_matrix
 from fllwr_gym.controller.phases import BodyPhase, LegPhase, next_body_phase, touched_down
-from fllwr_gym.controller.trajectory import BoundaryState, SepticProfile
+from fllwr_gym.controller.trajectory import SMOOTH_STOP_RATIO, BoundaryState, SepticProfile, compression_plan
 from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams
+from fllwr_gym.params.compliance import SHORTEST_COMPRESSION
 
 
 def numeric_derivative(f, t, h=1e-6):
@@ -45,6 +46,57 @@ def test_septic_profile_rest_to_rest_is_monotone_and_holds_its_end():
     assert np.all(np.diff(z) <= 0)
     assert profile(5.0)[0] == pytest.approx(0.42)
     assert profile(5.0)[1] == pytest.approx(0.0, abs=1e-12)
+
+
+def planned_accelerations(speed: float, depth: float, duration: float, points: int = 4001) -> np.ndarray:
+    """The accelerations of the plan from (−speed, 0, 0) to rest at ``depth`` over ``duration``."""
+    profile = SepticProfile.plan(BoundaryState(0.0, -speed), BoundaryState(depth), duration)
+    return np.array([profile(t)[2] for t in np.linspace(0.0, duration, points)])
+
+
+@pytest.mark.parametrize("edge", [0, 1])
+def test_smooth_stop_ratio_is_where_the_plan_only_decelerates(edge):
+    """At either end of SMOOTH_STOP_RATIO the plan's acceleration is ≥ 0 throughout (to rounding); 1 %
+    outside it turns negative: the range is the property of Eq. 21 it claims, not a guess."""
+    speed, duration = 2.0, 0.4
+    ratio = SMOOTH_STOP_RATIO[edge]
+    inside = planned_accelerations(speed, -ratio * speed * duration / 2, duration)
+    outside_ratio = ratio * (0.99 if edge == 0 else 1.01)
+    outside = planned_accelerations(speed, -outside_ratio * speed * duration / 2, duration)
+    scale = speed / duration
+    assert inside.min() >= -1e-9 * scale
+    assert outside.min() < -1e-5 * scale
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_compression_plan_only_decelerates_and_stays_within_the_tuned_d_and_t(seed):
+    """For any tuned (d, T) and touchdown speed from 0.01 to 5 m/s: the plan is never deeper than d nor
+    longer than T (nor shorter than the shortest compression), starts at the body's speed with zero
+    acceleration, and never accelerates the body downwards."""
+    rng = np.random.default_rng(seed)
+    depth, duration = -rng.uniform(0.0, 0.5), rng.uniform(SHORTEST_COMPRESSION, 2.0)
+    speed = float(np.exp(rng.uniform(np.log(0.01), np.log(5.0))))
+    planned_depth, planned_duration = compression_plan(depth, duration, speed, SHORTEST_COMPRESSION)
+    assert depth <= planned_depth <= 0.0
+    assert SHORTEST_COMPRESSION <= planned_duration <= duration
+    profile = SepticProfile.plan(BoundaryState(0.0, -speed), BoundaryState(planned_depth), planned_duration)
+    assert profile(0.0) == pytest.approx((0.0, -speed, 0.0), abs=1e-12)
+    if planned_duration > SHORTEST_COMPRESSION:  # not clipped: a pure deceleration
+        accelerations = planned_accelerations(speed, planned_depth, planned_duration)
+        assert accelerations.min() >= -1e-9 * speed / planned_duration
+
+
+def test_compression_plan_for_slow_fast_and_still_bodies():
+    """A slow touchdown plans a shallower stroke in T, a fast one stops within d sooner, a body that is not
+    descending plans none."""
+    depth, duration = -0.35, 0.4
+    slow_depth, slow_duration = compression_plan(depth, duration, 0.05, SHORTEST_COMPRESSION)
+    assert slow_duration == duration
+    assert slow_depth == pytest.approx(-SMOOTH_STOP_RATIO[1] * 0.05 * duration / 2)
+    fast_depth, fast_duration = compression_plan(depth, duration, 4.0, SHORTEST_COMPRESSION)
+    assert fast_depth == depth
+    assert fast_duration == pytest.approx(2 * 0.35 / (SMOOTH_STOP_RATIO[0] * 4.0))
+    assert compression_plan(depth, duration, 0.0, SHORTEST_COMPRESSION) == (0.0, duration)
 
 
 def test_septic_profile_rejects_bad_duration():

@@ -160,32 +160,32 @@ class ComplianceParams:
 
 
 BASELINE_PARAMS = ComplianceParams(
-    k0=1413.653,
-    b0=18.97576,
-    k2=57.52271,
-    b2=2.468489,
-    b3=126.4861,
-    transition1_duration=0.002874135,
-    transition2_duration=0.131028,
-    transition3_start=0.6735969,
-    transition3_duration=0.07706522,
-    compression=-0.3219959,
-    compression_duration=0.7941288,
-    kp_height=50.49689,
-    kd_height=0.5979994,
-    kp_attitude=5.142414,
-    kd_attitude=0.5649264,
+    k0=351.0281,
+    b0=2.479151,
+    k2=1405.039,
+    b2=24.7105,
+    b3=102.3139,
+    transition1_duration=0.01599378,
+    transition2_duration=0.0251195,
+    transition3_start=0.891773,
+    transition3_duration=0.4337446,
+    compression=-0.3541396,
+    compression_duration=0.675035,
+    kp_height=23.78024,
+    kd_height=7.586433,
+    kp_attitude=372.7756,
+    kd_attitude=0.7170377,
 )
 """The documented baseline that ``simulate_landing(params=None)`` uses. Calibrated: the 15 values above
-(7 significant digits) are trial 482 of stage 2 (study ``baseline-calibration-mo2-order``) of
-``python -m evaluate.calibrate_baseline --trials 700 --order-trials 600`` (multi-objective TPE, seed 0,
-release timeline; issue 14). On the paper's release timeline it meets every issue-14 band of 000 Sec. 5:
-touchdown 1.3465 s (1.367 ± 2 %), peak IDU torque 169.0 / 180.8 N·m (155 / 167.6 ± 10 %), lowest body
-height 0.3856 / 0.3895 m (0.3983 / 0.3965 ± 5 %), parabolic max pitch −6.05° in the paper's sign
-(−7.898° ± 30 %) and level (< 0.5°) 0.88 s after touchdown (≤ 3 s), vertical roll / pitch 0.000°
-(< 2°), both landings succeed; it misses the lowest-height order (parabolic 3.9 mm above vertical, the
-paper 1.8 mm below): no trial meeting every other criterion has the pitch in band and the order (the
-measured Pareto front, ``pareto.png``); of those with the pitch in band this is the smallest order
-violation. Unlike the previous baseline it lands the vertical case on a 0.1 rad slope (peak 193.4 N·m);
-it saturates the IDUs from 0.12 rad (commanded 204.6 N·m; 231.7 at 0.15 rad). The others keep
-ComplianceParams' assumed defaults. Measured against the paper: README, "Paper reproduction"."""
+(7 significant digits) are trial 1 of ``python -m evaluate.calibrate_baseline --trials 1800`` (study
+``baseline-calibration-mechanism``, multi-objective TPE, seed 0, release timeline), in the order of 000
+Sec. 4.4 by construction: K0 351 < K2 1405 N·m/rad, B0 2.48 < B2 24.7 < B3 102.3 N·m·s/rad. Both paper
+landings succeed: peak IDU torque 151.5 / 182.8 N·m (155 / 167.6 ± 10 %), the vertical peak 0.204 s after
+touchdown (0.211 ± 0.03), lowest body height 0.3803 / 0.3803 m (0.3983 / 0.3965 ± 5 %, parabolic 0.03 mm
+lower), 0.315 s after touchdown, joints under the 5.236 rad/s rating (4.64 / 4.94 rad/s), settled in
+0.59 / 0.78 s. Of 1801 trials none meets every hard constraint of the calibration; this one misses two of
+what the paper says in words: the vertical peak is a rocker IDU's (the parabolic one a thigh IDU's) and
+the parabolic side joints deflect 2.57° (1° asked). It also misses the parabolic pitch (−0.65° against
+−7.898° ± 30 %) and the parabolic peak's time (0.119 s against 0.268 ± 0.03 s after touchdown): no trial
+with the gains in the paper's order comes within 2.8 bands of the pitch (``docs/calibration_pareto.png``).
+The others keep ComplianceParams' assumed defaults."""
