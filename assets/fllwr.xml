@@ -23,7 +23,7 @@
         <geom type="sphere" size="0.08" rgba="0.35 0.35 0.38 1"/>
       </default>
       <default class="link">
-        <geom type="capsule" size="0.025" rgba="0.75 0.75 0.78 1"/>
+        <geom type="capsule" size="0.025" rgba="0.75 0.75 0.78 1" contype="2" condim="3" friction="0.8 0.005 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
       </default>
       <default class="foot">
         <geom type="sphere" size="0.02" rgba="0.15 0.15 0.15 1" group="3" contype="2" condim="3" friction="0.8 0.005 0.0001" solref="-7383.774960010061 -1230.6291600016768" solimp="0.0001 0.0001 0.001 0.5 2.0"/>
@@ -56,7 +56,7 @@
           <body name="leg1_shank" pos="0.525 0.0 0.0">
             <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg1_knee" class="knee"/>
-            <geom name="leg1_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
+            <geom name="leg1_shank" class="link" fromto="0.12 0 0 -0.9049999999999999 0 0"/>
             <site name="leg1_spring_shank" pos="0.12 0.0 0.0"/>
             <body name="leg1_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
@@ -78,7 +78,7 @@
           <body name="leg2_shank" pos="0.525 0.0 0.0">
             <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg2_knee" class="knee"/>
-            <geom name="leg2_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
+            <geom name="leg2_shank" class="link" fromto="0.12 0 0 -0.9049999999999999 0 0"/>
             <site name="leg2_spring_shank" pos="0.12 0.0 0.0"/>
             <body name="leg2_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
@@ -100,7 +100,7 @@
           <body name="leg3_shank" pos="0.525 0.0 0.0">
             <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg3_knee" class="knee"/>
-            <geom name="leg3_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
+            <geom name="leg3_shank" class="link" fromto="0.12 0 0 -0.9049999999999999 0 0"/>
             <site name="leg3_spring_shank" pos="0.12 0.0 0.0"/>
             <body name="leg3_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>
@@ -122,7 +122,7 @@
           <body name="leg4_shank" pos="0.525 0.0 0.0">
             <inertial pos="-0.475 0.0 0.0" mass="1.1" diaginertia="0.0003437500000000001 0.08272916666666667 0.08272916666666667"/>
             <joint name="leg4_knee" class="knee"/>
-            <geom name="leg4_shank" class="link" fromto="0.12 0 0 -0.95 0 0"/>
+            <geom name="leg4_shank" class="link" fromto="0.12 0 0 -0.9049999999999999 0 0"/>
             <site name="leg4_spring_shank" pos="0.12 0.0 0.0"/>
             <body name="leg4_foot" pos="-0.95 0.0 0.0">
               <inertial pos="0 0 0" mass="0.1" diaginertia="1.6000000000000003e-05 1.6000000000000003e-05 1.6000000000000003e-05"/>

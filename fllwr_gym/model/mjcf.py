@@ -54,15 +54,21 @@ constraint reduces to the Kelvin-Voigt law (relative error ~ d), large enough to
 PAYLOAD_HALF_SIZE = (0.20, 0.20, 0.05)
 """Half extents of the payload box, centred on the body origin [m] (assumed; sets its inertia)."""
 LINK_RADIUS = 0.025
-"""Radius of the thigh/shank capsules [m] (assumed; visual only, the legs carry no contacts)."""
+"""Radius of the thigh/shank capsules [m] (assumed). They collide with rocks (bit
+:data:`ROCK_COLLISION_BIT`, the feet's contact law), not with the floor or the steps, which touch the
+feet alone through explicit pairs: a leg that meets the flat ground has already failed the landing.
+The shank's capsule ends LINK_RADIUS + foot radius short of the foot's centre, its cap on the top of
+the foot sphere, so that whatever lies under the foot meets the foot first (the capsule is wider than
+the foot)."""
 HIP_LINK_RADIUS = 0.08
 """Radius of the sphere that stands for the hip link's inertia and look [m] (assumed)."""
 
 FOOT_CONTACTS_SENSED = 3
 """Contacts per foot its ground-truth sensor reports (a sphere between the floor, a step edge and a rock)."""
 ROCK_COLLISION_BIT = 2
-"""contype/conaffinity bit by which feet and the body collide with rocks (MuJoCo's broadphase finds those
-contacts; floor and steps use explicit pairs)."""
+"""contype/conaffinity bit by which feet, thigh and shank links and the body collide with rocks
+(MuJoCo's broadphase finds those contacts; floor and steps use explicit pairs with the feet and the
+body). Only rocks have it as conaffinity, so the robot's geoms never collide with each other."""
 
 SCENE_FILE = "scene.xml"
 ROBOT_FILE = "fllwr.xml"
@@ -94,8 +100,9 @@ def robot_xml(
 ) -> str:
     """MJCF of the robot (``fllwr.xml``): body, payload, four legs, spring and rocker tendons, IDUs, sensors.
 
-    The feet and the body box collide with rocks through MuJoCo's broadphase (bit
-    :data:`ROCK_COLLISION_BIT`), with the same Kelvin-Voigt law as the floor pairs (``ground``)."""
+    The feet, the thigh and shank links and the body box collide with rocks through MuJoCo's broadphase
+    (bit :data:`ROCK_COLLISION_BIT`), the feet and links with the same Kelvin-Voigt law as the floor
+    pairs (``ground``)."""
     robot = robot or RobotParams()
     ground = ground or GroundParams()
     return _robot_xml(robot, payload, ground.friction, _ground_solref(robot, ground, payload))
@@ -108,6 +115,7 @@ def _robot_xml(robot: RobotParams, payload: float, mu: float, foot_solref: tuple
     body_half = (robot.body_half_width, robot.body_half_width, half_body_height)
     knee_low, knee_high = -robot.knee_range[1], -robot.knee_range[0]
     hip_inertia = 0.4 * robot.hip_link_mass * HIP_LINK_RADIUS**2
+    shank_end = LINK_RADIUS + robot.foot_radius  # the capsule's cap rests on the foot sphere's top
     foot_inertia = 0.4 * robot.foot_mass * robot.foot_radius**2
     limit = robot.torque_limit
 
@@ -126,7 +134,7 @@ def _robot_xml(robot: RobotParams, payload: float, mu: float, foot_solref: tuple
           <body name="{name}_shank" pos="{_f(lt, 0, 0)}">
             <inertial pos="{_f(-ls / 2, 0, 0)}" mass="{_f(robot.shank_mass)}" diaginertia="{_f(*_rod_inertia(robot.shank_mass, ls))}"/>
             <joint name="{name}_knee" class="knee"/>
-            <geom name="{name}_shank" class="link" fromto="{_f(robot.spring_shank_anchor)} 0 0 {_f(-ls)} 0 0"/>
+            <geom name="{name}_shank" class="link" fromto="{_f(robot.spring_shank_anchor)} 0 0 {_f(-ls + shank_end)} 0 0"/>
             <site name="{name}_spring_shank" pos="{_f(robot.spring_shank_anchor, 0, 0)}"/>
             <body name="{name}_foot" pos="{_f(-ls, 0, 0)}">
               <inertial pos="0 0 0" mass="{_f(robot.foot_mass)}" diaginertia="{_f(*[foot_inertia] * 3)}"/>
@@ -200,7 +208,7 @@ def _robot_xml(robot: RobotParams, payload: float, mu: float, foot_solref: tuple
         <geom type="sphere" size="{_f(HIP_LINK_RADIUS)}" rgba="0.35 0.35 0.38 1"/>
       </default>
       <default class="link">
-        <geom type="capsule" size="{_f(LINK_RADIUS)}" rgba="0.75 0.75 0.78 1"/>
+        <geom type="capsule" size="{_f(LINK_RADIUS)}" rgba="0.75 0.75 0.78 1" contype="{ROCK_COLLISION_BIT}" condim="3" friction="{_f(mu, 0.005, 0.0001)}" solref="{_f(*foot_solref)}" solimp="{_f(*contact_solimp())}"/>
       </default>
       <default class="foot">
         <geom type="sphere" size="{_f(robot.foot_radius)}" rgba="0.15 0.15 0.15 1" group="3" contype="{ROCK_COLLISION_BIT}" condim="3" friction="{_f(mu, 0.005, 0.0001)}" solref="{_f(*foot_solref)}" solimp="{_f(*contact_solimp())}"/>
