@@ -25,11 +25,11 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from fllwr_gym.atomic import write_json_atomic
 from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
@@ -38,6 +38,8 @@ from fllwr_gym.tuning.atlas import (
     AtlasGrid,
     ImpedanceGrid,
     atlas_document,
+    check_atlas,
+    check_range_figure,
     grid_type,
     plot_parameters,
     plot_ranges,
@@ -189,6 +191,7 @@ def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values
         args = parse(Args, argv, __doc__)
+        check_range_figure(args.range_points, args.range_span)  # before the atlas runs
         storage = args.storage or str(check_writable(args.out) / "journal.log")
         grid, template = grid_and_template(args)
         system = get_system(args.system)
@@ -200,10 +203,11 @@ def main(argv: list[str] | None = None) -> None:
             storage=storage,
             progress=args.progress,
         )
+        check_atlas(template, settings, args.n_trials, args.warm_per_neighbour)
     studies = run_atlas(args.prefix, grid, template, settings, args.n_trials, args.warm_per_neighbour)
     atlas = {**atlas_document(args.prefix, grid, studies, template, storage), "run": run_info()}
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "atlas.json").write_text(json.dumps(atlas, indent=2) + "\n")
+    write_json_atomic(args.out / "atlas.json", atlas)
     print(f"wrote {args.out / 'atlas.json'} and {plot_parameters(atlas, args.out / 'atlas_parameters.png')}")
     if args.range_points <= 0:
         return
@@ -221,9 +225,9 @@ def main(argv: list[str] | None = None) -> None:
         ranges.append({**at, "rows": rows, "safe_vz_intervals": safe})
         where = ", ".join(f"{k} {cell[k]:g}" for k in others)
         print(f"  set of {first} {cell[first]:+.2f} ({where}): safe {first} intervals {safe}")
-    (args.out / "atlas_ranges.json").write_text(json.dumps(ranges, indent=2) + "\n")  # a list, as before
+    write_json_atomic(args.out / "atlas_ranges.json", ranges)  # a list, as before
     atlas["ranges"] = {"file": "atlas_ranges.json", "run": run_info()}  # what produced it, beside the list
-    (args.out / "atlas.json").write_text(json.dumps(atlas, indent=2) + "\n")
+    write_json_atomic(args.out / "atlas.json", atlas)
     print(f"wrote {args.out / 'atlas_ranges.json'} and {plot_ranges(ranges, args.out / 'atlas_ranges.png')}")
 
 

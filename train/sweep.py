@@ -74,6 +74,7 @@ from fllwr_gym.tuning.sweep import (
     SweepSpec,
     base_trial,
     best_trial,
+    check_run,
     export,
     feasible_trials,
     margins_summary,
@@ -218,6 +219,10 @@ def conditions_of(args: Args) -> Any:
     overrides = {system.axes[0]: args.vz, **{name: getattr(args, flag) for flag, name in _FLAG_FIELDS}}
     overrides = {k: v for k, v in overrides.items() if v is not None} | terrain_overrides(args)
     known = set(system.conditions_to_dict(base)) | set(system.condition_info(base))
+    flag_of = {system.axes[0]: "--vz", **{name: "--" + flag.replace("_", "-") for flag, name in _FLAG_FIELDS}}
+    unknown = [flag_of.get(k, "--" + k.replace("_", "-")) for k in overrides if k not in known]
+    if unknown:
+        raise UsageError(f"{' '.join(unknown)}: not a condition of --system {args.system}")
     conditions = system.with_axes(base, {k: v for k, v in overrides.items() if k in known})
     return faults_of(args, system, conditions)
 
@@ -271,6 +276,10 @@ def robust_of(args: Args) -> RobustObjective | None:
 
 def spec_of(args: Args) -> SweepSpec:
     system = get_system(args.system)
+    limits = (("--torque-limit", args.torque_limit), ("--bounce-limit", args.bounce_limit))
+    if args.system == "fllwr" and any(value is not None for _, value in limits):
+        given = " ".join(flag for flag, value in limits if value is not None)
+        raise UsageError(f"{given}: for the impedance systems (the FLLWR's limits are its robot's)")
     options = system.options_from_flags(args.duration, args.start, args.torque_limit, args.bounce_limit)
     options = stop_overrides(args, options)
     return SweepSpec(
@@ -310,6 +319,7 @@ def main(argv: list[str] | None = None) -> None:
             for path in args.enqueue
             for params in load_param_file(path, fill_from_base=args.fill_from_baseline).params
         ]
+        check_run(spec, settings, args.n_trials, warm)  # before anything is created
         out = check_writable(args.out or Path("runs/sweeps") / name)
     study = optimize(name, spec, settings, args.n_trials, warm_start=warm)
     written = export(study, out, args.storage, plots=args.plots)

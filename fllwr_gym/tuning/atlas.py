@@ -37,12 +37,13 @@ from fllwr_gym.systems import get_system
 from fllwr_gym.tuning.atlas_grid import AtlasGrid, Cell, Grid, ImpedanceGrid, grid_type
 from fllwr_gym.tuning.atlas_plots import plot_parameters, plot_ranges
 from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas
-from fllwr_gym.tuning.robustness import range_velocities, robustness, safe_intervals
+from fllwr_gym.tuning.robustness import check_range_figure, range_velocities, robustness, safe_intervals
 from fllwr_gym.tuning.storage import describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
     SweepSpec,
     best_trial,
+    check_run,
     feasible_trials,
     finished_trials,
     optimize,
@@ -63,6 +64,8 @@ __all__ = [
     "atlas_document",
     "atlas_interpolated",
     "atlas_lookup",
+    "check_atlas",
+    "check_range_figure",
     "grid_type",
     "load_atlas",
     "plot_parameters",
@@ -86,6 +89,17 @@ def _warm_sets(study: optuna.Study, limit: int) -> list[tuple[ComplianceParams, 
     return [(trial_params(study, t), f"{study.study_name}#{t.number}") for t in front]
 
 
+def check_atlas(template: SweepSpec, settings: RunSettings, n_trials: int, warm_per_neighbour: int) -> None:
+    """Refuse an atlas run before anything is created (counts < 0, settings that do not fit)."""
+    check_run(template, settings, n_trials)
+    if (
+        not isinstance(warm_per_neighbour, int)
+        or isinstance(warm_per_neighbour, bool)
+        or warm_per_neighbour < 0
+    ):
+        raise ValueError(f"--warm-per-neighbour must be an integer >= 0, got {warm_per_neighbour!r}")
+
+
 def run_atlas(
     prefix: str,
     grid: Grid,
@@ -96,6 +110,7 @@ def run_atlas(
     log: Any = print,
 ) -> dict[str, optuna.Study]:
     """Run (or top up to ``n_trials`` finished trials) the study of every cell; returns them by name."""
+    check_atlas(template, settings, n_trials, warm_per_neighbour)
     if template.system != grid.system:
         raise ValueError(f"the grid is for system {grid.system!r}, the template for {template.system!r}")
     storage = settings.open_storage()

@@ -243,8 +243,11 @@ def _corrected(raw: bytes) -> bytes | None:
     body = raw[: match.start()] + b"}"
     crc = int(match[1])
     found: list[bytes] = []
-    if zlib.crc32(body) != crc and _problem(body)[0] is not None:  # the checksum's digits changed
-        found.append(body[:-1] + b',"%s":%d}' % (CRC_KEY.encode(), zlib.crc32(body)))
+    true = b"%d" % zlib.crc32(body)
+    written = match[1]
+    if len(true) == len(written) and sum(a != b for a, b in zip(true, written, strict=True)) == 1:
+        if _problem(body)[0] is not None:  # one of the checksum's digits changed
+            found.append(body[:-1] + b',"%s":%s}' % (CRC_KEY.encode(), true))
     head = 0
     for i in range(len(body) - 1):
         rest = body[i + 1 :]

@@ -63,6 +63,15 @@ def safe_intervals(values: Sequence[float], safe: Sequence[bool]) -> list[tuple[
     return flagged_runs([float(values[i]) for i in order], [bool(safe[i]) for i in order], step=math.inf)
 
 
+def check_range_figure(points: int, span: float) -> None:
+    """Refuse a ranges figure of ``points`` < 0 velocities (0: no figure) or a ``span`` that is not a
+    finite number >= 0 [m/s] (checked before an atlas runs)."""
+    if not isinstance(points, int) or isinstance(points, bool) or points < 0:
+        raise ValueError(f"--range-points must be an integer >= 0 (0: no figure), got {points!r}")
+    if not (isinstance(span, int | float) and math.isfinite(span) and span >= 0):
+        raise ValueError(f"--range-span must be a finite number >= 0 [m/s], got {span!r}")
+
+
 def range_velocities(grid: Grid, points: int, span: float) -> tuple[float, ...]:
     """``points`` descent velocities from the grid's fastest − ``span`` to its slowest + ``span``
     (within the system's admissible velocities, :meth:`~fllwr_gym.systems.System.velocity_limits`)."""

@@ -65,7 +65,7 @@ from fllwr_gym.tuning.sweep.results import (
     weakest_margin,
 )
 from fllwr_gym.tuning.sweep.robust import RobustObjective, cvar, tail_size
-from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, finished_trials, optimize
+from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, check_run, finished_trials, optimize
 from fllwr_gym.tuning.sweep.spec import (
     ACTION_ATTR,
     CONSTRAINT_NAMES_ATTR,
@@ -111,6 +111,7 @@ __all__ = [
     "TrialSeededSampler",
     "base_trial",
     "best_trial",
+    "check_run",
     "cvar",
     "export",
     "feasible",

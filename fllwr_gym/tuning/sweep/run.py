@@ -191,6 +191,22 @@ def finished_trials(storage: optuna.storages.BaseStorage, name: str) -> int:
     return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.FAIL)))
 
 
+def check_run(
+    spec: SweepSpec, settings: RunSettings, n_trials: int, warm_start: Sequence[tuple[Any, str]] = ()
+) -> None:
+    """Refuse a run before anything is created: ``n_trials`` not an integer >= 0, settings that do
+    not fit the spec (:meth:`RunSettings.check`), a warm-start set outside the tuned ranges."""
+    if not isinstance(n_trials, int) or isinstance(n_trials, bool) or n_trials < 0:
+        raise SweepError(f"--n-trials must be an integer >= 0, got {n_trials!r}")
+    settings.check(spec)
+    space = spec.space()
+    for params, source in warm_start:
+        try:
+            space.from_values(space.values(params))
+        except (ValueError, TypeError) as error:
+            raise SweepError(f"warm-start set {source}: {error}") from None
+
+
 def optimize(
     name: str,
     spec: SweepSpec,
@@ -209,6 +225,7 @@ def optimize(
     sweep with that error, once the others are done; one that fails otherwise (a bug) with a
     ``RuntimeError``. Workers end with this process, however it ends."""
     log = log or (lambda line: print(line, file=sys.stderr, flush=True))
+    check_run(spec, settings, n_trials, warm_start)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     storage = settings.open_storage()

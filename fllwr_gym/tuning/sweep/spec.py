@@ -36,6 +36,8 @@ from fllwr_gym.tuning.sweep.robust import (
 Objective = Literal["margins", "reward"]
 SamplerName = Literal["tpe", "gp", "nsga2", "random", "cmaes"]
 SAMPLERS: tuple[str, ...] = ("tpe", "gp", "nsga2", "random", "cmaes")
+MAX_SEED = 2**32 - 1
+"""The largest seed the samplers take (numpy's)."""
 SPEC_ATTR = "sweep_spec"
 SOURCE_ATTR = "source"
 SAMPLER_SEED_ATTR = "sampler_seed"
@@ -175,10 +177,30 @@ class RunSettings:
     def __post_init__(self) -> None:
         if self.sampler not in SAMPLERS:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
-        if self.n_workers < 1:
-            raise ValueError(f"n_workers must be >= 1, got {self.n_workers}")
-        if self.landing_workers < 1:
-            raise ValueError(f"landing_workers must be >= 1, got {self.landing_workers}")
+        counts = {
+            "seed": (self.seed, 0, MAX_SEED),
+            "n_startup_trials": (self.n_startup_trials, 0, None),
+            "n_workers": (self.n_workers, 1, None),
+            "heartbeat_interval": (self.heartbeat_interval, 1, None),
+            "grace_period": (self.grace_period, 1, None),
+            "max_retry": (self.max_retry, 0, None),
+            "landing_workers": (self.landing_workers, 1, None),
+        }
+        for name, (value, low, high) in counts.items():
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+            if value < low or (high is not None and value > high):
+                bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+                raise ValueError(f"{name} must be {bound}, got {value}")
+        if self.stale_after is not None and not (math.isfinite(self.stale_after) and self.stale_after > 0):
+            raise ValueError(f"stale_after must be a finite number of seconds > 0, got {self.stale_after}")
+
+    def check(self, spec: SweepSpec) -> None:
+        """Refuse settings that do not fit ``spec`` (before any study is created)."""
+        if self.sampler == "cmaes" and spec.objective != "reward":
+            raise SweepError(
+                f"the cmaes sampler is single-objective: add --objective reward (got {spec.objective!r})"
+            )
 
     def open_storage(self) -> optuna.storages.BaseStorage:
         return open_storage(
@@ -228,6 +250,12 @@ def open_study(
     """Create study ``name`` (the base as trial 0, then the ``(params, source)`` warm-start sets, each
     once, as enqueued trials) or load it and check it was created for the same ``spec`` (a robust
     study: and that the spec still draws the conditions it recorded)."""
+    space = spec.space()
+    for params, source in [(spec.base, "base"), *warm_start]:  # before the study exists
+        try:
+            space.from_values(space.values(params))
+        except (ValueError, TypeError) as error:
+            raise SweepError(f"warm-start set {source}: {error}") from None
     study = optuna.create_study(
         study_name=name, storage=storage, sampler=sampler, directions=spec.directions, load_if_exists=True
     )
