@@ -318,4 +318,3 @@ def landing_reward(
 def total_reward(terms: Mapping[str, float]) -> float:
     """The reward: the correctly rounded sum (``math.fsum``) of the terms, whatever their order."""
     return math.fsum(terms.values())
-
