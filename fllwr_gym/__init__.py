@@ -62,7 +62,11 @@ def _register_landing_env() -> None:
     import gymnasium
 
     if LANDING_ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=LANDING_ENV_ID, entry_point="fllwr_gym.envs.landing:FLLWRLandingEnv")
+        # no passive checker (the envs pass gymnasium.utils.env_checker.check_env in the tests): Gymnasium's
+        # breaks every later step of an env whose first reset raised (a bad condition value)
+        gymnasium.register(
+            id=LANDING_ENV_ID, entry_point="fllwr_gym.envs.landing:FLLWRLandingEnv", disable_env_checker=True
+        )
 
 
 _register_impedance_leg_envs()

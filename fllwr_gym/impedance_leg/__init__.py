@@ -61,4 +61,6 @@ def register_envs() -> None:
     """Register ``ImpedanceLegLanding-v0`` and ``ImpedanceTripodLanding-v0`` with Gymnasium (idempotent)."""
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point, kwargs=ENV_KWARGS[env_id])
+            gymnasium.register(  # no passive checker: see fllwr_gym._register_landing_env
+                id=env_id, entry_point=entry_point, kwargs=ENV_KWARGS[env_id], disable_env_checker=True
+            )
