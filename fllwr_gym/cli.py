@@ -44,6 +44,7 @@ JOBS: dict[str, tuple[str, str]] = {
     ),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
     "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
+    "leg-geometry": ("tools.leg_geometry", "which IDU a leg geometry loads most, and the spring's effect"),
     "repair-journal": ("tools.repair_journal", "a repaired copy of a damaged journal file, and a report"),
 }
 """``fllwr NAME``: (module, summary)."""
@@ -57,6 +58,7 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "decided-stopping": ("evaluate.decided_stopping", "the outcome-decided stop against full landings"),
     "model-check": ("evaluate.model_check", "the model dropped with its legs on a joint PD"),
     "calibrate": ("evaluate.calibrate_baseline", "fit the unpublished constants to the paper's landings"),
+    "slow-descents": ("evaluate.slow_descents", "the baseline over descent speeds, payloads and slopes"),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (= fllwr reproduce)"),
     "rig": ("evaluate.reproduce_rig", "the paper's rig experiments (000 Sec. 6) predicted, Fig. 18-19"),
     "faults": ("evaluate.fault_effects", "the baseline landing with one fault at a time"),

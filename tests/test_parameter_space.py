@@ -222,7 +222,7 @@ _SPACES = {
     "fllwr": ParameterSpace(),
     "fllwr-subset": ParameterSpace(
         names=("b2", "k0", "compression", "kp_height"),
-        ranges={"k0": (500.0, 2000.0), "kp_height": (10.0, 1000.0)},
+        ranges={"k0": (200.0, 2000.0), "kp_height": (10.0, 1000.0)},
     ),
     "impedance": impedance_space(),
     "impedance-subset": impedance_space(

@@ -45,8 +45,8 @@ class RobotParams:
     hip_offset: float = param(
         0.45,
         unit="m",
-        source="assumed (python -m tools.leg_geometry: with the thigh and shank below, the thigh IDU carries "
-        "the larger torque in buffering and the spring lowers the peak, 000 Sec. 3.2)",
+        source="assumed (fllwr leg-geometry: with the thigh and shank below, the thigh IDU carries the "
+        "larger quasi-static torque in buffering and the spring lowers the peak, 000 Sec. 3.2)",
         doc="magnitude of x and y of each hip (side-joint centre) in the body frame",
         positive=True,
     )
@@ -59,14 +59,14 @@ class RobotParams:
     thigh_length: float = param(
         0.525,
         unit="m",
-        source="assumed (python -m tools.leg_geometry: the thigh's lever arm exceeds the rocker's in buffering)",
+        source="assumed (fllwr leg-geometry: the thigh IDU's quasi-static peak exceeds the rocker's)",
         doc="L_t, thigh joint to knee",
         positive=True,
     )
     shank_length: float = param(
         0.95,
         unit="m",
-        source="assumed (python -m tools.leg_geometry: reaches Table 1 with the knee at B ≈ 67°)",
+        source="assumed (fllwr leg-geometry: reaches Table 1 with the knee at B ≈ 67°)",
         doc="L_s, knee to tiptoe",
         positive=True,
     )
