@@ -59,7 +59,7 @@ from fllwr_gym.policy import (
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 from fllwr_gym.tuning.contextual import fit_model
-from fllwr_gym.tuning.storage import open_storage
+from fllwr_gym.tuning.storage import describe_storage, open_storage
 
 DISTILL_STREAM = 2626
 """First word of the distillation conditions' generator seed ([DISTILL_STREAM, seed, N]): neither the
@@ -257,7 +257,7 @@ def distil(
         "heldout": {"file": "heldout.json", "n": len(heldout)},
         "distilled": {
             "study": study.study_name,
-            "storage": str(args.storage or args.cbo / "journal.log"),
+            "storage": describe_storage(args.storage or args.cbo / "journal.log"),
             "landings": n,
             "n_conditions": args.n_conditions,
             "epochs": args.epochs,

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import datetime
 import os
+import re
 import socket
 import warnings
 from collections.abc import Iterator
@@ -62,6 +63,7 @@ __all__ = [
     "StorageError",
     "describe_storage",
     "has_heartbeat",
+    "mask_password",
     "open_storage",
     "process_alive",
     "recover_dead_workers",
@@ -231,20 +233,25 @@ class SafeJournalFileBackend(JournalFileBackend):
                 os.close(fd)
 
 
-def describe_storage(url: str | Path | None) -> str:
-    """The storage a ``--storage`` value names, as a string to print or save (journal path or URL, its
-    password replaced by ``***``)."""
-    target = str(DEFAULT_JOURNAL if url is None else url)
-    if not _is_url(target):
-        return target
-    from sqlalchemy.engine import make_url
-    from sqlalchemy.exc import ArgumentError
+_USERINFO_PASSWORD = re.compile(r"(://[^/?#@:]*:).*(@)")  # to the last @: a password may hold / ? # @
+_QUERY_PASSWORD = re.compile(r"([?&;](?:ssl)?pass(?:word|wd)?=)[^&#;]*", re.IGNORECASE)
+_DSN_PASSWORD = re.compile(r"(\b(?:ssl)?password\s*=\s*)('(?:[^'\\]|\\.)*'|\S+)", re.IGNORECASE)
 
-    try:
-        return make_url(target).render_as_string(hide_password=True)
-    except (ArgumentError, ValueError):  # not an SQLAlchemy URL: hide whatever sits before the host
-        scheme, rest = target.split("://", 1)
-        return f"{scheme}://***@{rest.rsplit('@', 1)[1]}" if "@" in rest else target
+
+def mask_password(text: str) -> str:
+    """``text`` with every password a libpq or SQLAlchemy connection string may hold replaced by ``***``:
+    ``user:PASSWORD@host`` (several hosts too), ``?password=``/``&sslpassword=`` in the query, and
+    ``password=...`` of a ``key=value`` connection string (quoted or not)."""
+    text = _USERINFO_PASSWORD.sub(r"\1***\2", text)
+    text = _QUERY_PASSWORD.sub(r"\1***", text)
+    return _DSN_PASSWORD.sub(r"\1***", text)
+
+
+def describe_storage(url: str | Path | None) -> str:
+    """The storage a ``--storage`` value names, as a string to print or save (journal path or URL, every
+    password in it replaced by ``***``, :func:`mask_password`)."""
+    target = str(DEFAULT_JOURNAL if url is None else url)
+    return mask_password(target)
 
 
 def _is_url(url: str) -> bool:
@@ -295,7 +302,7 @@ def open_storage(
             'pip install -e ".[postgres]"'
         ) from error
     except SQLAlchemyError as error:
-        first = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
+        first = mask_password(str(getattr(error, "orig", None) or error).strip().splitlines()[0])
         raise StorageError(f"storage {describe_storage(target)} cannot be opened: {first}") from error
 
 
