@@ -306,7 +306,10 @@ def choose(trials: list[optuna.trial.FrozenTrial]) -> tuple[optuna.trial.FrozenT
     """The chosen trial and why. Of the trials meeting every hard constraint: one inside both bands if any
     (smallest squared band error), else the Pareto point with the smaller worse objective. If none meets
     them all: of those missing only constraints of :data:`MECHANISM_WORDS`, the one missing the fewest,
-    then the smallest sum of squared band errors (what it misses is printed with the table)."""
+    then the smallest sum of squared band errors; if none, the trial missing the fewest constraints (what
+    it misses is printed with the table). Raises ``SystemExit`` for no trial at all."""
+    if not trials:
+        raise SystemExit("the study has no complete trial")
     ok = [t for t in trials if feasible(t.user_attrs["constraints"])]
     if ok:
         inside = [t for t in ok if max(t.values) <= 1.0]
@@ -321,7 +324,13 @@ def choose(trials: list[optuna.trial.FrozenTrial]) -> tuple[optuna.trial.FrozenT
         )
     near = [t for t in trials if set(unmet(t.user_attrs["constraints"])) <= set(MECHANISM_WORDS)]
     if not near:
-        raise SystemExit(f"none of the {len(trials)} trials meets the constraints outside {MECHANISM_WORDS}")
+        best = min(trials, key=lambda t: (len(unmet(t.user_attrs["constraints"])), t.user_attrs["band_loss"]))
+        missed = ", ".join(unmet(best.user_attrs["constraints"]))
+        return (
+            best,
+            f"none of the {len(trials)} trials meets the landing's constraints: the one missing fewest "
+            f"({missed})",
+        )
     best = min(near, key=lambda t: (len(unmet(t.user_attrs["constraints"])), t.user_attrs["band_loss"]))
     missed = ", ".join(unmet(best.user_attrs["constraints"]))
     return best, (

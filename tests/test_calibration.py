@@ -123,5 +123,7 @@ def test_choose_prefers_every_constraint_then_falls_back_to_the_mechanism_words(
     best, why = choose([rocker_trial, failed_trial])
     assert best is rocker_trial and "vertical_peak_not_thigh" in why
     assert set(MECHANISM_WORDS) >= {"vertical_peak_not_thigh", "parabolic_side_hold"}
+    best, why = choose([failed_trial])
+    assert best is failed_trial and "parabolic_failed" in why
     with pytest.raises(SystemExit):
-        choose([failed_trial])
+        choose([])

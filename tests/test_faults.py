@@ -414,8 +414,9 @@ def test_faults_round_trip_through_files(tmp_path: Path) -> None:
     assert flat["faults.payload_com_offset.z"] == -0.02 and flat["faults.latency"] == 0.004
 
 
-def test_the_readme_quotes_the_fault_table() -> None:
-    assert fault_table() in README.read_text(), "regenerate the Faults table: fllwr_gym.faults.fault_table()"
+def test_the_docs_quote_the_fault_table() -> None:
+    page = README.parent / "docs" / "faults.md"
+    assert fault_table() in page.read_text(), "regenerate the Faults table: fllwr_gym.faults.fault_table()"
 
 
 def test_policy_env_arguments_carry_faults() -> None:

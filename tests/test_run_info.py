@@ -24,7 +24,7 @@ def test_calibration_writes_run_info_beside_baseline_json(tmp_path) -> None:
     from evaluate import calibrate_baseline
     from fllwr_gym.io import load_params
 
-    calibrate_baseline.main(["--trials", "2", "--order-trials", "1", "--out", str(tmp_path)])
+    calibrate_baseline.main(["--trials", "2", "--out", str(tmp_path)])
     _assert_run(json.loads((tmp_path / "baseline_run.json").read_text()))
     load_params(tmp_path / "baseline.json")  # still a bare dict of ComplianceParams fields
 
