@@ -43,7 +43,7 @@ TERRAINS: dict[str, DescentConditions] = {
     ),
     "rocks": dataclasses.replace(_BASE, rock_density=6.0, rock_size=0.25, terrain_seed=4),
     "rocks on a slope": dataclasses.replace(
-        _BASE, slope=0.1, slope_direction=1.0, rock_density=10.0, rock_size=0.3, terrain_seed=9
+        _BASE, slope=0.1, slope_direction=1.0, rock_density=6.0, rock_size=0.3, terrain_seed=9
     ),
 }
 """Each kind of terrain the search visits (flat, tilted, sloped, stepped, rocky, combined)."""

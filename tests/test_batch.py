@@ -12,7 +12,7 @@ from fllwr_gym.batch import parallel_map
 from fllwr_gym.result import SERIES_NAMES
 
 VERTICAL = PAPER_CASES["vertical"]
-SHORT = {"duration_after_touchdown": 0.3}
+SHORT = {"duration_after_touchdown": 1.5}  # long enough to settle (a success must)
 CONDITIONS = [
     dataclasses.replace(VERTICAL, vertical_velocity=-1.5),
     dataclasses.replace(VERTICAL, vertical_velocity=-2.1, horizontal_velocity=0.4),

@@ -37,7 +37,10 @@ GRID = {"vz": (-2.5, -1.2), "vx": (0.0, 0.5), "slope": (0.0, 0.15)}
 
 @pytest.fixture(scope="module")
 def decided_grid() -> list[dict]:
-    jobs = grid_jobs(GRID["vz"], GRID["vx"], GRID["slope"], corner_sets(), SimulationOptions(), paper=False)
+    # Against the whole window: with the calm stop on (the default) the full landings of this grid already
+    # end about as early (20 of 24 by the calm stop, 0.2 % of the ticks left for the decided stop).
+    options = SimulationOptions(early_stop=False)
+    jobs = grid_jobs(GRID["vz"], GRID["vx"], GRID["slope"], corner_sets(), options, paper=False)
     return [land_pair(job) for job in jobs]
 
 
@@ -86,8 +89,8 @@ def test_a_decided_landing_is_the_first_ticks_of_the_full_one() -> None:
     """The stop only reads: the parabolic landing stopped as decided is the full landing's first ticks,
     bit for bit, and stops after the compression plan, the peak torque and the lowest height."""
     case = PAPER_CASES["parabolic"]
-    full = simulate_landing(case)
-    decided = simulate_landing(case, stop_when_decided=True)
+    full = simulate_landing(case, early_stop=False)
+    decided = simulate_landing(case, stop_when_decided=True, early_stop=False)
     n = decided.t.size
     assert decided.metrics["stop_reason"] == "decided" and full.metrics["stop_reason"] == "done"
     assert n < 0.5 * full.t.size

@@ -212,11 +212,12 @@ def test_nonfinite_commands_fail_with_a_reason_and_finite_metrics(monkeypatch: p
 
 def test_an_unreachable_reference_fails_with_a_reason(monkeypatch: pytest.MonkeyPatch) -> None:
     # Admissible compressions (-0.5 m <= d <= 0) stay within the legs' reach on admissible terrain, so the
-    # plan is pushed out of reach past validation: a plan that raises the body
-    # 2 m in 50 ms asks the legs to stretch beyond their 1.5 m reach.
+    # plan is pushed out of reach past validation: a plan that raises the body by 1 m (sized for the
+    # touchdown speed, 2 |d| / (w T) = 1, so the controller keeps it) asks the legs to stretch beyond
+    # their 1.475 m reach.
     params = copy.copy(BASELINE_PARAMS)
-    object.__setattr__(params, "compression", 2.0)
-    object.__setattr__(params, "compression_duration", 0.05)
+    object.__setattr__(params, "compression", 1.0)
+    object.__setattr__(params, "compression_duration", 2.0 * 1.0 / 2.09)
     configure = simulate_module.controller_config
     monkeypatch.setattr(
         simulate_module,

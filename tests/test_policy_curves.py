@@ -26,7 +26,7 @@ def tiny(out: Path, **changes) -> policy_curves.Args:
         "heldout": out / "heldout.json",
         "n_heldout": 3,
         "ranges": RANGES,
-        "duration": 0.3,
+        "duration": 1.5,
         "learning_starts": 5,
         "net_arch": (32, 32),
         "out": out,

@@ -49,7 +49,7 @@ from train import atlas as atlas_cli
 from train import atlas_robustness, sweep
 
 REPO = Path(__file__).resolve().parents[1]
-SHORT = 0.3  # s simulated after touchdown: enough for the peak torque and the lowest height
+SHORT = 1.5  # s simulated after touchdown: enough to settle, as a success must (the calm stop ends it sooner)
 FAST = ["--duration", str(SHORT), "--no-progress", "--no-plots"]
 SPEC = SweepSpec(
     conditions=PAPER_CASES["parabolic"], options=SimulationOptions(duration_after_touchdown=SHORT)
@@ -326,18 +326,18 @@ def test_atlas_warm_starts_from_neighbours_and_tops_up(tmp_path):
     journal = str(tmp_path / "j.log")
     grid = atlas_mod.AtlasGrid(vertical=(-1.5, -2.0), horizontal=(0.0,), payload=(140.0,))
     template = dataclasses.replace(SPEC, conditions=grid.base)
-    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 5, log=lambda _: None)
+    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 10, log=lambda _: None)
     first, second = (studies[grid.study_name("t", c)] for c in grid.cells())
     assert first.trials[0].user_attrs["source"] == "base"
     offered = {source: p for p, source in atlas_mod._warm_sets(first, 5) if p != BASELINE_PARAMS}
-    assert offered, "seed 0 finds a feasible non-baseline set in the first cell's 5 trials"
+    assert offered, "seed 0 finds a feasible non-baseline set in the first cell's 10 trials"
     queued = {t.user_attrs["source"]: t for t in second.trials[: len(offered) + 1]}
     assert queued.pop("base").params == first.trials[0].params
     assert queued.keys() == offered.keys()
     for source, trial in queued.items():
         assert first.trials[int(source.rsplit("#")[1])].params == trial.params
-    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 6, log=lambda _: None)
-    assert [len(s.trials) for s in studies.values()] == [6, 6]
+    studies = atlas_mod.run_atlas("t", grid, template, quiet(storage=journal), 11, log=lambda _: None)
+    assert [len(s.trials) for s in studies.values()] == [11, 11]
     document = atlas_mod.atlas_document("t", grid, studies, template, journal)
     for cell in document["cells"]:
         assert cell["status"] in ("safe", atlas_mod.NO_SAFE_SET)

@@ -34,7 +34,7 @@ from fllwr_gym.tuning.sweep import (
 from train import atlas_robustness, sweep
 
 REPO = Path(__file__).resolve().parents[1]
-SHORT = 0.3
+SHORT = 1.5  # s after touchdown: enough to settle, as a success must
 FAST = ["--duration", str(SHORT), "--no-progress", "--no-plots"]
 SPEC = SweepSpec(
     conditions=PAPER_CASES["parabolic"], options=SimulationOptions(duration_after_touchdown=SHORT)

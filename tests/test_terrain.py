@@ -93,9 +93,13 @@ def test_the_step_under_each_leg_has_its_own_contact(leg):
     assert first[leg][4] == f"leg{leg + 1}_step"
     assert first[leg][1][2] == pytest.approx(0.05, abs=1e-3)
     result = simulate_landing(conditions)
-    # the tiptoe (foot centre) never sinks through its step: at most the ground's compression below it
+    # the foot never sinks through its step: no deeper into it than the feet of the flat landing sink into
+    # the floor (the ground law's compression), give or take 5 mm (the foot on the step lands first)
+    flat = simulate_landing(FLAT)
+    flat_sink = -(flat.foot_pos[:, :, 2].min() - ROBOT.foot_radius)
     lowest = result.foot_pos[:, leg, 2].min() - ROBOT.foot_radius
-    assert lowest > 0.05 - 0.02, lowest
+    assert 0.0 < flat_sink < 0.05
+    assert lowest > 0.05 - flat_sink - 0.005, (lowest, flat_sink)
     assert result.metrics["success"], result.metrics["failure_reason"]
 
 
