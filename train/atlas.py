@@ -112,6 +112,11 @@ class Args:
         _SETTINGS.n_workers, "worker processes per cell's study (and for the range landings)"
     )
     objective: Literal["margins", "reward"] = field(SweepSpec.objective, "what each cell's study maximises")
+    margin: float = field(
+        0.0,
+        "design margin a safe landing must keep (FLLWR): torque and height margins >= it, joint speeds <= "
+        "(1 - it) x the IDU rating; 0: the limits themselves",
+    )
     sampler: Literal["tpe", "gp", "nsga2", "random", "cmaes"] = field(
         _SETTINGS.sampler, "sampler of every cell"
     )
@@ -183,6 +188,7 @@ def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]
         tuned=args.tune or None,
         options=options,
         system=args.system,
+        margin=args.margin,
     )
     return grid, template
 

@@ -131,6 +131,11 @@ class Args:
     objective: Literal["margins", "reward"] = field(
         "margins", "what to maximise: (torque margin, height margin) or the env reward"
     )
+    margin: float = field(
+        0.0,
+        "design margin a safe landing must keep (FLLWR): torque and height margins >= it, joint speeds <= "
+        "(1 - it) x the IDU rating; 0: the limits themselves",
+    )
     sampler: Literal["tpe", "gp", "nsga2", "random", "cmaes"] = field(
         "tpe", "tpe is multivariate; cmaes is single-objective (--objective reward)"
     )
@@ -289,6 +294,7 @@ def spec_of(args: Args) -> SweepSpec:
         options=options,
         system=args.system,
         robust=robust_of(args),
+        margin=args.margin,
     )
 
 

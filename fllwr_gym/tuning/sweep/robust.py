@@ -211,22 +211,29 @@ def conditions_digest(system: LandingSystem[Any, Any, Any], conditions: Sequence
 
 
 @functools.lru_cache(maxsize=4)
-def _lander(system_name: str, options: Any) -> Any:
-    return get_system(system_name).lander(options)
+def _lander(system_name: str, options: Any, margin: float = 0.0) -> Any:
+    system = get_system(system_name)
+    return (replace(system, margin=margin) if margin != 0.0 else system).lander(options)
 
 
-def _land(system_name: str, options: Any, params: Any, conditions: Any) -> Landing[Any]:
-    landing = _lander(system_name, options)(conditions, params)
+def _land(system_name: str, options: Any, margin: float, params: Any, conditions: Any) -> Landing[Any]:
+    landing = _lander(system_name, options, margin)(conditions, params)
     return replace(landing, result=None)  # the time series stay in the worker (MB each)
 
 
 def land_all(
-    system_name: str, options: Any, params: Any, conditions: Sequence[Any], n_workers: int = 1
+    system_name: str,
+    options: Any,
+    params: Any,
+    conditions: Sequence[Any],
+    n_workers: int = 1,
+    *,
+    margin: float = 0.0,
 ) -> list[Landing[Any]]:
-    """``params`` landed in each of ``conditions`` by the system's sweep lander, on ``n_workers``
-    processes (:func:`~fllwr_gym.batch.parallel_map`; 1: in this process), in order, each
-    :class:`~fllwr_gym.landing_system.Landing` without its time series."""
-    land = functools.partial(_land, system_name, options, params)
+    """``params`` landed in each of ``conditions`` by the system's sweep lander (with the design
+    ``margin``), on ``n_workers`` processes (:func:`~fllwr_gym.batch.parallel_map`; 1: in this process),
+    in order, each :class:`~fllwr_gym.landing_system.Landing` without its time series."""
+    land = functools.partial(_land, system_name, options, margin, params)
     return parallel_map(land, conditions, n_workers, what="landing")
 
 

@@ -3,6 +3,7 @@ samplers and one trial (:class:`LandingObjective`)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -14,6 +15,7 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from fllwr_gym.errors import UserError
+from fllwr_gym.objectives import check_margin
 from fllwr_gym.systems import DEFAULT_SYSTEM, Landing, LandingSystem, get_system
 from fllwr_gym.tuning.storage import (
     WORKER_ATTR,
@@ -67,6 +69,12 @@ class SweepError(UserError, ValueError):
     sweep, a full disk in a worker), not a bug."""
 
 
+def landing_system(name: str, margin: float = 0.0) -> LandingSystem[Any, Any, Any]:
+    """The system ``name`` with a design ``margin`` (the systems that have one; 0: as registered)."""
+    system = get_system(name)
+    return dataclasses.replace(system, margin=margin) if margin != 0.0 else system
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """What a study optimises (stored with it; a resumed study must have the same).
@@ -75,7 +83,9 @@ class SweepSpec:
     FLLWR: ``DescentConditions()``, ``DEFAULT_TUNED``, ``BASELINE_PARAMS``, ``SimulationOptions()``; for
     the impedance systems: 001 Sec. 5's conditions, all six parameters, Case A, ``EnvOptions()``).
     ``robust``: None, one landing of ``conditions`` per trial; a :class:`RobustObjective`, N landings of
-    conditions drawn around them (:mod:`fllwr_gym.tuning.sweep.robust`).
+    conditions drawn around them (:mod:`fllwr_gym.tuning.sweep.robust`). ``margin``: the design margin a
+    safe landing must keep (the FLLWR: torque and height margins ≥ it, joints ≤ (1 − it) × the IDU
+    rating; 0: the limits themselves).
     """
 
     conditions: Any = None
@@ -85,9 +95,15 @@ class SweepSpec:
     options: Any = None
     system: str = DEFAULT_SYSTEM
     robust: RobustObjective | None = None
+    margin: float = 0.0
 
     def __post_init__(self) -> None:
         system = get_system(self.system)
+        if not hasattr(system, "margin"):
+            if self.margin != 0.0:
+                raise ValueError(f"margin = {self.margin!r}: the {self.system} system has no design margin")
+        else:
+            object.__setattr__(self, "margin", check_margin(self.margin))
         for name, default in (
             ("conditions", system.default_conditions),
             ("tuned", system.default_tuned),
@@ -116,7 +132,7 @@ class SweepSpec:
 
     @property
     def landing_system(self) -> LandingSystem[Any, Any, Any]:
-        return get_system(self.system)
+        return landing_system(self.system, self.margin)
 
     def space(self) -> Any:
         return self.landing_system.space(tuple(self.tuned), self.base)
@@ -141,6 +157,8 @@ class SweepSpec:
         attrs["system"] = self.system
         if self.robust is not None:  # absent otherwise: one-condition studies keep their stored form
             attrs["robust"] = self.robust.to_attrs()
+        if self.margin != 0.0:  # likewise
+            attrs["margin"] = self.margin
         return attrs
 
     @classmethod
@@ -155,6 +173,7 @@ class SweepSpec:
             options=system.options_from_dict(attrs["options"]),
             system=name,
             robust=RobustObjective.from_attrs(attrs["robust"]) if attrs.get("robust") else None,
+            margin=float(attrs.get("margin", 0.0)),
         )
 
 
@@ -333,7 +352,9 @@ class LandingObjective:
     def _robust(self, trial: optuna.Trial, params: Any) -> float | tuple[float, ...]:
         spec, system = self.spec, self.spec.landing_system
         assert spec.robust is not None
-        landings = land_all(spec.system, spec.options, params, self.conditions, self.landing_workers)
+        landings = land_all(
+            spec.system, spec.options, params, self.conditions, self.landing_workers, margin=spec.margin
+        )
         names = [n for n in dict.fromkeys((*system.margin_names, *spec.objective_names)) if n != "reward"]
         result = evaluate(spec.robust, landings, names)
         trial.set_user_attr(SUCCESS_RATE_ATTR, result.success_rate)
