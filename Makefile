@@ -13,7 +13,7 @@ PY := $(VENV)/bin/python
 export MPLBACKEND := Agg
 
 DEMO_TRIALS ?= 200
-DEMO_CONDITION ?= --preset vertical --slope 0.15
+DEMO_CONDITION ?= --preset vertical --slope 0.05
 
 .PHONY: setup demo parabolic reproduce test docs docs-build
 

@@ -5,11 +5,13 @@ what the paper says of their mechanism as hard constraints.
 comes, the lowest body height and when, the parabolic pitch peak and how soon the body is level again,
 but no K, B, transition time, d, T or PID gain. This script searches those 15 constants
 (``SEARCH_SPACE``) with one seeded multi-objective Optuna study (TPE, multivariate, constraints by
-``Trial.set_constraint``) on the paper's own timeline (release from rest at 2.25 m):
+``Trial.set_constraint``) on the paper's own timeline (release from rest at 2.25 m), then a second one
+(``--refine-trials``) started from the first's sets that land both cases (the sampler, exploring where
+nothing is feasible, rarely comes back to them):
 
-    python -m evaluate.calibrate_baseline --trials 800 --out runs/calibration
+    fllwr evaluate calibrate --trials 1800 --refine-trials 1200 --out runs/calibration
 
-(the defaults, ``--trials 20``, take about 15 s: a smoke test.)
+(the defaults, ``--trials 20 --refine-trials 10``, take about 15 s: a smoke test.)
 
 **Hard constraints** (every trial must meet them to be chosen; ≤ 0 feasible):
 
@@ -97,6 +99,8 @@ side joints keep the high K2 and B3 'all the time'; held within 1°: assumed).""
 IN_COMPRESSION = 0.05
 """The peak torque must come at least this long after touchdown [s]: in the compression, not at the impact
 (000 Sec. 5: 0.211 s and 0.268 s after touchdown)."""
+REFINE_SEEDS = 30
+"""The refining study starts from up to this many of the first study's sets that land both cases."""
 DURATION_AFTER_TOUCHDOWN = LEVEL_WITHIN + 0.5
 """Simulated after touchdown [s]: past the 3 s level check (the run stops early once the body is calm)."""
 SEARCH_SPACE = {
@@ -140,6 +144,9 @@ START = {
 @dataclass(frozen=True)
 class Args:
     trials: int = field(20, "trials to add to the study")
+    refine_trials: int = field(
+        10, "trials to add to the refining study, started from the first study's sets that land both cases"
+    )
     out: Path = field(Path("runs/calibration"), "folder for the journal, baseline.json, pareto.png")  # noqa: RUF009
     study: str = field("baseline-calibration-mechanism", "study name (resumed if it exists)")
     seed: int = field(0, "sampler seed")
@@ -441,11 +448,32 @@ def main(argv: list[str] | None = None) -> None:
     study.optimize(objective, n_trials=args.trials, callbacks=[progress], show_progress_bar=False)
     print(f"{args.trials} trials in {time.perf_counter() - start:.0f} s ({len(study.trials)} in all)")
     trials = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    refine = optuna.create_study(
+        study_name=f"{args.study}-refine",
+        storage=storage,
+        sampler=optuna.samplers.TPESampler(seed=args.seed, multivariate=True, n_startup_trials=0),
+        directions=["minimize", "minimize"],
+        load_if_exists=True,
+    )
+    if not refine.trials:  # warm start: the sets that land both cases, the fewest constraints missed first
+        landed = [t for t in trials if all(t.user_attrs[f"{case}_success"] for case in CASES)]
+        landed.sort(key=lambda t: (len(unmet(t.user_attrs["constraints"])), t.user_attrs["band_loss"]))
+        for t in landed[:REFINE_SEEDS]:
+            refine.enqueue_trial(t.params)
+    start = time.perf_counter()
+    refine.optimize(objective, n_trials=args.refine_trials, callbacks=[progress], show_progress_bar=False)
+    print(f"refining: {args.refine_trials} trials in {time.perf_counter() - start:.0f} s")
+    trials += [t for t in refine.trials if t.state == optuna.trial.TrialState.COMPLETE]
     write_trials(args.out / "trials.csv", trials)
     best, why = choose(trials)
+    refined = {t._trial_id for t in refine.trials}
+    chosen_study = refine.study_name if best._trial_id in refined else args.study
     params = params_from(best.params)
     fig = figures(landings(params))  # the rounded values, as BASELINE_PARAMS will hold them
-    print(f"chosen: trial {best.number} ({why}); objectives {best.values[0]:.3f}, {best.values[1]:.3f}")
+    print(
+        f"chosen: trial {best.number} of {chosen_study} ({why}); objectives {best.values[0]:.3f}, "
+        f"{best.values[1]:.3f}"
+    )
     print(table(fig))
     from evaluate.calibration_pareto import plot_pareto
 
@@ -453,7 +481,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"Pareto plot: {args.out / 'pareto.png'}")
     data = dataclasses.asdict(params)
     (args.out / "baseline.json").write_text(json.dumps(data, indent=2))  # ComplianceParams fields only
-    run = {"baseline": "baseline.json", "study": args.study, "trial": best.number, "run": run_info()}
+    run = {"baseline": "baseline.json", "study": chosen_study, "trial": best.number, "run": run_info()}
     (args.out / "baseline_run.json").write_text(json.dumps(run, indent=2))
     names = [n for n in SEARCH_SPACE if not n.endswith("_fraction")] + ["k0", "b2", "b0"]
     print(json.dumps({k: data[k] for k in names}, indent=2))

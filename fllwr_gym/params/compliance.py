@@ -160,32 +160,32 @@ class ComplianceParams:
 
 
 BASELINE_PARAMS = ComplianceParams(
-    k0=351.0281,
-    b0=2.479151,
-    k2=1405.039,
-    b2=24.7105,
-    b3=102.3139,
-    transition1_duration=0.01599378,
-    transition2_duration=0.0251195,
-    transition3_start=0.891773,
-    transition3_duration=0.4337446,
-    compression=-0.3541396,
-    compression_duration=0.675035,
-    kp_height=23.78024,
-    kd_height=7.586433,
-    kp_attitude=372.7756,
-    kd_attitude=0.7170377,
+    k0=520.8483,
+    b0=0.1698127,
+    k2=1974.061,
+    b2=7.638379,
+    b3=73.26264,
+    transition1_duration=0.009544961,
+    transition2_duration=0.09553705,
+    transition3_start=0.9745564,
+    transition3_duration=0.153805,
+    compression=-0.3365362,
+    compression_duration=0.7610945,
+    kp_height=3.883928,
+    kd_height=1.712589,
+    kp_attitude=109.4758,
+    kd_attitude=0.5574943,
 )
 """The documented baseline that ``simulate_landing(params=None)`` uses. Calibrated: the 15 values above
-(7 significant digits) are trial 1 of ``python -m evaluate.calibrate_baseline --trials 1800`` (study
-``baseline-calibration-mechanism``, multi-objective TPE, seed 0, release timeline), in the order of 000
-Sec. 4.4 by construction: K0 351 < K2 1405 N·m/rad, B0 2.48 < B2 24.7 < B3 102.3 N·m·s/rad. Both paper
-landings succeed: peak IDU torque 151.5 / 182.8 N·m (155 / 167.6 ± 10 %), the vertical peak 0.204 s after
-touchdown (0.211 ± 0.03), lowest body height 0.3803 / 0.3803 m (0.3983 / 0.3965 ± 5 %, parabolic 0.03 mm
-lower), 0.315 s after touchdown, joints under the 5.236 rad/s rating (4.64 / 4.94 rad/s), settled in
-0.59 / 0.78 s. Of 1801 trials none meets every hard constraint of the calibration; this one misses two of
-what the paper says in words: the vertical peak is a rocker IDU's (the parabolic one a thigh IDU's) and
-the parabolic side joints deflect 2.57° (1° asked). It also misses the parabolic pitch (−0.65° against
-−7.898° ± 30 %) and the parabolic peak's time (0.119 s against 0.268 ± 0.03 s after touchdown): no trial
-with the gains in the paper's order comes within 2.8 bands of the pitch (``docs/calibration_pareto.png``).
-The others keep ComplianceParams' assumed defaults."""
+(7 significant digits) are trial 23 of study ``baseline-calibration-mechanism-refine`` of ``fllwr evaluate
+calibrate --trials 1800 --refine-trials 1200`` (multi-objective TPE, seed 0, release timeline), in the
+order of 000 Sec. 4.4 by construction: K0 521 < K2 1974 N·m/rad, B0 0.17 < B2 7.64 < B3 73.3 N·m·s/rad.
+Both paper landings succeed, each with its peak on a thigh IDU in the compression (0.110 / 0.124 s after
+touchdown): 143.1 / 187.0 N·m (155 / 167.6 ± 10 %: the parabolic one 1.2 bands high), lowest body height
+0.3934 / 0.3933 m (0.3983 / 0.3965 ± 5 %, the parabolic one lower), joints under the 5.236 rad/s rating
+(4.56 / 5.06 rad/s), settled 0.68 / 0.87 s after touchdown. Of 3001 trials none meets every hard
+constraint of the calibration; this one misses one: the parabolic side joints deflect 2.36° (1° asked). It
+also misses the parabolic pitch (−0.76° against −7.898° ± 30 %; no trial with the gains in the paper's
+order comes within 2.8 bands of it) and the peak times (the paper's 0.211 / 0.268 s after touchdown): the
+sets with the vertical peak near 0.21 s put it on a rocker IDU (``docs/calibration_pareto.png``, the
+paper results page). The others keep ComplianceParams' assumed defaults."""
