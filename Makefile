@@ -1,6 +1,6 @@
 # Two commands for a fresh machine (see README.md):
 #   make demo   set up .venv and run the main job: an Optuna sweep of a descent the baseline fails (the
-#               paper's vertical landing on a 0.15 rad slope, where it saturates the IDUs) on the embedded
+#               paper's parabolic landing on a 0.05 rad slope, where it saturates the IDUs) on the embedded
 #               journal storage (runs/sweeps/), printing the safe set found against the baseline and
 #               writing runs/sweeps/slope/landing_comparison.png
 #   make test   set up .venv and run lint + the test suite (what CI runs)
@@ -13,7 +13,7 @@ PY := $(VENV)/bin/python
 export MPLBACKEND := Agg
 
 DEMO_TRIALS ?= 200
-DEMO_CONDITION ?= --preset vertical --slope 0.05
+DEMO_CONDITION ?= --preset parabolic --slope 0.05
 
 .PHONY: setup demo parabolic reproduce test docs docs-build
 
