@@ -3,6 +3,7 @@ was, and ``fllwr repair-journal`` writes a copy in which every intact trial keep
 
 from __future__ import annotations
 
+import datetime
 import json
 import os
 import subprocess
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import optuna
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from optuna.trial import TrialState
 
@@ -60,7 +61,33 @@ def sound_journal() -> bytes:
     data = path.read_bytes()
     path.unlink()
     folder.rmdir()
-    return data
+    return normalised(data)
+
+
+def normalised(data: bytes) -> bytes:
+    """``data`` with its worker ids and times replaced by fixed ones (same order, same equalities) and
+    its checksums written again: the same bytes every run, so that a damaged offset means the same
+    byte in every run and on every machine."""
+    records = [json.loads(raw) for raw in lines_of(data)]
+    workers: dict[str, str] = {}
+    times = sorted({r[k] for r in records for k in ("datetime_start", "datetime_complete") if r.get(k)})
+    base = datetime.datetime(2026, 1, 2, 3, 4, 5, 123456, tzinfo=datetime.UTC)
+    when = {
+        t: (base + datetime.timedelta(milliseconds=k)).isoformat(timespec="microseconds")
+        for k, t in enumerate(times)
+    }
+    out = []
+    for record in records:
+        record.pop(journal.CRC_KEY)
+        worker = record["worker_id"]
+        record["worker_id"] = workers.setdefault(
+            worker, f"{len(workers):08d}-0000-4000-8000-000000000000-1400"
+        )
+        for key in ("datetime_start", "datetime_complete"):
+            if record.get(key):
+                record[key] = when[record[key]]
+        out.append(journal.encode(record))
+    return b"".join(out)
 
 
 def snapshot(storage: optuna.storages.BaseStorage) -> dict[tuple[str, int], tuple]:
@@ -225,7 +252,37 @@ def test_records_from_optuna_without_a_checksum_are_read(tmp_path):
     assert len(snapshot(open_storage(path))) == 5
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+EXAMPLES = int(os.environ.get("FLLWR_JOURNAL_EXAMPLES", "0"))
+"""A longer search, run by hand (``FLLWR_JOURNAL_EXAMPLES=1000 pytest ... --hypothesis-seed=N``); unset,
+the property test runs the same 60 examples every time (derandomized, no example database)."""
+
+
+@settings(
+    max_examples=EXAMPLES or 60,
+    derandomize=not EXAMPLES,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+# offsets in sound_journal(); each failed once
+# a rebuilt CREATE_TRIAL (its start time unreadable, the previous one's taken) equal to the line of
+# the trial before it: the copy was refused as holding a copied line
+@example(damage=[(1834, b"\x00\x00")])
+# both CREATE_STUDY lines and the enqueued trial's CREATE_TRIAL joined into one damaged line (both
+# newlines overwritten): three records rebuilt there, not two
+@example(damage=[(121, b"\x1f\xea\x13\xa1\x9f\x99"), (244, b"\xc7\x9d\xc5\xf7\x96=\x05")])
+# both CREATE_STUDY lines damaged beyond a one-byte correction; the first one and the newline after
+# the second
+@example(damage=[(60, b"\x00\x00"), (180, b"\x00\x00")])
+@example(damage=[(60, b"\x00\x00"), (244, b"\x00")])
+# a CREATE_TRIAL joined to the record before it (the newline and its op code overwritten) with two
+# other trials' records damaged before it: its placeholder belongs in its own place, not the first
+@example(damage=[(2128, b"\x93\x0c\xf1\r"), (7914, b"\xdc/\xf0"), (8914, b'1A\xc9\xd1{\xc2\xf4\xa2\xe0;"')])
+# a damaged CREATE_TRIAL after a damaged record of another trial: decided one at a time, the first
+# took a placeholder that was the second's and every trial between them moved by one
+@example(damage=[(14432, 177), (12662, 144), (11747, 14), (1739, 27)])
+# the record that completes a trial, its trial id unreadable: the trial is failed, not left RUNNING
+@example(damage=[(13599, b"\xf6\xac\x1c\xe2\xc8\xf3\xf9\x93\x1e\xecv/")])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import errno
+import itertools
 import json
 import os
 import re
@@ -369,10 +370,13 @@ def _references(lines: list[Line], start: int) -> tuple[list[tuple[int, int, str
 
 def _violations(records: Iterable[dict[str, Any]]) -> int:
     """How many of ``records`` a sound journal could not hold: one naming a study or trial not created
-    yet, changing a finished trial, or starting one that was not waiting. A rebuilt CREATE_TRIAL
-    (``"unknown": True``) may start in any state."""
+    yet, changing a finished trial, starting one that was not waiting, or one of a running trial that
+    another worker wrote (a worker writes the records of the trial it runs; another one only fails a
+    stale trial, with a system attribute saying why).
+    A rebuilt CREATE_TRIAL (``"unknown": True``) may start in any state, run by any worker."""
     names: set[str] = set()
     trials: list[int | None] = []  # state by trial id; None: not known
+    owner: list[str | None] = []  # the worker running it, by trial id; None: not known
     bad = 0
     for record in records:
         op = record["op_code"]
@@ -381,18 +385,97 @@ def _violations(records: Iterable[dict[str, Any]]) -> int:
         elif "study_id" in record and record["study_id"] >= len(names):
             bad += 1
         elif op == CREATE_TRIAL:
-            trials.append(None if record.get("unknown") else record.get("state", 0))
+            unknown = record.get("unknown")
+            trials.append(None if unknown else record.get("state", 0))
+            owner.append(None if unknown or trials[-1] != 0 else record.get("worker_id"))
         elif isinstance(record.get("trial_id"), int):
-            trial = record["trial_id"]
+            trial, worker = record["trial_id"], record.get("worker_id")
             state = trials[trial] if trial < len(trials) else -1
             if state == -1 or state in (1, 2, 3):  # none, or COMPLETE, PRUNED, FAIL
                 bad += 1
-            elif op == SET_TRIAL_STATE_VALUES:
-                if record["state"] == 0 and state not in (None, 4):  # RUNNING only from WAITING
-                    bad += 1
-                else:
-                    trials[trial] = record["state"]
+                continue
+            running = op == SET_TRIAL_STATE_VALUES and record["state"] == 0
+            if running and state not in (None, 4):  # RUNNING only from WAITING
+                bad += 1
+                continue
+            if running or (owner[trial] is None and state is None):
+                owner[trial] = worker
+            elif owner[trial] != worker and not (
+                op == SET_TRIAL_SYSTEM_ATTR or (op == SET_TRIAL_STATE_VALUES and record["state"] == 3)
+            ):
+                bad += 1  # another worker only fails a stale trial (and says why in a system attr)
+            if op == SET_TRIAL_STATE_VALUES:
+                trials[trial] = record["state"]
     return bad
+
+
+def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
+    """How many CREATE_STUDY and CREATE_TRIAL records to rebuild in each run of lines that are not
+    records and hold damage (keyed by the index of its first line): the numbers with which the whole
+    journal breaks the fewest rules (:func:`_violations`), then that are nearest the op codes read
+    in the damaged bytes, then with the fewest trials. Chosen for all runs together (from the counts
+    read in the damaged bytes, the best change of one run's counts or move of a record from one run to
+    another, until none is better): a run decided alone would count the records that a later damaged
+    CREATE record created as missing, and take a trial that is not its own."""
+    parts: list[list[dict[str, Any]] | int] = []  # intact records, or the index of a run
+    options: dict[int, dict[tuple[int, int], int]] = {}  # run → (studies, trials) → misses
+    i = 0
+    while i < len(lines):
+        if lines[i].kind == "record":
+            if not parts or isinstance(parts[-1], int):
+                parts.append([])
+            parts[-1].append(lines[i].record)
+            i += 1
+            continue
+        run = i
+        while i < len(lines) and lines[i].kind != "record":
+            i += 1
+        damaged = [line for line in lines[run:i] if line.kind == "damaged"]
+        if not damaged:
+            continue
+        raw = b"".join(d.raw for d in damaged)
+        said = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
+        # changed newlines join records into one damaged line: count what is left of each record
+        held = max(len(damaged), *(raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
+        most = held + 1
+        # a CREATE_TRIAL whose op code is lost still shows its study_id (other records with one name it)
+        trials = max(said[b"4"], raw.count(b'"study_id"') - said[b"1"] - said[b"2"] - said[b"3"])
+        options[run] = {
+            (n_studies, n_trials): abs(said[b"0"] - n_studies) + abs(trials - n_trials)
+            for n_studies in range(most + 1)
+            for n_trials in range(most - n_studies + 1)
+        }
+        parts.append(run)
+
+    def made(run: int, counts: tuple[int, int]) -> list[dict[str, Any]]:
+        studies = [{"op_code": 0, "study_name": f"\0{run}-{k}"} for k in range(counts[0])]
+        return studies + [{"op_code": 4, "study_id": 0, "unknown": True}] * counts[1]
+
+    def cost(choice: dict[int, tuple[int, int]]) -> tuple[int, int, int]:
+        records = [r for part in parts for r in (made(part, choice[part]) if isinstance(part, int) else part)]
+        misses = sum(options[run][counts] for run, counts in choice.items())
+        return _violations(records), misses, sum(trials for _, trials in choice.values())
+
+    def moves(choice: dict[int, tuple[int, int]]) -> Iterable[dict[int, tuple[int, int]]]:
+        for run, counts in options.items():  # another count in one run
+            for option in counts:
+                if option != choice[run]:
+                    yield {**choice, run: option}
+        for a, b in itertools.permutations(options, 2):  # a record moved from one run to another
+            for kind in (0, 1):
+                one = tuple(n - (k == kind) for k, n in enumerate(choice[a]))
+                other = tuple(n + (k == kind) for k, n in enumerate(choice[b]))
+                if one in options[a] and other in options[b]:
+                    yield {**choice, a: one, b: other}  # type: ignore[dict-item]
+
+    choice = {run: min(counts, key=counts.__getitem__) for run, counts in options.items()}
+    best = cost(choice)
+    for _ in range(2 * len(options) + 4):  # the best move each time, until none is better
+        step = min(((cost(trial), trial) for trial in moves(choice)), default=None, key=lambda m: m[0])
+        if step is None or step[0] >= best:
+            break
+        best, choice = step
+    return choice
 
 
 def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
@@ -409,6 +492,8 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
     studies: list[str] = []  # names, by study id
     trial_study: list[int] = []  # study id, by trial id
     touched: dict[int, str] = {}  # trial id → why
+    unnamed: list[tuple[int, str | None, int]] = []  # (records before it, worker, offset) of a lost
+    # record whose trial cannot be read
     last_start: str | None = None
 
     so_far: list[dict[str, Any]] = []  # the records of ``output``
@@ -423,7 +508,9 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
             line.kind, line.raw, line.record = "record", line.fixed, _problem(line.fixed)[0]
             report.corrected.append((line.offset, line.number))
         pieces += _pieces(line) if line.kind == "damaged" else [line]
-    lines = pieces
+    lines = _unique_creates(pieces)
+    creates_seen = {line.raw for line in lines if _is_create_trial(line)}
+    chosen = _rebuilt_counts(lines)
     i = 0
     while i < len(lines):
         line, record = lines[i], lines[i].record
@@ -449,23 +536,10 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
         if not damaged:
             continue
         raw = b"".join(line.raw for line in damaged)
-        rest = [line.record for line in lines[i:] if line.kind == "record" and line.record is not None]
         names = [m[1].decode("utf-8", "replace") for m in _SALVAGE["study_name"].finditer(raw)]
         names = [n for n in names if n not in studies]
-        names += [f"repaired-study-{damaged[0].offset}-{k}" for k in range(len(damaged) + 1)]
-        said = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
-        options = {}
-        most = len(damaged) + 1  # a changed newline joins two records into one damaged line
-        for n_studies in range(most + 1):
-            for n_trials in range(most - n_studies + 1):
-                if n_trials and not (studies or n_studies):
-                    continue
-                made = [{"op_code": 0, "study_name": name} for name in names[:n_studies]]
-                some = max(len(studies) + n_studies - 1, 0)  # which study does not matter here
-                made += [{"op_code": 4, "study_id": some, "unknown": True}] * n_trials
-                misses = abs(said[b"0"] - n_studies) + abs(said[b"4"] - n_trials)
-                options[n_studies, n_trials] = (_violations([*so_far, *made, *rest]), misses, n_trials)
-        n_studies, n_trials = min(options, key=options.__getitem__)
+        n_studies, n_trials = chosen[run]
+        names += [f"repaired-study-{damaged[0].offset}-{k}" for k in range(n_studies)]
         offset = damaged[0].offset
         for name in names[:n_studies]:
             directions = [int(d) for d in (_salvage(raw, "directions") or "1").split(",") if d.strip()]
@@ -473,6 +547,7 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
             studies.append(name)
             report.placeholders.append((offset, f"CREATE_STUDY of study {name!r}"))
         creates = [d for d in damaged if _salvage(d.raw, "op_code") == str(CREATE_TRIAL)] + damaged
+        creates += damaged[-1:] * (n_trials - len(creates))  # more than one in a joined line
         for piece in creates[:n_trials]:
             trial_id = len(trial_study)
             study = _placeholder_study(lines, i - 1, trial_id, trial_study, piece.raw, len(studies))
@@ -484,17 +559,25 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
                 datetime.datetime.fromisoformat(start or "")
             except ValueError:
                 start = last_start
-            keep({"op_code": 4, "worker_id": worker, "study_id": study, "datetime_start": start})
-            so_far[-1]["unknown"] = True
             why = f"its CREATE_TRIAL record (byte {piece.offset}) was damaged and rebuilt"
-            keep(
-                {
-                    "op_code": SET_TRIAL_SYSTEM_ATTR,
-                    "worker_id": "journal-repair",
-                    "trial_id": trial_id,
-                    "system_attr": {REPAIR_ATTR: why},
+            # the note makes the placeholder a line of its own: one equal to another CREATE_TRIAL line
+            # (the same worker, study and start time) would be refused as a copy of it
+            note, copy = why, 1
+            while True:
+                placeholder = {
+                    "op_code": CREATE_TRIAL,
+                    "worker_id": worker,
+                    "study_id": study,
+                    "datetime_start": start,
+                    "system_attrs": {REPAIR_ATTR: note},
                 }
-            )
+                if encode(placeholder)[:-1] not in creates_seen:
+                    break
+                copy += 1
+                note = f"{why} ({copy})"
+            keep(placeholder)
+            creates_seen.add(output[-1][:-1])
+            so_far[-1]["unknown"] = True
             trial_study.append(study)
             touched[trial_id] = why
             report.placeholders.append(
@@ -506,9 +589,18 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
                 touched.setdefault(
                     int(trial), f"a record of it (byte {piece.offset}) was damaged and dropped"
                 )
+            elif trial is None and _salvage(piece.raw, "op_code") not in ("0", "4"):
+                unnamed.append((len(so_far), _salvage(piece.raw, "worker_id"), piece.offset))
 
     replay = JournalStorageReplayResult("journal-repair-")
     replay.apply_logs(json.loads(row) for row in output)
+    for before, worker, offset in unnamed:
+        running = _running(so_far[:before])
+        if worker in running.values():
+            running = {t: w for t, w in running.items() if w == worker}
+        for trial_id in running:
+            if replay._trials[trial_id].state == TrialState.RUNNING:
+                touched.setdefault(trial_id, f"a record lost at byte {offset} may have been its last")
     if report.dropped:
         for trial_id in _moved_on(so_far):
             if replay._trials[trial_id].state == TrialState.RUNNING:
@@ -538,11 +630,36 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
     for study_id, study in replay._studies.items():
         states = Counter(replay._trials[t].state.name for t in replay._study_id_to_trial_ids[study_id])
         report.studies[study.study_name] = dict(states)
-    _write_new(out, b"".join(output))
+    data = b"".join(output)
+    refused = [line for line in scan(data) if line.kind != "record"]
+    if refused:  # never write a copy that the open refuses in its turn
+        first = refused[0]
+        raise JournalDamagedError(
+            f"journal {path}: no repaired copy written: its line {first.number} would be refused "
+            f"({first.reason}); the journal is unchanged",
+            first.offset,
+        )
+    _write_new(out, data)
     return report
 
 
 _OP = re.compile(rb'"op_code"')
+
+
+def _is_create_trial(line: Line) -> bool:
+    return line.kind == "record" and line.record is not None and line.record["op_code"] == CREATE_TRIAL
+
+
+def _unique_creates(lines: list[Line]) -> list[Line]:
+    """``lines`` with each CREATE_TRIAL record equal to an earlier one marked ``duplicate``, as
+    :func:`scan` marks them: a line set back by its checksum or cut out of a joined line can be one."""
+    seen: set[bytes] = set()
+    for line in lines:
+        if _is_create_trial(line):
+            if line.raw in seen:
+                line.kind, line.reason = "duplicate", "a copy of an earlier CREATE_TRIAL line"
+            seen.add(line.raw)
+    return lines
 
 
 def _pieces(line: Line) -> list[Line]:
@@ -565,6 +682,28 @@ def _pieces(line: Line) -> list[Line]:
         if record is None:
             out.append(Line(offset, line.number, raw, "damaged", reason=line.reason))
     return out
+
+
+def _running(records: list[dict[str, Any]]) -> dict[int, str]:
+    """The trials running after ``records`` (trial id → the worker running it)."""
+    state: list[int] = []
+    running: dict[int, str] = {}
+    for record in records:
+        op = record["op_code"]
+        if op == CREATE_TRIAL:
+            state.append(record.get("state", 0))
+            if state[-1] == 0:
+                running[len(state) - 1] = record["worker_id"]
+        elif op == SET_TRIAL_STATE_VALUES and record["trial_id"] < len(state):
+            trial = record["trial_id"]
+            if record["state"] == 0 and state[trial] == 4:
+                running[trial] = record["worker_id"]
+            elif record["state"] in (1, 2, 3) and state[trial] in (0, 4):
+                running.pop(trial, None)
+            else:
+                continue
+            state[trial] = record["state"]
+    return running
 
 
 def _moved_on(records: list[dict[str, Any]]) -> set[int]:
