@@ -12,9 +12,10 @@ m (g + a_plan) straight up through the Table 1 tiptoe; the joint torques are Eq.
     fllwr leg-geometry                # the chosen geometry and its neighbourhood
     fllwr leg-geometry --hips 0.3 --thighs 0.5 --shanks 1.0
 
-prints one row per geometry: the peak thigh and rocker torques, which is larger, the peak with the spring
-removed, the largest joint speed, and the knee's range. Dynamics, ground damping, impedance and the legs'
-mass are left out: the landing's own figures come from the simulation (``fllwr reproduce``).
+prints one row per geometry: the peak thigh and rocker torques, which is larger and when (after
+touchdown), the peak with the spring removed, the largest joint speed, and the knee's range. Dynamics,
+ground damping, impedance and the legs' mass are left out: the landing's own figures come from the
+simulation (``fllwr reproduce``).
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def buffering(robot: RobotParams, speed: float = 2.1, lowest: float = 0.40) -> d
     depth = lowest - TOUCHDOWN_HEIGHT
     duration = 2.0 * abs(depth) / speed
     plan = SepticProfile.plan(BoundaryState(0.0, -speed), BoundaryState(depth), duration)
-    states = np.array([plan(t) for t in np.linspace(0.0, duration, 300)])
+    times = np.linspace(0.0, duration, 300)
+    states = np.array([plan(t) for t in times])
     heights, velocities = TOUCHDOWN_HEIGHT + states[:, 0], states[:, 1]
     force = mass * (LUNAR_GRAVITY + states[:, 2]) / 4.0
     targets = np.column_stack(
@@ -71,6 +73,7 @@ def buffering(robot: RobotParams, speed: float = 2.1, lowest: float = 0.40) -> d
     speeds = np.abs(np.gradient(q, heights, axis=0) * velocities[:, None])
     knee = np.degrees(q[:, 1] - q[:, 2])
     return {
+        "peak_time": float(times[int(np.argmax(torque[:, 1:].max(axis=1)))]),
         "thigh": float(torque[:, 1].max()),
         "rocker": float(torque[:, 2].max()),
         "without_spring": float(np.abs(legs[:, 1:]).max()),
@@ -93,10 +96,10 @@ class Args:
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
     print(
-        "| hip [m] | L_t [m] | L_s [m] | thigh peak [N·m] | rocker peak [N·m] | larger | peak without spring "
-        "[N·m] | spring lowers the peak | joint speed [rad/s] | knee B [°] |"
+        "| hip [m] | L_t [m] | L_s [m] | thigh peak [N·m] | rocker peak [N·m] | larger | peak at [s] | peak "
+        "without spring [N·m] | spring lowers the peak | joint speed [rad/s] | knee B [°] |"
     )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for hip, thigh, shank in itertools.product(args.hips, args.thighs, args.shanks):
         robot = with_slack_spring(
             dataclasses.replace(
@@ -105,12 +108,13 @@ def main(argv: list[str] | None = None) -> None:
         )
         row = buffering(robot, args.speed, args.lowest)
         if row is None:
-            print(f"| {hip} | {thigh} | {shank} | out of reach | | | | | | |")
+            print(f"| {hip} | {thigh} | {shank} | out of reach | | | | | | | |")
             continue
         peak = max(row["thigh"], row["rocker"])
         print(
             f"| {hip} | {thigh} | {shank} | {row['thigh']:.1f} | {row['rocker']:.1f} | "
-            f"{'thigh' if row['thigh'] >= row['rocker'] else 'rocker'} | {row['without_spring']:.1f} | "
+            f"{'thigh' if row['thigh'] >= row['rocker'] else 'rocker'} | {row['peak_time']:.3f} | "
+            f"{row['without_spring']:.1f} | "
             f"{'yes' if peak < row['without_spring'] else 'no'} | {row['speed']:.2f}"
             f"{' (over the rating)' if row['speed'] > IDU_SPEED_LIMIT else ''} | "
             f"{row['knee_min']:.0f}-{row['knee_max']:.0f} |"
