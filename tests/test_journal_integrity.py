@@ -283,6 +283,13 @@ the property test runs the same 60 examples every time (derandomized, no example
 @example(damage=[(14432, 177), (12662, 144), (11747, 14), (1739, 27)])
 # the record that completes a trial, its trial id unreadable: the trial is failed, not left RUNNING
 @example(damage=[(13599, b"\xf6\xac\x1c\xe2\xc8\xf3\xf9\x93\x1e\xecv/")])
+# the CREATE_STUDY of "b" without its checksum key, joined to the next record: not a record cut
+# short (a byte no writer writes, a checksummed record after it) but damage; mended in place as a
+# tear, it took study "b" away and gave its trials to "a"
+@example(damage=[(226, 2), (244, 211)])
+# the enqueued trial's CREATE_TRIAL joined to the next CREATE_TRIAL (its end and the next one's
+# start overwritten): two records rebuilt from one line, each with its own study
+@example(damage=[(512, b"\xe4WB\xb8b+(\t3jK\xf9\x12@\xd2\xe0")])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

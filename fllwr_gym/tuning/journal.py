@@ -57,6 +57,7 @@ CRC_KEY = "crc32"
 ``,"crc32":N}`` followed by ``}``)."""
 _CRC_TAIL = re.compile(rb',"crc32":(\d{1,10})\}$')
 _RECORD_START = b'{"op_code"'
+_PRINTABLE = re.compile(rb"[\x20-\x7e]*")
 LOCK_WAIT = 120.0
 """Seconds a journal operation waits for the lock before :class:`JournalLockError`."""
 EMPTY_AGE = 60.0
@@ -192,11 +193,17 @@ def _complete_prefix(raw: bytes) -> bool:
 
 def _torn_prefix(raw: bytes, last: bool = False) -> bool:
     """Could ``raw`` be the start of a record cut short (a kill or a full disk mid-append)? Inside the
-    file (``last`` False) only one without a checksum: a line of this package's that reached its
-    checksum was written whole and then damaged."""
+    file (``last`` False) only one without a checksum (a line of this package's that reached its
+    checksum was written whole and then damaged), of printable ASCII bytes only (both writers write
+    JSON with every other character escaped: any other byte is damage)."""
     if last:
         return _RECORD_START.startswith(raw[: len(_RECORD_START)]) and not _complete_prefix(raw)
-    return raw.startswith(_RECORD_START) and CRC_KEY.encode() not in raw and not _complete_prefix(raw)
+    return (
+        raw.startswith(_RECORD_START)
+        and CRC_KEY.encode() not in raw
+        and _PRINTABLE.fullmatch(raw) is not None
+        and not _complete_prefix(raw)
+    )
 
 
 def scan(data: bytes) -> list[Line]:
@@ -225,7 +232,9 @@ def scan(data: bytes) -> list[Line]:
             start = raw.find(_RECORD_START, 1)
             while start != -1 and _problem(raw[start:])[0] is None:
                 start = raw.find(_RECORD_START, start + 1)
-            if start != -1 and _torn_prefix(raw[:start]):
+            # a record appended onto a torn one is Optuna's own (this package's writer cuts a torn end
+            # off before it appends): one with a checksum after bytes that are no record is damage
+            if start != -1 and _torn_prefix(raw[:start]) and _CRC_TAIL.search(raw[start:]) is None:
                 tail, _ = _problem(raw[start:])
                 lines.append(Line(offset, number, raw[:start], "torn", reason="a record cut short"))
                 lines.append(Line(offset + start, number, raw[start:], "record", tail))
@@ -546,15 +555,21 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
             keep({"op_code": 0, "worker_id": "journal-repair", "study_name": name, "directions": directions})
             studies.append(name)
             report.placeholders.append((offset, f"CREATE_STUDY of study {name!r}"))
-        creates = [d for d in damaged if _salvage(d.raw, "op_code") == str(CREATE_TRIAL)] + damaged
-        creates += damaged[-1:] * (n_trials - len(creates))  # more than one in a joined line
+        # the pieces read as CREATE_TRIAL records, then those that may be one, then the others
+        creates = sorted(damaged, key=lambda d: _create_likeness(d.raw))
+        creates += damaged[-1:] * (n_trials - len(creates))  # more than one in a piece
+        used: Counter[int] = Counter()
         for piece in creates[:n_trials]:
             trial_id = len(trial_study)
-            study = _placeholder_study(lines, i - 1, trial_id, trial_study, piece.raw, len(studies))
+            # the n-th record rebuilt from one piece: read from after the study_id of the one before
+            cuts = [m.end() for m in _SALVAGE["study_id"].finditer(piece.raw)]
+            n, used[piece.offset] = used[piece.offset], used[piece.offset] + 1
+            text = piece.raw[cuts[n - 1] :] if 0 < n <= len(cuts) else piece.raw
+            study = _placeholder_study(lines, i - 1, trial_id, trial_study, text, len(studies))
             refs, _ = _references(lines, i)
             workers = Counter(w for t, _, w in refs if t == trial_id)
             worker = workers.most_common(1)[0][0] if workers else "journal-repair"
-            start = _salvage(piece.raw, "datetime_start")
+            start = _salvage(text, "datetime_start")
             try:
                 datetime.datetime.fromisoformat(start or "")
             except ValueError:
@@ -644,6 +659,15 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
 
 
 _OP = re.compile(rb'"op_code"')
+_RECORD_END = re.compile(rb',"crc32":\d{1,10}\}')
+
+
+def _create_likeness(raw: bytes) -> int:
+    """0: ``raw`` reads as a CREATE_TRIAL record, 1: its op code is lost but it names a study, 2: no."""
+    op = _salvage(raw, "op_code")
+    if op == str(CREATE_TRIAL):
+        return 0
+    return 1 if op is None and b'"study_id"' in raw else 2
 
 
 def _is_create_trial(line: Line) -> bool:
@@ -663,10 +687,12 @@ def _unique_creates(lines: list[Line]) -> list[Line]:
 
 
 def _pieces(line: Line) -> list[Line]:
-    """A damaged line cut before each ``"op_code"`` in it (a changed newline joins two records): the
-    longest start of each piece that is an intact record is kept as one, the rest stays damaged."""
+    """A damaged line cut before each ``"op_code"`` in it and after each checksum that ends a record (a
+    changed newline joins two records): the longest start of each piece that is an intact record is
+    kept as one, the rest stays damaged."""
     starts = [max(m.start() - 1, 0) for m in _OP.finditer(line.raw)]
-    starts = sorted({0, *starts})
+    ends = [m.end() for m in _RECORD_END.finditer(line.raw)]
+    starts = sorted({0, *starts, *(end for end in ends if end < len(line.raw))})
     out: list[Line] = []
     for start, end in zip(starts, [*starts[1:], len(line.raw)], strict=True):
         raw = line.raw[start:end]
