@@ -107,10 +107,10 @@ def test_subset_space_keeps_the_rest_at_base() -> None:
 
 def test_ranges_narrow_and_open_fields() -> None:
     space = ParameterSpace(
-        names=("k0", "kp_height"), ranges={"k0": (300.0, 1200.0), "kp_height": (10.0, 1000.0)}
+        names=("k0", "kp_height"), ranges={"k0": (300.0, 1200.0), "kp_height": (1.0, 1000.0)}
     )
     assert space.bounds("k0") == (300.0, 1200.0, False)  # a factor 4: linear
-    assert space.bounds("kp_height") == (10.0, 1000.0, True)
+    assert space.bounds("kp_height") == (1.0, 1000.0, True)
     assert space.to_params(np.ones(2, np.float32)).k0 == 1200.0
     assert hash(space) == hash(pickle.loads(pickle.dumps(space)))
     assert pickle.loads(pickle.dumps(space)) == space
@@ -222,7 +222,7 @@ _SPACES = {
     "fllwr": ParameterSpace(),
     "fllwr-subset": ParameterSpace(
         names=("b2", "k0", "compression", "kp_height"),
-        ranges={"k0": (300.0, 1200.0), "kp_height": (10.0, 1000.0)},
+        ranges={"k0": (300.0, 1200.0), "kp_height": (1.0, 1000.0)},
     ),
     "impedance": impedance_space(),
     "impedance-subset": impedance_space(
@@ -293,9 +293,9 @@ def test_per_field_options() -> None:
     assert forced.bounds("k0") == (300.0, 1200.0, True)
     k0 = BASELINE_PARAMS.k0
     assert forced.to_params(np.array([0.5])).k0 == pytest.approx(k0 * (1200.0 / k0) ** 0.5, rel=1e-14)
-    floored = ParameterSpace(("k0", "b0"), floors={"k0": 100.0, "b0": 1.0, "k2": 5.0})
-    assert floored.bounds("k0")[0] == 100.0 and floored.bounds("b0")[0] == 1.0
-    assert floored.floors == (("b0", 1.0), ("k0", 100.0), ("k2", 5.0))
+    floored = ParameterSpace(("k0", "b0"), floors={"k0": 100.0, "b0": 0.1, "k2": 5.0})
+    assert floored.bounds("k0")[0] == 100.0 and floored.bounds("b0")[0] == 0.1
+    assert floored.floors == (("b0", 0.1), ("k0", 100.0), ("k2", 5.0))
     for space in (linear, floored, impedance_space(("b_fx",), CASE_B)):
         assert dataclasses.replace(space) == space  # the stored forms validate again
         assert pickle.loads(pickle.dumps(space)) == space and hash(space) == hash(dataclasses.replace(space))

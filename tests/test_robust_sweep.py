@@ -163,9 +163,9 @@ def test_every_trial_lands_the_same_conditions(tmp_path, monkeypatch):
     seen = []
     original = robust_mod._land
 
-    def spy(system_name, options, params, conditions):
+    def spy(system_name, options, margin, params, conditions):
         seen.append((params, conditions))
-        return original(system_name, options, params, conditions)
+        return original(system_name, options, margin, params, conditions)
 
     monkeypatch.setattr(robust_mod, "_land", spy)
     s = spec(RobustObjective(VZ, n=4, seed=7))
