@@ -290,6 +290,9 @@ the property test runs the same 60 examples every time (derandomized, no example
 # the enqueued trial's CREATE_TRIAL joined to the next CREATE_TRIAL (its end and the next one's
 # start overwritten): two records rebuilt from one line, each with its own study
 @example(damage=[(512, b"\xe4WB\xb8b+(\t3jK\xf9\x12@\xd2\xe0")])
+# a SET_TRIAL_PARAM line with "study_id" written into it (its op code still readable): not a
+# CREATE_TRIAL, no trial rebuilt there (the one rebuilt took the next trials' numbers)
+@example(damage=[(28253, b'"study_id"')])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

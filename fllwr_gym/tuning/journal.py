@@ -442,13 +442,20 @@ def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
         damaged = [line for line in lines[run:i] if line.kind == "damaged"]
         if not damaged:
             continue
-        raw = b"".join(d.raw for d in damaged)
-        said = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
-        # changed newlines join records into one damaged line: count what is left of each record
-        held = max(len(damaged), *(raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
+        said: Counter[bytes] = Counter()
+        held = trials = 0
+        for piece in damaged:
+            ops = Counter(m[1] for m in _SALVAGE["op_code"].finditer(piece.raw))
+            # changed newlines join records into one damaged line: count what is left of each record
+            n = max(1, *(piece.raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
+            # a CREATE_TRIAL whose op code is lost still shows its study_id, where a record of the
+            # piece has no op code left to read
+            lost = min(
+                n - ops.total(),
+                piece.raw.count(b'"study_id"') - sum(ops[op] for op in (b"1", b"2", b"3", b"4")),
+            )
+            said, held, trials = said + ops, held + n, trials + ops[b"4"] + max(lost, 0)
         most = held + 1
-        # a CREATE_TRIAL whose op code is lost still shows its study_id (other records with one name it)
-        trials = max(said[b"4"], raw.count(b'"study_id"') - said[b"1"] - said[b"2"] - said[b"3"])
         options[run] = {
             (n_studies, n_trials): abs(said[b"0"] - n_studies) + abs(trials - n_trials)
             for n_studies in range(most + 1)
@@ -559,7 +566,7 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
         creates = sorted(damaged, key=lambda d: _create_likeness(d.raw))
         creates += damaged[-1:] * (n_trials - len(creates))  # more than one in a piece
         used: Counter[int] = Counter()
-        for piece in creates[:n_trials]:
+        for piece in creates[:n_trials] if studies else []:  # no study yet: no trial can be in one
             trial_id = len(trial_study)
             # the n-th record rebuilt from one piece: read from after the study_id of the one before
             cuts = [m.end() for m in _SALVAGE["study_id"].finditer(piece.raw)]
