@@ -183,3 +183,33 @@ def test_human_viewer_runs_under_xvfb() -> None:
     assert out["running"] and out["closed"]
     # the landing (0.2 s after touchdown at 30 frames per simulated second) replayed twice: step, render
     assert out["syncs"] >= 2 * 5
+
+
+@pytest.mark.skipif(not HEADLESS, reason="neither EGL nor OSMesa is usable here")
+def test_render_comparison_puts_both_landings_side_by_side(tmp_path: Path) -> None:
+    """``fllwr evaluate render-comparison``: one GIF, each frame the two landings of the file's descent
+    side by side (twice the width), labelled with each set's outcome."""
+    import dataclasses
+
+    from PIL import Image
+
+    from fllwr_gym.io import save_params
+    from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
+    from fllwr_gym.simulate import SimulationOptions
+
+    path = save_params(
+        tmp_path / "set.json",
+        dataclasses.replace(BASELINE_PARAMS, k2=0.5 * BASELINE_PARAMS.k2),
+        conditions=PAPER_CASES["vertical"],
+        options=SimulationOptions(start="touchdown"),
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "evaluate.render_comparison", "--params", str(path), "--out", str(tmp_path),
+         "--width", "80", "--height", "60", "--duration", "0.3", "--fps", "10"],
+        capture_output=True, text=True, cwd=ROOT, env=child_env(), timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    baseline, tuned = done.stdout.splitlines()[:2]
+    assert baseline.startswith("baseline - ") and tuned.startswith("tuned - ")
+    with Image.open(tmp_path / "landing_comparison.gif") as gif:
+        assert gif.size == (160, 60 + 22) and gif.n_frames >= 3
