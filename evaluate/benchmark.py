@@ -12,9 +12,9 @@ landing is timed both ways too: its compiled loop (what ``simulate_landing`` run
 (one ``mj_step`` and one compiled tick per tick from Python, the same landing bit for bit). The bare
 loops run with MuJoCo's profiler timer off, as a landing does (the same physics work); one more
 compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step. And
-one Python bare loop as the benchmark ran when issue 16 was filed: the bindings' timer on, and MuJoCo
-computing the IMU's accelerometer in every step, as the MJCF defines it (the loop computes it for the
-IMU's samples only, :func:`fllwr_gym._loop.make_accelerometer_lazy`): the issue's own reference.
+one Python bare loop with the bindings' defaults: the timer on, and MuJoCo computing the IMU's
+accelerometer in every step, as the MJCF defines it (the landing's loop computes it for the IMU's samples
+only, :func:`fllwr_gym._loop.make_accelerometer_lazy`): what a plain Python loop driving this MJCF pays.
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -39,7 +39,7 @@ from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, 
 from fllwr_gym.tuning.cli import cli_main, field, parse
 
 TARGET_RATIO = 1.1
-"""The issue's target for full episode / bare mj_step (issue 16)."""
+"""The target for the ratio full landing / bare mj_step (docs/performance.md)."""
 PAPER_TABLE2 = {
     "SVD": 3.81e-5,
     "Ginv": 1.66e-5,
@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> None:
         ("bare mj_step, compiled loop", "bare"),
         ("bare mj_step, Python loop", "bare_python"),
         ("bare mj_step, compiled loop, profiler timer on", "bare_timed"),
-        ("bare mj_step, Python loop, as when #16 was filed", "as_filed"),
+        ("bare mj_step, Python loop, timer + accelerometer on", "as_filed"),
     )
     for label, key in rows:
         print(
@@ -204,8 +204,8 @@ def main(argv: list[str] | None = None) -> None:
     for label, full, bare in (
         ("compiled landing / compiled bare (the honest ratio)", "full", "bare"),
         ("compiled landing / Python bare", "full", "bare_python"),
-        ("Python-loop landing / Python bare (the loop before #16)", "full_python", "bare_python"),
-        ("compiled landing / Python bare as when #16 was filed", "full", "as_filed"),
+        ("Python-loop landing / Python bare", "full_python", "bare_python"),
+        ("compiled landing / Python bare, timer + accelerometer on", "full", "as_filed"),
     ):
         ratio, fastest = median[full] / median[bare], least[full] / least[bare]
         extra = (median[full] - median[bare]) / steps * 1e6

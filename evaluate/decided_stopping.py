@@ -1,9 +1,9 @@
-"""The outcome-decided stop (``SimulationOptions.stop_when_decided``, issue 16 item 5) against the full
+"""The outcome-decided stop (``SimulationOptions.stop_when_decided``) against the full
 landing on a grid: feasible-set agreement, constraint differences, ticks and wall time saved.
 
     python -m evaluate.decided_stopping                   # the small default grid (60 landings + 4)
     python -m evaluate.decided_stopping --vz -3 -2.5 -2.1 -1.5 -1 --vx 0 0.3 0.6 --slope 0 0.1 0.2 \
-        --rocks 0 3 --random 4 --n-workers 2              # the README's grid (630 landings + 4)
+        --rocks 0 3 --random 4 --n-workers 2              # docs/performance.md's grid (630 landings + 4)
     python -m evaluate.decided_stopping --failed          # stop_when_failed as well
 
 Every landing of the grid (descent velocity v_z × horizontal velocity v_x × ground slope × rock density

@@ -6,8 +6,8 @@ For each paper case (000 Sec. 5, default simulation options, the baseline parame
 one run and interleaved so that machine load hits both alike, ``env.reset(options={"conditions": case})``
 + ``env.step(baseline action)`` and the direct ``simulate_landing(case, BASELINE_PARAMS)``; it prints
 landings/s on one core (this process) for both and the ratio env / direct of the median times (the env
-layer's overhead; the issue's target is ≤ 1.05); "both" averages the two cases' median times. The env's
-landing is checked to equal the direct one.
+layer's overhead; the target is ≤ 1.05, docs/performance.md); "both" averages the two cases' median
+times. The env's landing is checked to equal the direct one.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The baseline landing with one fault at a time: peak torque, lowest height, safe or not.
 
-    python -m evaluate.fault_effects                       # the vertical paper case (README, "Faults")
+    python -m evaluate.fault_effects                       # the vertical paper case (docs/results/faults.md)
     python -m evaluate.fault_effects --case parabolic --seeds 5 --json runs/faults.json
 
 Each row lands the paper case (000 Sec. 5, touchdown start) with the baseline compliance set and one

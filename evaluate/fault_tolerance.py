@@ -1,7 +1,7 @@
 """Fault-tolerant landing: with one IDU dead, is there a safe compliance set, what does it look like, and
-how much of the safe envelope survives? (issue 17, item 5)
+how much of the safe envelope survives?
 
-    python -m evaluate.fault_tolerance                       # README, "Fault-tolerant landing"
+    python -m evaluate.fault_tolerance                 # docs/results/faults.md, "Fault-tolerant landing"
     python -m evaluate.fault_tolerance --trials 40 --vz -2.1 -1.0 --out runs/fault_tolerance_small
 
 For each IDU of leg ``--leg`` (side, thigh, rocker; the legs are alike at the vertical paper case,

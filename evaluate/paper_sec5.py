@@ -19,7 +19,7 @@ PAPER: dict[str, dict[str, object]] = {
         "min_body_height_time": 1.708,
         "zero_vz_time": 1.708,
         "height_margin": (0.3983 - NOZZLE_CLEARANCE) / NOZZLE_CLEARANCE,
-        "max_roll_deg": (0.0, 2.0),  # "vary in a small range close to zero"; the issue asks < 2°
+        "max_roll_deg": (0.0, 2.0),  # "vary in a small range close to zero"; accepted: < 2°
         "max_pitch_deg": (0.0, 2.0),
         "pitch_extreme_deg": None,
         "pitch_level_time": None,

@@ -1,7 +1,7 @@
 """Does robust tuning matter? The baseline, the nominal best and the robust best compared on held-out
-conditions from one uncertainty, and with one IDU dead (issue 17, item 4).
+conditions from one uncertainty, and with one IDU dead.
 
-    python -m evaluate.robust_comparison                                  # README, "Robust parameter sets"
+    python -m evaluate.robust_comparison                                  # docs/results/robust.md
     python -m evaluate.robust_comparison --trials 30 --robust 4 --heldout 40 --out runs/robust_small
 
 The *uncertainty* is ``--ranges`` around the paper case ``--preset``: what a lander designer does not

@@ -1,8 +1,8 @@
 """A second process that compiles part of the control loop's kernels while this one compiles the rest.
 
 numba compiles one function at a time in a process (a global compiler lock), and a cold start of the
-landing loop is ~8 s of that (README, Speed, item 3). Typing the loop compiles each kernel the tick
-calls, in the order of the tick's code, and the full-support stage
+landing loop is ~8 s of that (docs/performance.md, "The first landing"). Typing the loop compiles each
+kernel the tick calls, in the order of the tick's code, and the full-support stage
 (:func:`~fllwr_gym.controller.tick._plan_full_support`: the reference inverse kinematics, the body
 state, the force distribution, the Eq. 14 torques; ~2 s of the 3.7 s of kernel compiles in a traced
 cold start) comes late in it. So when the loop is not in numba's on-disk cache, :func:`start` runs this

@@ -10,8 +10,9 @@ The pool: ``n_workers`` processes started with the ``spawn`` method (no state in
 caller: threads, open storages, GL contexts), kept for the process's lifetime and reused by the next
 call with the same number of workers (:func:`shutdown_pool` ends them earlier). A worker pays its start
 once: the spawn, the imports and numba loading the compiled kernels from its on-disk cache at its first
-landing (measured by ``python -m evaluate.batch_throughput``: see the README's Speed section); with a
-cold cache (a fresh clone, an edited kernel) each worker compiles them itself at its first landing.
+landing (measured by ``python -m evaluate.batch_throughput``: see docs/performance.md, "Landings per
+second per core"); with a cold cache (a fresh clone, an edited kernel) each worker compiles them itself
+at its first landing.
 ``n_workers=1`` runs in this process, no pool.
 
 Errors: the inputs are checked in this process before anything runs (``ValueError`` / ``TypeError``

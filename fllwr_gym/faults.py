@@ -20,7 +20,7 @@ robot**:
 
 Noise is a pure function of ``(noise_seed, tick, channel)`` (:func:`fllwr_gym.sensors.sensor_noise`):
 the same seed gives the same landing bit for bit, different seeds different landings. The table of the
-fields (unit, range, source) is :func:`fault_table` (README, "Faults").
+fields (unit, range, source) is :func:`fault_table` (docs/faults.md, "The fields").
 """
 
 from __future__ import annotations
@@ -396,7 +396,7 @@ PERFECT = Faults()
 
 def fault_table() -> str:
     """The Markdown table of :class:`Faults`' fields: default, unit, admissible range, source, meaning
-    (the README's "Faults" section quotes it)."""
+    (docs/faults.md, "The fields", quotes it)."""
     rows = [
         "| field | default | unit | range | source | meaning |",
         "| --- | --- | --- | --- | --- | --- |",

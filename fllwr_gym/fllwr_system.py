@@ -287,8 +287,8 @@ def faults_from_dict(values: Mapping[str, Any], what: str = "faults") -> Faults:
 
 RETIRED_OPTIONS: dict[str, Any] = {"controller": "compiled"}
 """``SimulationOptions`` fields that files and studies of 0.1.0 may hold and that are gone, with the one
-value that stays what they meant: ``controller`` (issue 12 removed the Python reference controller, the
-compiled tick being the only one)."""
+value that stays what they meant: ``controller`` (the compiled tick is the only controller; the Python
+reference controller is gone)."""
 
 
 def options_from_dict(values: Mapping[str, Any], what: str = "options") -> SimulationOptions:

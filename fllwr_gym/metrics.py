@@ -55,7 +55,7 @@ BOUNCE_LIMIT = 0.005
 """A foot that rises more than this above where it touched down has bounced: the landing fails [m]
 (assumed; low-damping 'solutions' that hop must not count as safe, ../shared/DESIGN.md)."""
 LEVEL_TOLERANCE = math.radians(0.5)
-"""Roll/pitch within which the body counts as level (the issue's 0.5° criterion) [rad]."""
+"""Roll/pitch within which the body counts as level (the 0.5° level criterion) [rad]."""
 PAPER_PITCH_SIGN = -1.0
 """Our body pitch (``LandingResult.rpy[:, 1]``, about +y: nose down when the body moves along +x) times
 this is pitch in 000's sign (its parabolic landing, moving along +x, pitches to −7.898°, Sec. 5). Every

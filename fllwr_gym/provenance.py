@@ -5,8 +5,8 @@ the dataclass is created and names the offending field and value: a ``TypeError`
 not of the field's declared type (a ``float`` field takes a real number: ``int``, ``float`` or a numpy
 real scalar, stored as ``float``; never ``bool``, ``str``, ``None``, ``complex`` or a list; a
 ``tuple[float, ...]`` field a tuple of them, of the declared length), a ``ValueError`` where it is not
-finite or lies outside its range; :func:`describe` prints the provenance table that the README and
-``assets/README.md`` quote.
+finite or lies outside its range; :func:`describe` prints the provenance table that ``assets/README.md``
+quotes (shown on docs/model.md).
 
 Sources are written as "000 Sec. 5" (a section, table or equation of the seed paper
 ``000_226d4d20c6a43ca9.txt``), "assumed (why)" or "calibrated (how)".

@@ -3,7 +3,7 @@ landing has diverged (:func:`fllwr_gym.simulate_landing` hands them to the compi
 :class:`EnergyBound` is checked by the loop every :data:`ENERGY_CHECK_TICKS` ticks, through
 :func:`energy_past_bound`), and the outcome-decided stops (:func:`decided_stop`, :class:`DecidedStop`).
 
-**Outcome-decided stops** (issue 16 item 5; both off by default, and off for the paper's figures). A
+**Outcome-decided stops** (both off by default, and off for the paper's figures). A
 sweep needs of a landing only the metrics its constraints and objectives read
 (:mod:`fllwr_gym.objectives`): the peak command torque and the peak delivered torque, the lowest body
 height above the ground (nozzle clearance), the highest bounce of a foot, the largest roll or pitch, and
@@ -128,12 +128,12 @@ MAX_BODY_SPEED = 3.0 * MAX_CONTACT_SPEED
 """Body speed past which a landing has diverged [m/s]: three times :data:`MAX_CONTACT_SPEED` (104 m/s).
 After the first contact gravity adds at most the fall of the body to the ground, ~1 m (4.4 m/s more at
 30 m/s²), and the IDUs, pushing off the 40 kg robot without payload at full torque, a few m/s; blown-up
-contacts reached 4,900-123,000 m/s within milliseconds (issue 13)."""
+contacts have reached 4,900-123,000 m/s within milliseconds."""
 MAX_BODY_PENETRATION = 0.0
 """Depth of the body origin below the ground plane past which a landing has diverged [m]: the body's
 bottom lies 0.0575 m below its origin (000 Sec. 6) and the landing stops as ``body_hit_ground`` when it
 touches, so an origin below the plane has gone through the ground within one step (blown-up landings
-ended with the body down to −43.5 m, issue 13). Steps and rocks stand above the plane."""
+have ended with the body down to −43.5 m). Steps and rocks stand above the plane."""
 PENETRATION_FACTOR = 2.0
 """A tiptoe (the foot sphere's centre) deeper below the ground plane than this many times the depth at
 which the ground's spring alone stops the whole lander on that one foot has diverged [-]:
@@ -146,7 +146,7 @@ DIVERGENCE_FORCE_FACTOR = 2.0
 and speed bounds (:data:`PENETRATION_FACTOR`, :data:`MAX_BODY_SPEED`) plus the lander's weight ``m g``
 has diverged [-]: the ground law cannot produce more while the state lies within those bounds (the
 factor covers a foot swung faster than the body). 430 kN in the paper's vertical case; blown-up
-contacts reached 3e8-8e9 N (issue 13)."""
+contacts have reached 3e8-8e9 N."""
 DIVERGENCE_ENERGY_TOLERANCE = 0.01
 """Mechanical energy (kinetic + potential + spring) gained beyond the start's plus the most the IDUs
 could have put in (12 IDUs × torque limit × speed limit × time: above the speed limit an IDU cannot

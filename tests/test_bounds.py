@@ -1,4 +1,4 @@
-"""Bounded work and named divergence (issue 13, items 2 and 3)."""
+"""Bounded work and named divergence."""
 
 from __future__ import annotations
 

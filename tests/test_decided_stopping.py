@@ -1,6 +1,6 @@
-"""The outcome-decided stops (``SimulationOptions.stop_when_decided`` / ``stop_when_failed``, issue 16
-item 5): they never change a sweep's feasible set, the decided stop keeps every constraint value, and
-with both off a landing is what it was before them. The larger grid:
+"""The outcome-decided stops (``SimulationOptions.stop_when_decided`` / ``stop_when_failed``): they
+never change a sweep's feasible set, the decided stop keeps every constraint value, and with both off
+a landing is unchanged. The larger grid:
 ``python -m evaluate.decided_stopping``."""
 
 import dataclasses

@@ -1,4 +1,4 @@
-"""Property-based fuzz of the landing pipeline (issue 13, item 8).
+"""Property-based fuzz of the landing pipeline.
 
 Over DescentConditions, ComplianceParams, SimulationOptions and env actions at, inside and beyond their
 ranges (and of the wrong type): every call either raises the documented error (``ValueError`` or

@@ -1,4 +1,4 @@
-"""The compiled landing loop (issue 16): MuJoCo's C ``mj_step`` called from numba, inside ``mjb_apply``."""
+"""The compiled landing loop: MuJoCo's C ``mj_step`` called from numba, inside ``mjb_apply``."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
-"""Touchdown detection and compliance switching wherever a search goes (issue: early touchdowns at low
-K0, negative stiffness from chained switches)."""
+"""Touchdown detection and compliance switching wherever a search goes (no early touchdowns at low
+K0, no negative stiffness from chained switches)."""
 
 import dataclasses
 import math

@@ -1,5 +1,5 @@
 """SAC trained offline on a contextual-BO study's landings: the comparison train.distill_policy is
-measured against (README, issue 18 item 4).
+measured against (docs/results/contextual-bo.md, "The distilled policy").
 
     python -m tools.cbo_offline_sac --cbo runs/cbo --seed 0 --landings 500 --gradient-steps 5000
 

@@ -1,4 +1,4 @@
-"""MuJoCo's solver options for this model: what each costs per step and what it moves (issue 16 item 2).
+"""MuJoCo's solver options for this model: what each costs per step and what it moves.
 
     python -m tools.physics_options --random 50        (about 6 min on one core; --random 5: 1 min)
 
@@ -8,7 +8,7 @@ uneven ground (the set of :mod:`tools.landing_snapshot`) with MuJoCo's default o
 variant of :data:`VARIANTS`, on the same conditions and parameters, and prints per variant: µs per
 physics step of the whole landing, the largest change of the peak IDU torque [%] and of the lowest body
 height [mm] against the default, how many landings changed their success, and whether every landing
-stays within the tolerances the issue names (:data:`TOLERANCES`). Each variant runs through
+stays within the accepted tolerances (:data:`TOLERANCES`). Each variant runs through
 :func:`fllwr_gym.simulate_landing`'s ``scenario`` on a copy of the landing's model with the option
 changed (nothing else differs). Timing: each landing is landed ``--repeats`` times with every variant,
 the variants in an order rotated from landing to landing and repeat to repeat, so that the machine's
@@ -37,7 +37,8 @@ from fllwr_gym.tuning.cli import cli_main, field, parse
 from .landing_snapshot import fllwr_landings
 
 TOLERANCES = {"peak_torque": 0.005, "min_body_height": 0.5e-3}
-"""Issue 16 item 2: peak torque within ±0.5 % (relative) and lowest body height within ±0.5 mm [m]."""
+"""Accepted change against the default options: peak torque within ±0.5 % (relative) and lowest body
+height within ±0.5 mm [m]."""
 
 
 def _set(**values: object) -> Callable[[mujoco.MjModel], None]:

@@ -44,7 +44,8 @@ from fllwr_gym.tuning.contextual import ContextualGPSampler, fit_model
 from fllwr_gym.tuning.storage import open_storage
 
 BUDGET = 1000
-"""Landings of the default run: the GP's fit grows as n³ (README: seconds per trial against n)."""
+"""Landings of the default run: the GP's fit grows as n³ (docs/results/contextual-bo.md: seconds per
+trial against n)."""
 EVAL_EVERY = 100
 """Landings between held-out evaluations (one point of the learning curve each)."""
 N_STARTUP = 20

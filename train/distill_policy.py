@@ -1,5 +1,5 @@
 """A policy distilled from a contextual-BO study: what the GP has learnt, taught to a SAC actor, so that
-a policy learns as much per landing spent as contextual BO does (issue 18 item 4).
+a policy learns as much per landing spent as contextual BO does.
 
     python -m train.distill_policy --cbo runs/cbo --seed 0 --landings 100 200 300 400 500 \\
         --heldout runs/policy/heldout100.json --out runs/distill
@@ -14,7 +14,7 @@ the model train.contextual_bo recommends with), in two stages that land nothing:
   2. ascent: --ascent-steps full-batch Adam steps raise the GP's posterior mean of the actor's sets at
      --ascent-conditions further conditions of the same distribution (ContextualModel.posterior_of_batch,
      differentiable): the posterior mean the cloning left at conditions between the recommended ones
-     (README, issue 18 item 4: the two stages measured apart).
+     (docs/results/contextual-bo.md, "The distilled policy": the two stages measured apart).
 So the policy at N has spent the study's N landings and no more. It is saved as
 OUT/seed<seed>/n<N>/model.zip beside a config.json in train.policy's format (the study's env, clearance
 weight and duration included), so load_policy, policy_params and evaluate.compare_methods --policy take
@@ -27,7 +27,7 @@ arguments: the same policy, bit for bit (torch on one thread, deterministic algo
 
 The critic is not trained: the policy is the GP's knowledge in a network, which is what makes it match
 contextual BO per landing spent; SAC trained on the same landings as a replay buffer (its critic learning
-the reward from them) does not: README, issue 18 item 4.
+the reward from them) does not: docs/results/contextual-bo.md, "The distilled policy".
 """
 
 from __future__ import annotations

@@ -10,10 +10,10 @@ against landings spent, several seeds each, with the atlas and the per-condition
 Each (algorithm, seed) is one ordinary train.policy run in OUT/ALGO-sSEED (its own config.json,
 checkpoints every --checkpoint-every landings and the untrained model as ckpt_0), on one core: one
 DummyVecEnv, one torch thread, no EvalCallback. The env is the env's defaults with the height margin
-weighted twice (--clearance-weight 2, the README's comparison; the shipped policy used 3); the algorithms keep
-train.policy's settings, except PPO's rollout, which at a few thousand landings is --ppo-n-steps
-landings per update, minibatches of --ppo-batch-size (the budget must be a multiple of --ppo-n-steps,
-so that every algorithm lands exactly --budget times).
+weighted twice (--clearance-weight 2, the comparison in docs/results/policies.md; the shipped policy
+uses 3); the algorithms keep train.policy's settings, except PPO's rollout, which at a few thousand
+landings is --ppo-n-steps landings per update, minibatches of --ppo-batch-size (the budget must be a
+multiple of --ppo-n-steps, so that every algorithm lands exactly --budget times).
 
 Every checkpoint, and the final model.zip, lands the held-out conditions (--heldout; if the file does
 not exist, --n-heldout conditions are drawn from the env's distribution with --heldout-seed and saved
@@ -64,11 +64,11 @@ from .policy import algorithm_kwargs, env_kwargs_of, train
 ALGORITHMS = ("SAC", "PPO", "TD3")
 SMOKE_BUDGET = 200  # landings per run by default: a quick check that everything runs
 SMOKE_CHECKPOINT_EVERY = 100
-FULL_BUDGET = 3000  # the full comparison (the README's run, on a busy shared machine: 1500)
+FULL_BUDGET = 3000  # the full comparison (docs/results/policies.md reports runs of 1500)
 FULL_CHECKPOINT_EVERY = 500
 PPO_N_STEPS = 100  # landings per PPO update: 30 updates in 3000 landings (train.policy's 256: 11)
 PPO_BATCH_SIZE = 50  # 2 minibatches × 10 epochs = 20 gradient steps per update, 600 in 3000 landings
-CLEARANCE_WEIGHT = 2.0  # the README's comparison (the previous shipped policy's; models/sac-fllwr now uses 3)
+CLEARANCE_WEIGHT = 2.0  # the comparison in docs/results/policies.md (models/sac-fllwr uses 3)
 METRICS = ("success_rate", "torque_margin_mean", "height_margin_mean")
 REFERENCES = ("atlas-interp", "atlas-nearest", "optimum")
 NOTES = {  # compare_methods.summarise's means are over every landing, failed ones included

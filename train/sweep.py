@@ -3,7 +3,7 @@
     python -m train.sweep --preset parabolic --n-trials 100              # TPE, two objectives
     python -m train.sweep --study para-reward --objective reward --sampler cmaes
     python -m train.sweep --n-trials 100 --n-workers 2                   # two processes, one journal
-    python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (README)
+    python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (docs/sweeps.md)
     python -m train.sweep --system impedance-leg --vz -0.2 --n-trials 200  # 001's lander, via its env
     python -m train.sweep --preset vertical --robust 8 --ranges vertical_velocity=-2.4:-1.8  # robust
     python -m train.sweep --preset parabolic --stop-when-decided         # each landing stops once decided

@@ -1,7 +1,7 @@
 """Sampler comparison on the paper's parabolic case (000 Table 3: v_z −2.1 m/s, v_x 0.4 m/s, 180 kg).
 
     python -m train.sweep_compare                        # small budgets (SMALL_BUDGETS), a quick check
-    python -m train.sweep_compare --budgets 50 200       # the issue's budgets (ISSUE_BUDGETS), ~10 min
+    python -m train.sweep_compare --budgets 50 200       # the reference budgets (REFERENCE_BUDGETS), ~10 min
 
 For each sampler (TPE multivariate, GP, random search; same seed), a two-objective study (torque margin,
 height margin, with the landing constraints) starting cold (no baseline trial, so that "trials to the
@@ -33,8 +33,8 @@ from fllwr_gym.tuning.cli import cli_main, field, parse
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import LandingObjective, SweepSpec, feasible, make_sampler, weakest_margin
 
-ISSUE_BUDGETS = (50, 200)
-"""The budgets issue 5 asks about."""
+REFERENCE_BUDGETS = (50, 200)
+"""The budgets of a full comparison (docs/results/samplers.md reports 50, 100 and 200 trials)."""
 SMALL_BUDGETS = (10, 20)
 """The default: a check that the script runs, in about a minute."""
 SAMPLERS = ("tpe", "gp", "random")
@@ -43,7 +43,7 @@ CASE = "parabolic"
 
 @dataclass(frozen=True)
 class Args:
-    budgets: tuple[int, ...] = field(SMALL_BUDGETS, f"trial budgets to report (the issue's: {ISSUE_BUDGETS})")
+    budgets: tuple[int, ...] = field(SMALL_BUDGETS, f"trial budgets to report (full: {REFERENCE_BUDGETS})")
     samplers: tuple[str, ...] = field(SAMPLERS, "samplers to compare")
     seed: int = field(0, "seed of every sampler")
     n_startup_trials: int = field(10, "random trials before TPE / GP model the results")

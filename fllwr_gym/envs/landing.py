@@ -103,7 +103,7 @@ _DOC = """
     whole number), ``release_height`` [m], and the faults (``fllwr_gym.faults.Faults``) as
     ``faults.<field>``: ``faults.latency`` [s], ``faults.imu_noise`` [rad], ``faults.velocity_error``
     [m/s], ``faults.idu_scale`` [-] (one range for all 12 IDUs, observed as
-    ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (README, "Faults"). Conditions given to
+    ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (docs/faults.md). Conditions given to
     ``reset`` must lie inside the ranges of the observed fields (``ValueError`` otherwise); unobserved
     fields may take any admissible value.
 
