@@ -5,7 +5,8 @@ Eq. 21 is a 7th-order polynomial in (t − t0) whose first four coefficients are
 (position, velocity, acceleration, jerk). The printed closed form of the other four (Eq. 22) does not meet
 its own end conditions (checked: a test would fail on it), so they are obtained here by solving the 4 × 4
 linear system of the end conditions once, when the compression is planned (at the start of full support,
-not in the 4 kHz loop): :func:`septic_coefficients`. :func:`septic_state` evaluates the plan;
+not in the 4 kHz loop): :func:`septic_coefficients`. :func:`compression_plan` fits the tuned depth and
+duration to the touchdown speed so that the plan only decelerates the body. :func:`septic_state` evaluates the plan;
 :class:`SepticProfile` is the same plan as a checked Python value. :func:`joint_references_into` turns
 the planned body height into joint references for the recorded tiptoes.
 """
@@ -64,7 +65,7 @@ SMOOTH_STOP_RATIO = (6.0 / 7.0, 8.0 / 7.0)
 """The range of ρ = 2|d| / (w T), the plan's depth against the distance covered at constant speed w over T
 halved, within which Eq. 21 from (v0 = −w, a0 = j0 = 0) to rest at d with zero acceleration and jerk has a
 planned acceleration ≥ 0 throughout (a pure deceleration: the legs never have to pull the body down). ρ = 1
-is the symmetric smooth stop. Property of Eq. 21, verified by ``tests/test_trajectory.py`` on the solved
+is the symmetric smooth stop. Property of Eq. 21, verified by ``tests/test_controller_parts.py`` on the solved
 plans: the acceleration stays ≥ 0 at both ends of the range and turns negative just outside it."""
 
 
