@@ -9,9 +9,9 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.sensors.r
    full support a level world frame is placed at the body origin (yaw kept), the tiptoes are recorded in
    it, and the body is planned by Eq. 21 from z = 0 at the body's estimated vertical velocity with zero
    acceleration and jerk to rest at z = d with zero acceleration and jerk, over T; d and T are fitted to
-   the touchdown speed so that the plan only decelerates (:func:`.trajectory.compression_plan`). Joint references are the
-   inverse kinematics of the recorded tiptoes seen from the planned, level body; their rates map the planned
-   body velocity through the inverse Jacobian.
+   the touchdown speed so that the plan only decelerates (:func:`.trajectory.compression_plan`). Joint
+   references are the inverse kinematics of the recorded tiptoes seen from the planned, level body; their
+   rates map the planned body velocity through the inverse Jacobian.
 3. **Compliance planning** (Sec. 4.4, :mod:`.compliance`): thigh and rocker joints start at (K0, B0);
    transition 1 takes a grounded leg to the zero-tiptoe-force state (K = B = 0, no reference torque: the
    IDUs' net torque is 0 and the leg shrinks passively; the spring is left uncompensated, as the text

@@ -6,9 +6,10 @@ Eq. 21 is a 7th-order polynomial in (t − t0) whose first four coefficients are
 its own end conditions (checked: a test would fail on it), so they are obtained here by solving the 4 × 4
 linear system of the end conditions once, when the compression is planned (at the start of full support,
 not in the 4 kHz loop): :func:`septic_coefficients`. :func:`compression_plan` fits the tuned depth and
-duration to the touchdown speed so that the plan only decelerates the body. :func:`septic_state` evaluates the plan;
-:class:`SepticProfile` is the same plan as a checked Python value. :func:`joint_references_into` turns
-the planned body height into joint references for the recorded tiptoes.
+duration to the touchdown speed so that the plan only decelerates the body. :func:`septic_state`
+evaluates the plan; :class:`SepticProfile` is the same plan as a checked Python value.
+:func:`joint_references_into` turns the planned body height into joint references for the recorded
+tiptoes.
 """
 
 from __future__ import annotations
