@@ -442,22 +442,23 @@ def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
         damaged = [line for line in lines[run:i] if line.kind == "damaged"]
         if not damaged:
             continue
-        said: Counter[bytes] = Counter()
-        held = trials = 0
+        held = studies = trials = 0
         for piece in damaged:
-            ops = Counter(m[1] for m in _SALVAGE["op_code"].finditer(piece.raw))
+            raw = piece.raw
+            ops = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
             # changed newlines join records into one damaged line: count what is left of each record
-            n = max(1, *(piece.raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
-            # a CREATE_TRIAL whose op code is lost still shows its study_id, where a record of the
-            # piece has no op code left to read
+            n = max(1, *(raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
+            # a CREATE record is read by its op code and worker, or by its first fields; a CREATE_TRIAL
+            # whose op code is lost still shows its study_id where a record has no op code to read
             lost = min(
-                n - ops.total(),
-                piece.raw.count(b'"study_id"') - sum(ops[op] for op in (b"1", b"2", b"3", b"4")),
+                n - ops.total(), raw.count(b'"study_id"') - sum(ops[op] for op in (b"1", b"2", b"3", b"4"))
             )
-            said, held, trials = said + ops, held + n, trials + ops[b"4"] + max(lost, 0)
+            held += n
+            studies += max(len(_CREATE_AT[0].findall(raw)), raw.count(b'"study_name":"'))
+            trials += max(len(_CREATE_AT[4].findall(raw)), len(_TRIAL_FIELDS.findall(raw)), lost)
         most = held + 1
         options[run] = {
-            (n_studies, n_trials): abs(said[b"0"] - n_studies) + abs(trials - n_trials)
+            (n_studies, n_trials): abs(studies - n_studies) + abs(trials - n_trials)
             for n_studies in range(most + 1)
             for n_trials in range(most - n_studies + 1)
         }
@@ -666,6 +667,8 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
 
 
 _OP = re.compile(rb'"op_code"')
+_CREATE_AT = {op: re.compile(rb'op_code"?:%d,"worker_id"' % op) for op in (CREATE_STUDY, CREATE_TRIAL)}
+_TRIAL_FIELDS = re.compile(rb'"study_id":\d+,"datetime_start"')
 _RECORD_END = re.compile(rb',"crc32":\d{1,10}\}')
 
 
