@@ -293,6 +293,11 @@ the property test runs the same 60 examples every time (derandomized, no example
 # a SET_TRIAL_PARAM line with "study_id" written into it (its op code still readable): not a
 # CREATE_TRIAL, no trial rebuilt there (the one rebuilt took the next trials' numbers)
 @example(damage=[(28253, b'"study_id"')])
+# a patch that takes a record's checksum key away and leaves valid JSON naming trial_id twice: read
+# as a record of Optuna's own writer (no checksum), it completed no trial
+@example(damage=[(4062, b'0000000000-1400","trial_id":11')])
+# a checksum written inside the CREATE_STUDY of "a": one record in two pieces, one study rebuilt
+@example(damage=[(3441, b"}\n{"), (49, b',"crc32":12}')])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

@@ -147,9 +147,11 @@ def _problem(raw: bytes) -> tuple[dict[str, Any] | None, str]:
     if not raw:
         return None, "an empty line"
     try:
-        record = json.loads(raw)
+        record = json.loads(raw, object_pairs_hook=_no_repeated_key)
     except RecursionError:
         return None, "not JSON (nested too deeply)"
+    except _RepeatedKeyError as error:
+        return None, f"JSON with the key {error.args[0]!r} twice in one object"
     except ValueError:  # JSONDecodeError, UnicodeDecodeError
         return None, "not JSON"
     if not isinstance(record, dict) or "op_code" not in record:
@@ -176,10 +178,28 @@ def _problem(raw: bytes) -> tuple[dict[str, Any] | None, str]:
             return None, f"{name} record with an unknown field {key!r}"
         if not isinstance(value, types) or (types is _INT and isinstance(value, bool)):
             return None, f"{name} record whose {key} is a {type(value).__name__}"
+    for key in ("datetime_start", "datetime_complete"):
+        if isinstance(record.get(key), str):
+            try:
+                datetime.datetime.fromisoformat(record[key])
+            except ValueError:
+                return None, f"{name} record whose {key} is no time"
     attr = record.get("user_attr", record.get("system_attr"))
     if op in (2, 3, 8, 9) and len(attr) != 1:
         return None, f"{name} record with {len(attr)} attributes (1 expected)"
     return record, ""
+
+
+class _RepeatedKeyError(ValueError):
+    pass
+
+
+def _no_repeated_key(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object as a dict; neither writer writes a key twice (damage can: the last one wins)."""
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        raise _RepeatedKeyError(next(k for k, _ in pairs if sum(1 for j, _ in pairs if j == k) > 1))
+    return out
 
 
 def _complete_prefix(raw: bytes) -> bool:
@@ -443,8 +463,10 @@ def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
         if not damaged:
             continue
         held = studies = trials = 0
-        for piece in damaged:
-            raw = piece.raw
+        by_line: dict[int, bytes] = {}  # the pieces of one line read together: a record cut in two
+        for piece in damaged:  # is counted once
+            by_line[piece.number] = by_line.get(piece.number, b"") + piece.raw
+        for raw in by_line.values():
             ops = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
             # changed newlines join records into one damaged line: count what is left of each record
             n = max(1, *(raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
