@@ -298,6 +298,9 @@ the property test runs the same 60 examples every time (derandomized, no example
 @example(damage=[(4062, b'0000000000-1400","trial_id":11')])
 # a checksum written inside the CREATE_STUDY of "a": one record in two pieces, one study rebuilt
 @example(damage=[(3441, b"}\n{"), (49, b',"crc32":12}')])
+# another trial's id written into the record that completes trial 11, before its own: both may have
+# lost the record, neither is left RUNNING
+@example(damage=[(14754, b'000000000000-1400","trial_id":8,"st')])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

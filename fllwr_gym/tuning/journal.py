@@ -629,12 +629,12 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
                 (piece.offset, f"CREATE_TRIAL of trial id {trial_id} (study {studies[study]!r})")
             )
         for piece in damaged:
-            trial = _salvage(piece.raw, "trial_id")
-            if trial is not None and int(trial) < len(trial_study):
-                touched.setdefault(
-                    int(trial), f"a record of it (byte {piece.offset}) was damaged and dropped"
-                )
-            elif trial is None and _salvage(piece.raw, "op_code") not in ("0", "4"):
+            # every trial id read in it (damage can write one more): each of them may have lost it
+            named = [int(m[1]) for m in _SALVAGE["trial_id"].finditer(piece.raw)]
+            for trial in named:
+                if trial < len(trial_study):
+                    touched.setdefault(trial, f"a record of it (byte {piece.offset}) was damaged and dropped")
+            if not named and _salvage(piece.raw, "op_code") not in ("0", "4"):
                 unnamed.append((len(so_far), _salvage(piece.raw, "worker_id"), piece.offset))
 
     replay = JournalStorageReplayResult("journal-repair-")
