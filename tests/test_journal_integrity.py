@@ -301,6 +301,8 @@ the property test runs the same 60 examples every time (derandomized, no example
 # another trial's id written into the record that completes trial 11, before its own: both may have
 # lost the record, neither is left RUNNING
 @example(damage=[(14754, b'000000000000-1400","trial_id":8,"st')])
+# a field name written over the start of the CREATE_STUDY of "a": one study rebuilt, named "a"
+@example(damage=[(0, b'"study_name":')])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

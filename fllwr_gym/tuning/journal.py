@@ -476,8 +476,9 @@ def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
                 n - ops.total(), raw.count(b'"study_id"') - sum(ops[op] for op in (b"1", b"2", b"3", b"4"))
             )
             held += n
-            studies += max(len(_CREATE_AT[0].findall(raw)), raw.count(b'"study_name":"'))
-            trials += max(len(_CREATE_AT[4].findall(raw)), len(_TRIAL_FIELDS.findall(raw)), lost)
+            # no more CREATE records than the line holds records (damage can write a field name)
+            studies += min(n, max(len(_CREATE_AT[0].findall(raw)), raw.count(b'"study_name":"')))
+            trials += min(n, max(len(_CREATE_AT[4].findall(raw)), len(_TRIAL_FIELDS.findall(raw)), lost))
         most = held + 1
         options[run] = {
             (n_studies, n_trials): abs(studies - n_studies) + abs(trials - n_trials)
@@ -575,7 +576,9 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
         if not damaged:
             continue
         raw = b"".join(line.raw for line in damaged)
-        names = [m[1].decode("utf-8", "replace") for m in _SALVAGE["study_name"].finditer(raw)]
+        # a name followed by the directions, as Optuna writes it, before one read anywhere
+        named = _STUDY_NAME.findall(raw) or [m[1] for m in _SALVAGE["study_name"].finditer(raw)]
+        names = [name.decode("utf-8", "replace") for name in named]
         names = [n for n in names if n not in studies]
         n_studies, n_trials = chosen[run]
         names += [f"repaired-study-{damaged[0].offset}-{k}" for k in range(n_studies)]
@@ -690,6 +693,7 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
 
 _OP = re.compile(rb'"op_code"')
 _CREATE_AT = {op: re.compile(rb'op_code"?:%d,"worker_id"' % op) for op in (CREATE_STUDY, CREATE_TRIAL)}
+_STUDY_NAME = re.compile(rb'"study_name":"((?:[^"\\]|\\.)*)","directions"')
 _TRIAL_FIELDS = re.compile(rb'"study_id":\d+,"datetime_start"')
 _RECORD_END = re.compile(rb',"crc32":\d{1,10}\}')
 
