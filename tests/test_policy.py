@@ -360,7 +360,7 @@ def test_the_shipped_policy_loads_and_gives_parameters_without_training():
     policy = load_policy("pretrained")
     assert policy.path == PRETRAINED
     config = json.loads((PRETRAINED.parent / "config.json").read_text())
-    assert config["run"]["git"]["commit"] and config["total_timesteps"] == 4000
+    assert config["run"]["git"]["commit"] and config["total_timesteps"] == 12000
     params = policy_params(policy, [PAPER_CASES["vertical"], PAPER_CASES["parabolic"]])
     assert all(isinstance(p, ComplianceParams) for p in params)
     assert params[0] != params[1]  # the condition reaches the parameters
