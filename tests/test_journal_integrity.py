@@ -303,6 +303,9 @@ the property test runs the same 60 examples every time (derandomized, no example
 @example(damage=[(14754, b'000000000000-1400","trial_id":8,"st')])
 # a field name written over the start of the CREATE_STUDY of "a": one study rebuilt, named "a"
 @example(damage=[(0, b'"study_name":')])
+# a patch that leaves a finishing SET_TRIAL_STATE_VALUES record without its datetime_complete:
+# Optuna's replay of the copy raised KeyError
+@example(damage=[(13086, b'":9,"step":0,"intermediate_v'), (1649, b"}\n{")])
 @given(
     st.lists(st.tuples(st.integers(0, 10**9), st.integers(0, 255)), min_size=1, max_size=4)
     | st.tuples(st.integers(0, 10**9), st.binary(min_size=2, max_size=16)).map(lambda p: [p])

@@ -178,6 +178,10 @@ def _problem(raw: bytes) -> tuple[dict[str, Any] | None, str]:
             return None, f"{name} record with an unknown field {key!r}"
         if not isinstance(value, types) or (types is _INT and isinstance(value, bool)):
             return None, f"{name} record whose {key} is a {type(value).__name__}"
+    if op == SET_TRIAL_STATE_VALUES:  # the time Optuna reads for the new state
+        needed = "datetime_start" if record["state"] == 0 else "datetime_complete"
+        if record["state"] in (0, 1, 2, 3) and not isinstance(record.get(needed), str):
+            return None, f"{name} record without its {needed}"
     for key in ("datetime_start", "datetime_complete"):
         if isinstance(record.get(key), str):
             try:
