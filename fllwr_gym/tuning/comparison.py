@@ -97,6 +97,10 @@ def _plot(
         outcome = f"fails: {traces.reason}" if failed else "safe"
         if traces.failure_time is not None:
             outcome += f" at {1e3 * traces.failure_time:.0f} ms"
+            if traces.t.size and traces.t[-1] > traces.failure_time:  # why the trace goes on past it
+                outcome += (
+                    " (run on, command clipped)" if traces.reason == "torque_saturated" else " (run on)"
+                )
             for ax in (top, bottom):
                 ax.axvline(traces.failure_time, color="tab:red", ls=":", lw=1.2)
             k = int(np.argmin(np.abs(traces.t - traces.failure_time)))
@@ -106,11 +110,11 @@ def _plot(
             marked[0].plot(traces.t[k], marked[1][k], "o", color="tab:red", ms=7, label=traces.reason)
         m = result.metrics
         numbers = (
-            f"peak {traces.peak_torque.max():.1f} N·m, lowest {m['min_body_height']:.3f} m "
+            f"peak command {traces.peak_torque.max():.1f} N·m, lowest {m['min_body_height']:.3f} m "
             f"(margins {100 * m['torque_margin']:.1f} % / {100 * m['height_margin']:.1f} %)"
         )
         top.set_title(f"{label}: {outcome}\n{numbers}", color=colour, fontsize=10)
-        top.set_ylabel("peak IDU torque [N·m]")
+        top.set_ylabel("peak IDU command torque [N·m]")
         bottom.set_ylabel("body height above ground [m]")
         bottom.set_xlabel("time since first touchdown [s]")
         for ax in (top, bottom):
