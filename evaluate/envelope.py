@@ -1,8 +1,8 @@
 """The safe envelope of parameter sets over two or three condition axes, by bisection of the boundary.
 
     python -m evaluate.envelope                                   # the baseline over v_z x v_x
-    python -m evaluate.envelope --params baseline runs/sweeps/slope/best.json --base slope=0.15 \\
-        --labels baseline "best at slope 0.15"
+    python -m evaluate.envelope --params baseline runs/sweeps/slope/best.json --base slope=0.05 \\
+        --labels baseline "best at slope 0.05"
     python -m evaluate.envelope --axes vertical_velocity=-3.5:-0.5 horizontal_velocity=-0.8:0.8 \\
         slope=0:0.3 --cells 5 3 --tolerance 0.02               # three axes: a row per slope
     python -m evaluate.envelope --from-study slope --storage runs/sweeps/journal.log
