@@ -239,15 +239,16 @@ def plot_margins(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
 
 def compare(args: Args) -> list[dict[str, Any]]:
     """Run the comparison ``args`` describes; returns the summary rows (also written to ``args.out``)."""
-    heldout = load_condition_set(args.heldout)
-    policy = load_policy(args.policy) if args.policy is not None else None
+    with user_errors(ValueError, TypeError, OSError):  # the input files: missing, unreadable, not theirs
+        heldout = load_condition_set(args.heldout)
+        policy = load_policy(args.policy) if args.policy is not None else None
+        atlas = json.loads(Path(args.atlas).read_text()) if args.atlas is not None else None
     if args.duration is not None:
         options = SimulationOptions(duration_after_touchdown=args.duration)
     elif policy is not None:
         options = policy.sim_options
     else:
         options = SimulationOptions()
-    atlas = json.loads(Path(args.atlas).read_text()) if args.atlas is not None else None
     chosen: dict[str, list[ComplianceParams | None]] = {"baseline": [BASELINE_PARAMS] * len(heldout)}
     if policy is not None:
         chosen["policy"] = [policy.params(c) for c in heldout]

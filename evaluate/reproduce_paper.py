@@ -44,7 +44,7 @@ from fllwr_gym.params import (
 )
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain, report
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, plain, report
 
 from .paper_sec5 import PAPER
 from .reproduce_paper_figures import figure13, figure14, figure_compliance
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         params = load_params(args.params)
     except (OSError, ValueError, TypeError) as error:  # bad file, bad JSON, unknown or invalid field
         report(f"reproduce_paper: --params: {error}")
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_writable(args.out)
     results: dict[str, LandingResult] = {}
     values: dict[str, dict[str, object]] = {}
     offsets: dict[str, float] = {}

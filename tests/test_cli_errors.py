@@ -62,3 +62,29 @@ def test_atlas_user_errors_run_nothing(tmp_path, capsys, flags, names):
     argv = ["--out", str(out), "--n-trials", "1", "--duration", "0.3", "--no-progress", *flags]
     assert names in refused(atlas_cli.main, argv, capsys)
     assert not (out / "journal.log").exists() and not (out / "atlas.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "names"),
+    [
+        (["--learning-rate", "nan"], "--learning-rate"),
+        (["--net-arch", "0"], "--net-arch"),
+        (["--ranges", "payload=0:1000"], "payload"),
+    ],
+)
+def test_train_user_errors_train_nothing(tmp_path, capsys, flags, names):
+    from train import policy as policy_cli
+
+    out = tmp_path / "run"
+    argv = ["--out", str(out), "--total-timesteps", "1", "--n-envs", "1", "--vec-env", "dummy", *flags]
+    assert names in refused(policy_cli.main, argv, capsys)
+    assert not out.exists()
+
+
+def test_reproduce_and_compare_refuse_bad_paths(tmp_path, capsys):
+    from evaluate import compare_methods, reproduce_paper
+
+    assert "/proc/nope" in refused(reproduce_paper.main, ["--out", "/proc/nope"], capsys)
+    missing = tmp_path / "missing.json"
+    err = refused(compare_methods.main, ["--heldout", str(missing), "--out", str(tmp_path / "c")], capsys)
+    assert str(missing) in err

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 import os
 import time
 import warnings
@@ -226,6 +227,10 @@ def train(args: Args) -> Path:
         raise UsageError(f"--n-envs must be >= 1, got {args.n_envs}")
     if args.total_timesteps < 1:
         raise UsageError(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
+    if not (math.isfinite(args.learning_rate) and args.learning_rate > 0.0):
+        raise UsageError(f"--learning-rate must be a finite number > 0, got {args.learning_rate}")
+    if not args.net_arch or any(width < 1 for width in args.net_arch):
+        raise UsageError(f"--net-arch takes layer sizes >= 1, got {' '.join(map(str, args.net_arch))}")
     if args.prefill is not None and (args.algo == "PPO" or args.resume is not None):
         raise UsageError("--prefill fills a new SAC/TD3 run's replay buffer (not PPO's, not a resumed run's)")
     if args.tensorboard:
@@ -416,6 +421,9 @@ def load_condition_set_from_json(items: list[dict[str, Any]]) -> list[Any]:
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values
         args = parse(Args, argv, __doc__)
+        env_kwargs_from_json(
+            env_kwargs_to_json(env_kwargs_of(args))
+        )  # ranges and env options, before any run
     train(args)
 
 
