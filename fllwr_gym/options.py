@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from fllwr_gym.controller.force_distribution import solver_index
 from fllwr_gym.controller.phases import detector_index
 from fllwr_gym.params import CONTROL_RATE, IMU_RATE
 from fllwr_gym.provenance import validate
@@ -101,6 +102,10 @@ class SimulationOptions:
             raise ValueError(f"start must be 'touchdown' or 'release', got {self.start!r}")
         detector_index(self.touchdown_detector)
         validate(self)
+        try:
+            solver_index(self.solver)
+        except ValueError as error:
+            raise ValueError(f"SimulationOptions.solver: {error}") from None
         for name in ("duration_after_touchdown", "imu_rate", "control_rate"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):

@@ -100,7 +100,12 @@ def check_type(where: str, hint: Any, value: Any) -> Any:
     if hint is float:
         if not _is_real(value):
             raise TypeError(f"{where} must be a real number, got {value!r} ({type(value).__name__})")
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an integer beyond a float's range
+            raise ValueError(
+                f"{where} must be finite, got an integer of {len(str(abs(value)))} digits"
+            ) from None
     if hint is int:
         if not (isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)):
             raise TypeError(f"{where} must be an integer, got {value!r} ({type(value).__name__})")

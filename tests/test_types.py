@@ -149,3 +149,12 @@ def test_env_arguments_are_checked(env):
         gym.make("FLLWRLanding-v0", sim_options={"early_stop": "no"})  # turned early stop on
     with pytest.raises(ValueError, match=r"SimulationOptions\.control_rate"):
         gym.make("FLLWRLanding-v0", sim_options={"control_rate": 1, "imu_rate": 1})
+
+
+def test_an_unknown_solver_and_a_huge_integer_are_refused_when_made():
+    """An unknown solver name is refused by SimulationOptions itself (not at landing time), and an
+    integer too large for a float gives a ValueError naming the field (not an OverflowError)."""
+    with pytest.raises(ValueError, match=r"SimulationOptions\.solver: unknown force distribution solver 'x'"):
+        SimulationOptions(solver="x")
+    with pytest.raises(ValueError, match=r"DescentConditions\.payload must be finite, got an integer of 401"):
+        DescentConditions(payload=10**400)
