@@ -16,6 +16,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from fllwr_gym.options import MAX_SIMULATED_STEPS
 from fllwr_gym.params import GroundParams
 from fllwr_gym.provenance import param, validate
 
@@ -247,7 +248,17 @@ class Criteria:
 
 @dataclass(frozen=True)
 class SimOptions:
-    """Numerics of one simulated landing."""
+    """Numerics of one simulated landing.
+
+    Bounded like the FLLWR's ``SimulationOptions``: ``window / timestep`` (the steps after touchdown)
+    must be at most :data:`~fllwr_gym.options.MAX_SIMULATED_STEPS`, since every step is recorded in
+    arrays allocated up front; a smaller timestep or a longer window is refused here (``ValueError``
+    naming both fields and values) rather than bounded by a step limit at run time, because neither
+    depends on the landing: the cost is known before anything is simulated (``timestep = 1e-6`` ran
+    past 90 s, ``window = 1e9`` asked for 14.6 TiB). The fall before touchdown depends on the conditions
+    and is checked when the landing starts
+    (:func:`~fllwr_gym.impedance_leg.simulate.simulate_impedance_landing`).
+    """
 
     timestep: float = param(
         5.0e-4,
@@ -298,6 +309,13 @@ class SimOptions:
         validate(self)
         if self.ground_law not in GROUND_LAWS:
             raise ValueError(f"SimOptions.ground_law must be one of {GROUND_LAWS}, got {self.ground_law!r}")
+        steps = self.window / self.timestep
+        if steps > MAX_SIMULATED_STEPS:
+            raise ValueError(
+                f"SimOptions.window = {self.window!r} s at SimOptions.timestep = {self.timestep!r} s takes "
+                f"{steps:,.0f} steps, more than MAX_SIMULATED_STEPS = {MAX_SIMULATED_STEPS:,} (the time and "
+                f"memory one landing may take); shorten the window or lengthen the timestep"
+            )
 
 
 @dataclass(frozen=True)

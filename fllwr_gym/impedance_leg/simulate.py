@@ -27,6 +27,24 @@ apex predicted from the ballistic flight of the centre of mass (``foot_bounce`` 
 the largest horizontal displacement of a foot from its touchdown position (the main mass does not move
 horizontally, so it is the change of x̃). A diverging or folding landing ends with ``success = False``
 and a ``failure_reason``.
+
+Bounds, as the FLLWR's (:mod:`fllwr_gym.options`): a landing takes at most
+:data:`~fllwr_gym.options.MAX_SIMULATED_STEPS` physics steps, since every step is recorded in arrays
+allocated up front. ``SimOptions`` refuses a ``window / timestep`` over it; the simulated fall (from
+``start_clearance`` to the ground) depends on the conditions, so a landing whose fall plus window would
+take more (gravity 1e-9 m/s² released at rest) is refused when it starts, with a ``ValueError`` naming
+``height``, ``velocity``, ``gravity`` and their values, before anything is allocated. A refusal and not a
+run cut short, since the step count is known up front and a cut-short landing has no touchdown to judge.
+The closed-form free fall costs nothing however long, so ``height`` is bounded only where the numbers
+stop meaning anything: a touchdown speed of at least ``_MAX_SPEED`` (what the simulation counts as
+diverged; ``height = 1e308`` overflowed to a NaN state that MuJoCo warned about and the controller
+reported as "singular leg") or a touchdown time too large for the clock to resolve a step (its ulp over a
+millionth of ``timestep``) is refused, naming the fields. MuJoCo's warnings are captured as in the
+FLLWR's landing (:class:`~fllwr_gym._loop.captured_mujoco_warnings`: nothing printed, no
+``MUJOCO_LOG.TXT``) and reported as ``mujoco_warnings`` / ``mujoco_warning_names``
+(:func:`~fllwr_gym._loop.warning_metrics`); one that made MuJoCo reset the state (bad qpos, qvel or
+qacc) or zero a torque beyond its range (bad ctrl) ends the landing as ``diverged`` with a reason naming
+the warning.
 """
 
 from __future__ import annotations
@@ -38,6 +56,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from fllwr_gym._loop import captured_mujoco_warnings, warning_metrics
 from fllwr_gym.impedance_leg.controller import ImpedanceController
 from fllwr_gym.impedance_leg.model import LanderIndex, build_model, initial_qpos
 from fllwr_gym.impedance_leg.params import (
@@ -49,6 +68,7 @@ from fllwr_gym.impedance_leg.params import (
     SimOptions,
     TripodParams,
 )
+from fllwr_gym.options import MAX_SIMULATED_STEPS
 
 __all__ = ["METRIC_KEYS", "ImpedanceLandingResult", "free_fall_start", "simulate_impedance_landing"]
 
@@ -80,6 +100,8 @@ METRIC_KEYS = (
     "constraint_bounce",
     "failure_reason",
     "simulated_time",
+    "mujoco_warnings",
+    "mujoco_warning_names",
 )
 """Keys of ``ImpedanceLandingResult.metrics``."""
 
@@ -87,6 +109,16 @@ _SETTLED_SPEED = 1.0e-3
 """Main-mass speed below which a grounded lander counts as settled at the end of the window [m/s]."""
 _MAX_SPEED = 1.0e3
 """Generalised speed beyond which the simulation counts as diverged [m/s or rad/s]."""
+_CLOCK_RESOLUTION = 1.0e-6
+"""Largest admissible ulp of the simulated clock, as a fraction of the timestep [-]."""
+_FAILING_WARNINGS = {
+    int(mujoco.mjtWarning.mjWARN_BADQPOS): "MuJoCo reset the state (BADQPOS)",
+    int(mujoco.mjtWarning.mjWARN_BADQVEL): "MuJoCo reset the state (BADQVEL)",
+    int(mujoco.mjtWarning.mjWARN_BADQACC): "MuJoCo reset the state (BADQACC)",
+    int(mujoco.mjtWarning.mjWARN_BADCTRL): "torque beyond MuJoCo's range, which zeroed it (BADCTRL)",
+}
+"""MuJoCo's warnings that end a landing as diverged: it reset the state (as the FLLWR's
+``reset_warnings``) or zeroed a torque, so the rest would not be this controller's landing."""
 
 
 @dataclass
@@ -114,7 +146,9 @@ def free_fall_start(
 ) -> tuple[float, float, float]:
     """(t, y_b, ẏ_b) of the rigid lander's free fall when its foot is ``clearance`` above the ground.
 
-    Raises ``ValueError`` when the foot starts below the ground.
+    Raises ``ValueError`` when the foot starts below the ground, or when the lander would reach the
+    clearance at ``_MAX_SPEED`` or faster, or not at a finite time (``height``, ``velocity`` or
+    ``gravity`` out of any meaningful range, e.g. ``height = 1e308``).
     """
     h0, v0, g = conditions.height, conditions.velocity, conditions.gravity
     if h0 - reach < 0.0:
@@ -123,10 +157,18 @@ def free_fall_start(
         )
     drop = h0 - reach - clearance
     if drop <= 0.0:
-        return 0.0, h0, v0
-    # The root of h0 + v0 t − g t²/2 = reach + clearance, written without cancellation for tiny g.
-    t = 2.0 * drop / (-v0 + math.sqrt(v0 * v0 + 2.0 * g * drop))
-    return t, h0 + v0 * t - 0.5 * g * t * t, v0 - g * t
+        t, y, v = 0.0, h0, v0
+    else:
+        # The root of h0 + v0 t − g t²/2 = reach + clearance, written without cancellation for tiny g.
+        t = 2.0 * drop / (-v0 + math.sqrt(v0 * v0 + 2.0 * g * drop))
+        t, y, v = t, h0 + v0 * t - 0.5 * g * t * t, v0 - g * t
+    if not (math.isfinite(t) and math.isfinite(y) and abs(v) < _MAX_SPEED):
+        raise ValueError(
+            f"ImpedanceConditions.height = {h0!r} m, velocity = {v0!r} m/s, gravity = {g!r} m/s² reach the "
+            f"ground at {abs(v):.6g} m/s after {t:.6g} s: not a finite fall slower than {_MAX_SPEED:g} m/s "
+            f"(the speed the simulation counts as diverged)"
+        )
+    return t, y, v
 
 
 def _check_inputs(
@@ -160,6 +202,25 @@ def simulate_impedance_landing(
     _check_inputs(conditions, params, lander, options, criteria)
     leg = lander.leg if isinstance(lander, TripodParams) else lander
     n_legs = lander.n_legs if isinstance(lander, TripodParams) else 1
+    with captured_mujoco_warnings():
+        return _simulate(conditions, params, lander, options, criteria, leg, n_legs)
+
+
+def _simulate(
+    conditions: ImpedanceConditions,
+    params: ImpedanceParams,
+    lander: LegParams | TripodParams,
+    options: SimOptions,
+    criteria: Criteria,
+    leg: LegParams,
+    n_legs: int,
+) -> ImpedanceLandingResult:
+    t0, y0, v0 = free_fall_start(conditions, leg.reach, options.start_clearance)
+    dt = options.timestep
+    fall_time = 2.0 * options.start_clearance / max(-v0, 1e-9)
+    fall_time = min(fall_time, math.sqrt(2.0 * options.start_clearance / conditions.gravity))
+    max_steps = math.ceil((fall_time + options.window) / dt) + 2
+    _check_bounds(conditions, options, t0, fall_time, max_steps)
 
     model = build_model(lander, options.timestep, conditions.ground, conditions.gravity)
     data = mujoco.MjData(model)
@@ -170,16 +231,12 @@ def simulate_impedance_landing(
     adhesive = options.ground_law == "kelvin_voigt"
     pull = np.zeros(n_legs)
 
-    t0, y0, v0 = free_fall_start(conditions, leg.reach, options.start_clearance)
     data.qpos[:] = initial_qpos(lander, y0)
     data.qvel[:] = 0.0
     data.qvel[0] = v0
     data.time = t0
+    warnings = data.warning.number
 
-    dt = options.timestep
-    fall_time = 2.0 * options.start_clearance / max(-v0, 1e-9)
-    fall_time = min(fall_time, math.sqrt(2.0 * options.start_clearance / conditions.gravity))
-    max_steps = math.ceil((fall_time + options.window) / dt) + 2
     nv, nu = model.nv, model.nu
 
     rec_t = np.empty(max_steps)
@@ -229,6 +286,10 @@ def simulate_impedance_landing(
             rec_x[k, i], rec_y[k, i] = state.x, state.y
         mujoco.mj_step2(model, data)
         rec_qacc[k] = data.qacc
+        reasons = [reason for w, reason in _FAILING_WARNINGS.items() if warnings[w]]
+        if reasons:
+            failure = f"diverged: {'; '.join(reasons)}"
+            break
         f_y[:] = 0.0
         f_x[:] = 0.0
         for c in range(data.ncon):
@@ -286,7 +347,33 @@ def simulate_impedance_landing(
         foot_height=rec_qpos[:steps, :1] + reference_y + rec_y[:steps],
     )
     result.metrics = _metrics(result, model, data, touchdown_step, failure, conditions, criteria)
+    result.metrics.update(warning_metrics(data))
     return result
+
+
+def _check_bounds(
+    conditions: ImpedanceConditions, options: SimOptions, t0: float, fall_time: float, max_steps: int
+) -> None:
+    """Refuse a landing longer than ``MAX_SIMULATED_STEPS`` steps or one whose clock cannot resolve a step."""
+    fields = (
+        f"ImpedanceConditions.height = {conditions.height!r} m, velocity = {conditions.velocity!r} m/s, "
+        f"gravity = {conditions.gravity!r} m/s²"
+    )
+    if max_steps > MAX_SIMULATED_STEPS:
+        raise ValueError(
+            f"the landing would take {max_steps:,} steps ({fall_time:.6g} s simulated fall from "
+            f"SimOptions.start_clearance = {options.start_clearance!r} m with {fields}, "
+            f"+ SimOptions.window = {options.window!r} s, at SimOptions.timestep = {options.timestep!r} s), "
+            f"more than "
+            f"MAX_SIMULATED_STEPS = {MAX_SIMULATED_STEPS:,} (the time and memory one landing may take)"
+        )
+    end = t0 + fall_time + options.window
+    if math.ulp(end) > _CLOCK_RESOLUTION * options.timestep:
+        raise ValueError(
+            f"{fields} touch down after {t0:.6g} s, too late for the clock to resolve "
+            f"SimOptions.timestep = {options.timestep!r} s (its ulp {math.ulp(end):.3g} s is over "
+            f"{_CLOCK_RESOLUTION:g} of a step)"
+        )
 
 
 def _apply_ground_pull(
