@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -57,9 +58,10 @@ from pathlib import Path
 import numpy as np
 import optuna
 
+from fllwr_gym.model.index import ModelIndex
 from fllwr_gym.params import BASELINE_PARAMS, IDU_SPEED_LIMIT, PAPER_CASES, ComplianceParams
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import LandingResult, simulate_landing
+from fllwr_gym.simulate import LandingResult, landing_model, simulate_landing
 from fllwr_gym.tuning.cli import cli_main, field, parse
 
 from .paper_sec5 import PAPER as PAPER_SEC5
@@ -180,13 +182,19 @@ def landings(params: ComplianceParams) -> dict[str, LandingResult]:
     }
 
 
+@functools.cache
+def _side_qpos() -> np.ndarray:
+    """qpos addresses of the four side joints (the flight model's layout: terrain adds no joint)."""
+    return ModelIndex(landing_model()).leg_qpos[:, 0]
+
+
 def side_deflection_deg(result: LandingResult) -> float:
     """Largest |side angle| of the four legs after touchdown [°] (Table 1's side angle is 0: its tiptoes
-    lie in each leg's sagittal plane). The side joints are qpos 7, 10, 13, 16 (after the free joint)."""
+    lie in each leg's sagittal plane)."""
     after = result.t >= result.metrics["touchdown_time"]
     if not after.any():
         return 0.0
-    return float(np.degrees(np.abs(result.qpos[after][:, 7:19:3]).max()))
+    return float(np.degrees(np.abs(result.qpos[after][:, _side_qpos()]).max()))
 
 
 def figures(results: Mapping[str, LandingResult]) -> dict[str, float | bool | str]:

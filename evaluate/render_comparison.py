@@ -27,8 +27,8 @@ from fllwr_gym.params import BASELINE_PARAMS
 from fllwr_gym.simulate import LandingResult, simulate_landing
 from fllwr_gym.tuning.cli import cli_main, field, parse, plain
 
-NO_GL = 3
-"""Exit status when no OpenGL context is available."""
+from .render_landing import NO_GL
+
 LABEL_HEIGHT = 22
 """Height of the label strip above each half of a frame [pixels]."""
 

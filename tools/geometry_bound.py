@@ -18,6 +18,8 @@ from fllwr_gym import kinematics
 from fllwr_gym.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.tuning.cli import cli_main, field, parse
 
+from .leg_geometry import with_slack_spring
+
 
 def peak_torque_bound(robot: RobotParams, mass: float, speed: float, lowest: float) -> float:
     heights = np.linspace(-TABLE1_TIPTOES[0, 2], lowest, 400)
@@ -68,13 +70,7 @@ def main(argv: list[str] | None = None) -> None:
         shank_length=args.shank,
         spring_stiffness=args.spring,
     )
-    # The spring is slack at Table 1 for any geometry, as assets/README.md chooses it.
-    q0 = kinematics.inverse_kinematics(
-        kinematics.body_to_leg(TABLE1_TIPTOES[0], robot.hip_positions[0], robot.hip_rotations[0]), robot.leg
-    )
-    robot = RobotParams(
-        **{**robot.__dict__, "spring_rest_length": float(kinematics.spring_length(q0, robot.leg))}
-    )
+    robot = with_slack_spring(robot)  # slack at Table 1 for any geometry, as assets/README.md chooses it
     bound = peak_torque_bound(robot, args.mass, args.speed, args.lowest)
     print(
         f"hip {args.hip} m, thigh {args.thigh} m, shank {args.shank} m, spring {args.spring} N/m: "
