@@ -46,7 +46,7 @@ from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentCondition
 from fllwr_gym.policy import load_condition_set, load_policy
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup
+from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas
 from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 METHODS = ("baseline", "policy", "atlas-nearest", "atlas-interp", "optimum")
@@ -242,7 +242,7 @@ def compare(args: Args) -> list[dict[str, Any]]:
     with user_errors(ValueError, TypeError, OSError):  # the input files: missing, unreadable, not theirs
         heldout = load_condition_set(args.heldout)
         policy = load_policy(args.policy) if args.policy is not None else None
-        atlas = json.loads(Path(args.atlas).read_text()) if args.atlas is not None else None
+        atlas = load_atlas(args.atlas) if args.atlas is not None else None
     if args.duration is not None:
         options = SimulationOptions(duration_after_touchdown=args.duration)
     elif policy is not None:

@@ -25,7 +25,7 @@ from fllwr_gym.io import load_conditions, load_options, load_params
 from fllwr_gym.options import SimulationOptions
 from fllwr_gym.params import BASELINE_PARAMS
 from fllwr_gym.simulate import LandingResult, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain
+from fllwr_gym.tuning.cli import cli_main, field, parse, plain, user_errors
 
 from .render_landing import NO_GL
 
@@ -66,15 +66,16 @@ def labelled(frame: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.n
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    args = parse(Args, argv, plain(__doc__.splitlines()[0]))
-    conditions, tuned = load_conditions(args.params), load_params(args.params)
-    if conditions is None:
-        raise UsageError(f"{args.params} records no conditions: give a sweep's best.json or pareto.json")
-    options = dataclasses.replace(
-        load_options(args.params) or SimulationOptions(),
-        duration_after_touchdown=args.duration,
-        early_stop=False,
-    )
+    with user_errors(ValueError, TypeError, OSError):  # bad flag values, a missing or damaged file
+        args = parse(Args, argv, plain(__doc__.splitlines()[0]))
+        conditions, tuned = load_conditions(args.params), load_params(args.params)
+        if conditions is None:
+            raise UsageError(f"{args.params} records no conditions: give a sweep's best.json or pareto.json")
+        options = dataclasses.replace(
+            load_options(args.params) or SimulationOptions(),
+            duration_after_touchdown=args.duration,
+            early_stop=False,
+        )
     results = [simulate_landing(conditions, params, options=options) for params in (BASELINE_PARAMS, tuned)]
     try:
         clips = [

@@ -35,6 +35,8 @@ from typing import Literal
 import numpy as np
 
 from fllwr_gym.controller.force_distribution import SOLVERS
+from fllwr_gym.io import load_params as load_param_set
+from fllwr_gym.io import read_json
 from fllwr_gym.metrics import LEVEL_TOLERANCE
 from fllwr_gym.params import (
     BASELINE_PARAMS,
@@ -100,7 +102,8 @@ class Args:
     params: Path | None = field(  # noqa: RUF009
         None,
         'JSON object of ComplianceParams fields (e.g. {"k2": 900.0}) replacing those of the '
-        "baseline set; unnamed fields keep their baseline values (default: the baseline set)",
+        "baseline set, or a parameter-set file (a sweep's best.json; its first set); unnamed fields keep "
+        "their baseline values (default: the baseline set)",
     )
 
 
@@ -116,10 +119,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 
 def load_params(path: Path | None) -> ComplianceParams:
-    """BASELINE_PARAMS with the fields named in the JSON file at ``path`` replaced (validated)."""
+    """BASELINE_PARAMS with the fields named in the JSON file at ``path`` replaced (validated); a
+    parameter-set file (``params`` or ``sets``: :func:`fllwr_gym.io.load_params`) gives its first set."""
     if path is None:
         return BASELINE_PARAMS
-    data = json.loads(path.read_text())
+    data = read_json(path)
+    if isinstance(data, dict) and ("params" in data or "sets" in data):
+        return load_param_set(path, fill_from_baseline=True)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a JSON object of ComplianceParams fields")
     known = {f.name for f in dataclasses.fields(ComplianceParams)}

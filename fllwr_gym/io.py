@@ -3,7 +3,11 @@
 A *parameter-set file* holds one set (``{"params": {...}, "conditions": {...}, "options": {...},
 "metrics": {...}}``) or several (``{"sets": [{"params": ..., "metrics": ...}, ...], "conditions": ...}``,
 e.g. a Pareto front); a bare ``{field: value}`` dict of :class:`ComplianceParams` fields (what
-``evaluate/calibrate_baseline.py`` writes) loads too. ``params`` always holds every field, so a file
+``evaluate/calibrate_baseline.py`` writes) loads too. The top level holds :data:`HEADER_KEYS`
+(``format``, ``system``, ``env``, ``conditions``, ``options``, ``source``) and either ``sets`` or the
+one set's :data:`ENTRY_KEYS` (``params``, ``action``, ``metrics``, ``extra``); a set holds
+:data:`ENTRY_KEYS`. Whatever else a writer records with a set (a trial number, a label) goes in its
+``extra`` object, which may hold any keys. ``params`` always holds every field, so a file
 does not depend on the defaults of the version that reads it. Floats are written with ``repr``
 precision, so a set read back is bit-identical to the one simulated::
 
@@ -15,12 +19,14 @@ precision, so a set read back is bit-identical to the one simulated::
     )
 
 Reading checks the file against that layout and raises :class:`ParamFileError` (a ``ValueError``)
-naming the path and the offending key: an empty, truncated or damaged file, a document that is not an
-object, ``"params"``/``"conditions"``/``"options"`` that are not objects, ``"sets"`` that is not a
-non-empty list of them, an unknown field, a value of the wrong type (``null``, ``"nan"``, a bool or a
-string where a number belongs) or outside its range. A parameter set must name every
-:class:`ComplianceParams` field: a partial one (``{}`` included) is refused unless the caller passes
-``fill_from_baseline=True``, which takes the missing ones from :data:`BASELINE_PARAMS` (the
+naming the path and the offending key: an empty, truncated or damaged file, one that is not UTF-8 text
+or nests deeper than :data:`MAX_JSON_DEPTH` (:func:`read_json`, which every reader of the package
+uses), a document that is not an object, a key outside the layout (a typo such as ``"condtions"``; the
+message lists the allowed keys), ``"params"``/``"conditions"``/``"options"``/``"extra"`` that are not
+objects, ``"sets"`` that is not a non-empty list of them, an unknown field, a value of the wrong type
+(``null``, ``"nan"``, a bool or a string where a number belongs) or outside its range. A parameter set
+must name every :class:`ComplianceParams` field: a partial one (``{}`` included) is refused unless the
+caller passes ``fill_from_baseline=True``, which takes the missing ones from :data:`BASELINE_PARAMS` (the
 ``--fill-from-baseline`` flag of the commands that load sets). Conditions and options may leave fields
 out: those take the dataclass defaults, so that files written before a field existed still load.
 """
@@ -49,9 +55,13 @@ from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.systems import DEFAULT_SYSTEM, get_system
 
 __all__ = [
+    "ENTRY_KEYS",
     "FORMAT",
+    "HEADER_KEYS",
+    "MAX_JSON_DEPTH",
     "ParamFileError",
     "ParamSetFile",
+    "SetIndexError",
     "atomic_path",
     "conditions_from_dict",
     "conditions_to_dict",
@@ -65,6 +75,7 @@ __all__ = [
     "params_to_dict",
     "read_json",
     "read_json_or",
+    "refuse_unknown_keys",
     "save_figure",
     "save_param_file",
     "save_param_sets",
@@ -80,6 +91,10 @@ FORMAT = "fllwr_gym.param_sets/1"
 
 class ParamFileError(UserError, ValueError):
     """A parameter-set file that cannot be used: the message names the path and the offending key."""
+
+
+class SetIndexError(ParamFileError, IndexError):
+    """A set asked for by an index that the file does not hold (an ``IndexError`` too)."""
 
 
 def _clean(value: Any) -> Any:
@@ -100,7 +115,7 @@ def _entry(
     if metrics is not None:
         entry["metrics"] = dict(metrics)
     if extra:
-        entry.update(extra)
+        entry["extra"] = dict(extra)
     return entry
 
 
@@ -131,7 +146,8 @@ def save_params(
     source: Mapping[str, Any] | None = None,
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write one parameter set (with, optionally, the landing it was measured on and its metrics)."""
+    """Write one parameter set (with, optionally, the landing it was measured on and its metrics;
+    ``extra``: any further JSON values, kept as the set's ``"extra"`` object)."""
     return _write(path, {**_header(conditions, options, source), **_entry(params, metrics, extra)})
 
 
@@ -143,33 +159,113 @@ def save_param_sets(
     options: SimulationOptions | None = None,
     source: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write several sets, each given as ``(params, metrics or None, extra keys or None)``."""
+    """Write several sets, each given as ``(params, metrics or None, extra or None)`` (``extra``: the
+    set's ``"extra"`` object)."""
     document = _header(conditions, options, source)
     document["sets"] = [_entry(p, m, e) for p, m, e in sets]
     return _write(path, document)
 
 
-_HEADER_KEYS = ("format", "conditions", "options", "source", "metrics")
+HEADER_KEYS = ("format", "system", "env", "conditions", "options", "source")
+"""The top-level keys of a parameter-set file that describe its sets: what, on which landing, made how."""
+ENTRY_KEYS = ("params", "action", "metrics", "extra")
+"""The keys of one set: at the top level of a single-set file, in each object of a file's ``sets``.
+``extra`` is an object of anything else a writer records with the set (a trial number, a label)."""
+_LEGACY_EXTRA_KEYS = ("trial", "label", "landings_spent")
+"""Extras the package wrote as keys of their own before ``extra`` held them: still read, as extras."""
+
+MAX_JSON_DEPTH = 100
+"""The deepest nesting of arrays and objects :func:`read_json` accepts (the package's files nest 6 deep)."""
+
+
+def _depth(document: Any) -> int:
+    """How deep the arrays and objects of a parsed document nest (iteratively: no recursion limit)."""
+    deepest, stack = 0, [(document, 1)]
+    while stack:
+        value, depth = stack.pop()
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else None
+        if children is None:
+            continue
+        deepest = max(deepest, depth)
+        if depth <= MAX_JSON_DEPTH:
+            stack.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 def read_json(path: str | Path, error: type[Exception] = ValueError) -> Any:
     """The JSON document of a file; ``error`` (a ``ValueError`` by default) naming the path where the
-    file is empty, truncated or otherwise not JSON; a missing file is a ``FileNotFoundError`` naming it."""
-    text = Path(path).read_text()
+    file is empty, truncated or otherwise not JSON, not UTF-8 text, or nested deeper than
+    :data:`MAX_JSON_DEPTH`; a missing file is a ``FileNotFoundError`` naming it."""
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as decode:
+        raise error(
+            f"{path}: not UTF-8 text (byte 0x{data[decode.start]:02x} at offset {decode.start}); a JSON "
+            "file is UTF-8"
+        ) from None
     if not text.strip():
         raise error(f"{path}: the file is empty (a JSON document was expected)")
     try:
-        return json.loads(text)
+        document = json.loads(text)
     except json.JSONDecodeError as decode:
         raise error(
             f"{path}: not valid JSON, truncated or damaged ({decode.msg} at line {decode.lineno} "
             f"column {decode.colno})"
         ) from None
+    except RecursionError:
+        document = None
+        deep = True
+    else:
+        deep = _depth(document) > MAX_JSON_DEPTH
+    if deep:
+        raise error(f"{path}: arrays and objects nested more than {MAX_JSON_DEPTH} deep (not read)")
+    return document
 
 
 def read_json_or(path: str | Path, default: Any) -> Any:
     """:func:`read_json` of ``path``, or ``default`` where there is no such file (a job's first run)."""
     return read_json(path) if Path(path).exists() else default
+
+
+def refuse_unknown_keys(
+    document: Mapping[str, Any], allowed: Sequence[str], where: str, error: type[Exception] = ValueError
+) -> None:
+    """``error`` naming ``where`` (the file, and the object in it), every key of ``document`` that
+    ``allowed`` lacks and the allowed keys, where there is one (a typo is not silently ignored)."""
+    unknown = [key for key in document if key not in allowed]
+    if unknown:
+        names = ", ".join(repr(key) for key in unknown)
+        plural = "s" if len(unknown) > 1 else ""
+        raise error(f"{where}: unknown key{plural} {names}; allowed: {', '.join(allowed)}")
+
+
+def _check_keys(document: dict[str, Any], path: str | Path) -> None:
+    """Refuse a key that no writer writes, at the top level and in each set, and an ``extra`` that is not
+    an object (``ParamFileError``). A bare ``{field: value}`` file is checked by its fields."""
+
+    def check_entry(entry: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+        ours = {k: v for k, v in entry.items() if k not in _LEGACY_EXTRA_KEYS}
+        refuse_unknown_keys(ours, allowed, where, ParamFileError)
+        if "extra" in entry and not isinstance(entry["extra"], dict):
+            raise ParamFileError(f"{where}: 'extra' must be an object, got {entry['extra']!r}")
+
+    if "sets" in document:
+        both = [key for key in ENTRY_KEYS if key in document]
+        if both:
+            raise ParamFileError(f"{path}: holds 'sets' and {both}: a file holds one set or a list of sets")
+        refuse_unknown_keys(document, (*HEADER_KEYS, "sets"), str(path), ParamFileError)
+        if isinstance(document["sets"], list):
+            for i, entry in enumerate(document["sets"]):
+                if isinstance(entry, dict):
+                    check_entry(entry, ENTRY_KEYS, f"{path}: sets[{i}]")
+    elif "params" in document:
+        check_entry(document, (*HEADER_KEYS, *ENTRY_KEYS, "sets"), str(path))
+
+
+def _extras(entry: Mapping[str, Any]) -> dict[str, Any]:
+    """A set's extras: its ``extra`` object, with the extras older files kept as keys of their own."""
+    return {**{k: entry[k] for k in _LEGACY_EXTRA_KEYS if k in entry}, **entry.get("extra", {})}
 
 
 def _read(path: str | Path) -> dict[str, Any]:
@@ -179,6 +275,7 @@ def _read(path: str | Path) -> dict[str, Any]:
         raise ParamFileError(f"{path}: expected a JSON object, got {type(document).__name__}")
     if "format" in document and document["format"] != FORMAT:
         raise ParamFileError(f"{path}: 'format' is {document['format']!r}, not {FORMAT!r}")
+    _check_keys(document, path)
     return document
 
 
@@ -196,7 +293,7 @@ def _entries(document: dict[str, Any], path: str | Path) -> list[tuple[str, Any]
         return entries
     if "params" in document:
         return [("params", document["params"])]
-    header = [key for key in _HEADER_KEYS if key in document]
+    header = [key for key in (*HEADER_KEYS, "metrics") if key in document]
     if header:
         raise ParamFileError(f"{path}: holds {header} but no 'params' or 'sets'")
     return [("params (the whole file)", document)]  # a bare dict of ComplianceParams fields
@@ -221,7 +318,7 @@ def load_params(path: str | Path, index: int = 0, *, fill_from_baseline: bool = 
     if isinstance(index, bool) or not isinstance(index, int):
         raise TypeError(f"index must be an int, got {index!r}")
     if not -len(sets) <= index < len(sets):
-        raise IndexError(f"{path} holds {len(sets)} parameter sets, asked for index {index}")
+        raise SetIndexError(f"{path} holds {len(sets)} parameter sets, asked for index {index}")
     return _params(path, *sets[index], fill_from_baseline)
 
 
@@ -254,7 +351,8 @@ def load_options(path: str | Path) -> SimulationOptions | None:
 class ParamSetFile:
     """A parameter-set file of any system: the system, the landing's conditions and options (None where
     the file records none), and per set the parameters, the action that landed them (None where the
-    system's sets are not rounded through an action) and the metrics recorded (None where absent)."""
+    system's sets are not rounded through an action), the metrics recorded (None where absent) and the
+    set's ``extra`` object (``{}`` where absent)."""
 
     system: str
     conditions: Any
@@ -262,6 +360,7 @@ class ParamSetFile:
     params: list[Any]
     actions: list[list[float] | None]
     metrics: list[dict[str, Any] | None]
+    extras: list[dict[str, Any]] = dataclasses.field(default_factory=list)
 
 
 def save_param_file(
@@ -274,10 +373,11 @@ def save_param_file(
     source: Mapping[str, Any] | None = None,
     single: bool = False,
 ) -> Path:
-    """Write ``(params, action or None, metrics or None, extra keys or None)`` sets of ``system`` (a
+    """Write ``(params, action or None, metrics or None, extra or None)`` sets of ``system`` (a
     :class:`~fllwr_gym.landing_system.LandingSystem`): the layout of the module docstring plus
-    ``system`` and ``env``, and per set its ``action`` where there is one (``single``: one set at the
-    top level, else a ``sets`` list). Floats at repr precision."""
+    ``system`` and ``env``, and per set its ``action`` where there is one and its ``extra`` object (any
+    further JSON values: a trial number, a label) where given (``single``: one set at the top level,
+    else a ``sets`` list). Floats at repr precision."""
     header: dict[str, Any] = {"format": FORMAT, "system": system.name, "env": system.env_id}
     if conditions is not None:
         header["conditions"] = system.conditions_to_dict(conditions)
@@ -292,7 +392,8 @@ def save_param_file(
             entry["action"] = [float(a) for a in action]
         if metrics is not None:
             entry["metrics"] = dict(metrics)
-        entry.update(extra or {})
+        if extra:
+            entry["extra"] = dict(extra)
         entries.append(entry)
     if single and len(entries) != 1:
         raise ValueError(f"a single-set file holds one set, got {len(entries)}")
@@ -346,4 +447,5 @@ def load_param_file(path: str | Path, *, fill_from_base: bool = False) -> ParamS
         params=params,
         actions=actions,
         metrics=[e.get("metrics") for e in sets],
+        extras=[_extras(e) for e in sets],
     )

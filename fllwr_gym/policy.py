@@ -45,6 +45,7 @@ from fllwr_gym.io import (
     params_from_dict,
     params_to_dict,
     read_json,
+    refuse_unknown_keys,
 )
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
@@ -53,6 +54,7 @@ from fllwr_gym.simulate import SimulationOptions
 __all__ = [
     "ALGORITHMS",
     "CONDITION_SET_FORMAT",
+    "CONDITION_SET_KEYS",
     "CONFIG_NAME",
     "POLICY_FORMAT",
     "PRETRAINED",
@@ -77,6 +79,9 @@ POLICY_FORMAT = "fllwr_gym.policy/1"
 """Value of the ``format`` key of a policy's ``config.json``."""
 CONDITION_SET_FORMAT = "fllwr_gym.conditions/1"
 """Value of the ``format`` key of a held-out condition set file."""
+CONDITION_SET_KEYS = ("format", "seed", "env", "run", "conditions")
+"""The keys of a held-out condition set file: its format, the seed and env it was drawn with, the run that
+wrote it and the conditions."""
 CONFIG_NAME = "config.json"
 """The configuration file training writes beside its models (and checkpoints' parent folder)."""
 PRETRAINED = Path(__file__).resolve().parents[1] / "models" / "sac-fllwr" / "model.zip"
@@ -211,7 +216,11 @@ def heldout_conditions(env_kwargs: Mapping[str, Any] | None, n: int, seed: int) 
 
 
 def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions], **header: Any) -> Path:
-    """Write conditions as ``{"format": ..., **header, "conditions": [{field: value}, ...]}``."""
+    """Write conditions as ``{"format": ..., **header, "conditions": [{field: value}, ...]}``; the header
+    keys are those of :data:`CONDITION_SET_KEYS` (``seed``, ``env``, ``run``; ``TypeError`` otherwise)."""
+    unknown = [key for key in header if key not in CONDITION_SET_KEYS[1:-1]]
+    if unknown:
+        raise TypeError(f"save_condition_set: unknown header keys {unknown}; allowed: seed, env, run")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     document = {"format": CONDITION_SET_FORMAT, **header}
@@ -221,8 +230,14 @@ def save_condition_set(path: str | Path, conditions: Sequence[DescentConditions]
 
 
 def load_condition_set(path: str | Path) -> list[DescentConditions]:
-    """The conditions of a file written by :func:`save_condition_set` (or a bare JSON list of dicts)."""
+    """The conditions of a file written by :func:`save_condition_set` (or a bare JSON list of dicts);
+    ``ParamFileError`` naming the path for a damaged file, another format or a key outside
+    :data:`CONDITION_SET_KEYS`."""
     document = read_json(path, ParamFileError)
+    if isinstance(document, Mapping):
+        if "format" in document and document["format"] != CONDITION_SET_FORMAT:
+            raise ParamFileError(f"{path}: 'format' is {document['format']!r}, not {CONDITION_SET_FORMAT!r}")
+        refuse_unknown_keys(document, CONDITION_SET_KEYS, str(path), ParamFileError)
     items = document.get("conditions") if isinstance(document, Mapping) else document
     if not isinstance(items, list) or not items:
         raise ParamFileError(f"{path}: expected a non-empty list of conditions")

@@ -1,10 +1,14 @@
-"""Every user error of the sweep and atlas commands is one line and exit status 2, found before any
-study, journal or output file is created."""
+"""Every user error of the sweep and atlas commands, and a bad input file of any command, is one line and
+exit status 2, found before any study, journal or output file is created."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+from fllwr_gym.io import params_to_dict, save_params
+from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
 from train import atlas as atlas_cli
 from train import sweep
 
@@ -88,3 +92,57 @@ def test_reproduce_and_compare_refuse_bad_paths(tmp_path, capsys):
     missing = tmp_path / "missing.json"
     err = refused(compare_methods.main, ["--heldout", str(missing), "--out", str(tmp_path / "c")], capsys)
     assert str(missing) in err
+
+
+BAD_FILES = {
+    "typo": lambda: json.dumps({"params": params_to_dict(BASELINE_PARAMS), "condtions": {}}).encode(),
+    "deep": lambda: b"[" * 100_000,
+    "latin-1": lambda: b'{"params": {"k0": 1.0}, "note": "caf\xe9"}',
+}
+NEEDLES = {"typo": "'condtions'", "deep": "nested more than 100 deep", "latin-1": "not UTF-8 text"}
+FILE_COMMANDS = {
+    "robustness": ("train.atlas_robustness", ["--params", "{file}", "--out", "{out}"]),
+    "sweep --enqueue": (
+        "train.sweep",
+        ["--enqueue", "{file}", "--storage", "{out}/j.log", "--out", "{out}", "--n-trials", "1", *FAST],
+    ),
+    "envelope": ("evaluate.envelope", ["--params", "{file}", "--out", "{out}"]),
+    "render-comparison": ("evaluate.render_comparison", ["--params", "{file}", "--out", "{out}/a.gif"]),
+    "reproduce": ("evaluate.reproduce_paper", ["--params", "{file}", "--out", "{out}"]),
+    "compare --heldout": ("evaluate.compare_methods", ["--heldout", "{file}", "--out", "{out}"]),
+    "compare --atlas": (
+        "evaluate.compare_methods",
+        ["--heldout", "{heldout}", "--atlas", "{file}", "--out", "{out}"],
+    ),
+    "train --prefill": ("train.policy", ["--prefill", "{file}", "--out", "{out}", "--total-timesteps", "1"]),
+    "train --heldout": ("train.policy", ["--heldout", "{file}", "--out", "{out}", "--total-timesteps", "1"]),
+}
+
+
+@pytest.mark.parametrize("bad", list(BAD_FILES))
+@pytest.mark.parametrize("command", list(FILE_COMMANDS))
+def test_a_bad_input_file_is_one_line_naming_it_and_nothing_is_made(tmp_path, capsys, command, bad):
+    """An unknown key, deep nesting or bytes that are not UTF-8, in the file of any command that reads one:
+    one line naming the file and what is wrong, exit status 2, no output folder."""
+    import importlib
+
+    from fllwr_gym.policy import save_condition_set
+
+    path, out = tmp_path / f"{bad}.json", tmp_path / "out"
+    path.write_bytes(BAD_FILES[bad]())
+    heldout = save_condition_set(tmp_path / "heldout.json", [PAPER_CASES["vertical"]], seed=1)
+    module, argv = FILE_COMMANDS[command]
+    argv = [a.format(file=path, out=out, heldout=heldout) for a in argv]
+    err = refused(importlib.import_module(module).main, argv, capsys)
+    assert str(path) in err and NEEDLES[bad] in err, err
+    assert not out.exists()
+
+
+def test_robustness_index_out_of_range_is_one_line(tmp_path, capsys):
+    from train import atlas_robustness
+
+    path = save_params(tmp_path / "set.json", BASELINE_PARAMS)
+    err = refused(
+        atlas_robustness.main, ["--params", str(path), "--index", "4", "--out", str(tmp_path / "o")], capsys
+    )
+    assert "holds 1 parameter sets, asked for index 4" in err and not (tmp_path / "o").exists()

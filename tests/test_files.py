@@ -13,6 +13,7 @@ from fllwr_gym.io import (
     ParamFileError,
     load_conditions,
     load_options,
+    load_param_file,
     load_param_sets,
     load_params,
     params_to_dict,
@@ -251,3 +252,141 @@ def test_options_of_old_studies_with_the_retired_controller_field_load():
     assert options_from_dict({"controller": "compiled", "start": "touchdown"}) == SimulationOptions()
     with pytest.raises(ValueError, match="controller='reference'"):
         options_from_dict({"controller": "reference"})
+
+
+# --- the keys of a file, its text: refused with the file named ----------------------------------------
+
+
+def refused(load, path: Path, *needles: str) -> str:
+    with pytest.raises(ParamFileError) as caught:
+        load(path)
+    message = str(caught.value)
+    assert str(path) in message and "\n" not in message, message
+    for needle in needles:
+        assert needle in message, message
+    return message
+
+
+def test_unknown_keys_are_refused_naming_the_key_the_file_and_the_allowed_keys(tmp_path):
+    typo = document_with(tmp_path, "typo.json", lambda d: d.update(condtions=d.pop("conditions")))
+    for load in (load_params, load_param_sets, load_conditions, load_options, load_param_file):
+        refused(
+            load, typo, "'condtions'", "allowed: format, system, env, conditions, options, source, params"
+        )
+    sets = save_param_sets(tmp_path / "pareto.json", [(BASELINE_PARAMS, {"a": 1.0}, {"trial": 3})] * 2)
+    document = json.loads(sets.read_text())
+    assert document["sets"][0]["extra"] == {"trial": 3}  # extras go in the set's "extra" object
+    document["sets"][1]["metrcs"] = document["sets"][1].pop("metrics")
+    sets.write_text(json.dumps(document))
+    refused(load_param_sets, sets, "sets[1]", "'metrcs'", "allowed: params, action, metrics, extra")
+    for change, needle in (
+        (lambda d: d.update(extra=[1]), "'extra' must be an object"),
+        (lambda d: d.update(sets=[{"params": d["params"]}]), "holds 'sets' and ['params']"),
+        (lambda d: d.update(note="x", tags=[]), "unknown keys 'note', 'tags'"),
+    ):
+        refused(load_params, document_with(tmp_path, "bad.json", change), needle)
+    bare = tmp_path / "bare.json"  # a bare dict of fields: an unknown key is an unknown field
+    bare.write_text(json.dumps({**params_to_dict(BASELINE_PARAMS), "condtions": {}}))
+    refused(load_params, bare, "condtions")
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        (b"[" * 100_000, "nested more than 100 deep"),  # a RecursionError before
+        (b'{"params": ' * 150 + b"1" + b"}" * 150, "nested more than 100 deep"),  # parses, still refused
+        (b'{"params": {"k0": 1.0}, "note": "caf\xe9"}', "not UTF-8 text (byte 0xe9 at offset 36)"),
+        (b"\xff\xfe{\x00}\x00", "not UTF-8 text (byte 0xff at offset 0)"),  # UTF-16
+    ],
+    ids=["deep-unclosed", "deep-valid", "latin-1", "utf-16"],
+)
+def test_deep_nesting_and_non_utf8_bytes_name_the_file(tmp_path, content, needle):
+    from fllwr_gym.io import read_json
+    from fllwr_gym.policy import load_condition_set
+    from fllwr_gym.tuning.atlas_query import load_atlas
+
+    path = tmp_path / "bad.json"
+    path.write_bytes(content)
+    for load in (load_params, load_param_file, load_condition_set, load_atlas):
+        refused(load, path, needle)
+    with pytest.raises(ValueError, match="^" + str(path)):
+        read_json(path)
+
+
+def test_every_parameter_set_file_the_package_writes_loads_back(tmp_path):
+    """Round trip of each writer: save_params / save_param_sets (with extras), save_param_file of both
+    systems, one set or several (as the sweep export, evaluate.robust_comparison and
+    evaluate.fault_tolerance write them), and calibrate_baseline's bare dict."""
+    from fllwr_gym.impedance_leg.params import CASE_A
+    from fllwr_gym.io import save_param_file
+    from fllwr_gym.systems import get_system
+
+    conditions, extra = PAPER_CASES["parabolic"], {"label": "robust", "landings_spent": 400}
+    one = save_params(tmp_path / "one.json", BASELINE_PARAMS, conditions=conditions, options=OPTIONS,
+                      metrics={"success": True}, source={"script": "x"}, extra=extra)  # fmt: skip
+    assert load_params(one) == BASELINE_PARAMS and load_param_file(one).extras == [extra]
+    many = save_param_sets(tmp_path / "many.json", [(BASELINE_PARAMS, None, {"trial": 1})] * 3,
+                           conditions=conditions, options=OPTIONS, source={"study": "s"})  # fmt: skip
+    assert (
+        load_param_sets(many) == [BASELINE_PARAMS] * 3 and load_param_file(many).extras == [{"trial": 1}] * 3
+    )
+    for name, params, action in (("fllwr", BASELINE_PARAMS, None), ("impedance-leg", CASE_A, [0.0] * 6)):
+        system = get_system(name)
+        for single in (True, False):
+            path = save_param_file(
+                tmp_path / f"{name}-{single}.json", system, [(params, action, {"m": 1.0}, extra)],
+                conditions=system.default_conditions(), options=system.default_options(),
+                source={"script": "y", "run": {}}, single=single,
+            )  # fmt: skip
+            document = load_param_file(path)
+            assert document.params == [params] and document.actions == [action]
+            assert document.extras == [extra] and document.metrics == [{"m": 1.0}]
+            assert document.conditions == system.default_conditions()
+    bare = tmp_path / "baseline.json"  # evaluate.calibrate_baseline's baseline.json
+    bare.write_text(json.dumps(params_to_dict(BASELINE_PARAMS), indent=2))
+    assert load_params(bare) == BASELINE_PARAMS and load_param_file(bare).extras == [{}]
+
+
+def test_files_written_before_the_extra_object_still_load(tmp_path):
+    """Extras were keys of their own: a pareto.json's "trial", robust_comparison's "label" and
+    "landings_spent"; they still load, as extras."""
+    path = document_with(tmp_path, "old.json", lambda d: d.update(label="nominal", landings_spent=200))
+    assert load_params(path) == BASELINE_PARAMS
+    assert load_param_file(path).extras == [{"label": "nominal", "landings_spent": 200}]
+    old = tmp_path / "old_pareto.json"
+    old.write_text(json.dumps({"format": "fllwr_gym.param_sets/1", "sets": [
+        {"params": params_to_dict(BASELINE_PARAMS), "metrics": {}, "trial": 7}]}))  # fmt: skip
+    assert load_param_file(old).extras == [{"trial": 7}]
+
+
+def test_condition_sets_and_atlases_refuse_unknown_keys_and_load_what_is_written(tmp_path):
+    import optuna
+
+    from fllwr_gym.atomic import write_json_atomic
+    from fllwr_gym.policy import load_condition_set, save_condition_set
+    from fllwr_gym.run_info import run_info
+    from fllwr_gym.tuning import atlas as atlas_mod
+    from fllwr_gym.tuning.sweep import SweepSpec
+
+    path = save_condition_set(tmp_path / "heldout.json", [PAPER_CASES["vertical"]], seed=3, env={}, run={})
+    assert load_condition_set(path) == [PAPER_CASES["vertical"]]
+    with pytest.raises(TypeError, match="seeds"):
+        save_condition_set(tmp_path / "x.json", [PAPER_CASES["vertical"]], seeds=3)
+    document = json.loads(path.read_text())
+    path.write_text(json.dumps({**document, "sed": 3}))
+    refused(load_condition_set, path, "'sed'", "allowed: format, seed, env, run, conditions")
+
+    grid = atlas_mod.AtlasGrid(vertical=(-1.5, -2.0), horizontal=(0.0,), payload=(140.0,))
+    template = SweepSpec(conditions=grid.base, options=OPTIONS)
+    studies = {
+        grid.study_name("t", cell): optuna.create_study(study_name=grid.study_name("t", cell))
+        for cell in grid.cells()
+    }
+    written = {**atlas_mod.atlas_document("t", grid, studies, template, None), "run": run_info()}
+    written["ranges"] = {"file": "atlas_ranges.json", "run": run_info()}  # as train.atlas adds them
+    atlas = write_json_atomic(tmp_path / "atlas.json", written)
+    assert atlas_mod.load_atlas(atlas) == json.loads(json.dumps(written))
+    (tmp_path / "typo.json").write_text(json.dumps({**written, "cels": []}))
+    refused(atlas_mod.load_atlas, tmp_path / "typo.json", "'cels'", "allowed: format, system, prefix")
+    (tmp_path / "none.json").write_text(json.dumps({"format": "fllwr_gym.atlas/1", "system": "fllwr"}))
+    refused(atlas_mod.load_atlas, tmp_path / "none.json", "not an atlas, no ['axes', 'cells']")

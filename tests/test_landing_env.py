@@ -388,3 +388,22 @@ def test_docstring_tables_are_generated_from_the_space_and_ranges() -> None:
     assert f"| {BASELINE_PARAMS.k0:g} |" in doc and "1187.14" not in doc
     for name in fllwr_gym.DEFAULT_TUNED:
         assert f"`{name}`" in doc
+
+
+def test_fault_ranges_are_added_to_the_default_ranges_and_descent_ranges_replace_them() -> None:
+    faults = {"faults.latency": (0.0, 0.005)}
+    env = FLLWRLandingEnv(sim_options=FAST, condition_ranges=faults)
+    assert env.observation_names == (*DEFAULT_CONDITION_RANGES, "faults.latency")
+    draws = [env.reset(seed=seed)[1] for seed in range(4)]
+    for name in ("condition_vertical_velocity", "condition_payload", "condition_faults.latency"):
+        assert len({info[name] for info in draws}) == 4, name  # v_z still varies, and the latency
+    descent = FLLWRLandingEnv(sim_options=FAST, condition_ranges={"payload": (0.0, 140.0), **faults})
+    assert descent.observation_names == ("payload", "faults.latency")  # as given: only those vary
+    assert {descent.reset(seed=s)[1]["condition_vertical_velocity"] for s in range(4)} == {-2.1}
+    combined = FLLWRLandingEnv(
+        sim_options=FAST, condition_ranges={**DEFAULT_CONDITION_RANGES, "slope": (0, 0.1)}
+    )
+    assert set(combined.observation_names) == {*DEFAULT_CONDITION_RANGES, "slope"}
+    doc = " ".join((FLLWRLandingEnv.__doc__ or "").split())
+    assert "Fault fields alone are added to the default ranges" in doc
+    assert '{**DEFAULT_CONDITION_RANGES, "slope": (0.0, 0.1)}' in doc

@@ -21,7 +21,14 @@ import pytest
 from optuna.trial import TrialState
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
-from fllwr_gym.io import load_conditions, load_options, load_param_sets, load_params, save_params
+from fllwr_gym.io import (
+    load_conditions,
+    load_options,
+    load_param_file,
+    load_param_sets,
+    load_params,
+    save_params,
+)
 from fllwr_gym.objectives import CONSTRAINT_NAMES, landing_constraints
 from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
@@ -97,6 +104,9 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
     assert pareto["sets"], "the baseline is feasible on the parabolic case, so the front is not empty"
     for i, entry in enumerate(pareto["sets"]):
         reproduce(out / "pareto.json", i, entry["metrics"])
+    assert load_param_file(out / "pareto.json").extras == [
+        {"trial": e["extra"]["trial"]} for e in pareto["sets"]
+    ]
     for name in ("history_torque_margin", "history_height_margin", "pareto_front"):
         assert (out / f"{name}.png").stat().st_size > 10_000
     ax = sweep_mod.pareto_axes(study)  # margins in %, the base and the chosen best set marked
@@ -614,3 +624,27 @@ def test_atlas_parameter_plot_has_units_and_labels_no_safe_set(tmp_path, monkeyp
     (marker,) = [line for line in k0.get_lines() if line.get_label() == "no safe set found"]
     assert list(marker.get_xdata()) == [2.7] and marker.get_color() == "red"
     assert "no safe set found" in [t.get_text() for t in figure.legends[0].get_texts()]
+
+
+def test_robustness_lands_the_conditions_the_file_records_unless_preset_is_given(tmp_path, capsys):
+    sloped = dataclasses.replace(PAPER_CASES["parabolic"], slope=0.05)
+    path = save_params(tmp_path / "best.json", BASELINE_PARAMS, conditions=sloped)  # a slope sweep's set
+    grid = ["--vz", "-2.0", "--vx", "0.4", "--duration", "0.3"]
+    margins = []
+    for flags, landed in (([], sloped), (["--preset", "vertical"], PAPER_CASES["vertical"])):
+        out = tmp_path / ("file" if not flags else "preset")
+        atlas_robustness.main(["--params", str(path), *grid, "--out", str(out), *flags])
+        printed = capsys.readouterr().out
+        document = json.loads((out / "robustness.json").read_text())
+        assert document["conditions"]["slope"] == landed.slope
+        assert f"conditions other than vz, vx, payload: {document['conditions_from']}" in printed
+        conditions = dataclasses.replace(landed, vertical_velocity=-2.0, horizontal_velocity=0.4)
+        metrics = simulate_landing(conditions, BASELINE_PARAMS, duration_after_touchdown=0.3).metrics
+        assert document["rows"][0]["torque_margin"] == metrics["torque_margin"]
+        margins.append(metrics["torque_margin"])
+    assert margins[0] != margins[1]  # the slope matters: 0 on it, 0.14 on flat ground
+    assert (
+        "differing from the vertical case in slope 0.05"
+        in json.loads((tmp_path / "file" / "robustness.json").read_text())["conditions_from"]
+    )
+    assert "(--preset)" in document["conditions_from"]

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fllwr_gym.io import read_json
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.cli import field, parse
 
@@ -147,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {args.out} ({len(result)} landings)")
     if args.compare is None:
         return 0
-    diff = differences(json.loads(args.compare.read_text()), json.loads(args.out.read_text()))
+    diff = differences(read_json(args.compare), read_json(args.out))
     for line in diff:
         print(line)
     print(f"{len(diff)} metric(s) differ from {args.compare}")

@@ -5,8 +5,10 @@
         --vz -0.8 -1.2 -1.6 -2.0 -2.4 -2.8 -3.2 --vx 0 0.4 0.8 --payload 100 140
 
 Lands the set (any parameter-set file: best.json, pareto.json with --index, a calibration baseline)
-at every (vz, vx, payload) of the grid, with the other conditions from --preset; "safe" is every
-landing constraint <= 0 (fllwr_gym.objectives). Prints the safe vertical-velocity intervals per (vx,
+at every (vz, vx, payload) of the grid, with the other conditions (slope, terrain, ground, faults ...)
+those the file records, the landing it was tuned on (a slope sweep's best.json: its slope), or, with
+--preset or where the file records none, the paper case's; it prints which. "safe" is every landing
+constraint <= 0 (fllwr_gym.objectives). Prints the safe vertical-velocity intervals per (vx,
 payload) and writes OUT/robustness.json and OUT/robustness.png (per payload: vz × vx, colour the smaller
 margin where safe, × where not).
 
@@ -33,13 +35,13 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import load_param_file, load_params
-from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.io import conditions_to_dict, load_conditions, load_param_file, load_params
+from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.systems import DEFAULT_SYSTEM, EnvOptions, ImpedanceSystem, SystemName, get_system
 from fllwr_gym.tuning.atlas import robustness, safe_intervals
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
 
 IMPEDANCE_VZ = tuple(round(-2.0 + 0.05 * i, 2) for i in range(39))
 """Default release velocities of an impedance robustness run: −2.0 … −0.1 m/s, the env's range."""
@@ -56,7 +58,11 @@ class Args:
     fill_from_baseline: bool = field(
         False, "take the fields a partial --params set lacks from BASELINE_PARAMS (refused otherwise)"
     )
-    preset: Literal["parabolic", "vertical"] = field("vertical", "conditions other than vz, vx, payload")
+    preset: Literal["parabolic", "vertical"] | None = field(
+        None,
+        "conditions other than vz, vx, payload: this paper case's instead of those the --params file "
+        "records (default: the file's; vertical where it records none)",
+    )
     case: Literal["A", "B"] | None = field(
         None, "001's lander: land 001 Table 2's Case A or B instead of --params"
     )
@@ -117,7 +123,7 @@ def impedance_set(args: Args) -> tuple[Any, Any, EnvOptions]:
         return (CASE_A if args.case == "A" else CASE_B), system.default_conditions(), EnvOptions()
     document = load_param_file(args.params)
     if not -len(document.params) <= args.index < len(document.params):
-        raise IndexError(f"{args.params} holds {len(document.params)} parameter sets, asked for {args.index}")
+        raise UsageError(f"{args.params} holds {len(document.params)} parameter sets, asked for {args.index}")
     return document.params[args.index], document.conditions, document.options
 
 
@@ -193,22 +199,50 @@ def impedance_main(args: Args) -> None:
     print(f"wrote {args.out / 'robustness.json'} and {plot_rows(table, title, args.out / 'robustness.png')}")
 
 
+GRID_FIELDS = ("vertical_velocity", "horizontal_velocity", "payload")
+"""The DescentConditions fields the FLLWR grid sets (--vz, --vx, --payload)."""
+
+
+def base_conditions(args: Args) -> tuple[DescentConditions, str]:
+    """(conditions, what they are) the grid varies: --preset's paper case where given, else those the
+    --params file records (its other fields than the grid's), else the vertical case."""
+    recorded = None if args.preset else load_conditions(args.params)
+    if recorded is None:
+        preset = args.preset or "vertical"
+        why = "--preset" if args.preset else f"{args.params} records none"
+        return PAPER_CASES[preset], f"the paper's {preset} case ({why})"
+    reference = conditions_to_dict(PAPER_CASES["vertical"])
+    differ = [
+        f"{k} {v!r}"
+        for k, v in conditions_to_dict(recorded).items()
+        if k not in GRID_FIELDS and v != reference.get(k)
+    ]
+    where = (
+        "; differing from the vertical case in " + ", ".join(differ) if differ else ", as the vertical case"
+    )
+    return recorded, f"those of {args.params}{where} (--preset to use a paper case's)"
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values and files
         args = parse(Args, argv, __doc__)
         if isinstance(get_system(args.system), ImpedanceSystem):  # 001 Fig. 3: velocities x one parameter
+            if args.preset:
+                raise UsageError("--preset is the FLLWR's; an impedance set lands its file's conditions")
             impedance_main(args)
             return
         if args.vary or args.values or args.case:
             raise UsageError("--vary, --values and --case are for the impedance systems")
         args = dataclasses.replace(args, vz=args.vz or (-0.8, -1.2, -1.6, -2.0, -2.4, -2.8, -3.2))
         params = load_params(args.params, args.index, fill_from_baseline=args.fill_from_baseline)
-    base = PAPER_CASES[args.preset]
-    conditions = [
-        dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)
-        for m, x, v in itertools.product(args.payload, args.vx, args.vz)
-    ]
+        base, described = base_conditions(args)
+        conditions = [
+            dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)
+            for m, x, v in itertools.product(args.payload, args.vx, args.vz)
+        ]
+        check_writable(args.out)
+    print(f"conditions other than vz, vx, payload: {described}")
     rows = robustness(
         params, conditions, SimulationOptions(duration_after_touchdown=args.duration), args.n_workers
     )
@@ -222,6 +256,8 @@ def main(argv: list[str] | None = None) -> None:
     document = {
         "params_file": str(args.params),
         "index": args.index,
+        "conditions": conditions_to_dict(base),
+        "conditions_from": described,
         "summary": summary,
         "rows": rows,
         "run": run_info(),

@@ -35,6 +35,7 @@ import numpy as np
 
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.errors import UsageError
+from fllwr_gym.io import read_json
 from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.parameter_space import DEFAULT_TUNED, tunable_fields
 from fllwr_gym.params import DescentConditions
@@ -56,6 +57,7 @@ from fllwr_gym.policy import (
 )
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
+from fllwr_gym.tuning.atlas_query import load_atlas
 from fllwr_gym.tuning.cli import cli_main, field, parse, parse_ranges, user_errors
 
 
@@ -241,13 +243,12 @@ def train(args: Args) -> Path:
             raise UsageError(f"--tensorboard needs the tensorboard package: {hint}") from None
     out = out_of(args)
     args = dataclasses.replace(args, out=out)
-    out.mkdir(parents=True, exist_ok=True)
     previous: dict[str, Any] = {}
     if args.resume is not None:
         config_path = args.resume.parent.parent / CONFIG_NAME
         if not config_path.is_file():
             raise UsageError(f"--resume: no {CONFIG_NAME} in {args.resume.parent.parent} (the run's folder)")
-        previous = json.loads(config_path.read_text())
+        previous = read_json(config_path, UsageError)
         if previous.get("algorithm") != args.algo:
             raise UsageError(f"--resume: {args.resume} is a {previous.get('algorithm')} run, not {args.algo}")
         trained_envs = previous.get("n_envs")
@@ -257,7 +258,7 @@ def train(args: Args) -> Path:
                 f"--n-envs {trained_envs}, not {args.n_envs}"
             )
         env_json = previous["env"]
-        heldout_json = json.loads((config_path.parent / "heldout.json").read_text())["conditions"]
+        heldout_json = read_json(config_path.parent / "heldout.json", UsageError)["conditions"]
     else:
         env_json = env_kwargs_to_json(env_kwargs_of(args))
         env_kwargs = env_kwargs_from_json(env_json)
@@ -271,6 +272,9 @@ def train(args: Args) -> Path:
         from fllwr_gym.io import conditions_to_dict
 
         heldout_json = [conditions_to_dict(c) for c in heldout]
+    if args.prefill is not None:
+        load_atlas(args.prefill)  # a damaged or missing atlas refused before the run's folder is made
+    out.mkdir(parents=True, exist_ok=True)
     save_condition_set(
         out / "heldout.json",
         load_condition_set_from_json(heldout_json),
@@ -424,6 +428,10 @@ def main(argv: list[str] | None = None) -> None:
         env_kwargs_from_json(
             env_kwargs_to_json(env_kwargs_of(args))
         )  # ranges and env options, before any run
+        if args.heldout is not None and args.resume is None:
+            load_condition_set(args.heldout)  # a missing or damaged file: one line, nothing made
+        if args.prefill is not None:
+            load_atlas(args.prefill)
     train(args)
 
 

@@ -47,6 +47,7 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.errors import UsageError
+from fllwr_gym.io import read_json
 from fllwr_gym.policy import (
     CONFIG_NAME,
     env_kwargs_from_json,
@@ -56,6 +57,7 @@ from fllwr_gym.policy import (
     save_condition_set,
 )
 from fllwr_gym.run_info import run_info
+from fllwr_gym.tuning.atlas_query import load_atlas
 from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 from .policy import Args as TrainArgs
@@ -152,7 +154,7 @@ def trained_to(folder: Path) -> int:
     config_path = folder / CONFIG_NAME
     if not (folder / "model.zip").is_file() or not config_path.is_file():
         return 0
-    runs = json.loads(config_path.read_text()).get("runs") or []
+    runs = read_json(config_path).get("runs") or []
     return int(runs[-1]["to_timesteps"]) if runs else 0
 
 
@@ -175,7 +177,7 @@ def _within(wanted: Any, saved: Any) -> bool:
 
 def check_same_settings(folder: Path, wanted: Any) -> None:
     """``UsageError`` if the run in ``folder`` was made with other env or algorithm settings."""
-    config = json.loads((folder / CONFIG_NAME).read_text())
+    config = read_json(folder / CONFIG_NAME)
     env = _json(env_kwargs_to_json(env_kwargs_of(wanted)))
     algo = _json(algorithm_kwargs(wanted))
     saved_env = config.get("env")
@@ -246,7 +248,7 @@ def evaluate_run(args: Args, algo: str, seed: int, conditions: Sequence[Any]) ->
     key = _digest(args.heldout)
     cache: dict[str, Any] = {}
     if cache_path.is_file():
-        cache = json.loads(cache_path.read_text())
+        cache = read_json(cache_path)
         if cache.get("heldout_sha256") != key:
             cache = {}
     done = {int(n): row for n, row in cache.get("rows", {}).items()}
@@ -286,12 +288,12 @@ def reference_lines(args: Args, n_heldout: int) -> list[dict[str, Any]]:
     """The atlas and optimum rows of ``--reference`` with their landing costs (label)."""
     if args.reference is None:
         return []
-    document = json.loads(args.reference.read_text())
+    document = read_json(args.reference)
     if document.get("n_conditions") != n_heldout:
         print(f"warning: {args.reference} is on {document.get('n_conditions')} conditions, not {n_heldout}")
     atlas_cost = "atlas"
     if args.atlas is not None and args.atlas.is_file():
-        cells = json.loads(args.atlas.read_text())["cells"]
+        cells = load_atlas(args.atlas)["cells"]
         trials = sum(int(c["n_trials"]) for c in cells)
         per = {int(c["n_trials"]) for c in cells}
         each = f" × {per.pop()} trials" if len(per) == 1 else ""
@@ -316,7 +318,7 @@ def extra_curves(items: Sequence[str]) -> list[dict[str, Any]]:
         name, sep, path = item.partition("=")
         if not sep or not name or not path:
             raise UsageError(f"--extra-curve wants NAME=PATH, got {item!r}")
-        document = json.loads(Path(path).read_text())
+        document = read_json(path)
         items_ = document.get("rows") if isinstance(document, Mapping) else document
         if not isinstance(items_, list) or not items_:
             raise UsageError(f"--extra-curve {path}: expected a non-empty JSON list of rows")

@@ -39,7 +39,27 @@ __all__ = [
     "action_table",
     "condition_values",
     "observation_table",
+    "resolve_condition_ranges",
 ]
+
+
+def resolve_condition_ranges(
+    ranges: Mapping[str, tuple[float, float]] | None,
+) -> Mapping[str, tuple[float, float]]:
+    """The ranges :class:`FLLWRLandingEnv` draws for its ``condition_ranges`` argument: None gives
+    :data:`DEFAULT_CONDITION_RANGES`; ranges of fault fields only (``faults.<field>``) are added to them
+    (the descent still varies as by default); ranges naming any ``DescentConditions`` field are used as
+    given (those fields, and the fault fields named, vary; no others). To add a descent field to the
+    defaults, name them too: ``{**DEFAULT_CONDITION_RANGES, "slope": (0.0, 0.1)}``."""
+    if ranges is None:
+        return dict(DEFAULT_CONDITION_RANGES)
+    if (
+        isinstance(ranges, Mapping)
+        and ranges
+        and all(isinstance(name, str) and name.startswith("faults.") for name in ranges)
+    ):
+        return {**DEFAULT_CONDITION_RANGES, **ranges}
+    return ranges
 
 
 def action_table(space: ParameterSpace, indent: str = "    ") -> str:
@@ -103,7 +123,12 @@ _DOC = """
     whole number), ``release_height`` [m], and the faults (``fllwr_gym.faults.Faults``) as
     ``faults.<field>``: ``faults.latency`` [s], ``faults.imu_noise`` [rad], ``faults.velocity_error``
     [m/s], ``faults.idu_scale`` [-] (one range for all 12 IDUs, observed as
-    ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (docs/faults.md). Conditions given to
+    ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (docs/faults.md). Fault fields alone are
+    added to the default ranges: ``condition_ranges={"faults.latency": (0.0, 0.005)}`` varies the nine
+    fields above and the latency. Ranges naming a ``DescentConditions`` field replace the defaults (only
+    the fields named vary, fault fields named with them included); to add one to the defaults, name
+    them too: ``{**DEFAULT_CONDITION_RANGES, "slope": (0.0, 0.1)}`` (``resolve_condition_ranges``).
+    Conditions given to
     ``reset`` must lie inside the ranges of the observed fields (``ValueError`` otherwise); unobserved
     fields may take any admissible value.
 
@@ -154,7 +179,7 @@ _DOC = """
     | ``tuned`` | ``DEFAULT_TUNED`` | the ``ComplianceParams`` fields of the action, in order |
     | ``base_params`` | ``BASELINE_PARAMS`` | the untuned fields and the action's centre |
     | ``param_ranges`` | ``None`` | ``{field: (low, high)}`` narrowing a tuned field's range |
-    | ``condition_ranges`` | ``DEFAULT_CONDITION_RANGES`` | ``{field: (low, high)}`` drawn at reset |
+    | ``condition_ranges`` | ``DEFAULT_CONDITION_RANGES`` | ``{field: (low, high)}`` at reset (faults add) |
     | ``base_conditions`` | ``"vertical"`` | the fixed fields (a ``DescentConditions`` or a preset name) |
     | ``robot`` | ``RobotParams()`` | the robot |
     | ``sim_options`` | ``SimulationOptions()`` | start, time after touchdown [s], rates [Hz] ... |
@@ -233,9 +258,7 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
             RewardWeights() if reward_weights is None else reward_weights,
             margin=margin,
         )
-        condition_space = system.condition_space(
-            DEFAULT_CONDITION_RANGES if condition_ranges is None else condition_ranges
-        )
+        condition_space = system.condition_space(resolve_condition_ranges(condition_ranges))
         super().__init__(system, parameter_space, condition_space, base_conditions)
         self.condition_ranges = {r.name: (r.low, r.high, r.log) for r in condition_space.ranges}
         self.robot, self.sim_options, self.reward_weights = (

@@ -36,7 +36,7 @@ from fllwr_gym.params import ComplianceParams
 from fllwr_gym.systems import get_system
 from fllwr_gym.tuning.atlas_grid import AtlasGrid, Cell, Grid, ImpedanceGrid, grid_type
 from fllwr_gym.tuning.atlas_plots import plot_parameters, plot_ranges
-from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas
+from fllwr_gym.tuning.atlas_query import ATLAS_FORMAT, atlas_interpolated, atlas_lookup, load_atlas
 from fllwr_gym.tuning.robustness import check_range_figure, range_velocities, robustness, safe_intervals
 from fllwr_gym.tuning.storage import describe_storage
 from fllwr_gym.tuning.sweep import (
@@ -76,7 +76,6 @@ __all__ = [
     "safe_intervals",
 ]
 
-ATLAS_FORMAT = "fllwr_gym.atlas/1"
 NO_SAFE_SET = "no safe set found"
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import itertools
-import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -15,14 +14,38 @@ from typing import Any
 
 import numpy as np
 
+from fllwr_gym.io import ParamFileError, read_json, refuse_unknown_keys
 from fllwr_gym.systems import get_system
 
-__all__ = ["atlas_interpolated", "atlas_lookup", "load_atlas"]
+__all__ = ["ATLAS_FORMAT", "ATLAS_KEYS", "atlas_interpolated", "atlas_lookup", "load_atlas"]
+
+ATLAS_FORMAT = "fllwr_gym.atlas/1"
+"""Value of the ``format`` key of an ``atlas.json``."""
+ATLAS_KEYS = ("format", "system", "prefix", "storage", "grid", "axes", "objective", "tuned", "options")
+ATLAS_KEYS += ("cells", "run", "ranges")
+"""The top-level keys of an ``atlas.json``: those of :func:`~fllwr_gym.tuning.atlas.atlas_document`, the
+``run`` that wrote it and, once its ranges are landed, ``ranges``."""
+_ATLAS_REQUIRED = ("system", "axes", "cells")
 
 
 def load_atlas(atlas: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
-    """The atlas document itself, or read from its ``atlas.json``."""
-    return atlas if isinstance(atlas, Mapping) else json.loads(Path(atlas).read_text())
+    """The atlas document itself, or read from its ``atlas.json``: ``ParamFileError`` (a ``ValueError``)
+    naming the path for a damaged file (:func:`fllwr_gym.io.read_json`), another format, a key outside
+    :data:`ATLAS_KEYS` or a missing ``system``, ``axes`` or ``cells``."""
+    if isinstance(atlas, Mapping):
+        return atlas
+    document = read_json(atlas, ParamFileError)
+    if not isinstance(document, dict):
+        raise ParamFileError(f"{atlas}: expected an atlas (a JSON object), got {type(document).__name__}")
+    if "format" in document and document["format"] != ATLAS_FORMAT:
+        raise ParamFileError(f"{atlas}: 'format' is {document['format']!r}, not {ATLAS_FORMAT!r}")
+    refuse_unknown_keys(document, ATLAS_KEYS, f"{atlas} (an atlas)", ParamFileError)
+    missing = [key for key in _ATLAS_REQUIRED if key not in document]
+    if missing:
+        raise ParamFileError(f"{atlas}: not an atlas, no {missing}")
+    if not isinstance(document["cells"], list) or not isinstance(document["axes"], dict):
+        raise ParamFileError(f"{atlas}: 'cells' must be a list and 'axes' an object")
+    return document
 
 
 def atlas_lookup(atlas: Mapping[str, Any] | str | Path, conditions: Any) -> Any | None:
