@@ -1,23 +1,52 @@
-"""Many-machine storage on a real PostgreSQL: a SIGKILLed worker's trial is failed by heartbeat and retried.
+"""Many-machine storage on a real PostgreSQL: a SIGKILLed worker's trial is failed by heartbeat and
+retried; a database restart mid-sweep fails and retries the running trial and the sweep goes on; a
+database that stays away ends the sweep with one line.
 
-The server comes from ``FLLWR_POSTGRES_URL`` (``.ci/run`` installs and starts one with
-``.ci/postgres.sh`` and sets it); without it, the default URL that script creates is tried. The tests
-skip, saying why, only where no server answers there (or the psycopg driver is missing).
+The shared server comes from ``FLLWR_POSTGRES_URL`` (``.ci/run`` installs and starts one with
+``.ci/postgres.sh`` and sets it); without it, the default URL that script creates is tried. The restart
+tests start a private cluster of their own (``initdb``/``pg_ctl`` from PATH or
+``/usr/lib/postgresql/*/bin``, run as the ``postgres`` user where the tests run as root). The tests
+skip, saying why, only where no server answers there or none can be started (or the psycopg driver is
+missing). The backoff and the recovery of an interrupted trial are also tested without a server (an
+SQLite storage whose connection is made to fail).
 """
 
 from __future__ import annotations
 
+import glob
 import os
+import pwd
+import shutil
+import socket
+import subprocess
+import tempfile
+import threading
 import time
 import uuid
+from pathlib import Path
 
 import optuna
 import pytest
+import sqlalchemy
+from optuna.exceptions import StorageInternalError
 from optuna.trial import TrialState
-from test_sweep import SPEC, kill_mid_trial, quiet
+from test_sweep import FAST, SPEC, kill_mid_trial, quiet
 
-from fllwr_gym.tuning.storage import WORKER_ATTR, has_heartbeat, open_storage
-from fllwr_gym.tuning.sweep import optimize
+from fllwr_gym.tuning import storage as storage_mod
+from fllwr_gym.tuning.storage import (
+    INTERRUPTED,
+    RECOVERED_ATTR,
+    WORKER_ATTR,
+    ReconnectingRDBStorage,
+    StorageUnavailableError,
+    connection_lost,
+    has_heartbeat,
+    open_storage,
+    retry_with_backoff,
+)
+from fllwr_gym.tuning.sweep import RunSettings, optimize
+from fllwr_gym.tuning.sweep import run as run_mod
+from train import sweep
 
 DEFAULT_URL = "postgresql://fllwr:fllwr@127.0.0.1:5432/fllwr_test"
 HEARTBEAT, GRACE = 1, 2  # s
@@ -68,3 +97,347 @@ def test_two_workers_share_one_postgres_study(url):
     assert len(result.trials) == 4 and all(t.state == TrialState.COMPLETE for t in result.trials)
     assert len({t.user_attrs[WORKER_ATTR]["pid"] for t in result.trials}) == 2
     optuna.delete_study(study_name=study, storage=open_storage(url))
+
+
+# --- a lost connection, without a server -------------------------------------------------------------
+
+
+def lost(message: str = "server closed the connection unexpectedly") -> sqlalchemy.exc.OperationalError:
+    return sqlalchemy.exc.OperationalError("SELECT 1", {}, Exception(message))
+
+
+class Clock:
+    """A fake monotonic clock whose ``sleep`` advances it and records the pauses."""
+
+    def __init__(self) -> None:
+        self.now, self.pauses = 1000.0, []
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        self.pauses.append(seconds)
+        self.now += seconds
+
+
+def flaky(failures: int, error=lost):
+    calls = []
+
+    def operation():
+        calls.append(1)
+        if len(calls) <= failures:
+            raise error()
+        return "answered"
+
+    return operation, calls
+
+
+def test_backoff_doubles_its_pause_up_to_the_longest_and_returns_once_answered():
+    clock = Clock()
+    operation, calls = flaky(6)
+    result = retry_with_backoff(
+        operation, timeout=60, what="db", backoff=(0.5, 3.0), sleep=clock.sleep, clock=clock
+    )
+    assert result == "answered" and len(calls) == 7
+    assert clock.pauses == [0.5, 1.0, 2.0, 3.0, 3.0, 3.0]
+
+
+def test_backoff_gives_up_at_the_timeout_with_one_line_naming_the_storage_and_the_wait():
+    clock = Clock()
+    operation, calls = flaky(
+        10**6, lambda: lost('connection to server at "h", port 5432 failed: refused\nIs it up?')
+    )
+    with pytest.raises(StorageUnavailableError) as caught:
+        retry_with_backoff(
+            operation, timeout=20, what="postgresql://u:***@h/db", sleep=clock.sleep, clock=clock
+        )
+    message = str(caught.value)
+    assert "\n" not in message and caught.value.__cause__ is None and caught.value.__suppress_context__
+    assert message.startswith("storage postgresql://u:***@h/db did not answer for 20.0 s")
+    assert "port 5432 failed: refused" in message and "--storage-timeout 20" in message
+    assert clock.pauses[:7] == pytest.approx([0.1, 0.2, 0.4, 0.8, 1.6, 3.2, storage_mod.BACKOFF[1]])
+    assert sum(clock.pauses) == pytest.approx(20) and max(clock.pauses) == storage_mod.BACKOFF[1]
+    assert len(calls) == len(clock.pauses) + 1  # one last try at the deadline
+
+
+def test_backoff_raises_any_other_error_at_once():
+    clock = Clock()
+    operation, calls = flaky(1, lambda: ValueError("not a connection"))
+    with pytest.raises(ValueError, match="not a connection"):
+        retry_with_backoff(operation, timeout=10, what="db", sleep=clock.sleep, clock=clock)
+    assert len(calls) == 1 and clock.pauses == []
+
+
+def test_a_lost_connection_is_found_through_optunas_chain():
+    try:  # what Optuna 5.1 raises on a restart: UnboundLocalError while handling StorageInternalError
+        try:
+            try:
+                raise lost()
+            except sqlalchemy.exc.OperationalError as error:
+                raise StorageInternalError("An exception is raised during the commit.") from error
+        except StorageInternalError:
+            raise UnboundLocalError("cannot access local variable 'updated_state'") from None
+    except UnboundLocalError as error:
+        chained = error
+    chained.__suppress_context__ = False
+    assert connection_lost(chained)
+    assert not connection_lost(ValueError("x")) and not connection_lost(StorageInternalError("full"))
+    assert storage_mod.database_error(chained) == "server closed the connection unexpectedly"
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), True, "5"])
+def test_storage_timeout_must_be_a_positive_number_of_seconds(value):
+    with pytest.raises(ValueError, match="storage_timeout"):
+        RunSettings(storage_timeout=value)
+
+
+def fail_once(monkeypatch, method: str, when, after: bool = False) -> list[int]:
+    """Make ``ReconnectingRDBStorage.method`` lose its connection once, on the first call ``when(args)``
+    says (before its write, or ``after`` it was committed); returns the trial ids it failed on."""
+    original = getattr(ReconnectingRDBStorage, method)
+    failed: list[int] = []
+
+    def patched(self, trial_id, *args, **kwargs):
+        if failed or not when(*args, **kwargs):
+            return original(self, trial_id, *args, **kwargs)
+        failed.append(trial_id)
+        if after:
+            original(self, trial_id, *args, **kwargs)
+        raise lost()
+
+    monkeypatch.setattr(ReconnectingRDBStorage, method, patched)
+    return failed
+
+
+@pytest.mark.parametrize(
+    ("where", "method", "when", "after"),
+    [
+        ("inside the trial", "set_trial_user_attr", lambda key, value: key == "reward_terms", False),
+        ("ending the trial", "set_trial_state_values", lambda state, values=None: state.is_finished(), False),
+        (
+            "after the trial ended",
+            "set_trial_state_values",
+            lambda state, values=None: state.is_finished(),
+            True,
+        ),
+    ],
+)
+def test_a_lost_connection_fails_and_retries_the_running_trial_and_the_sweep_goes_on(
+    tmp_path, monkeypatch, capsys, where, method, when, after
+):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    study = "lost"
+    optimize(study, SPEC, quiet(storage=url), 1)  # trial 0, the base
+    failed_on = fail_once(monkeypatch, method, when, after)
+    result = optimize(study, SPEC, quiet(storage=url), 3)
+    err = capsys.readouterr().err
+    assert failed_on and "Traceback" not in err
+    assert err.count("\n") == 1 and err.startswith(f"warning: storage {url}: connection lost"), err
+    complete = [t for t in result.trials if t.state == TrialState.COMPLETE]
+    assert len(complete) == 4  # as asked: no trial lost, none run twice
+    assert len({tuple(sorted(t.params.items())) for t in complete}) == 4
+    failed = [t for t in result.trials if t.state == TrialState.FAIL]
+    if after:  # the trial had completed: it counts, and is not run again
+        assert failed == [] and len(result.trials) == 4 and "had finished and counts" in err
+        return
+    assert len(failed) == 1 and str(failed[0].system_attrs[RECOVERED_ATTR]).startswith(INTERRUPTED), where
+    (retry,) = [t for t in result.trials if t.system_attrs.get("failed_trial") == failed[0].number]
+    assert retry.state == TrialState.COMPLETE and failed[0].params.items() <= retry.params.items()
+    assert f"trial {failed[0].number} is failed and queued again" in err
+
+
+def test_a_trial_failed_by_another_worker_meanwhile_is_not_run_twice(tmp_path, monkeypatch, capsys):
+    """The database was away past the grace period: another worker failed this worker's trial (stale
+    heartbeat) and queued it again; this worker goes on without a copy of its own."""
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    optimize("elsewhere", SPEC, quiet(storage=url), 1)
+    original = ReconnectingRDBStorage.set_trial_user_attr
+    done: list[int] = []
+
+    def patched(self, trial_id, key, value):
+        if key == "reward_terms" and not done:
+            done.append(trial_id)
+            other = optuna.load_study(study_name="elsewhere", storage=open_storage(url))
+            self.set_trial_state_values(trial_id, TrialState.FAIL)
+            storage_mod.retry_trial(other, other._storage.get_trial(trial_id))
+        return original(self, trial_id, key, value)
+
+    monkeypatch.setattr(ReconnectingRDBStorage, "set_trial_user_attr", patched)
+    result = optimize("elsewhere", SPEC, quiet(storage=url), 2)
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1 and "another worker failed" in err, err
+    assert sum(t.state == TrialState.COMPLETE for t in result.trials) == 3
+    assert [t.number for t in result.trials if t.system_attrs.get("failed_trial") is not None] != []
+    assert len([t for t in result.trials if t.state == TrialState.FAIL]) == 1
+
+
+# --- a private PostgreSQL cluster, restarted and stopped ---------------------------------------------
+
+
+def _pg_bin(name: str) -> str | None:
+    found = shutil.which(name)
+    if found:
+        return found
+    candidates = sorted(glob.glob(f"/usr/lib/postgresql/*/bin/{name}"))
+    return candidates[-1] if candidates else None
+
+
+class Cluster:
+    """A PostgreSQL cluster in a temporary folder on a free port (trust login; the URL's password is
+    there to be masked)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder, self.data = folder, folder / "data"
+        self.pg_ctl, initdb = _pg_bin("pg_ctl"), _pg_bin("initdb")
+        if self.pg_ctl is None or initdb is None:
+            pytest.skip("no initdb/pg_ctl (PostgreSQL server binaries) to start a private cluster")
+        self.user: list[str] = []
+        if os.geteuid() == 0:  # PostgreSQL refuses to run as root
+            try:
+                pwd.getpwnam("postgres")
+            except KeyError:
+                pytest.skip("running as root, and no postgres user to run a private cluster as")
+            shutil.chown(folder, "postgres")
+            self.user = ["runuser", "-u", "postgres", "--"]
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            self.port = probe.getsockname()[1]
+        try:
+            self._run(initdb, "-D", self.data, "-U", "fllwr", "--auth=trust", "--no-sync")
+            self.start()
+        except subprocess.CalledProcessError as error:
+            why = (error.stderr or b"").decode(errors="replace").strip().splitlines()
+            pytest.skip(f"a private PostgreSQL cluster cannot be started: {why[-1] if why else error}")
+        with sqlalchemy.create_engine(self.url("postgres"), isolation_level="AUTOCOMMIT").connect() as c:
+            c.execute(sqlalchemy.text("CREATE DATABASE fllwr_restart"))
+
+    def url(self, db: str = "fllwr_restart") -> str:
+        return f"postgresql://fllwr:s3cret-pw@127.0.0.1:{self.port}/{db}"
+
+    def _run(self, *args) -> None:
+        subprocess.run([*self.user, *map(str, args)], check=True, capture_output=True, timeout=60)
+
+    def start(self) -> None:
+        options = f"-p {self.port} -k {self.folder} -c listen_addresses=127.0.0.1 -c fsync=off"
+        self._run(self.pg_ctl, "-D", self.data, "-o", options, "-l", self.folder / "log", "-w", "start")
+
+    def stop(self, mode: str = "fast") -> None:
+        self._run(self.pg_ctl, "-D", self.data, "-m", mode, "-w", "stop")
+
+    def running(self) -> bool:
+        return (self.data / "postmaster.pid").exists()
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Cluster:
+    pytest.importorskip("psycopg", reason="the PostgreSQL driver (pip install 'psycopg[binary]') is missing")
+    folder = Path(tempfile.mkdtemp(prefix="fllwr-pg-"))  # not under pytest's folder: postgres reads it
+    try:
+        cluster = Cluster(folder)
+        yield cluster
+        if cluster.running():
+            cluster.stop("immediate")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def complete_trials(url: str, study: str) -> int:
+    with sqlalchemy.create_engine(url).connect() as c:
+        return c.execute(
+            sqlalchemy.text(
+                "SELECT count(*) FROM trials JOIN studies USING (study_id) "
+                "WHERE study_name = :name AND state = 'COMPLETE'"
+            ),
+            {"name": study},
+        ).scalar_one()
+
+
+def when_complete(url: str, study: str, n: int, then) -> threading.Thread:
+    """Call ``then()`` in a thread once study ``study`` has ``n`` COMPLETE trials."""
+
+    def watch():
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            try:
+                if complete_trials(url, study) >= n:
+                    return then()
+            except sqlalchemy.exc.ProgrammingError:
+                pass  # no tables yet
+            time.sleep(0.02)
+
+    thread = threading.Thread(target=watch, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_a_database_restart_mid_sweep_fails_and_retries_the_running_trial(cluster, monkeypatch, capsys):
+    """The server goes down mid-sweep and comes back once the worker is waiting for it: the trials
+    committed before stay, the interrupted one is failed and queued again, and the sweep finishes the
+    trials it was asked for."""
+    url, study, asked = cluster.url(), f"restart-{uuid.uuid4().hex[:8]}", 8
+    waiting = threading.Event()
+    original = run_mod.fail_interrupted_trial
+
+    def noticed(*args, **kwargs):
+        waiting.set()
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(run_mod, "fail_interrupted_trial", noticed)
+    restarted, before = threading.Event(), []
+
+    def restart():
+        s = optuna.load_study(study_name=study, storage=open_storage(url))
+        before.extend(s.get_trials(states=(TrialState.COMPLETE,)))
+        cluster.stop()
+        assert waiting.wait(60), "the sweep never noticed the database was away"
+        time.sleep(0.5)  # a try or two fail while it is down
+        cluster.start()
+        restarted.set()
+
+    thread = when_complete(url, study, 3, restart)
+    result = optimize(study, SPEC, quiet(storage=url, heartbeat_interval=1, grace_period=30), asked)
+    thread.join(10)
+    assert restarted.is_set()
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "s3cret-pw" not in err
+    assert err.count("\n") == 1 and "postgresql://fllwr:***@127.0.0.1" in err and "sweep goes on" in err, err
+    by_number = {t.number: t for t in result.trials}
+    for trial in before:  # nothing committed before is lost
+        assert by_number[trial.number].state == TrialState.COMPLETE
+        assert by_number[trial.number].values == trial.values
+    complete = [t for t in result.trials if t.state == TrialState.COMPLETE]
+    assert len(complete) == asked and len({tuple(sorted(t.params.items())) for t in complete}) == asked
+    (failed,) = [t for t in result.trials if t.state == TrialState.FAIL]
+    assert str(failed.system_attrs[RECOVERED_ATTR]).startswith(INTERRUPTED)
+    (retry,) = [t for t in result.trials if t.system_attrs.get("failed_trial") == failed.number]
+    assert retry.state == TrialState.COMPLETE and failed.params.items() <= retry.params.items()
+    assert not [t for t in result.trials if t.state == TrialState.RUNNING]
+
+
+def test_a_database_that_stays_away_ends_the_sweep_with_one_line(cluster, capsys, tmp_path):
+    url, study, timeout = cluster.url(), f"away-{uuid.uuid4().hex[:8]}", 2
+    stopped: list[float] = []
+
+    def stop():
+        cluster.stop()
+        stopped.append(time.monotonic())
+
+    thread = when_complete(url, study, 2, stop)
+    argv = ["--study", study, "--storage", url, "--n-trials", "500", "--storage-timeout", str(timeout)]
+    try:
+        with pytest.raises(SystemExit) as caught:
+            sweep.main([*argv, "--out", str(tmp_path / "out"), *FAST])
+        ended = time.monotonic()
+    finally:
+        thread.join(10)
+        if not cluster.running():
+            cluster.start()
+    err = capsys.readouterr().err
+    assert caught.value.code == 2 and stopped, err
+    assert err.count("\n") == 1 and "Traceback" not in err and "s3cret-pw" not in err, err
+    assert err.startswith(
+        f"error: storage postgresql://fllwr:***@127.0.0.1:{cluster.port}/fllwr_restart did not answer for 2."
+    )
+    assert "--storage-timeout 2" in err
+    assert ended - stopped[0] < timeout + 10  # the timeout, a landing and a connection attempt
+    assert complete_trials(url, study) >= 2  # what was committed before is there

@@ -67,7 +67,7 @@ from fllwr_gym.tuning.cli import (
     terrain_overrides,
     user_errors,
 )
-from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage
+from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, STORAGE_TIMEOUT, describe_storage
 from fllwr_gym.tuning.sweep import (
     RobustObjective,
     RunSettings,
@@ -200,6 +200,11 @@ class Args:
     stale_after: float | None = field(
         None, "journal: also fail RUNNING trials of unknown or remote workers older than this [s]"
     )
+    storage_timeout: float = field(
+        STORAGE_TIMEOUT,
+        "RDB storage: seconds to wait for a database that stopped answering (a restart) before the sweep "
+        "ends; the trial it interrupted is failed and run again",
+    )
     out: Path | None = field(None, "output folder (default runs/sweeps/STUDY)")  # noqa: RUF009 (an immutable Path)
     plots: bool = field(True, "write the PNG plots")
     progress: bool = field(True, "show a progress bar")
@@ -317,6 +322,7 @@ def main(argv: list[str] | None = None) -> None:
             grace_period=args.grace_period,
             max_retry=args.max_retry,
             stale_after=args.stale_after,
+            storage_timeout=args.storage_timeout,
             progress=args.progress,
             landing_workers=args.landing_workers,
         )

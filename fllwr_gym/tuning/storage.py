@@ -9,6 +9,11 @@
   (``heartbeat_interval``, ``grace_period``) and ``RetryHeartbeatStaleTrialCallback``: a trial whose
   worker stopped beating for ``grace_period`` seconds is failed by the next worker that starts a trial,
   and a copy of it (same parameters, ``system_attrs["failed_trial"]`` = the failed number) is queued.
+  A database that stops answering (a restart, a failover) is waited for, trying again with a doubling
+  pause (:data:`BACKOFF`, :func:`retry_with_backoff`), for :data:`STORAGE_TIMEOUT` seconds at most
+  (``--storage-timeout``); the trial running then is failed and queued again once it answers
+  (:func:`fail_interrupted_trial`), and the sweep goes on. A database away for longer ends the sweep
+  with a one-line :class:`StorageUnavailableError` naming it (password hidden) and the wait.
 
 The journal file survives torn writes (:class:`SafeJournalFileBackend`): a record cut short (a worker
 killed mid-append, a full disk) is found when the journal is opened and before each append, and
@@ -33,14 +38,16 @@ queues the retry.
 from __future__ import annotations
 
 import datetime
+import logging
 import os
 import re
 import socket
+import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import optuna
 from optuna.exceptions import UpdateFinishedTrialError
@@ -59,16 +66,24 @@ __all__ = [
     "JournalDamagedError",
     "JournalLockError",
     "JournalWriteError",
+    "ReconnectingRDBStorage",
     "SafeJournalFileBackend",
     "StorageError",
+    "StorageUnavailableError",
+    "connection_lost",
+    "database_error",
     "describe_storage",
+    "error_chain",
+    "fail_interrupted_trial",
     "has_heartbeat",
     "mask_password",
     "open_storage",
     "process_alive",
     "recover_dead_workers",
     "repair_journal",
+    "retried",
     "retry_trial",
+    "retry_with_backoff",
     "worker_identity",
 ]
 
@@ -80,7 +95,19 @@ JOURNAL_LOCK_GRACE = 5
 WORKER_ATTR = "worker"
 """User attribute of each trial: ``{"host", "pid", "start"}`` of the process that runs it."""
 RECOVERED_ATTR = "recovered"
-"""System attribute set on a trial failed by :func:`recover_dead_workers` (why, and by whom)."""
+"""System attribute set on a trial failed by :func:`recover_dead_workers` or
+:func:`fail_interrupted_trial` (why, and by whom)."""
+STORAGE_TIMEOUT = 120.0
+"""Seconds a sweep waits for a database that stopped answering (a restart, a failover) before it ends
+with a one-line :class:`StorageUnavailableError` (``--storage-timeout``)."""
+BACKOFF = (0.1, 5.0)
+"""First and longest pause [s] between tries to reach a database that stopped answering (each pause
+twice the one before)."""
+CONNECT_TIMEOUT = 10
+"""Seconds a PostgreSQL connection attempt may take (libpq's ``connect_timeout``; its default waits for
+ever on a host that went away), unless the URL sets it."""
+INTERRUPTED = "connection to the storage lost"
+"""How :data:`RECOVERED_ATTR` of a trial failed by :func:`fail_interrupted_trial` begins."""
 
 
 TORN_SUFFIX = ".torn-"
@@ -90,6 +117,11 @@ TORN_SUFFIX = ".torn-"
 class StorageError(UserError):
     """A storage that cannot be opened (unreachable server, bad URL, missing driver); the message
     names it, password hidden."""
+
+
+class StorageUnavailableError(StorageError):
+    """A database that stopped answering and did not answer again within the timeout; the message names
+    it (password hidden) and how long it was waited for."""
 
 
 class JournalWriteError(UserError, OSError):
@@ -258,6 +290,177 @@ def _is_url(url: str) -> bool:
     return "://" in url
 
 
+def error_chain(error: BaseException | None) -> Iterator[BaseException]:
+    """``error`` and the errors it was raised from or while handling (``__cause__``, ``__context__``)."""
+    seen: set[int] = set()
+    todo = [error]
+    while todo:
+        error = todo.pop(0)
+        if error is None or id(error) in seen:
+            continue
+        seen.add(id(error))
+        yield error
+        todo += [error.__cause__, error.__context__]
+
+
+def _is_lost(error: BaseException) -> bool:
+    from sqlalchemy import exc
+
+    if isinstance(error, (exc.OperationalError, exc.InterfaceError, exc.DisconnectionError)):
+        return True
+    if isinstance(error, exc.DBAPIError) and error.connection_invalidated:
+        return True
+    kind = type(error)  # a driver's own error that SQLAlchemy did not wrap
+    return kind.__name__ in ("OperationalError", "InterfaceError") and kind.__module__.startswith("psycopg")
+
+
+def connection_lost(error: BaseException) -> bool:
+    """Whether ``error``, or an error it was raised from or while handling, is a lost or refused database
+    connection (SQLAlchemy's ``OperationalError``, ``InterfaceError`` or an invalidated connection; what
+    psycopg raises while a server restarts, shuts down or is unreachable). Optuna wraps it in a
+    ``StorageInternalError``, and may raise something else while handling that (Optuna 5.1: an
+    ``UnboundLocalError``), so the whole chain is looked at."""
+    return any(_is_lost(e) for e in error_chain(error))
+
+
+def database_error(error: BaseException) -> str:
+    """The first line of the database's own message in ``error``'s chain (else of ``error``), passwords
+    hidden."""
+    from sqlalchemy import exc
+
+    found = next((e for e in error_chain(error) if isinstance(e, exc.DBAPIError)), None)
+    text = str(found.orig if found is not None and found.orig is not None else error).strip()
+    return mask_password(" ".join(text.splitlines()[0].split()) if text else type(error).__name__)
+
+
+T = TypeVar("T")
+
+
+def retry_with_backoff(
+    operation: Callable[[], T],
+    *,
+    timeout: float,
+    what: str,
+    since: float | None = None,
+    transient: Callable[[BaseException], bool] = connection_lost,
+    backoff: tuple[float, float] = BACKOFF,
+    sleep: Callable[[float], None] = time.sleep,
+    clock: Callable[[], float] = time.monotonic,
+) -> T:
+    """``operation()``, called again after each failure that ``transient`` says is a lost connection,
+    with pauses of ``backoff[0]``, twice that, ... at most ``backoff[1]`` seconds, until ``timeout``
+    seconds after ``since`` (a ``clock()`` time; default: the first call): then
+    :class:`StorageUnavailableError`, one line naming ``what`` (the storage), how long it was waited
+    for and the database's last error. Any other error is raised at once."""
+    start = clock() if since is None else since
+    pause = backoff[0]
+    while True:
+        try:
+            return operation()
+        except Exception as error:
+            if not transient(error):
+                raise
+            waited = clock() - start
+            if waited >= timeout:
+                raise StorageUnavailableError(
+                    f"storage {what} did not answer for {waited:.1f} s after its connection was lost "
+                    f"(last: {database_error(error)}); the trials it holds are kept: run again once it "
+                    f"is back (--storage-timeout {timeout:g} is how long a sweep waits)"
+                ) from None
+            sleep(min(pause, timeout - waited))
+            pause = min(2 * pause, backoff[1])
+
+
+def _engine_kwargs(url: str) -> dict[str, Any]:
+    """SQLAlchemy engine options: a pooled connection that a server restart closed is tested and
+    replaced before use (``pool_pre_ping``); PostgreSQL connection attempts give up after
+    :data:`CONNECT_TIMEOUT` seconds unless the URL says otherwise."""
+    kwargs: dict[str, Any] = {"pool_pre_ping": True}
+    if url.startswith("postgresql") and "connect_timeout" not in url:
+        kwargs["connect_args"] = {"connect_timeout": CONNECT_TIMEOUT}
+    return kwargs
+
+
+def _not_fallback_noise(record: logging.LogRecord) -> bool:
+    """Drop Optuna's warning that a trial query failed and a slower one is tried (a many-line message
+    holding the SQL, logged on a lost connection too; the slower query's error is what counts)."""
+    return not record.getMessage().startswith("Caught an error from sqlalchemy")
+
+
+class ReconnectingRDBStorage(RDBStorage):
+    """``RDBStorage`` that remembers the trial this process started last (``started``: its id, for
+    :func:`fail_interrupted_trial`) and whose heartbeat skips a beat on a lost connection, where
+    Optuna's heartbeat thread would end with a traceback (the trial's worker sees the loss itself).
+    Optuna's many-line warning on a failed trial query (:func:`_not_fallback_noise`) is not logged."""
+
+    started: int | None = None
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        logging.getLogger(RDBStorage.__module__).addFilter(_not_fallback_noise)  # once: a set
+        super().__init__(*args, **kwargs)
+
+    def _create_new_trial(
+        self, study_id: int, template_trial: optuna.trial.FrozenTrial | None = None
+    ) -> optuna.trial.FrozenTrial:
+        trial = super()._create_new_trial(study_id, template_trial)
+        if template_trial is None or template_trial.state == TrialState.RUNNING:
+            self.started = trial._trial_id
+        return trial
+
+    def set_trial_state_values(self, trial_id: int, state: TrialState, values: Any = None) -> bool:
+        updated = super().set_trial_state_values(trial_id, state, values)
+        if updated and state == TrialState.RUNNING:  # a queued trial taken
+            self.started = trial_id
+        return updated
+
+    def record_heartbeat(self, trial_id: int) -> None:
+        try:
+            super().record_heartbeat(trial_id)
+        except Exception as error:
+            if not connection_lost(error):
+                raise
+
+
+def _backend(storage: BaseStorage) -> BaseStorage:
+    return getattr(storage, "_backend", storage)  # optuna.load_study wraps an RDBStorage in a cache
+
+
+def retried(study: optuna.Study, number: int) -> bool:
+    """Whether a retry of trial ``number`` is queued (or run) already."""
+    return any(
+        t.system_attrs.get("retry_history", [])[-1:] == [number] for t in study.get_trials(deepcopy=False)
+    )
+
+
+def fail_interrupted_trial(
+    study: optuna.Study, *, max_retry: int | None = 3
+) -> optuna.trial.FrozenTrial | None:
+    """After this process lost its database connection inside a trial, once the database answers: the
+    trial it started last (:class:`ReconnectingRDBStorage`), as stored now, and, if that is still
+    RUNNING, failed first (:data:`RECOVERED_ATTR` = :data:`INTERRUPTED`) and queued again
+    (:func:`retry_trial`). A trial that was COMPLETE before the loss stays as it is (its result counts;
+    no copy is run); one that another worker failed meanwhile (heartbeat) was queued again by it. Safe
+    to call again when the connection drops while it runs. None: this process started no trial."""
+    storage = study._storage
+    trial_id = getattr(_backend(storage), "started", None)
+    if trial_id is None:
+        return None
+    trial = storage.get_trial(trial_id)
+    if trial.state == TrialState.RUNNING:
+        try:
+            storage.set_trial_system_attr(
+                trial_id, RECOVERED_ATTR, f"{INTERRUPTED} (recovered by {worker_identity()})"
+            )
+            storage.set_trial_state_values(trial_id, TrialState.FAIL)
+        except UpdateFinishedTrialError:
+            pass  # another worker failed it first (a stale heartbeat) and queued it again
+        trial = storage.get_trial(trial_id)
+    ours = str(trial.system_attrs.get(RECOVERED_ATTR, "")).startswith(INTERRUPTED)
+    if trial.state == TrialState.FAIL and ours and not retried(study, trial.number):
+        retry_trial(study, trial, max_retry=max_retry)
+    return trial
+
+
 def open_storage(
     url: str | Path | None = None,
     *,
@@ -289,9 +492,9 @@ def open_storage(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)  # heartbeats
-            return RDBStorage(
+            return ReconnectingRDBStorage(
                 target,
-                engine_kwargs={"pool_pre_ping": True},
+                engine_kwargs=_engine_kwargs(target),
                 heartbeat_interval=heartbeat_interval,
                 grace_period=grace_period,
                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=max_retry),

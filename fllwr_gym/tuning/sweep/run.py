@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import signal
@@ -13,13 +14,23 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import optuna
+from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import FrozenTrial, TrialState
 
 from fllwr_gym.errors import UserError
 from fllwr_gym.tuning.storage import (
     RECOVERED_ATTR,
     WORKER_ATTR,
+    StorageError,
+    connection_lost,
+    database_error,
+    describe_storage,
+    error_chain,
+    fail_interrupted_trial,
+    has_heartbeat,
     recover_dead_workers,
+    retried,
+    retry_with_backoff,
     worker_identity,
 )
 from fllwr_gym.tuning.sweep.results import feasible, weakest_margin
@@ -96,32 +107,132 @@ class Progress:
             self._emit()
 
 
+LOST_IN_A_ROW = 10
+"""A sweep whose storage connection is lost this many times in a row with no trial finished between
+ends with a one-line :class:`~fllwr_gym.tuning.storage.StorageError` (a database that answers but fails
+every trial)."""
+
+
+class _Interrupted(BaseException):
+    """Raised out of the objective past Optuna when the storage's connection is lost inside a trial
+    (or another worker failed the trial meanwhile): Optuna would try to fail the trial on the lost
+    connection and log a traceback; the trial is left RUNNING for :func:`_worker` to fail and queue
+    again once the database answers."""
+
+
+def _failed_elsewhere(error: BaseException) -> bool:
+    """Whether ``error`` comes from writing to a trial that another worker failed meanwhile (its
+    heartbeat went stale while the database was away; that worker queued it again)."""
+    return any(isinstance(e, UpdateFinishedTrialError) for e in error_chain(error))
+
+
+def _interrupted(error: BaseException) -> bool:
+    return connection_lost(error) or _failed_elsewhere(error)
+
+
+class _Guarded:
+    """``objective`` whose lost storage connections (:func:`_interrupted`) end the trial as
+    :class:`_Interrupted`."""
+
+    def __init__(self, objective: Callable[[optuna.Trial], Any]) -> None:
+        self.objective = objective
+
+    def __call__(self, trial: optuna.Trial) -> Any:
+        try:
+            return self.objective(trial)
+        except Exception as error:
+            if _interrupted(error):
+                raise _Interrupted from error
+            raise
+
+
 def _worker(
     name: str, spec: SweepSpec, settings: RunSettings, n_trials: int, progress: Progress | None = None
 ) -> None:
+    """Run ``n_trials`` trials of study ``name`` in this process. On a database storage, a lost
+    connection (a restart) is waited for (:func:`~fllwr_gym.tuning.storage.retry_with_backoff`, up to
+    ``settings.storage_timeout`` seconds), the trial it interrupted is failed and queued again
+    (:func:`~fllwr_gym.tuning.storage.fail_interrupted_trial`) and the worker goes on until ``n_trials``
+    trials finished (the interrupted one not counted, its copy is)."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     storage = settings.open_storage()
     study = optuna.load_study(study_name=name, storage=storage, sampler=worker_sampler(spec, settings))
+    database = has_heartbeat(storage)  # an RDBStorage (open_storage gives them heartbeats)
+    finished: set[int] = set()
 
     def recover(study: optuna.Study, _trial: FrozenTrial | None = None) -> None:
         recover_dead_workers(study, max_retry=settings.max_retry, stale_after=settings.stale_after)
 
+    def count(_study: optuna.Study, trial: FrozenTrial) -> None:
+        finished.add(trial._trial_id)
+        if progress is not None:
+            progress.add(trial)
+
     recover(study)
-    callbacks: list[Callable[[optuna.Study, FrozenTrial], None]] = [recover]
-    if progress is not None:
-        callbacks.append(lambda _study, trial: progress.add(trial))
-    try:
-        study.optimize(
-            LandingObjective(spec, settings.landing_workers), n_trials=n_trials, callbacks=callbacks
-        )
-    except AssertionError as error:
-        # Optuna 5.1's _run_trial asserts in a `finally` when the storage refused to end the trial (a
-        # full disk), hiding that error: report the storage's error, not the assertion.
-        cause = _user_error_in(error)
-        if cause is None:
-            raise
-        raise cause from None
+    objective: Callable[[optuna.Trial], Any] = LandingObjective(spec, settings.landing_workers)
+    if database:
+        objective = _Guarded(objective)
+    lost, finished_at_loss = 0, -1
+    while len(finished) < n_trials:
+        try:
+            study.optimize(objective, n_trials=n_trials - len(finished), callbacks=[count, recover])
+            break
+        except (Exception, _Interrupted) as error:
+            if database and _interrupted(error):
+                lost = lost + 1 if len(finished) == finished_at_loss else 1
+                finished_at_loss = len(finished)
+                _resume(study, settings, error, lost, count, finished)
+                continue
+            # Optuna 5.1's _run_trial asserts in a `finally` when the storage refused to end the trial
+            # (a full disk), hiding that error: report the storage's error, not the assertion.
+            cause = _user_error_in(error) if isinstance(error, AssertionError) else None
+            if cause is None:
+                raise
+            raise cause from None
+
+
+def _resume(
+    study: optuna.Study,
+    settings: RunSettings,
+    error: BaseException,
+    lost: int,
+    count: Callable[[optuna.Study, FrozenTrial], None],
+    finished: set[int],
+) -> None:
+    """After a lost connection: wait for the database, fail and queue again the trial it interrupted
+    (one that had completed is counted instead), and say so in one line on stderr."""
+    what = describe_storage(settings.storage)
+    why = database_error(error)
+    if lost > LOST_IN_A_ROW:
+        raise StorageError(
+            f"storage {what}: {lost} trials in a row were interrupted, none finished between (last: {why})"
+        ) from None
+    since = time.monotonic()
+
+    def recover() -> tuple[FrozenTrial | None, bool]:
+        trial = fail_interrupted_trial(study, max_retry=settings.max_retry)
+        return trial, trial is not None and retried(study, trial.number)
+
+    trial, queued = retry_with_backoff(recover, timeout=settings.storage_timeout, what=what, since=since)
+    waited = time.monotonic() - since
+    if trial is None or trial._trial_id in finished:
+        outcome = "no trial was running"
+    elif trial.state == TrialState.FAIL:
+        again = "queued again" if queued else f"retried {settings.max_retry} times already"
+        outcome = f"its running trial {trial.number} is failed and {again}"
+    else:  # its result was committed before the connection went: it counts, and is not run again
+        outcome = f"its trial {trial.number} had finished and counts"
+        count(study, trial)
+    if connection_lost(error):
+        cause = f"connection lost ({why}); it answered again after {waited:.1f} s"
+    else:
+        cause = "another worker failed the running trial (its heartbeat stopped while the database was away)"
+    print(
+        f"warning: storage {what}: {cause}, {outcome}; the sweep goes on",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _user_error_in(error: BaseException) -> UserError | None:
@@ -235,6 +346,11 @@ def optimize(
         for i in range(settings.n_workers)
     ]
     margins = spec.landing_system.margin_names
+    what = describe_storage(settings.storage)
+
+    def patiently(operation: Callable[[], Any]) -> Any:  # a database restart is waited for
+        return retry_with_backoff(operation, timeout=settings.storage_timeout, what=what)
+
     if settings.n_workers == 1:
         progress = Progress(name, n_trials, margins) if settings.progress else None
         try:
@@ -242,7 +358,7 @@ def optimize(
         finally:
             if progress is not None:
                 progress.close()
-        return optuna.load_study(study_name=name, storage=storage)
+        return patiently(lambda: optuna.load_study(study_name=name, storage=storage))
     context = multiprocessing.get_context("spawn")
     errors = context.SimpleQueue()
 
@@ -258,8 +374,14 @@ def optimize(
     running = {i: (launch(share), share) for i, share in enumerate(shares) if share}
     replaced = dict.fromkeys(running, 0)
     failures: list[str] = []
+    reported: list[str] = []
     states = (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
-    before = {t.number for t in storage.get_all_trials(study._study_id, deepcopy=False, states=states)}
+
+    def finished() -> list[FrozenTrial]:  # less those failed for a dead worker or a lost connection
+        trials = patiently(lambda: storage.get_all_trials(study._study_id, deepcopy=False, states=states))
+        return [t for t in trials if RECOVERED_ATTR not in t.system_attrs]
+
+    before = {t.number for t in finished()}
     progress = Progress(f"{name} ({len(running)} workers)", n_trials, margins) if settings.progress else None
     try:
         while running:
@@ -272,7 +394,12 @@ def optimize(
                 code = process.exitcode
                 if code == 0:
                     continue
-                left = share - _finished_by(storage, study._study_id, process.pid)
+                if code == 2 and not errors.empty():  # a UserError, reported as the sweep's error
+                    reported.append(errors.get())
+                    continue
+                left = share - patiently(
+                    functools.partial(_finished_by, storage, study._study_id, process.pid)
+                )
                 if code < 0 and left > 0 and replaced[i] < settings.max_retry:
                     replaced[i] += 1
                     running[i] = (launch(left), left)
@@ -285,7 +412,7 @@ def optimize(
                     failures.append(f"sweep worker {i} (pid {process.pid}) {_why(code)}")
                     log(f"warning: {failures[-1]}; {left} of its {share} trials not run")
             if progress is not None:
-                for trial in storage.get_all_trials(study._study_id, deepcopy=False, states=states):
+                for trial in finished():
                     if trial.number not in before:
                         before.add(trial.number)
                         progress.add(trial)
@@ -296,11 +423,10 @@ def optimize(
             process.join()
         if progress is not None:
             progress.close()
-    reported = []
     while not errors.empty():
         reported.append(errors.get())
     if reported:
         raise SweepError(reported[0])
     if failures:
         raise RuntimeError("; ".join(failures))
-    return optuna.load_study(study_name=name, storage=storage)
+    return patiently(lambda: optuna.load_study(study_name=name, storage=storage))

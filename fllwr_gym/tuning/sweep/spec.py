@@ -18,6 +18,7 @@ from fllwr_gym.errors import UserError
 from fllwr_gym.objectives import check_margin
 from fllwr_gym.systems import DEFAULT_SYSTEM, Landing, LandingSystem, get_system
 from fllwr_gym.tuning.storage import (
+    STORAGE_TIMEOUT,
     WORKER_ATTR,
     open_storage,
     worker_identity,
@@ -190,6 +191,7 @@ class RunSettings:
     grace_period: int = 30  # s, RDB storages only
     max_retry: int = 3  # retries of one killed trial at most
     stale_after: float | None = None  # s, journal only: fail unowned RUNNING trials older than this
+    storage_timeout: float = STORAGE_TIMEOUT  # s, RDB storages only: wait for a database that went away
     progress: bool = True
     landing_workers: int = 1  # robust studies: processes landing one trial's N conditions
 
@@ -213,6 +215,13 @@ class RunSettings:
                 raise ValueError(f"{name} must be {bound}, got {value}")
         if self.stale_after is not None and not (math.isfinite(self.stale_after) and self.stale_after > 0):
             raise ValueError(f"stale_after must be a finite number of seconds > 0, got {self.stale_after}")
+        timeout = self.storage_timeout
+        if (
+            isinstance(timeout, bool)
+            or not isinstance(timeout, int | float)
+            or not (math.isfinite(timeout) and timeout > 0)
+        ):
+            raise ValueError(f"storage_timeout must be a finite number of seconds > 0, got {timeout!r}")
 
     def check(self, spec: SweepSpec) -> None:
         """Refuse settings that do not fit ``spec`` (before any study is created)."""
