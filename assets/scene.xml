@@ -20,7 +20,10 @@
   </asset>
 
   <worldbody>
-    <light pos="0 0 6" dir="0 0 -1" directional="true"/>
+    <!-- the shadow comes from a spotlight that follows the robot: the overhead directional light's shadow
+         map, spread over the whole scene, leaves acne on the body's faces -->
+    <light name="overhead" pos="0 0 6" dir="0 0 -1" directional="true" castshadow="false" diffuse="0.5 0.5 0.5"/>
+    <light name="key" pos="0 0 5" dir="0 0 -1" mode="trackcom" cutoff="35" diffuse="0.4 0.4 0.4"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>
     <geom name="leg1_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>
     <geom name="leg2_step" type="box" size="0.3 0.3 0.2" pos="0.0 0.0 -10.0" material="regolith" contype="0" conaffinity="0"/>

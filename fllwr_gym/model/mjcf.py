@@ -299,7 +299,10 @@ def scene_xml(
   </asset>
 
   <worldbody>
-    <light pos="0 0 6" dir="0 0 -1" directional="true"/>
+    <!-- the shadow comes from a spotlight that follows the robot: the overhead directional light's shadow
+         map, spread over the whole scene, leaves acne on the body's faces -->
+    <light name="overhead" pos="0 0 6" dir="0 0 -1" directional="true" castshadow="false" diffuse="0.5 0.5 0.5"/>
+    <light name="key" pos="0 0 5" dir="0 0 -1" mode="trackcom" cutoff="35" diffuse="0.4 0.4 0.4"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="regolith" contype="0" conaffinity="0"/>{steps}
     <camera name="side" pos="0 -5.5 1.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
     <camera name="front" pos="5.5 0 1.2" xyaxes="0 1 0 -0.2 0 1" mode="trackcom"/>
