@@ -1,5 +1,7 @@
 """Shared fixtures: the default model and a posture-holding joint PD used by the physics tests."""
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
@@ -15,6 +17,20 @@ HOLD_DAMPING = 60.0  # N·m·s/rad
 @pytest.fixture
 def model() -> mujoco.MjModel:
     return load_model()
+
+
+@pytest.fixture
+def explicit_ground(monkeypatch: pytest.MonkeyPatch):
+    """Landings whose ground damping is stepped explicitly at any damping (never implicitly,
+    ``fllwr_gym.model.ground_contact_parameters``): B_g = 1e6 N·s/m then blows up at 4 kHz, the way to
+    make a landing diverge for the bounds' tests. The shared models are rebuilt on both sides."""
+    from fllwr_gym import simulate
+    from fllwr_gym.model import setters
+
+    monkeypatch.setattr(setters, "GROUND_DAMPING_IMPLICIT_ABOVE", math.inf)
+    simulate._shared_model.cache_clear()
+    yield
+    simulate._shared_model.cache_clear()
 
 
 def hold_posture_ctrl(model, data, q_ref, foot_load=0.0):

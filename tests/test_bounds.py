@@ -64,10 +64,11 @@ def test_the_speed_bound_covers_every_admissible_contact() -> None:
 
 @pytest.mark.parametrize("start", ["touchdown", "release"])
 def test_a_blown_up_ground_contact_is_diverged_at_once_and_nothing_is_printed(
-    start: str, capfd: pytest.CaptureFixture[str]
+    start: str, capfd: pytest.CaptureFixture[str], explicit_ground: None
 ) -> None:
-    # B_g = 1e6 N·s/m on a 0.1 kg foot at 4 kHz: before, speeds up to 9.6e3 m/s and foot forces of
-    # 3e8 N were recorded, and MuJoCo printed its instability warning to stdout.
+    # B_g = 1e6 N·s/m stepped explicitly at 4 kHz (h Â B_g = 154, unstable from 2): before the bounds,
+    # speeds up to 9.6e3 m/s and foot forces of 3e8 N were recorded, and MuJoCo printed its instability
+    # warning to stdout.
     result = simulate_landing(DescentConditions(ground_damping=1e6), start=start, **SHORT)
     m = result.metrics
     # whichever bound breaks first: the foot's energy (checked every 10 ms) or the body's speed (every tick)
@@ -78,7 +79,7 @@ def test_a_blown_up_ground_contact_is_diverged_at_once_and_nothing_is_printed(
 
 
 def test_mujoco_warnings_are_counted_in_the_metrics_not_printed(
-    monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+    monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str], explicit_ground: None
 ) -> None:
     # Without the speed, force and energy bounds the same landing runs until MuJoCo resets its state.
     monkeypatch.setattr(simulate_module, "MAX_BODY_SPEED", math.inf)

@@ -181,9 +181,9 @@ def test_bad_arguments_raise() -> None:
         simulate_landing(start="sideways")
 
 
-def test_diverging_simulation_fails_with_a_reason_and_finite_metrics() -> None:
-    # The IDU clip bounds every torque, so no admissible ComplianceParams diverges; an admissible but
-    # absurd ground (K_g 1e7 N/m, B_g 1e6 N·s/m on a 0.1 kg foot at 4 kHz) does, within ~14 ms.
+def test_diverging_simulation_fails_with_a_reason_and_finite_metrics(explicit_ground: None) -> None:
+    # The IDU clip bounds every torque, so no admissible ComplianceParams diverges; a ground of K_g 1e7 N/m,
+    # B_g 1e6 N·s/m stepped explicitly at 4 kHz (as it is not: its damping is implicit) does, within ~14 ms.
     conditions = DescentConditions(ground_stiffness=1.0e7, ground_damping=1.0e6)
     result = simulate_landing(conditions, start="touchdown", duration_after_touchdown=0.2)
     assert result.metrics["success"] is False

@@ -4,8 +4,9 @@ Each leg is AERIAL until its touchdown is detected, then GROUNDED for the rest o
 detectors (:data:`TOUCHDOWN_DETECTORS`, ``SimulationOptions.touchdown_detector``):
 
 - ``"impact"`` (default): the tiptoe's velocity relative to the body, J(q) q̇ from the encoders, changes
-  within one joint sample by more than ``touchdown_jump_ratio`` × the descent speed (and
-  ``touchdown_jump_floor``) (:func:`impact`).
+  within :data:`~fllwr_gym.params.TOUCHDOWN_JUMP_WINDOW` (0.25 ms: one joint sample at the paper's
+  4 kHz, the whole number of samples nearest it at other rates) by more than ``touchdown_jump_ratio`` ×
+  the descent speed (and ``touchdown_jump_floor``) (:func:`impact`).
 - ``"virtual_force"`` (the paper's): the virtual tiptoe force of Eq. 19-20 (high virtual K/B on the joint
   errors) pushes down harder than ``touchdown_threshold``.
 
@@ -77,16 +78,19 @@ def impact(
     jump: float, others: float, descent_speed: float, ratio: float, floor: float, share: float
 ) -> bool:
     """Whether a tiptoe's velocity relative to the body changed by ``jump`` [m/s] (the norm of the change)
-    within one joint sample as only its own impact can: by more than ``ratio`` × the descent speed, at
-    least ``floor``, and more than ``share`` × the largest jump of the other tiptoes in the same sample
-    (``others``).
+    within the detection window (:data:`~fllwr_gym.params.TOUCHDOWN_JUMP_WINDOW`) as only its own impact
+    can: by more than ``ratio`` × the descent speed, at least ``floor``, and more than ``share`` × the
+    largest jump of the other tiptoes in the same window (``others``).
 
     Why: the ground stops a foot within a few samples (Kelvin-Voigt damping on a 0.1 kg foot), so its
     velocity relative to the body jumps by a sizeable part of the descent speed at once, in whatever
     direction the ground pushes (a rock's flank pushes it sideways). An aerial foot also jumps relative to
     the body when another leg's impact jolts the body, in the same sample and by a fraction of that leg's
     own jump, which the share criterion rejects; the body's slower motions move it smoothly (measured:
-    evaluate/touchdown_grid.py, tests/test_touchdown.py)."""
+    evaluate/touchdown_grid.py, tests/test_touchdown.py). The window is a fixed time, not one sample:
+    the ground decelerates a foot at a finite rate (~2000 m/s² relative to the body in the paper's
+    vertical case), so the change within one sample shrinks with the sample time; one-sample differences
+    miss the touchdown above ~20 kHz (tests/test_range_ends.py)."""
     return jump > max(ratio * abs(descent_speed), floor, share * others)
 
 

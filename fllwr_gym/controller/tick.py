@@ -99,7 +99,7 @@ from fllwr_gym.kinematics import (
     tiptoe_velocity_into,
     vertical_force_torques_into,
 )
-from fllwr_gym.params import ComplianceParams, RobotParams
+from fllwr_gym.params import TOUCHDOWN_JUMP_WINDOW, ComplianceParams, RobotParams
 from fllwr_gym.params.compliance import SHORTEST_COMPRESSION
 from fllwr_gym.sensors import (
     READOUT_RING,
@@ -112,10 +112,12 @@ from fllwr_gym.sensors import (
 
 __all__ = [
     "CONFIG_DTYPE",
+    "JUMP_RING",
     "STATE_DTYPE",
     "VELOCITY_BLEND_TIME",
     "NominalBody",
     "controller_tick",
+    "jump_window_ticks",
     "make_config",
     "make_state",
     "set_faults",
@@ -138,6 +140,26 @@ VELOCITY_BLEND_TIME = 0.05
 kinematics' estimate during full support [s] (assumed: long against the ~2 ms impact transient, when the
 feet still move, short against the ~0.35 s compression)."""
 
+JUMP_RING = 32
+"""Most ticks the impact detector's window may span: the ring of past tiptoe velocities the state keeps
+(:data:`~fllwr_gym.params.TOUCHDOWN_JUMP_WINDOW` at the highest admitted control rate, 100 kHz, is 25
+ticks)."""
+
+
+def jump_window_ticks(control_period: float) -> int:
+    """The impact detector's window in ticks of ``control_period`` [s]: the whole number of ticks nearest
+    :data:`~fllwr_gym.params.TOUCHDOWN_JUMP_WINDOW`, at least one (1 at 2 and 4 kHz, 8 at 32 kHz, 25 at
+    100 kHz); ``ValueError`` beyond :data:`JUMP_RING`."""
+    ticks = max(1, round(TOUCHDOWN_JUMP_WINDOW / control_period))
+    if ticks > JUMP_RING:
+        raise ValueError(
+            f"the touchdown detector's {TOUCHDOWN_JUMP_WINDOW * 1e3:g} ms window spans {ticks} ticks of "
+            f"{control_period!r} s, more than the {JUMP_RING} it keeps (control rate above "
+            f"{JUMP_RING / TOUCHDOWN_JUMP_WINDOW:g} Hz)"
+        )
+    return ticks
+
+
 _AERIAL, _GROUNDED = int(LegPhase.AERIAL), int(LegPhase.GROUNDED)
 _PREPARATION, _FULL = int(BodyPhase.LANDING_PREPARATION), int(BodyPhase.FULL_SUPPORT)
 _IMPACT = TOUCHDOWN_DETECTORS.index("impact")
@@ -153,6 +175,7 @@ CONFIG_DTYPE = np.dtype(
     + [
         ("dt", np.float64),
         ("imu_period", np.int64),
+        ("jump_window_ticks", np.int64),  # the impact detector's window, in ticks (jump_window_ticks())
         ("solver", np.int64),  # force_distribution.SOLVERS index
         ("detector", np.int64),  # TOUCHDOWN_DETECTORS index
         ("geometry", np.float64, (6,)),  # kinematics.geometry_array
@@ -212,9 +235,10 @@ STATE_DTYPE = np.dtype(
         ("height_estimate", np.float64),
         ("velocity_estimate", np.float64),
         ("virtual_force", np.float64, (4, 3)),
-        ("tiptoe_velocity", np.float64, (4, 3)),  # J q̇ of the previous joint sample, leg frames
+        # J q̇ of the last jump_window_ticks joint samples (leg frames), tick k's in slot k % jump_window_ticks
+        ("tiptoe_history", np.float64, (JUMP_RING, 4, 3)),
         ("tiptoe_velocity_now", np.float64, (4, 3)),
-        ("tiptoe_jump", np.float64, (4,)),  # norm of each tiptoe velocity's change since the last sample
+        ("tiptoe_jump", np.float64, (4,)),  # norm of each tiptoe velocity's change over the window
         ("joint_angle", np.float64, (4, 3)),  # the latest readout
         ("joint_speed", np.float64, (4, 3)),
         ("roll", np.float64),  # the latest IMU sample, held between samples
@@ -266,6 +290,7 @@ def make_config(
         config[name] = getattr(params, name)
     config["dt"] = control_period
     config["imu_period"] = imu_period
+    config["jump_window_ticks"] = jump_window_ticks(control_period)
     config["solver"] = solver_index(solver)
     config["detector"] = detector_index(detector)
     config["mass"] = body.mass
@@ -475,15 +500,19 @@ def _start_full_support(c, s, t: float) -> None:
 
 @jit_inline
 def _tiptoe_jumps(c, s) -> None:
-    """The norm of each tiptoe velocity's change since the last joint sample, into ``s.tiptoe_jump``."""
+    """The norm of each tiptoe velocity's change over the detection window, since the joint sample
+    ``c.jump_window_ticks`` ticks back (0 until there is one), into ``s.tiptoe_jump``; at the paper's
+    4 kHz the window is one tick: the change since the last sample."""
     tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
+    window = c.jump_window_ticks
+    slot = s.tick % window  # holds tick (s.tick − window)'s sample, and takes this one's
     for leg in range(4):
-        d0 = s.tiptoe_velocity_now[leg, 0] - s.tiptoe_velocity[leg, 0]
-        d1 = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_velocity[leg, 1]
-        d2 = s.tiptoe_velocity_now[leg, 2] - s.tiptoe_velocity[leg, 2]
-        s.tiptoe_jump[leg] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if s.tick > 1 else 0.0
+        d0 = s.tiptoe_velocity_now[leg, 0] - s.tiptoe_history[slot, leg, 0]
+        d1 = s.tiptoe_velocity_now[leg, 1] - s.tiptoe_history[slot, leg, 1]
+        d2 = s.tiptoe_velocity_now[leg, 2] - s.tiptoe_history[slot, leg, 2]
+        s.tiptoe_jump[leg] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if s.tick > window else 0.0
         for j in range(3):
-            s.tiptoe_velocity[leg, j] = s.tiptoe_velocity_now[leg, j]
+            s.tiptoe_history[slot, leg, j] = s.tiptoe_velocity_now[leg, j]
 
 
 @jit_inline

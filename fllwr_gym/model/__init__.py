@@ -26,6 +26,7 @@ from fllwr_gym.model.mjcf import (
 )
 from fllwr_gym.model.setters import (
     current_ground,
+    ground_contact_parameters,
     ground_normal_inverse_inertia,
     lock_idus,
     set_gravity,
@@ -45,6 +46,7 @@ __all__ = [
     "ModelIndex",
     "assets_dir",
     "current_ground",
+    "ground_contact_parameters",
     "ground_normal_inverse_inertia",
     "load_model",
     "lock_idus",

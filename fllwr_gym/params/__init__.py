@@ -19,6 +19,7 @@ from fllwr_gym.params.conditions import PAPER_CASES, DescentConditions, GroundPa
 from fllwr_gym.params.constants import (
     CONTROL_RATE,
     ENCODER_COUNTS,
+    GROUND_DAMPING_IMPLICIT_ABOVE,
     IDU_GEAR_RATIO,
     IDU_MASS,
     IDU_MOTOR_MAX_SPEED,
@@ -34,6 +35,7 @@ from fllwr_gym.params.constants import (
     TABLE1_TIPTOES,
     TORQUE_SENSOR_PRECISION,
     TORQUE_SENSOR_RANGE,
+    TOUCHDOWN_JUMP_WINDOW,
 )
 from fllwr_gym.params.robot import NOZZLE_CLEARANCE, RobotParams
 
@@ -41,6 +43,7 @@ __all__ = [
     "BASELINE_PARAMS",
     "CONTROL_RATE",
     "ENCODER_COUNTS",
+    "GROUND_DAMPING_IMPLICIT_ABOVE",
     "IDU_GEAR_RATIO",
     "IDU_MASS",
     "IDU_MOTOR_MAX_SPEED",
@@ -58,6 +61,7 @@ __all__ = [
     "TABLE1_TIPTOES",
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",
+    "TOUCHDOWN_JUMP_WINDOW",
     "ComplianceParams",
     "DescentConditions",
     "GroundParams",

@@ -136,8 +136,8 @@ class ComplianceParams:
         0.05,
         unit="-",
         source="assumed (well under an impact's first-sample jump; evaluate.touchdown_grid --wide)",
-        doc="change of a tiptoe's velocity relative to the body within one joint sample, per unit descent "
-        "speed, that marks a touchdown (impact detector)",
+        doc="change of a tiptoe's velocity relative to the body within TOUCHDOWN_JUMP_WINDOW (one joint "
+        "sample at 4 kHz), per unit descent speed, that marks a touchdown (impact detector)",
         positive=True,
     )
     touchdown_jump_share: float = param(
@@ -151,7 +151,8 @@ class ComplianceParams:
         0.01,
         unit="m/s",
         source="assumed (a jump a 1 mm/s-resolved speed cannot fake)",
-        doc="least one-sample change of a tiptoe's velocity relative to the body for a touchdown (impact)",
+        doc="least change of a tiptoe's velocity relative to the body within TOUCHDOWN_JUMP_WINDOW for a "
+        "touchdown (impact)",
         positive=True,
     )
 

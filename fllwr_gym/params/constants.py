@@ -10,6 +10,7 @@ import numpy as np
 __all__ = [
     "CONTROL_RATE",
     "ENCODER_COUNTS",
+    "GROUND_DAMPING_IMPLICIT_ABOVE",
     "IDU_GEAR_RATIO",
     "IDU_MASS",
     "IDU_MOTOR_MAX_SPEED",
@@ -25,6 +26,7 @@ __all__ = [
     "TABLE1_TIPTOES",
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",
+    "TOUCHDOWN_JUMP_WINDOW",
 ]
 
 LUNAR_GRAVITY = 1.633
@@ -54,6 +56,28 @@ CONTROL_RATE = 4000.0
 """EtherCAT joint loop rate: joint torque, angle, velocity sensing and torque commands [Hz] (000 Sec. 2.4)."""
 IMU_RATE = 500.0
 """IMU roll/pitch sampling rate [Hz] (000 Sec. 2.4)."""
+TOUCHDOWN_JUMP_WINDOW = 1.0 / CONTROL_RATE
+"""Time over which the impact touchdown detector measures the change of a tiptoe's velocity relative to
+the body, 0.25 ms [s] (calibrated: one joint sample at 000 Sec. 2.4's 4 kHz, the window on which
+``evaluate.touchdown_grid`` calibrated the ``touchdown_jump_*`` thresholds of
+:class:`~fllwr_gym.params.ComplianceParams`). A fixed time, not one sample: the ground decelerates a foot
+at a finite rate (measured on the paper's vertical case: its velocity relative to the body changes by
+0.51 m/s in the first 0.25 ms, by 0.020 m/s in each of the first 10 µs samples at 100 kHz), so the
+change within one sample shrinks with the sample time: above about 20 kHz it stays under the 0.105 m/s
+threshold (0.05 × 2.1 m/s) and a one-sample detector sees the touchdown 2.6 s late (24-32 kHz) or never
+(100 kHz). Over a fixed window the change is the same at every rate, and so is the detector's margin
+over sensor noise. At control rates below 4 kHz the window is one sample (longer than 0.25 ms)."""
+
+GROUND_DAMPING_IMPLICIT_ABOVE = 0.75
+"""Step ratio h Â B_g (physics step × the foot's inverse inertia × ground damping) above which the ground's
+damping is integrated implicitly (backward Euler, :func:`fllwr_gym.model.ground_contact_parameters`)
+rather than explicitly [-] (calibrated: where the two integrations err equally against the same landing at
+100 kHz, h Â B_g ≤ 0.04, on 000 Sec. 5's vertical case at 4 kHz with Â = 0.615 1/kg: peak torque
++0.26 / +0.60 N·m at h Â B_g = 0.62, +0.62 / +0.60 N·m at 0.77, +2.85 / +0.58 N·m at 1.0 explicit /
+implicit; the explicit step is unstable from 2: at 4 kHz B_g = 13 000 N·s/m failed and 20 000 diverged).
+Across the switch the landing moves by 0.1 N·m and 0.6 mm at 4 kHz (B_g 4870 / 4880 N·s/m), 0.4 N·m and
+0.1 mm at 100 kHz (121 000 / 123 000). The paper's ground is 0.31 at 4 kHz and 0.62 at 2 kHz, explicit at
+every admitted rate."""
 
 PAPER_PAYLOAD = 140.0
 """Payload of the paper's landings [kg] (000 Sec. 5: 180 kg total = 40 kg robot + 140 kg)."""
