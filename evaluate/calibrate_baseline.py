@@ -9,9 +9,9 @@ but no K, B, transition time, d, T or PID gain. This script searches those 15 co
 (``--refine-trials``) started from the first's sets that land both cases (the sampler, exploring where
 nothing is feasible, rarely comes back to them):
 
-    fllwr evaluate calibrate --trials 1800 --refine-trials 1200 --out runs/calibration
+    fllwr evaluate calibrate --trials 1800 --refine-trials 1200 --side-hold-trials 1500 --out runs/calibration
 
-(the defaults, ``--trials 20 --refine-trials 10``, take about 15 s: a smoke test.)
+(the defaults, ``--trials 20 --refine-trials 10 --side-hold-trials 0``, take about 15 s: a smoke test.)
 
 **Hard constraints** (every trial must meet them to be chosen; ≤ 0 feasible):
 
@@ -39,6 +39,12 @@ smaller worse objective. It writes ``baseline.json`` (ComplianceParams fields on
 (what produced it: versions, commit), ``trials.csv`` and the Pareto plot ``pareto.png``
 (:mod:`evaluate.calibration_pareto`) under ``--out`` and prints the table paper / chosen set with in-band
 flags. The study lives in a journal file under ``--out`` and resumes by name.
+
+**The side-hold study** (``--side-hold-trials``): a third, single-objective study that asks how far the side
+joints can be held at all. It minimises the parabolic side-joint deflection subject to every other hard
+constraint, started from the sets of the first two that land both cases, and prints the trade-off of
+what it finds (:func:`side_hold_front`): the least deflection for each parabolic peak torque. It does not
+change the chosen set.
 
 Pitch is reported in the paper's sign everywhere (its parabolic pitch is −7.898°).
 """
@@ -150,6 +156,11 @@ class Args:
         10, "trials to add to the refining study, started from the first study's sets that land both cases"
     )
     out: Path = field(Path("runs/calibration"), "folder for the journal, baseline.json, pareto.png")  # noqa: RUF009
+    side_hold_trials: int = field(
+        0,
+        "trials to add to the side-hold study (least parabolic side deflection under every other hard "
+        "constraint); its trade-off is printed whenever the study exists",
+    )
     study: str = field("baseline-calibration-mechanism", "study name (resumed if it exists)")
     seed: int = field(0, "sampler seed")
 
@@ -293,6 +304,58 @@ def objective(trial: optuna.Trial) -> tuple[float, float]:
     return objectives(errors)
 
 
+SIDE_HOLD_OTHERS = tuple(name for name in CONSTRAINT_NAMES if not name.endswith("_side_hold"))
+"""The hard constraints the side-hold study keeps (all but the side holds it minimises)."""
+
+
+def side_hold_objective(trial: optuna.Trial) -> float:
+    """The parabolic side-joint deflection [°], every hard constraint but the side holds set as a
+    constraint (the trial's figures and constraints kept as in :func:`objective`)."""
+    values = {
+        name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in SEARCH_SPACE.items()
+    }
+    fig = figures(landings(params_from(values)))
+    cons = constraints(fig)
+    for key, value in fig.items():
+        trial.set_user_attr(key, value)
+    trial.set_user_attr("constraints", cons)
+    for name in SIDE_HOLD_OTHERS:
+        trial.set_constraint(name, cons[name] if name != "lowest_height_order" else cons[name] + 1e-6)
+    return float(fig["parabolic_side_deflection_deg"])
+
+
+LabelledTrial = tuple[str, optuna.trial.FrozenTrial]
+"""A trial and the name of its study."""
+
+
+def side_hold_front(trials: list[LabelledTrial]) -> list[LabelledTrial]:
+    """Of the trials meeting every hard constraint but the side holds, the non-dominated ones in
+    (parabolic side deflection, parabolic peak torque), sorted by the deflection."""
+    side_holds = {f"{case}_side_hold" for case in CASES}
+    ok = [(s, t) for s, t in trials if not set(unmet(t.user_attrs["constraints"])) - side_holds]
+    points = [
+        (float(t.user_attrs["parabolic_side_deflection_deg"]), float(t.user_attrs["parabolic_peak_torque"]))
+        for _, t in ok
+    ]
+    return [ok[i] for i in pareto_front(points)]
+
+
+def side_hold_table(front: list[LabelledTrial]) -> str:
+    """Markdown table of :func:`side_hold_front`."""
+    rows = [
+        "| parabolic side deflection [°] | parabolic peak torque [N·m] | K2 [N·m/rad] | B3 [N·m·s/rad] "
+        "| study, trial |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for study, t in front:
+        rows.append(
+            f"| {t.user_attrs['parabolic_side_deflection_deg']:.3f} "
+            f"| {t.user_attrs['parabolic_peak_torque']:.1f} | {t.params['k2']:.0f} | {t.params['b3']:.1f} "
+            f"| {study}, {t.number} |"
+        )
+    return "\n".join(rows)
+
+
 def pareto_front(points: list[tuple[float, float]]) -> list[int]:
     """Indices of the non-dominated points (both coordinates minimised), sorted by the first."""
     order = sorted(range(len(points)), key=lambda i: points[i])
@@ -418,6 +481,43 @@ def write_trials(path: Path, trials: list[optuna.trial.FrozenTrial]) -> None:
             )
 
 
+def side_hold_study(storage: optuna.storages.BaseStorage, args: Args, trials: list[LabelledTrial]) -> None:
+    """Run the side-hold study (started from the sets of ``trials`` that land both cases, least
+    deflection first) and print the trade-off front of its trials and ``trials``."""
+    study = optuna.create_study(
+        study_name=f"{args.study}-side-hold",
+        storage=storage,
+        sampler=optuna.samplers.TPESampler(seed=args.seed, multivariate=True, n_startup_trials=0),
+        load_if_exists=True,
+    )
+    if not study.trials:
+        landed = [t for _, t in trials if all(t.user_attrs[f"{case}_success"] for case in CASES)]
+        landed.sort(key=lambda t: t.user_attrs["parabolic_side_deflection_deg"])
+        seen: set[tuple[tuple[str, float], ...]] = set()
+        for t in landed:
+            key = tuple(sorted(t.params.items()))
+            if key not in seen:
+                seen.add(key)
+                study.enqueue_trial(t.params)
+    start = time.perf_counter()
+    study.optimize(side_hold_objective, n_trials=args.side_hold_trials, show_progress_bar=False)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    front = side_hold_front([*trials, *((study.study_name, t) for t in done)])
+    held = [t for t in done if not unmet(t.user_attrs["constraints"])]
+    print(
+        f"side-hold study: {args.side_hold_trials} trials in {time.perf_counter() - start:.0f} s "
+        f"({len(done)} in all); {len(held)} meet every hard constraint, side holds included"
+    )
+    if front:
+        print(
+            "least parabolic side deflection at each parabolic peak torque, over the "
+            f"{len(trials) + len(done)} trials of the three studies ({len(front)} sets):"
+        )
+        print(side_hold_table(front))
+    else:
+        print("no trial meets every hard constraint but the side holds")
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
@@ -473,8 +573,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f"refining: {args.refine_trials} trials in {time.perf_counter() - start:.0f} s")
     trials += [t for t in refine.trials if t.state == optuna.trial.TrialState.COMPLETE]
     write_trials(args.out / "trials.csv", trials)
-    best, why = choose(trials)
     refined = {t._trial_id for t in refine.trials}
+    if args.side_hold_trials or f"{args.study}-side-hold" in optuna.get_all_study_names(storage):
+        labelled = [(refine.study_name if t._trial_id in refined else args.study, t) for t in trials]
+        side_hold_study(storage, args, labelled)
+    best, why = choose(trials)
     chosen_study = refine.study_name if best._trial_id in refined else args.study
     params = params_from(best.params)
     fig = figures(landings(params))  # the rounded values, as BASELINE_PARAMS will hold them

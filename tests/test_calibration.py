@@ -18,6 +18,8 @@ from evaluate.calibrate_baseline import (
     objectives,
     params_from,
     pareto_front,
+    side_hold_front,
+    side_hold_table,
     unmet,
 )
 from fllwr_gym.params import BASELINE_PARAMS, IDU_SPEED_LIMIT
@@ -127,3 +129,25 @@ def test_choose_prefers_every_constraint_then_falls_back_to_the_mechanism_words(
     assert best is failed_trial and "parabolic_failed" in why
     with pytest.raises(SystemExit):
         choose([])
+
+
+def side_hold_trial(number: int, deflection: float, peak: float, **changes: object) -> FakeTrial:
+    fig = {**paper_figures(), **changes}
+    fig.update(parabolic_side_deflection_deg=deflection, parabolic_peak_torque=peak)
+    trial = FakeTrial(number, (0.0, 0.0), fig)
+    trial.user_attrs.update(parabolic_side_deflection_deg=deflection, parabolic_peak_torque=peak)
+    trial.params = {"k2": 1000.0 + number, "b3": 100.0}
+    return trial
+
+
+def test_side_hold_front_keeps_the_trade_off_of_the_sets_missing_only_the_side_holds():
+    held_loosely = side_hold_trial(0, 2.0, 180.0)  # misses the side hold only
+    tighter = side_hold_trial(1, 1.5, 195.0)
+    dominated = side_hold_trial(2, 2.5, 190.0)
+    rocker = side_hold_trial(3, 0.5, 150.0, vertical_peak_torque_joint="leg1_rocker")  # misses another
+    trials = [("a", held_loosely), ("b", tighter), ("a", dominated), ("b", rocker)]
+    front = side_hold_front(trials)
+    assert [t for _, t in front] == [tighter, held_loosely]
+    assert {c for _, t in front for c in unmet(t.user_attrs["constraints"])} == {"parabolic_side_hold"}
+    table = side_hold_table(front).splitlines()
+    assert len(table) == 4 and table[2].startswith("| 1.500 | 195.0 | 1001 | 100.0 | b, 1 |")
