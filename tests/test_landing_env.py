@@ -234,7 +234,7 @@ def test_reset_conditions_presets_dicts_and_ranges() -> None:
     assert 70 < sum(s < 1e5 for s in stiffness) < 130
 
 
-def test_diverging_landing_is_a_terminated_failure() -> None:
+def test_diverging_landing_is_a_terminated_failure(explicit_ground) -> None:
     ranges = {"ground_stiffness": (1e4, 1e7), "ground_damping": (1e3, 1e6)}
     env = FLLWRLandingEnv(sim_options=FAST, condition_ranges=ranges)
     env.reset(options={"conditions": {"ground_stiffness": 1e7, "ground_damping": 1e6}})
