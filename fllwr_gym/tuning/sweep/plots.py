@@ -44,6 +44,13 @@ def objective_label(name: str, statistic: str = "") -> str:
     return f"{words} [%]" if name.endswith("_margin") else words
 
 
+TORQUE_MARGIN_NOTE = (
+    "torque margin: of the delivered peak, which the IDU clips at its limit (a saturated landing reads 0 %; "
+    "its command went over)"
+)
+"""Under every plot of a torque margin: the delivered torque cannot exceed the limit."""
+
+
 def _statistic(study: optuna.Study) -> str:
     robust = study_spec(study).robust
     return robust.statistic if robust is not None else ""
@@ -84,7 +91,14 @@ def pareto_axes(study: optuna.Study) -> Any:
     ax.set_title(f"Pareto front of {study.study_name}: {study_verdict(study)}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    if "torque_margin" in names:
+        _note(ax, TORQUE_MARGIN_NOTE)
     return ax
+
+
+def _note(ax: Any, text: str) -> None:
+    """``text`` in small type under the axes."""
+    ax.annotate(text, (0.0, -0.14), xycoords="axes fraction", fontsize=7, color="0.3", va="top")
 
 
 def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
@@ -108,12 +122,14 @@ def plot_study(study: optuna.Study, out: str | Path) -> dict[str, Path]:
         warnings.simplefilter("ignore")
         for i, name in enumerate(names):
             target = None if len(names) == 1 else (lambda t, i=i: t.values[i])
-            ax = vis.plot_optimization_history(study, target=target, target_name=name)
+            shown = target
+            if name.endswith("_margin"):  # in %, as every other margin the package shows
+                shown = lambda t, i=i: 100.0 * t.values[i]  # noqa: E731
+            ax = vis.plot_optimization_history(study, target=shown, target_name=name)
             ax.set_title(f"{study.study_name}: {name.replace('_', ' ')} of each trial (grey: failed landing)")
-            ax.set_ylabel(
-                f"{_statistic(study)} {name.replace('_', ' ')}".strip()
-                + (" [fraction, 0.1 = 10 %]" if name.endswith("_margin") else "")
-            )
+            ax.set_ylabel(objective_label(name, _statistic(study)))
+            if name == "torque_margin":
+                _note(ax, TORQUE_MARGIN_NOTE)
             written[f"history_{name}"] = _save(ax, out / f"history_{name}.png")
             try:
                 ax = vis.plot_param_importances(
