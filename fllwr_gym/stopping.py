@@ -33,8 +33,9 @@ the full landing's. The loop keeps those extremes as it goes and stops:
      height band) and the ``settling`` constraint is decided;
   8. *lowest height past*: the lowest clearance still reachable, the body at the lower of its height
      now and its final height (now minus its height above the plan's end, from the controller's own
-     height estimate), less the travel of one more hold at its vertical speed, over the highest ground
-     of its path back to where full support began (where the stance pulls it; widened by
+     height estimate), less the travel of one more hold at its vertical speed, less how far the highest
+     foot stands above the lowest over the ground plane (a foot on a rock may slide off it), over the
+     highest ground of its path back to where full support began (where the stance pulls it; widened by
      :attr:`DecidedStop.path_radius`: :func:`terrain_height_bound`), lies
      :attr:`DecidedStop.clearance_margin` above the lowest so far; or, where the landing's lowest point
      is its rest (a slow touchdown lowered by the compression plan), within
@@ -452,6 +453,19 @@ def _segment_distance(px: float, py: float, x0: float, y0: float, x1: float, y1:
 
 
 @jit
+def _perch(lc, foot_pos: np.ndarray) -> float:
+    """How far the highest foot stands above the lowest one, each over the ground plane under it [m]: a
+    foot on a rock's flank may still slide off it, and the body sink by as much."""
+    r = lc.terrain_rotation
+    high, low = -math.inf, math.inf
+    for leg in range(4):
+        x, y, z = foot_pos[3 * leg], foot_pos[3 * leg + 1], foot_pos[3 * leg + 2]
+        above = z - _plane_height(r, x, y)
+        high, low = max(high, above), min(low, above)
+    return high - low
+
+
+@jit
 def terrain_height_bound(lc, x0: float, y0: float, x1: float, y1: float, radius: float) -> float:
     """An upper bound of the ground's height [m] anywhere within ``radius`` of the segment from
     ``(x0, y0)`` to ``(x1, y1)``: the plane at the higher end raised by its slope over ``radius``; a step
@@ -539,7 +553,7 @@ def decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, command, torque, foot
         )
         final = qpos[2] - (s.height_estimate - s.height_reference)
         travel = abs(qvel[2]) * lc.decided_hold_time  # where it would be after one more hold at its speed
-        lowest = min(qpos[2], final) - travel - ground
+        lowest = min(qpos[2], final) - travel - ground - _perch(lc, foot_pos)
         past = lowest - lc.decided_clearance_margin >= ls.min_clearance
         tolerance = lc.decided_clearance_tolerance
         at_rest = lowest >= ls.min_clearance - tolerance and lowest - tolerance > lc.nozzle_clearance

@@ -13,7 +13,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evaluate.decided_stopping import TOLERANCES, compare, corner_sets, grid_jobs, land_pair
+from evaluate.decided_stopping import (
+    TOLERANCES,
+    Args,
+    compare,
+    corner_sets,
+    grid_jobs,
+    land_pair,
+    random_sets,
+)
 from fllwr_gym import simulate_landing
 from fllwr_gym._loop import LOOP_CONFIG_DTYPE, STOP_REASONS
 from fllwr_gym.fllwr_system import FllwrSystem
@@ -197,3 +205,16 @@ def test_the_thresholds_and_the_options_are_checked() -> None:
     for name in ("stop_when_decided", "stop_when_failed"):
         with pytest.raises(TypeError, match=name):
             SimulationOptions(**{name: "yes"})
+
+
+def test_a_foot_on_a_rock_keeps_the_landing_going() -> None:
+    # Of the docs' 630-landing grid, the one whose stance was calm with foot 4 on a rock's flank, 53 mm
+    # above the others: the foot slid off it afterwards and the body sank 2.2 mm below its lowest so far.
+    sets = {**corner_sets(), **random_sets(4, Args().seed)}
+    jobs = grid_jobs((-3, -2.5, -2.1, -1.5, -1), (0, 0.3, 0.6), (0, 0.1, 0.2), sets, SimulationOptions(),
+                     paper=False, rocks=(0.0, 3.0))  # fmt: skip
+    (job,) = [j for j in jobs if j.name == "vz=-1 vx=0 slope=0 rocks=3 random3"]
+    record = land_pair(job)
+    full, decided = record["full"]["constraints"], record["decided"]["constraints"]
+    assert full["clearance"] - decided["clearance"] >= 0.0
+    assert abs(decided["clearance"] - full["clearance"]) <= TOLERANCES["clearance"]
