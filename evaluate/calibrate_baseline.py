@@ -288,7 +288,9 @@ def objectives(errors: Mapping[str, float]) -> tuple[float, float]:
     return max(abs(errors[n]) for n in MAGNITUDES), max(abs(errors[n]) for n in TIMINGS)
 
 
-def objective(trial: optuna.Trial) -> tuple[float, float]:
+def land_trial(trial: optuna.Trial, constrained: tuple[str, ...]) -> dict[str, float | bool | str]:
+    """Land both cases with the trial's set; keep the figures, constraints and squared band error as
+    the trial's attributes and set the ``constrained`` hard constraints as its constraints."""
     values = {
         name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in SEARCH_SPACE.items()
     }
@@ -299,9 +301,13 @@ def objective(trial: optuna.Trial) -> tuple[float, float]:
         trial.set_user_attr(key, value)
     trial.set_user_attr("constraints", cons)
     trial.set_user_attr("band_loss", math.fsum(e * e for e in errors.values()))
-    for name in CONSTRAINT_NAMES:
+    for name in constrained:
         trial.set_constraint(name, cons[name] if name != "lowest_height_order" else cons[name] + 1e-6)
-    return objectives(errors)
+    return fig
+
+
+def objective(trial: optuna.Trial) -> tuple[float, float]:
+    return objectives(band_errors(land_trial(trial, CONSTRAINT_NAMES)))
 
 
 SIDE_HOLD_OTHERS = tuple(name for name in CONSTRAINT_NAMES if not name.endswith("_side_hold"))
@@ -310,18 +316,8 @@ SIDE_HOLD_OTHERS = tuple(name for name in CONSTRAINT_NAMES if not name.endswith(
 
 def side_hold_objective(trial: optuna.Trial) -> float:
     """The parabolic side-joint deflection [°], every hard constraint but the side holds set as a
-    constraint (the trial's figures and constraints kept as in :func:`objective`)."""
-    values = {
-        name: trial.suggest_float(name, lo, hi, log=log) for name, (lo, hi, log) in SEARCH_SPACE.items()
-    }
-    fig = figures(landings(params_from(values)))
-    cons = constraints(fig)
-    for key, value in fig.items():
-        trial.set_user_attr(key, value)
-    trial.set_user_attr("constraints", cons)
-    for name in SIDE_HOLD_OTHERS:
-        trial.set_constraint(name, cons[name] if name != "lowest_height_order" else cons[name] + 1e-6)
-    return float(fig["parabolic_side_deflection_deg"])
+    constraint."""
+    return float(land_trial(trial, SIDE_HOLD_OTHERS)["parabolic_side_deflection_deg"])
 
 
 LabelledTrial = tuple[str, optuna.trial.FrozenTrial]
