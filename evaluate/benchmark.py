@@ -36,7 +36,7 @@ from fllwr_gym.controller.force_distribution import SOLVERS, distribute, distrib
 from fllwr_gym.model import ModelIndex
 from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 TARGET_RATIO = 1.1
 """The target for the ratio full landing / bare mj_step (docs/performance.md)."""
@@ -141,8 +141,8 @@ def _bare_replay(conditions, robot, options, result, compiled: bool, eager: bool
 
 @dataclass(frozen=True)
 class Args:
-    repeats: int = field(5, "interleaved timing pairs")
-    duration: float = field(1.0, "seconds simulated after touchdown")
+    repeats: int = field(5, "interleaved timing pairs", low=1)
+    duration: float = field(1.0, "seconds simulated after touchdown", positive=True)
 
 
 def parse_args(argv: list[str] | None = None) -> Args:
@@ -153,7 +153,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     conditions = PAPER_CASES["vertical"]
-    options = SimulationOptions(duration_after_touchdown=args.duration, early_stop=False)
+    with user_errors(ValueError):  # a duration SimulationOptions refuses
+        options = SimulationOptions(duration_after_touchdown=args.duration, early_stop=False)
     robot = RobotParams()
     for compiled in (True, False):  # compile the kernels, fill caches
         _, _, result = _timed_landing(conditions, options, compiled)

@@ -68,7 +68,7 @@ from fllwr_gym.model.index import ModelIndex
 from fllwr_gym.params import BASELINE_PARAMS, IDU_SPEED_LIMIT, PAPER_CASES, ComplianceParams
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import LandingResult, landing_model, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse
 
 from .paper_sec5 import PAPER as PAPER_SEC5
 
@@ -155,14 +155,16 @@ class Args:
     refine_trials: int = field(
         10, "trials to add to the refining study, started from the first study's sets that land both cases"
     )
-    out: Path = field(Path("runs/calibration"), "folder for the journal, baseline.json, pareto.png")  # noqa: RUF009
+    out: Path = field(  # noqa: RUF009
+        Path("runs/calibration"), "folder for the journal, baseline.json, pareto.png", path="output"
+    )
     side_hold_trials: int = field(
         0,
         "trials to add to the side-hold study (least parabolic side deflection under every other hard "
         "constraint); its trade-off is printed whenever the study exists",
     )
     study: str = field("baseline-calibration-mechanism", "study name (resumed if it exists)")
-    seed: int = field(0, "sampler seed")
+    seed: int = field(0, "sampler seed", **SEED)
 
 
 def parse_args(argv: list[str] | None = None) -> Args:

@@ -47,23 +47,25 @@ from fllwr_gym.policy import load_condition_set, load_policy
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 METHODS = ("baseline", "policy", "atlas-nearest", "atlas-interp", "optimum")
 
 
 @dataclass(frozen=True)
 class Args:
-    heldout: Path = field(Path("runs/policy/sac/heldout.json"), "held-out conditions file")  # noqa: RUF009
-    policy: Path | None = field(None, "trained policy (.zip, its config.json beside it); none: skip")  # noqa: RUF009
-    atlas: Path | None = field(None, "atlas.json of train.atlas; none: skip the atlas methods")  # noqa: RUF009
+    heldout: Path = field(Path("runs/policy/sac/heldout.json"), "held-out conditions file", path="input")  # noqa: RUF009
+    policy: Path | None = field(  # noqa: RUF009
+        None, "trained policy (.zip, its config.json beside it); none: skip", path="input"
+    )
+    atlas: Path | None = field(None, "atlas.json of train.atlas; none: skip the atlas methods", path="input")  # noqa: RUF009
     optimum_trials: int = field(30, "Optuna trials per condition for the optimum (0: skip it)")
     optimum_max: int = field(0, "optimise only the first N held-out conditions (0: all)")
-    optimum_seed: int = field(0, "sampler seed of the per-condition studies")
+    optimum_seed: int = field(0, "sampler seed of the per-condition studies", **SEED)
     duration: float | None = field(None, "simulated s after touchdown (default: the policy's, else 3.0)")
-    n_workers: int = field(2, "processes for the landings and the per-condition studies")
+    n_workers: int = field(2, "processes for the landings and the per-condition studies", low=1)
     progress: bool = field(True, "progress bars (on stderr) for the studies and the landings")
-    out: Path = field(Path("runs/policy/compare"), "output folder")  # noqa: RUF009 (an immutable Path)
+    out: Path = field(Path("runs/policy/compare"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
 
 
 # --- landings --------------------------------------------------------------------------------------
@@ -243,12 +245,12 @@ def compare(args: Args) -> list[dict[str, Any]]:
         heldout = load_condition_set(args.heldout)
         policy = load_policy(args.policy) if args.policy is not None else None
         atlas = load_atlas(args.atlas) if args.atlas is not None else None
-    if args.duration is not None:
-        options = SimulationOptions(duration_after_touchdown=args.duration)
-    elif policy is not None:
-        options = policy.sim_options
-    else:
-        options = SimulationOptions()
+        if args.duration is not None:
+            options = SimulationOptions(duration_after_touchdown=args.duration)
+        elif policy is not None:
+            options = policy.sim_options
+        else:
+            options = SimulationOptions()
     chosen: dict[str, list[ComplianceParams | None]] = {"baseline": [BASELINE_PARAMS] * len(heldout)}
     if policy is not None:
         chosen["policy"] = [policy.params(c) for c in heldout]

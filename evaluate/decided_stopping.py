@@ -55,7 +55,7 @@ from fllwr_gym.params import (
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions, landing_model, simulate_landing
 from fllwr_gym.stopping import DECIDED_STOP
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 OBJECTIVES = ("torque_margin", "height_margin", "reward")
 """What a sweep maximises: the two margins (``--objective margins``) or the env reward."""
@@ -285,22 +285,27 @@ class Args:
     slope: tuple[float, ...] = field((0.0, 0.15), "ground slopes, falling along +x [rad]")
     rocks: tuple[float, ...] = field((0.0,), f"rock densities [1/m²] ({ROCK_SIZE:g} m rocks)")
     random: int = field(2, "random parameter sets of the action space, besides the baseline and K0 corners")
-    seed: int = field(0, "seed of the random sets")
-    duration: float | None = field(None, "simulated seconds after touchdown at most (default: the sweeps' 3)")
+    seed: int = field(0, "seed of the random sets", **SEED)
+    duration: float | None = field(
+        None, "simulated seconds after touchdown at most (default: the sweeps' 3)", positive=True
+    )
     failed: bool = field(False, "also stop_when_failed: stop at once when a landing has failed for good")
-    repeats: int = field(1, "runs of each landing and variant, alternating; the fastest is timed")
-    n_workers: int = field(1, "processes (each landing's pair is timed inside one)")
-    out: Path | None = field(None, "write the records and the summary here (JSON)")  # noqa: RUF009
+    repeats: int = field(1, "runs of each landing and variant, alternating; the fastest is timed", low=1)
+    n_workers: int = field(1, "processes (each landing's pair is timed inside one)", low=1)
+    out: Path | None = field(None, "write the records and the summary here (JSON)", path="output-file")  # noqa: RUF009
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
-    options = SimulationOptions()
-    if args.duration is not None:
-        options = dataclasses.replace(options, duration_after_touchdown=args.duration)
-    sets = {**corner_sets(), **random_sets(args.random, args.seed)}
-    jobs = grid_jobs(args.vz, args.vx, args.slope, sets, options, when_failed=args.failed, rocks=args.rocks)
+    with user_errors(ValueError, TypeError):  # the options and the grid's conditions, before any landing
+        options = SimulationOptions()
+        if args.duration is not None:
+            options = dataclasses.replace(options, duration_after_touchdown=args.duration)
+        sets = {**corner_sets(), **random_sets(args.random, args.seed)}
+        jobs = grid_jobs(
+            args.vz, args.vx, args.slope, sets, options, when_failed=args.failed, rocks=args.rocks
+        )
     started = time.perf_counter()
     land = functools.partial(land_pair, repeats=args.repeats)
     records = parallel_map(land, jobs, args.n_workers, what="landing")

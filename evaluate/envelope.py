@@ -86,8 +86,8 @@ class Args:
     base: tuple[str, ...] = field((), "fields of the other conditions replaced", metavar="FIELD=VALUE")
     duration: float | None = field(None, "simulated seconds after touchdown at most (default the system's)")
     start: Literal["touchdown", "release"] | None = field(None, "fllwr: start mode (default touchdown)")
-    n_workers: int = field(1, "landings in parallel processes")
-    out: Path = field(Path("runs/envelope"), "output folder")  # noqa: RUF009 (an immutable Path)
+    n_workers: int = field(1, "landings in parallel processes", low=1)
+    out: Path = field(Path("runs/envelope"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
     title: str = field("", "the figure's first title line")
     check_dense: bool = field(
         False, "also land the dense grid of the same resolution and count where it disagrees (costly)"
@@ -143,9 +143,12 @@ def param_sets(args: Args) -> list[tuple[str, str, Any]]:
     if args.from_study:
         import optuna
 
-        from fllwr_gym.tuning.storage import describe_storage, open_storage
+        from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, describe_storage, open_storage
         from fllwr_gym.tuning.sweep import best_trial, study_spec, trial_params
 
+        journal = str(DEFAULT_JOURNAL if args.storage is None else args.storage)
+        if "://" not in journal and not Path(journal).is_file():  # opening it would make an empty one
+            raise UsageError(f"--storage {journal}: no such journal file (--from-study reads its studies)")
         storage = open_storage(args.storage)
         for name in args.from_study:
             try:

@@ -27,7 +27,7 @@ from fllwr_gym.batch import parallel_map
 from fllwr_gym.faults import Faults
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse
 
 IMU_NOISE = Faults(imu_noise=0.0035, imu_rate_noise=0.02, imu_accel_noise=0.05)
 """The IMU noise of the table (assumed, a tactical-grade unit at 0.5 kHz: 0.2° of roll and pitch,
@@ -98,15 +98,14 @@ def table(rows: list[dict]) -> str:
 @dataclass(frozen=True)
 class Args:
     case: Literal["vertical", "parabolic"] = field("vertical", "the paper case (000 Table 3) landed")
-    seeds: int = field(3, "seeds of each noisy fault (datasheet sensors, IMU noise)")
-    n_workers: int = field(1, "worker processes")
-    json: Path | None = field(None, "also write the rows here (JSON)")  # noqa: RUF009
+    seeds: int = field(3, "seeds of each noisy fault (datasheet sensors, IMU noise)", low=1)
+    n_workers: int = field(1, "worker processes", low=1)
+    json: Path | None = field(None, "also write the rows here (JSON)", path="output-file")  # noqa: RUF009
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, description=__doc__.split("\n\n")[0])
-    if args.seeds < 1:
-        raise SystemExit("error: --seeds must be >= 1")
     rows = fault_effects(args.case, args.seeds, args.n_workers)
     print(f"{args.case} paper case, baseline compliance set, touchdown start; one fault per row:\n")
     print(table(rows))

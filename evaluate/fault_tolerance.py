@@ -31,7 +31,7 @@ from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.provenance import param_info
 from fllwr_gym.run_info import run_info
 from fllwr_gym.systems import get_system
-from fllwr_gym.tuning.cli import field, parse
+from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,
@@ -50,15 +50,17 @@ MARGINS = ("torque_margin", "height_margin")
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/fault_tolerance"), "output folder (studies resume in OUT/journal.log)")  # noqa: RUF009
-    leg: int = field(1, "the leg whose IDUs fail, one at a time (1-4)")
+    out: Path = field(  # noqa: RUF009
+        Path("runs/fault_tolerance"), "output folder (studies resume in OUT/journal.log)", path="output"
+    )
+    leg: int = field(1, "the leg whose IDUs fail, one at a time (1-4)", low=1, high=4)
     vz: tuple[float, ...] = field((-2.1, -1.5, -1.0), "touchdown vertical velocities of the sweeps [m/s]")
-    trials: int = field(100, "trials of each sweep")
-    seed: int = field(0, "sampler seed")
+    trials: int = field(100, "trials of each sweep", low=1)
+    seed: int = field(0, "sampler seed", **SEED)
     vz_range: tuple[float, float] = field((-3.0, -0.3), "the envelopes' v_z axis, LOW HIGH [m/s]")
-    capacities: int = field(5, "values of the dead IDU's capacity axis, 0 … 1, in the envelopes")
-    tolerance: float = field(0.05, "the envelopes' v_z resolution [m/s]")
-    n_workers: int = field(2, "processes landing the envelopes")
+    capacities: int = field(5, "values of the dead IDU's capacity axis, 0 … 1, in the envelopes", low=2)
+    tolerance: float = field(0.05, "the envelopes' v_z resolution [m/s]", positive=True)
+    n_workers: int = field(2, "processes landing the envelopes", low=1)
 
 
 def sweep_one(args: Args, idu: str, vz: float, storage: Path) -> dict[str, Any]:
@@ -103,12 +105,11 @@ def outcome_text(o: dict[str, Any] | None) -> str:
     return f"safe: {100 * o['torque_margin']:.1f} % / {100 * o['height_margin']:.1f} %"
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, description=__doc__.split("\n\n")[0])
-    if args.leg not in (1, 2, 3, 4) or args.trials < 1 or args.capacities < 2:
-        raise SystemExit("error: --leg must be 1-4, --trials >= 1, --capacities >= 2")
     system = get_system("fllwr")
-    args.out.mkdir(parents=True, exist_ok=True)
+    check_writable(args.out)
     storage = args.out / "journal.log"
     rows = []
     for idu in IDU_NAMES:

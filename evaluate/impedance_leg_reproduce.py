@@ -55,7 +55,7 @@ from fllwr_gym.impedance_leg.search import SearchRow, grid_search, velocity_swee
 from fllwr_gym.impedance_leg.simulate import ImpedanceLandingResult, simulate_impedance_landing
 from fllwr_gym.metrics import flagged_runs
 from fllwr_gym.run_info import run_info
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain
+from fllwr_gym.tuning.cli import cli_main, field, parse, plain, user_errors
 
 PAPER = {
     "touchdown_time": "24.29 s",
@@ -70,8 +70,8 @@ PAPER = {
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/impedance_leg"), "output folder")  # noqa: RUF009
-    window: float = field(60.0, "simulated time after touchdown, Case A/B [s]")
+    out: Path = field(Path("runs/impedance_leg"), "output folder", path="output")  # noqa: RUF009
+    window: float = field(60.0, "simulated time after touchdown, Case A/B [s]", positive=True)
     velocity_min: float = field(-2.0, "fastest release velocity [m/s]")
     velocity_max: float = field(-0.05, "slowest release velocity [m/s]")
     velocity_step: float = field(0.05, "velocity grid step [m/s]")
@@ -86,7 +86,7 @@ class Args:
     )
     torque_limit: float = field(Criteria().torque_limit, "Sec. 4 torque limit [N·m]")
     bounce_limit: float = field(Criteria().bounce_limit, "Sec. 4 bounce limit [m]")
-    workers: int = field(1, "processes for the sweeps")
+    workers: int = field(1, "processes for the sweeps", low=1)
     atlas_velocities: tuple[float, ...] = field(
         (-0.1, -0.15, -0.2, -0.25, -0.3, -0.4, -0.8, -1.2),
         "release velocities of the Optuna atlas (Fig. 2 with both criteria) [m/s]",
@@ -220,10 +220,11 @@ def _plot_fig3(sweeps: dict[float, list[SearchRow]], criteria: Criteria, path: P
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = _args(argv)
+    with user_errors(ValueError):  # limits and window the dataclasses refuse, before anything is made
+        criteria = Criteria(torque_limit=args.torque_limit, bounce_limit=args.bounce_limit)
+        long = SimOptions(window=args.window, flight_cutoff=args.window + 1.0)
     args.out.mkdir(parents=True, exist_ok=True)
-    criteria = Criteria(torque_limit=args.torque_limit, bounce_limit=args.bounce_limit)
     leg = LegParams()
-    long = SimOptions(window=args.window, flight_cutoff=args.window + 1.0)
     started = time.perf_counter()
     summary: dict[str, object] = {"paper": PAPER}
 

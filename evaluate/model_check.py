@@ -29,9 +29,9 @@ from fllwr_gym.tuning.cli import cli_main, field, parse
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/model_check"), "folder for landing.png")  # noqa: RUF009
-    payload: float = field(PAPER_PAYLOAD, "payload mass [kg] (000 Sec. 5)")
-    duration: float = field(3.0, "simulated time [s]")
+    out: Path = field(Path("runs/model_check"), "folder for landing.png", path="output")  # noqa: RUF009
+    payload: float = field(PAPER_PAYLOAD, "payload mass [kg] (000 Sec. 5)", low=0.0)
+    duration: float = field(3.0, "simulated time [s]", positive=True)
     stiffness: float = field(400.0, "joint PD stiffness [N·m/rad] (this check's, not the paper's controller)")
     damping: float = field(40.0, "joint PD damping [N·m·s/rad]")
 

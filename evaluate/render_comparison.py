@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.envs.rendering import render_landing_frames, save_frame, save_video
 from fllwr_gym.errors import UsageError
 from fllwr_gym.io import load_conditions, load_options, load_params
@@ -36,13 +37,13 @@ LABEL_HEIGHT = 22
 @dataclass(frozen=True)
 class Args:
     params: Path = field(  # noqa: RUF009
-        Path("runs/sweeps/slope/best.json"), "parameter-set file (its conditions are landed)"
+        Path("runs/sweeps/slope/best.json"), "parameter-set file (its conditions are landed)", path="input"
     )
-    out: Path = field(Path("runs/render"), "output folder")  # noqa: RUF009
-    width: int = field(320, "pixels of each half")
-    height: int = field(240, "pixels")
-    fps: float = field(20.0, "frames per simulated second")
-    duration: float = field(1.2, "s simulated after touchdown")
+    out: Path = field(Path("runs/render"), "output folder", path="output")  # noqa: RUF009
+    width: int = field(320, "pixels of each half", low=1)
+    height: int = field(240, "pixels", low=1)
+    fps: float = field(20.0, "frames per simulated second", positive=True)
+    duration: float = field(1.2, "s simulated after touchdown", positive=True)
     camera: str = field("side", "camera of the model")
 
 
@@ -76,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             duration_after_touchdown=args.duration,
             early_stop=False,
         )
+        FLLWRLandingEnv(width=args.width, height=args.height, camera=args.camera).close()  # size and camera
     results = [simulate_landing(conditions, params, options=options) for params in (BASELINE_PARAMS, tuned)]
     try:
         clips = [

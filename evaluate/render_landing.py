@@ -22,7 +22,7 @@ from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.envs.rendering import render_landing_frames, save_frame, save_video
 from fllwr_gym.errors import UsageError
 from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain, terrain_overrides
+from fllwr_gym.tuning.cli import cli_main, field, parse, plain, terrain_overrides, user_errors
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
@@ -31,11 +31,11 @@ NO_GL = 3
 @dataclass(frozen=True)
 class Args:
     case: Literal[tuple(sorted(PAPER_CASES))] = field("parabolic", "the paper case landed")  # type: ignore[valid-type]
-    out: Path = field(Path("runs/render"), "output folder")  # noqa: RUF009
-    width: int = field(320, "pixels")
-    height: int = field(240, "pixels")
-    fps: float = field(20.0, "frames per simulated second")
-    duration: float = field(1.0, "s simulated after touchdown")
+    out: Path = field(Path("runs/render"), "output folder", path="output")  # noqa: RUF009
+    width: int = field(320, "pixels", low=1)
+    height: int = field(240, "pixels", low=1)
+    fps: float = field(20.0, "frames per simulated second", positive=True)
+    duration: float = field(1.0, "s simulated after touchdown", positive=True)
     camera: str = field("side", "camera of the model")
     slope: float | None = field(None, "ground slope [rad] (fllwr_gym.terrain)")
     slope_direction: float | None = field(None, "direction the ground falls to, from +x [rad]")
@@ -52,18 +52,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, plain(__doc__.splitlines()[0]))
     if args.foot_offsets is not None and len(args.foot_offsets) != 4:
         raise UsageError(f"--foot-offsets takes 4 values (legs 1-4), got {len(args.foot_offsets)}")
-    terrain = terrain_overrides(args)
-    conditions = dataclasses.replace(PAPER_CASES[args.case], **terrain)
+    with user_errors(ValueError, TypeError):  # the terrain, the size and the camera, before any landing
+        terrain = terrain_overrides(args)
+        conditions = dataclasses.replace(PAPER_CASES[args.case], **terrain)
+        options = {"duration_after_touchdown": args.duration, "early_stop": False}
+        env = FLLWRLandingEnv(
+            render_mode="rgb_array_list",
+            sim_options=options,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+        )
     name = args.case + ("-terrain" if terrain else "")
-
-    options = {"duration_after_touchdown": args.duration, "early_stop": False}
-    env = FLLWRLandingEnv(
-        render_mode="rgb_array_list",
-        sim_options=options,
-        width=args.width,
-        height=args.height,
-        camera=args.camera,
-    )
     env.metadata = {**env.metadata, "render_fps": args.fps}
     env.reset(options={"conditions": conditions})
     _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))

@@ -90,7 +90,7 @@ OURS_ONLY: tuple[tuple[str, str, str, float], ...] = (
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/reproduce"), "output folder")  # noqa: RUF009
+    out: Path = field(Path("runs/reproduce"), "output folder", path="output")  # noqa: RUF009
     start: Literal["release", "touchdown"] = field(
         "release",
         "release: drop from rest at 2.25 m, the paper's timeline (touches down at 2.20 m/s); "
@@ -104,6 +104,7 @@ class Args:
         'JSON object of ComplianceParams fields (e.g. {"k2": 900.0}) replacing those of the '
         "baseline set, or a parameter-set file (a sweep's best.json; its first set); unnamed fields keep "
         "their baseline values (default: the baseline set)",
+        path="input",
     )
 
 
@@ -132,7 +133,10 @@ def load_params(path: Path | None) -> ComplianceParams:
     unknown = sorted(set(data) - known)
     if unknown:
         raise ValueError(f"{path}: unknown ComplianceParams fields {unknown}; known: {sorted(known)}")
-    return dataclasses.replace(BASELINE_PARAMS, **data)
+    try:
+        return dataclasses.replace(BASELINE_PARAMS, **data)
+    except (TypeError, ValueError) as error:  # a value of the wrong type or out of its range
+        raise ValueError(f"{path}: {error}") from None
 
 
 def release_time_offset(conditions: DescentConditions, start: str) -> float:

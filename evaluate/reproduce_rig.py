@@ -426,7 +426,7 @@ def _json(value: object) -> object:
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/reproduce_rig"), "output folder")  # noqa: RUF009
+    out: Path = field(Path("runs/reproduce_rig"), "output folder", path="output")  # noqa: RUF009
     tornado: bool = field(True, "the sensitivity sweep (28 landings); --no-tornado skips it")
 
 

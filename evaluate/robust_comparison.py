@@ -44,7 +44,7 @@ from fllwr_gym.io import save_param_file
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
 from fllwr_gym.run_info import run_info
 from fllwr_gym.systems import get_system
-from fllwr_gym.tuning.cli import field, parse, parse_ranges
+from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse, parse_ranges, user_errors
 from fllwr_gym.tuning.sweep import RobustObjective, RunSettings, SweepSpec, finished_trials, optimize
 from fllwr_gym.tuning.sweep.results import best_trial, trial_params
 from fllwr_gym.tuning.sweep.robust import cvar, land_all
@@ -69,18 +69,20 @@ MARGINS = ("torque_margin", "height_margin")
 
 @dataclass(frozen=True)
 class Args:
-    out: Path = field(Path("runs/robust_comparison"), "output folder (studies resume in OUT/journal.log)")  # noqa: RUF009
+    out: Path = field(  # noqa: RUF009
+        Path("runs/robust_comparison"), "output folder (studies resume in OUT/journal.log)", path="output"
+    )
     preset: Literal["vertical", "parabolic"] = field("vertical", "the paper case the uncertainty is around")
     ranges: tuple[str, ...] = field(
         UNCERTAINTY, "the uncertainty, FIELD=LOW:HIGH each", metavar="FIELD=LOW:HIGH"
     )
-    trials: int = field(60, "trials of each sweep")
-    robust: int = field(8, "conditions each robust trial lands")
+    trials: int = field(60, "trials of each sweep", low=1)
+    robust: int = field(8, "conditions each robust trial lands", low=1)
     cvar: float = field(0.0, "the robust sweeps' statistic: 0 the worst case, else CVaR_ALPHA")
-    heldout: int = field(100, "held-out conditions")
-    heldout_seed: int = field(10_000, "seed of the held-out draw (not a sweep's)")
-    seed: int = field(0, "seed of the samplers and of the robust sweeps' draw")
-    n_workers: int = field(2, "processes landing a robust trial's conditions and the held-out sets")
+    heldout: int = field(100, "held-out conditions", low=1)
+    heldout_seed: int = field(10_000, "seed of the held-out draw (not a sweep's)", **SEED)
+    seed: int = field(0, "seed of the samplers and of the robust sweeps' draw", **SEED)
+    n_workers: int = field(2, "processes landing a robust trial's conditions and the held-out sets", low=1)
 
 
 def with_dead_idu(conditions: DescentConditions, leg: int, idu: str) -> DescentConditions:
@@ -213,17 +215,17 @@ def plot(results: dict[str, dict[str, Any]], spent: dict[str, int], path: Path) 
     plt.close(fig)
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
-    args = parse(Args, argv, description=__doc__.split("\n\n")[0])
-    if args.trials < 1 or args.robust < 1 or args.heldout < 1:
-        raise SystemExit("error: --trials, --robust and --heldout must be >= 1")
-    ranges = parse_ranges(args.ranges)
-    system = get_system("fllwr")
-    nominal = PAPER_CASES[args.preset]
-    args.out.mkdir(parents=True, exist_ok=True)
+    with user_errors(ValueError, TypeError):  # bad flag values, before any study
+        args = parse(Args, argv, description=__doc__.split("\n\n")[0])
+        ranges = parse_ranges(args.ranges)
+        system = get_system("fllwr")
+        nominal = PAPER_CASES[args.preset]
+        robust = RobustObjective(ranges, n=args.robust, seed=args.seed, cvar=args.cvar)
+        system.condition_space(ranges)
+        check_writable(args.out)
     storage = args.out / "journal.log"
-
-    robust = RobustObjective(ranges, n=args.robust, seed=args.seed, cvar=args.cvar)
     specs = {
         "nominal": SweepSpec(conditions=nominal),
         "robust": SweepSpec(conditions=nominal, robust=robust),

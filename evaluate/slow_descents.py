@@ -24,7 +24,7 @@ import numpy as np
 
 from fllwr_gym.params import DescentConditions
 from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, report
 
 
 @dataclass(frozen=True)
@@ -32,16 +32,27 @@ class Args:
     speeds: tuple[float, ...] = field((0.05, 0.3, 1.0, 2.1, 3.0), "touchdown speeds |v_z| [m/s]")
     payloads: tuple[float, ...] = field((0.0, 140.0), "payloads [kg]")
     slopes: tuple[float, ...] = field((0.0, 0.15), "ground slopes [rad]")
-    out: Path | None = field(None, "CSV file for the rows")  # noqa: RUF009
+    out: Path | None = field(None, "CSV file for the rows", path="output-file")  # noqa: RUF009
+
+
+def grid_conditions(speeds, payloads, slopes) -> list[tuple[float, float, float, DescentConditions]]:
+    """(speed, payload, slope, conditions) of each landing of the grid (``ValueError`` for a value
+    ``DescentConditions`` refuses)."""
+    return [
+        (
+            speed,
+            payload,
+            slope,
+            DescentConditions(vertical_velocity=-float(speed), payload=float(payload), slope=float(slope)),
+        )
+        for speed, payload, slope in itertools.product(speeds, payloads, slopes)
+    ]
 
 
 def grid_rows(speeds, payloads, slopes) -> list[dict[str, object]]:
     """One row per landing of the grid (the baseline set, flat or sloped ground)."""
     rows = []
-    for speed, payload, slope in itertools.product(speeds, payloads, slopes):
-        conditions = DescentConditions(
-            vertical_velocity=-float(speed), payload=float(payload), slope=float(slope)
-        )
+    for speed, payload, slope, conditions in grid_conditions(speeds, payloads, slopes):
         result = simulate_landing(conditions)
         m = result.metrics
         plan = result.height_reference[np.isfinite(result.height_reference)]
@@ -63,6 +74,10 @@ def grid_rows(speeds, payloads, slopes) -> list[dict[str, object]]:
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
+    try:  # every condition of the grid, before any landing
+        grid_conditions(args.speeds, args.payloads, args.slopes)
+    except ValueError as error:
+        report(f"--speeds, --payloads, --slopes: {error}")
     rows = grid_rows(args.speeds, args.payloads, args.slopes)
     print("| |v_z| [m/s] | payload [kg] | slope [rad] | planned depth [m] | peak cmd [N·m] | lowest [m] | "
           "bounce [mm] | outcome |")  # fmt: skip

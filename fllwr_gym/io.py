@@ -415,8 +415,11 @@ def load_param_file(path: str | Path, *, fill_from_base: bool = False) -> ParamS
     base set (``BASELINE_PARAMS``, Case A), refused otherwise. ``ParamFileError`` (a ``ValueError``)
     naming the path and the offending key where it is empty, damaged or holds a bad value."""
     document = _read(path)
+    name = document.get("system", DEFAULT_SYSTEM)
+    if not isinstance(name, str):
+        raise ParamFileError(f"{path}: 'system' must be a system's name (a string), got {name!r}")
     try:
-        system = get_system(document.get("system", DEFAULT_SYSTEM))
+        system = get_system(name)
     except ValueError as error:
         raise ParamFileError(f"{path}: 'system': {error}") from None
 

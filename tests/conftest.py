@@ -85,3 +85,28 @@ def job_help_code(commands: list[list[str]], *, argv0: str | None = None, first_
         "            assert stop.code == 0, (command, stop.code)\n"
         f"    out[' '.join(command)] = {text}\n"
     )
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The fuzz modules' counts (each ``tests/test_fuzz*.py`` keeps a ``COUNTS`` counter), one line per
+    module, and the command-line fuzz's per job: what CI ran, also where every test passed."""
+    import sys
+
+    for name in sorted(sys.modules):
+        counts = (
+            getattr(sys.modules[name], "COUNTS", None)
+            if name.rpartition(".")[2].startswith("test_fuzz")
+            else None
+        )
+        if not counts:
+            continue
+        terminalreporter.write_sep("-", f"fuzz counts: {name.rpartition('.')[2]}")
+        overall = {k: v for k, v in sorted(counts.items()) if not k.startswith("job ")}
+        terminalreporter.write_line(", ".join(f"{key} {value}" for key, value in overall.items()))
+        jobs: dict[str, list[str]] = {}
+        for key, value in sorted(counts.items()):
+            if key.startswith("job "):
+                job, _, outcome = key[4:].partition(": ")
+                jobs.setdefault(job, []).append(f"{value} {outcome}")
+        for job, outcomes in jobs.items():
+            terminalreporter.write_line(f"  {job}: {', '.join(outcomes)}")

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fllwr_gym import kinematics
+from fllwr_gym.errors import UsageError
 from fllwr_gym.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 from .leg_geometry import with_slack_spring
 
@@ -55,23 +56,27 @@ class Args:
     thigh: float = field(0.50, "thigh length [m]")
     shank: float = field(1.00, "shank length [m]")
     spring: float = field(8000.0, "spring stiffness [N/m]")
-    mass: float = field(180.0, "landing mass [kg]")
-    speed: float = field(2.1, "touchdown speed [m/s]")
-    lowest: float = field(0.398, "lowest body height allowed [m]")
+    mass: float = field(180.0, "landing mass [kg]", positive=True)
+    speed: float = field(2.1, "touchdown speed [m/s]", positive=True)
+    lowest: float = field(0.398, "lowest body height allowed [m], below the touchdown height", positive=True)
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
-    robot = RobotParams(
-        hip_offset=args.hip,
-        body_half_width=args.hip,
-        thigh_length=args.thigh,
-        shank_length=args.shank,
-        spring_stiffness=args.spring,
-    )
-    robot = with_slack_spring(robot)  # slack at Table 1 for any geometry, as assets/README.md chooses it
-    bound = peak_torque_bound(robot, args.mass, args.speed, args.lowest)
+    touchdown = float(-TABLE1_TIPTOES[0, 2])
+    if not args.lowest < touchdown:
+        raise UsageError(f"--lowest {args.lowest}: must be below the touchdown height {touchdown:g} m")
+    with user_errors(ValueError):  # a geometry RobotParams refuses, or one the legs cannot reach
+        robot = RobotParams(
+            hip_offset=args.hip,
+            body_half_width=args.hip,
+            thigh_length=args.thigh,
+            shank_length=args.shank,
+            spring_stiffness=args.spring,
+        )
+        robot = with_slack_spring(robot)  # slack at Table 1 for any geometry, as assets/README.md chooses it
+        bound = peak_torque_bound(robot, args.mass, args.speed, args.lowest)
     print(
         f"hip {args.hip} m, thigh {args.thigh} m, shank {args.shank} m, spring {args.spring} N/m: "
         f"peak IDU torque >= {bound:.1f} N·m"

@@ -28,8 +28,9 @@ import numpy as np
 
 from fllwr_gym import kinematics
 from fllwr_gym.controller.trajectory import BoundaryState, SepticProfile
+from fllwr_gym.errors import UsageError
 from fllwr_gym.params import IDU_SPEED_LIMIT, LUNAR_GRAVITY, PAPER_PAYLOAD, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 
 TOUCHDOWN_HEIGHT = -TABLE1_TIPTOES[0, 2] + RobotParams().foot_radius
 """Body origin height when the Table 1 feet touch flat ground [m]."""
@@ -88,24 +89,34 @@ class Args:
     hips: tuple[float, ...] = field((0.40, 0.45, 0.50), "hip offsets |x| = |y| [m]")
     thighs: tuple[float, ...] = field((0.50, 0.525, 0.55), "thigh lengths L_t [m]")
     shanks: tuple[float, ...] = field((0.925, 0.95, 0.975), "shank lengths L_s [m]")
-    speed: float = field(2.1, "touchdown speed [m/s] (000 Table 3)")
-    lowest: float = field(0.40, "lowest body height of the stroke [m] (000 Sec. 5: 0.3983)")
+    speed: float = field(2.1, "touchdown speed [m/s] (000 Table 3)", positive=True)
+    lowest: float = field(
+        0.40,
+        "lowest body height of the stroke [m], below the touchdown height (000 Sec. 5: 0.3983)",
+        positive=True,
+    )
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
+    if not args.lowest < TOUCHDOWN_HEIGHT:
+        raise UsageError(f"--lowest {args.lowest}: must be below the touchdown height {TOUCHDOWN_HEIGHT:g} m")
+    with user_errors(ValueError):  # a geometry RobotParams refuses
+        robots = {
+            (hip, thigh, shank): with_slack_spring(
+                dataclasses.replace(
+                    RobotParams(), hip_offset=hip, body_half_width=hip, thigh_length=thigh, shank_length=shank
+                )
+            )
+            for hip, thigh, shank in itertools.product(args.hips, args.thighs, args.shanks)
+        }
     print(
         "| hip [m] | L_t [m] | L_s [m] | thigh peak [N·m] | rocker peak [N·m] | larger | peak at [s] | peak "
         "without spring [N·m] | spring lowers the peak | joint speed [rad/s] | knee B [°] |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for hip, thigh, shank in itertools.product(args.hips, args.thighs, args.shanks):
-        robot = with_slack_spring(
-            dataclasses.replace(
-                RobotParams(), hip_offset=hip, body_half_width=hip, thigh_length=thigh, shank_length=shank
-            )
-        )
+    for (hip, thigh, shank), robot in robots.items():
         row = buffering(robot, args.speed, args.lowest)
         if row is None:
             print(f"| {hip} | {thigh} | {shank} | out of reach | | | | | | | |")

@@ -24,9 +24,11 @@ from fllwr_gym.tuning.storage import DEFAULT_JOURNAL
 
 @dataclass(frozen=True)
 class Args:
-    journal: Path = field(DEFAULT_JOURNAL, "the damaged journal file (only read)")  # noqa: RUF009
-    out: Path | None = field(None, "the repaired copy; default JOURNAL.repaired (must not exist)")  # noqa: RUF009
-    report: Path | None = field(None, "the report; default OUT.txt")  # noqa: RUF009
+    journal: Path = field(DEFAULT_JOURNAL, "the damaged journal file (only read)", path="input")  # noqa: RUF009
+    out: Path | None = field(  # noqa: RUF009
+        None, "the repaired copy; default JOURNAL.repaired (must not exist)", path="output-file"
+    )
+    report: Path | None = field(None, "the report; default OUT.txt", path="output-file")  # noqa: RUF009
 
 
 @cli_main

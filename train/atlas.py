@@ -49,6 +49,7 @@ from fllwr_gym.tuning.atlas import (
     safe_intervals,
 )
 from fllwr_gym.tuning.cli import (
+    SEED,
     check_writable,
     cli_main,
     field,
@@ -120,7 +121,7 @@ class Args:
     sampler: Literal["tpe", "gp", "nsga2", "random", "cmaes"] = field(
         _SETTINGS.sampler, "sampler of every cell"
     )
-    seed: int = field(_SETTINGS.seed, "sampler seed")
+    seed: int = field(_SETTINGS.seed, "sampler seed", **SEED)
     n_startup_trials: int = field(
         _SETTINGS.n_startup_trials, "random trials before the sampler models the results"
     )
@@ -147,7 +148,7 @@ class Args:
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
-    out: Path = field(Path("runs/atlas"), "output folder")  # noqa: RUF009 (an immutable Path)
+    out: Path = field(Path("runs/atlas"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
     progress: bool = field(
         _SETTINGS.progress,
         "progress per cell: a bar on a terminal, else a plain line every tenth of its trials",

@@ -54,7 +54,7 @@ class Args:
         "what lands: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env",
     )
     params: Path = field(Path("runs/sweeps/parabolic/best.json"), "parameter-set JSON file to test")  # noqa: RUF009 (an immutable Path)
-    index: int = field(0, "which set of a multi-set file (pareto.json)")
+    index: int = field(0, "which set of a multi-set file (pareto.json; -1: the last)", low=None)
     fill_from_baseline: bool = field(
         False, "take the fields a partial --params set lacks from BASELINE_PARAMS (refused otherwise)"
     )
@@ -75,9 +75,9 @@ class Args:
     payload: tuple[float, ...] = field((140.0,), "payloads [kg]")
     vary: str = field("", "001's lander: a parameter (e.g. k_fy) replaced by each of --values, one row each")
     values: tuple[float, ...] = field((), "001's lander: the values of --vary (001 Fig. 3: k_fy)")
-    duration: float = field(3.0, "fllwr: simulated seconds after touchdown at most")
-    n_workers: int = field(1, "landings in parallel processes")
-    out: Path = field(Path("runs/robustness"), "output folder")  # noqa: RUF009 (an immutable Path)
+    duration: float = field(3.0, "fllwr: simulated seconds after touchdown at most", positive=True)
+    n_workers: int = field(1, "landings in parallel processes", low=1)
+    out: Path = field(Path("runs/robustness"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
 
 
 def plot(rows: list[dict], args: Args, path: Path) -> Path:
@@ -241,11 +241,10 @@ def main(argv: list[str] | None = None) -> None:
             dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)
             for m, x, v in itertools.product(args.payload, args.vx, args.vz)
         ]
+        options = SimulationOptions(duration_after_touchdown=args.duration)
         check_writable(args.out)
     print(f"conditions other than vz, vx, payload: {described}")
-    rows = robustness(
-        params, conditions, SimulationOptions(duration_after_touchdown=args.duration), args.n_workers
-    )
+    rows = robustness(params, conditions, options, args.n_workers)
     summary = []
     for m, x in itertools.product(args.payload, args.vx):
         mine = [r for r in rows if r["payload"] == m and r["horizontal_velocity"] == x]

@@ -39,7 +39,7 @@ from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import load_condition_set, make_env
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.contextual import ContextualGPSampler, fit_model
 from fllwr_gym.tuning.storage import open_storage
 
@@ -58,9 +58,9 @@ CURVE_KEYS = ("landings", "seed", "success_rate", "torque_margin_mean", "height_
 @dataclass(frozen=True)
 class Args:
     n_landings: int = field(BUDGET, "landings (trials) of the study in all, counting those already run")
-    seed: int = field(0, "seed of the sampler and of the condition stream")
+    seed: int = field(0, "seed of the sampler and of the condition stream", **SEED)
     eval_every: int = field(EVAL_EVERY, "landings between held-out evaluations (and at the end)")
-    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
+    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file", path="input")  # noqa: RUF009
     n_startup_trials: int = field(N_STARTUP, "random landings before the GP proposes")
     refit_every: int = field(1, "fit the GP's kernel parameters every N trials (1: every trial)")
     beta_scale: float = field(0.2, "scale of the UCB's beta_t (fllwr_gym.tuning.contextual.ucb_beta)")
@@ -69,7 +69,7 @@ class Args:
     duration: float = field(3.0, "simulated seconds after touchdown at most")
     torch_threads: int = field(1, "torch CPU threads")
     storage: str | None = field(None, "journal file or database URL (default: OUT/journal.log)")
-    out: Path = field(Path("runs/cbo"), "output folder")  # noqa: RUF009 (an immutable Path)
+    out: Path = field(Path("runs/cbo"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
 
 
 def env_kwargs_of(args: Args) -> dict[str, Any]:
@@ -147,8 +147,8 @@ def run(args: Args) -> list[dict[str, Any]]:
 
     torch.set_num_threads(max(1, args.torch_threads))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    args.out.mkdir(parents=True, exist_ok=True)
     heldout = load_condition_set(args.heldout)
+    args.out.mkdir(parents=True, exist_ok=True)
     env = make_env(env_kwargs_of(args))
     obs_names, action_names = param_names(env)
     sampler = ContextualGPSampler(
@@ -245,6 +245,8 @@ def main(argv: list[str] | None = None) -> None:
         for name in ("n_landings", "eval_every", "refit_every"):
             if getattr(args, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+        env_kwargs_of(args)  # the landing's options and reward weights
+        load_condition_set(args.heldout)  # a damaged file: one line, nothing made
     run(args)
 
 

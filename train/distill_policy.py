@@ -44,6 +44,7 @@ import optuna
 from optuna.trial import FrozenTrial
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.errors import UsageError
 from fllwr_gym.io import read_json_or, write_json_atomic
 from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import (
@@ -57,7 +58,7 @@ from fllwr_gym.policy import (
     save_condition_set,
 )
 from fllwr_gym.run_info import run_info
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.contextual import fit_model
 from fllwr_gym.tuning.storage import describe_storage, open_storage
 
@@ -77,7 +78,7 @@ ASCENT_CONDITIONS = 1024
 @dataclass(frozen=True)
 class Args:
     cbo: Path = field(Path("runs/cbo"), "train.contextual_bo output folder (its journal.log)")  # noqa: RUF009
-    seed: int = field(0, "the study's seed (study cbo/seed<seed>) and the distillation's")
+    seed: int = field(0, "the study's seed (study cbo/seed<seed>) and the distillation's", **SEED)
     landings: tuple[int, ...] = field((100, 200, 300, 400, 500), "distil from the study's first N landings")
     storage: str | None = field(None, "the study's journal file or database URL (default: CBO/journal.log)")
     n_conditions: int = field(N_CONDITIONS, "conditions the GP recommends a set for, per policy")
@@ -89,11 +90,13 @@ class Args:
     )
     ascent_conditions: int = field(ASCENT_CONDITIONS, "conditions of the ascent's batch (drawn once)")
     ascent_learning_rate: float = field(3e-4, "Adam's learning rate of the ascent")
-    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file")  # noqa: RUF009
+    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file", path="input")  # noqa: RUF009
     torch_threads: int = field(1, "torch CPU threads")
-    out: Path = field(Path("runs/distill"), "output folder")  # noqa: RUF009 (an immutable Path)
+    out: Path = field(Path("runs/distill"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
     figure: Path | None = field(  # noqa: RUF009 (an immutable Path)
-        None, "also draw OUT's curves (every seed in it) beside the study folder's contextual-BO curve.json"
+        None,
+        "also draw OUT's curves (every seed in it) beside the study folder's contextual-BO curve.json",
+        path="output-file",
     )
 
 
@@ -379,6 +382,10 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueError(f"--ascent-steps must be >= 0, got {args.ascent_steps}")
         if not args.landings or min(args.landings) < 1:
             raise ValueError(f"--landings must be positive landing counts, got {list(args.landings)}")
+        journal = args.cbo / "journal.log"
+        if args.storage is None and not journal.is_file():  # opening it would create an empty journal
+            raise UsageError(f"--cbo {args.cbo}: no {journal} (a train.contextual_bo output folder)")
+        load_condition_set(args.heldout)
         run(args)
         if args.figure is not None:
             print(f"wrote {draw(args)}")

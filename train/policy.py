@@ -58,7 +58,7 @@ from fllwr_gym.policy import (
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas_query import load_atlas
-from fllwr_gym.tuning.cli import cli_main, field, parse, parse_ranges, user_errors
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, parse_ranges, user_errors
 
 
 def _cores() -> int:
@@ -72,7 +72,7 @@ def _cores() -> int:
 class Args:
     algo: Literal["SAC", "PPO", "TD3"] = field("SAC", "Stable-Baselines3 algorithm")
     total_timesteps: int = field(12000, "env steps (= landings) in all, counting a resumed run's")
-    seed: int = field(0, "seed of the algorithm (torch, numpy) and of the training envs (seed + i)")
+    seed: int = field(0, "seed of the algorithm (torch, numpy) and of the training envs (seed + i)", **SEED)
     n_envs: int = field(_cores(), "parallel training envs (default: the available cores)")
     vec_env: Literal["subproc", "dummy"] = field("subproc", "SubprocVecEnv or single-process DummyVecEnv")
     ranges: tuple[str, ...] = field(
@@ -102,21 +102,28 @@ class Args:
         None,
         "SAC/TD3: an atlas.json of train.atlas whose landings go into the replay buffer before training "
         "(counted in the landings spent, not in --total-timesteps)",
+        path="input",
     )
-    n_heldout: int = field(48, "held-out evaluation conditions (drawn with --heldout-seed)")
-    heldout_seed: int = field(20_000, "seed of the held-out conditions (not a training env's seed)")
-    heldout: Path | None = field(None, "held-out conditions file instead (fllwr_gym.policy format)")  # noqa: RUF009
+    n_heldout: int = field(48, "held-out evaluation conditions (drawn with --heldout-seed)", low=1)
+    heldout_seed: int = field(20_000, "seed of the held-out conditions (not a training env's seed)", **SEED)
+    heldout: Path | None = field(  # noqa: RUF009
+        None, "held-out conditions file instead (fllwr_gym.policy format)", path="input"
+    )
     eval_freq: int = field(2000, "env steps between held-out evaluations (0: none)")
     checkpoint_freq: int = field(2000, "env steps between checkpoints (0: none)")
     initial_checkpoint: bool = field(
         False, "also save the untrained model as checkpoints/ckpt_0_steps.zip (a learning curve's start)"
     )
-    resume: Path | None = field(None, "checkpoint .zip to continue from (its run's config.json is used)")  # noqa: RUF009
+    resume: Path | None = field(  # noqa: RUF009
+        None, "checkpoint .zip to continue from (its run's config.json is used)", path="input"
+    )
     learning_rate: float = field(3e-4, "learning rate")
     batch_size: int = field(256, "minibatch size (PPO: 64 is typical)")
     learning_starts: int = field(200, "SAC/TD3: uniformly random landings before learning")
     buffer_size: int = field(100_000, "SAC/TD3 replay buffer size")
-    gradient_steps: int = field(-1, "SAC/TD3 gradient steps per vectorised step (-1: one per landing)")
+    gradient_steps: int = field(
+        -1, "SAC/TD3 gradient steps per vectorised step (-1: one per landing)", low=-1
+    )
     n_steps: int = field(256, "PPO: landings per env per update")
     net_arch: tuple[int, ...] = field((256, 256), "hidden layer sizes of actor and critic")
     torch_threads: int = field(1, "torch CPU threads (the envs use the other cores)")
@@ -124,7 +131,9 @@ class Args:
     verbose: int = field(0, "SB3 verbosity (1: training statistics on stdout)")
     tensorboard: bool = field(False, "also log to TensorBoard, into OUT (the tensorboard extra)")
     out: Path | None = field(  # noqa: RUF009 (an immutable Path)
-        None, "output folder (default: runs/policy/ALGO, e.g. runs/policy/td3; with --resume, the run's)"
+        None,
+        "output folder (default: runs/policy/ALGO, e.g. runs/policy/td3; with --resume, the run's)",
+        path="output",
     )
 
 

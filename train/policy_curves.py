@@ -58,7 +58,7 @@ from fllwr_gym.policy import (
 )
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.atlas_query import load_atlas
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 from .policy import Args as TrainArgs
 from .policy import algorithm_kwargs, env_kwargs_of, train
@@ -82,35 +82,41 @@ NOTES = {  # compare_methods.summarise's means are over every landing, failed on
 @dataclass(frozen=True)
 class Args:
     algos: tuple[Literal["SAC", "PPO", "TD3"], ...] = field(ALGORITHMS, "algorithms compared", metavar="ALGO")
-    seeds: tuple[int, ...] = field((0, 1, 2), "seeds of each algorithm (train.policy --seed)")
-    budget: int = field(SMOKE_BUDGET, f"landings per run (the full comparison: {FULL_BUDGET})")
+    seeds: tuple[int, ...] = field((0, 1, 2), "seeds of each algorithm (train.policy --seed)", **SEED)
+    budget: int = field(SMOKE_BUDGET, f"landings per run (the full comparison: {FULL_BUDGET})", low=1)
     checkpoint_every: int = field(
-        SMOKE_CHECKPOINT_EVERY, f"landings between evaluated checkpoints (full: {FULL_CHECKPOINT_EVERY})"
+        SMOKE_CHECKPOINT_EVERY,
+        f"landings between evaluated checkpoints (full: {FULL_CHECKPOINT_EVERY})",
+        low=1,
     )
-    heldout: Path = field(Path("runs/policy/heldout100.json"), "held-out conditions file (drawn if missing)")  # noqa: RUF009
-    n_heldout: int = field(100, "conditions drawn when --heldout does not exist")
-    heldout_seed: int = field(30_000, "seed of that draw (fllwr_gym.policy.heldout_conditions)")
+    heldout: Path = field(  # noqa: RUF009
+        Path("runs/policy/heldout100.json"), "held-out conditions file (drawn if missing)", path="output-file"
+    )
+    n_heldout: int = field(100, "conditions drawn when --heldout does not exist", low=1)
+    heldout_seed: int = field(30_000, "seed of that draw (fllwr_gym.policy.heldout_conditions)", **SEED)
     clearance_weight: float = field(CLEARANCE_WEIGHT, "weight of the height margin in the reward")
     ranges: tuple[str, ...] = field(
         (), "condition distribution, FIELD=LOW:HIGH each (default: the env's)", metavar="FIELD=LOW:HIGH"
     )
     duration: float = field(3.0, "simulated seconds after touchdown at most")
-    ppo_n_steps: int = field(PPO_N_STEPS, "PPO: landings per update (the budget a multiple of it)")
-    ppo_batch_size: int = field(PPO_BATCH_SIZE, "PPO: minibatch size")
+    ppo_n_steps: int = field(PPO_N_STEPS, "PPO: landings per update (the budget a multiple of it)", low=1)
+    ppo_batch_size: int = field(PPO_BATCH_SIZE, "PPO: minibatch size", low=1)
     learning_starts: int = field(200, "SAC/TD3: uniformly random landings before learning")
     net_arch: tuple[int, ...] = field((256, 256), "hidden layer sizes of actor and critic")
-    n_workers: int = field(1, "processes landing the held-out conditions")
-    reference: Path | None = field(None, "compare_methods summary.json: reference lines (none: no lines)")  # noqa: RUF009
+    n_workers: int = field(1, "processes landing the held-out conditions", low=1)
+    reference: Path | None = field(  # noqa: RUF009
+        None, "compare_methods summary.json: reference lines (none: no lines)", path="input"
+    )
     atlas: Path | None = field(  # noqa: RUF009
-        None, "the reference's atlas.json, for the atlas's landing count in the legend"
+        None, "the reference's atlas.json, for the atlas's landing count in the legend", path="input"
     )
     extra_curve: tuple[str, ...] = field(
         (), "NAME=PATH: another curve family (JSON rows)", metavar="NAME=PATH"
     )
-    figure: Path | None = field(None, "figure path (default: OUT/policy_curves.png)")  # noqa: RUF009
+    figure: Path | None = field(None, "figure path (default: OUT/policy_curves.png)", path="output-file")  # noqa: RUF009
     train: bool = field(True, "train missing runs (--no-train: evaluate and plot what exists)")
     progress: bool = field(False, "training progress bars")
-    out: Path = field(Path("runs/policy_curves"), "output folder")  # noqa: RUF009 (an immutable Path)
+    out: Path = field(Path("runs/policy_curves"), "output folder", path="output")  # noqa: RUF009
 
 
 # --- runs ------------------------------------------------------------------------------------------
@@ -464,6 +470,10 @@ def write_curves(args: Args, rows: Sequence[Mapping[str, Any]]) -> None:
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values
         args = parse(Args, argv, __doc__)
+        for algo in args.algos:  # the env and algorithm each run trains with, before any run
+            run = train_args(args, algo, args.seeds[0])
+            env_kwargs_from_json(env_kwargs_to_json(env_kwargs_of(run)))
+            algorithm_kwargs(run)
     curves(args)
 
 

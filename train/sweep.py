@@ -57,6 +57,7 @@ from fllwr_gym.params import DescentConditions
 from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
 from fllwr_gym.tuning.cli import (
+    SEED,
     check_writable,
     cli_main,
     field,
@@ -159,11 +160,11 @@ class Args:
     min_success: float | None = field(
         None, "--robust: success rate over the N conditions a feasible set needs (default 1: all of them)"
     )
-    robust_seed: int | None = field(None, "--robust: seed of the N conditions (default: --seed)")
+    robust_seed: int | None = field(None, "--robust: seed of the N conditions (default: --seed)", **SEED)
     landing_workers: int = field(1, "--robust: processes landing one trial's N conditions")
     n_trials: int = field(50, "trials to add in this run (over all workers)")
     n_workers: int = field(1, "worker processes on this machine sharing the study")
-    seed: int = field(0, "sampler seed (same seed and study history -> same trials with one worker)")
+    seed: int = field(0, "sampler seed (same seed and study history -> same trials with one worker)", **SEED)
     n_startup_trials: int = field(10, "random trials before TPE / GP / CMA-ES model the results")
     tune: tuple[str, ...] = field(
         (),
@@ -187,7 +188,9 @@ class Args:
         "fllwr: stop a landing at once when it fails for good (torque over the limit, nozzle strike, "
         "bounce): the same feasible set, but a failed trial's violations only up to the stop",
     )
-    enqueue: tuple[Path, ...] = field((), "parameter-set JSON files to try first in a new study (warm start)")
+    enqueue: tuple[Path, ...] = field(
+        (), "parameter-set JSON files to try first in a new study (warm start)", path="input"
+    )
     fill_from_baseline: bool = field(
         False, "take the fields a partial --enqueue set lacks from BASELINE_PARAMS (refused otherwise)"
     )
@@ -205,7 +208,7 @@ class Args:
         "RDB storage: seconds to wait for a database that stopped answering (a restart) before the sweep "
         "ends; the trial it interrupted is failed and run again",
     )
-    out: Path | None = field(None, "output folder (default runs/sweeps/STUDY)")  # noqa: RUF009 (an immutable Path)
+    out: Path | None = field(None, "output folder (default runs/sweeps/STUDY)", path="output")  # noqa: RUF009
     plots: bool = field(True, "write the PNG plots")
     progress: bool = field(True, "show a progress bar")
 

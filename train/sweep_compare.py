@@ -25,11 +25,12 @@ import optuna
 from optuna.trial import TrialState
 
 from fllwr_gym.batch import parallel_map
+from fllwr_gym.errors import UsageError
 from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
 from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import LandingObjective, SweepSpec, feasible, make_sampler, weakest_margin
 
@@ -45,10 +46,12 @@ CASE = "parabolic"
 class Args:
     budgets: tuple[int, ...] = field(SMALL_BUDGETS, f"trial budgets to report (full: {REFERENCE_BUDGETS})")
     samplers: tuple[str, ...] = field(SAMPLERS, "samplers to compare")
-    seed: int = field(0, "seed of every sampler")
+    seed: int = field(0, "seed of every sampler", **SEED)
     n_startup_trials: int = field(10, "random trials before TPE / GP model the results")
-    n_workers: int = field(2, "samplers run in parallel processes (each sampler's trials stay sequential)")
-    out: Path = field(Path("runs/compare"), "folder of the journal and compare.json")  # noqa: RUF009 (a Path)
+    n_workers: int = field(
+        2, "samplers run in parallel processes (each sampler's trials stay sequential)", low=1
+    )
+    out: Path = field(Path("runs/compare"), "folder of the journal and compare.json", path="output")  # noqa: RUF009
 
 
 MARGINS = ("torque_margin", "height_margin")
@@ -96,7 +99,12 @@ def _summary(trials: list, budget: int, base: dict[str, float]) -> dict[str, Any
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     args = parse(Args, argv, __doc__)
-    args.out.mkdir(parents=True, exist_ok=True)
+    for sampler in args.samplers:  # every sampler made once, before any study
+        try:
+            make_sampler(sampler, "margins", args.seed, args.n_startup_trials)
+        except ValueError as error:
+            raise UsageError(f"--samplers {sampler!r}: {error}") from None
+    check_writable(args.out)
     parallel_map(
         functools.partial(_run, args=args), args.samplers, args.n_workers, chunksize=1, what="sampler"
     )

@@ -21,6 +21,7 @@ coefficient μ (Eq. 8); its tangential force is viscous, B·v_t, inside the cone
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -88,7 +89,10 @@ def lander_xml(lander: LegParams | TripodParams, timestep: float = 1.0e-3) -> st
         # set_ground overwrites this solref with (−K Â, −B Â) once the compiled model knows Â.
         pairs.append(f"""
     <pair name="leg{i}_ground" geom1="leg{i}_foot" geom2="floor" condim="3" solref="-1 -1" solimp="{_f(*_flat_solimp())}"/>""")
-    body_inertia = 0.4 * body_mass * leg.body_radius**2
+    try:
+        body_inertia = 0.4 * body_mass * leg.body_radius**2
+    except OverflowError:  # a radius past ~1e154 (the main mass only slides: its inertia is irrelevant)
+        body_inertia = math.inf
     return f"""<!-- Impedance-controlled lander of Mitros, Garyfallidis, Papadopoulos (seed 001), {n_legs} leg(s).
      Written by fllwr_gym.impedance_leg.model.lander_xml; qpos = [y_b, (q1, q2) per leg]. -->
 <mujoco model="impedance_lander_{n_legs}">
@@ -164,6 +168,26 @@ def _compiled(xml: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(xml)
 
 
+_ELEMENT_FIELDS = {
+    "main": ("body_mass", "body_radius"),
+    "thigh": ("thigh_length", "thigh_mass", "thigh_inertia"),
+    "shank": ("shank_length", "shank_mass", "shank_inertia"),
+    "foot": ("foot_radius", "shank_length"),
+}
+"""The ``LegParams`` fields that make each MJCF element (body, geom) of :func:`lander_xml`."""
+
+
+def _refused(lander: LegParams | TripodParams, error: Exception) -> ValueError:
+    """A ``ValueError`` naming the ``LegParams`` fields (and values) of the element MuJoCo refused."""
+    leg = lander.leg if isinstance(lander, TripodParams) else lander
+    message = " ".join(str(error).split())
+    element = re.search(r"Element name '(?:leg\d+_)?(\w+)'", message)
+    names = _ELEMENT_FIELDS.get(element[1], ()) if element else ()
+    names = names or tuple(f for fields in _ELEMENT_FIELDS.values() for f in fields)
+    values = ", ".join(f"LegParams.{name} = {getattr(leg, name)!r}" for name in dict.fromkeys(names))
+    return ValueError(f"MuJoCo cannot build the lander with {values}: {message or type(error).__name__}")
+
+
 def build_model(
     lander: LegParams | TripodParams, timestep: float, ground: GroundParams, gravity: float
 ) -> mujoco.MjModel:
@@ -175,7 +199,11 @@ def build_model(
     """
     if not (math.isfinite(gravity) and gravity >= 0.0):
         raise ValueError(f"gravity must be a finite number >= 0 m/s², got {gravity!r}")
-    model = _compiled(lander_xml(lander, timestep))
+    xml = lander_xml(lander, timestep)  # a lander that is not one, a bad timestep: ValueError naming it
+    try:  # masses, inertias, lengths or radii too small or too large for MuJoCo
+        model = _compiled(xml)
+    except ValueError as error:
+        raise _refused(lander, error) from None
     model.opt.timestep = timestep
     model.opt.gravity[:] = (0.0, 0.0, -gravity)
     set_ground(model, ground)

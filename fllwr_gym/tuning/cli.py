@@ -8,6 +8,17 @@ where its help already says it); several values get a metavar naming what they a
 (``field(..., metavar="FIELD=LOW:HIGH")``, else by type: ``PATH``, ``N``, ``X``, ``NAME``); the
 description's reST double backticks are dropped.
 
+Values are checked as they are parsed, before the command does anything: a float flag takes a finite
+number (``nan``, ``inf`` and ``1e400`` are refused), an int flag one in ``[low, high]`` (metadata of
+:func:`field`; by default ``[0, 2**63 - 1]``: counts, sizes and seeds are not negative, and nothing
+larger reaches numpy or torch; :data:`SEED` bounds a seed as numpy's and Optuna's generators take it),
+a float flag with ``low``/``high``/``positive`` those bounds too, and a tuple of fixed length
+(``tuple[float, float]``) that many values. A path flag with ``path=`` metadata is checked after parsing,
+defaults included: ``"input"`` an existing file, ``"input-folder"`` an existing folder, ``"output"`` a
+folder that exists or can be created and ``"output-file"`` a file that can be written there, neither of
+them a file where a folder belongs or the other way round (probed with a file made and removed at once
+in the nearest existing folder: nothing is left behind).
+
 User errors end a command with one line, ``error: ...`` on stderr, and exit status 2 (a bad flag value,
 a missing or damaged file, an unreachable storage, a full disk); a bug keeps its traceback.
 :func:`cli_main` wraps a command's ``main`` so that a :class:`~fllwr_gym.errors.UserError` raised
@@ -20,6 +31,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
+import math
 import os
 import re
 import sys
@@ -34,7 +46,10 @@ from typing import Any, Literal, NoReturn, TypeVar
 from fllwr_gym.errors import UsageError, UserError
 
 __all__ = [
+    "INT_MAX",
+    "SEED",
     "build_parser",
+    "check_paths",
     "check_writable",
     "cli_main",
     "field",
@@ -56,10 +71,53 @@ the same names (FLLWR only)."""
 
 T = TypeVar("T")
 
+INT_MAX = 2**63 - 1
+"""The largest value an int flag takes by default (an int64: what numpy, torch and MuJoCo take)."""
+SEED: dict[str, int] = {"low": 0, "high": 2**32 - 1}
+"""``field(..., **SEED)``: the bounds of a seed (numpy's ``RandomState`` and Optuna's samplers)."""
+PATH_KINDS = ("input", "input-folder", "output", "output-file")
+"""The ``path=`` metadata of a path flag (see the module docstring)."""
+
 
 def field(default: Any, help: str, **metadata: Any) -> Any:
-    """A dataclass field that is also a documented flag (``default`` may be a tuple for several values)."""
+    """A dataclass field that is also a documented flag (``default`` may be a tuple for several values).
+    Metadata: ``metavar``; ``low``, ``high`` (inclusive bounds of a number; an int's default to
+    ``[0, INT_MAX]``, ``low=None``: no lower bound), ``positive`` (a number > 0); ``path`` (one of
+    :data:`PATH_KINDS`)."""
+    if metadata.get("path") not in (None, *PATH_KINDS):
+        raise TypeError(f"path= must be one of {PATH_KINDS}, got {metadata['path']!r}")
     return dataclasses.field(default=default, metadata={"help": help, **metadata})
+
+
+def _number(kind: type, metadata: Mapping[str, Any]) -> Callable[[str], Any]:
+    """The argparse ``type`` of an int or float flag: the value, finite and within the field's bounds."""
+    low = metadata.get("low", 0 if kind is int else None)
+    high = metadata.get("high", INT_MAX if kind is int else None)
+    positive = bool(metadata.get("positive"))
+    what = "an integer" if kind is int else "a finite number"
+    bounds = [
+        *([f">= {low}"] if low is not None else []),
+        *(["> 0"] if positive else []),
+        *([f"<= {'2**63 - 1' if high == INT_MAX else high}"] if high is not None else []),
+    ]
+    wanted = what + (" " + " and ".join(bounds) if bounds else "")
+
+    def convert(text: str) -> Any:
+        try:
+            value = kind(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"must be {wanted}, got {text!r}") from None
+        if (
+            (kind is float and not math.isfinite(value))
+            or (low is not None and value < low)
+            or (high is not None and value > high)
+            or (positive and not value > 0)
+        ):
+            raise argparse.ArgumentTypeError(f"must be {wanted}, got {text!r}")
+        return value
+
+    convert.__name__ = kind.__name__
+    return convert
 
 
 def _unwrap(hint: Any) -> tuple[Any, bool]:
@@ -73,13 +131,54 @@ def _unwrap(hint: Any) -> tuple[Any, bool]:
     return hint, False
 
 
-def _scalar(hint: Any) -> dict[str, Any]:
+def _scalar(hint: Any, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
     if typing.get_origin(hint) is Literal:
         choices = typing.get_args(hint)
         return {"type": type(choices[0]), "choices": choices}
-    if hint in (int, float, str, Path):
+    if hint in (int, float):
+        return {"type": _number(hint, metadata or {})}
+    if hint in (str, Path):
         return {"type": hint}
     raise TypeError(f"unsupported flag type {hint!r}")
+
+
+def _path_problem(path: Path, kind: str) -> str:
+    """What keeps ``path`` from being used as a path flag of ``kind`` (:data:`PATH_KINDS`), or ''."""
+    if kind == "input":
+        return "" if path.is_file() else "is a folder, not a file" if path.is_dir() else "does not exist"
+    if kind == "input-folder":
+        return "" if path.is_dir() else "is a file, not a folder" if path.exists() else "does not exist"
+    folder = kind == "output"
+    if path.is_dir() and not folder:
+        return "is a folder, not a file"
+    if path.exists() and not path.is_dir() and folder:
+        return "is a file, not a folder"
+    ancestor = path if folder else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"is not writable ({ancestor} is a file, not a folder)"
+    try:  # can a file be made there? (made and removed at once: nothing is left behind)
+        fd, probe = tempfile.mkstemp(dir=ancestor, prefix=".write-test-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        return f"is not writable ({ancestor}: {error.strerror or error})"
+    return ""
+
+
+def check_paths(args: Any) -> None:
+    """Refuse (one line, exit status 2) the first path flag of ``args`` with ``path=`` metadata that its
+    kind does not fit (see the module docstring); defaults are checked too, None is not."""
+    for f in dataclasses.fields(args):
+        kind = f.metadata.get("path")
+        value = getattr(args, f.name)
+        if kind is None or value is None:
+            continue
+        for path in value if isinstance(value, tuple) else (value,):
+            problem = _path_problem(Path(path), kind)
+            if problem:
+                report(f"--{f.name.replace('_', '-')} {path} {problem}")
 
 
 def terrain_overrides(args: Any) -> dict[str, Any]:
@@ -247,13 +346,19 @@ def build_parser(
         if hint is bool:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_text)
         elif typing.get_origin(hint) is tuple:
-            inner = typing.get_args(hint)[0]
+            inner, *rest = typing.get_args(hint)
+            nargs: int | str = "+" if rest == [Ellipsis] else 1 + len(rest)
             metavar = f.metadata.get("metavar") or _METAVARS.get(inner, "V")
             parser.add_argument(
-                flag, nargs="+", default=default, help=help_text, metavar=metavar, **_scalar(inner)
+                flag,
+                nargs=nargs,
+                default=default,
+                help=help_text,
+                metavar=metavar,
+                **_scalar(inner, f.metadata),
             )
         else:
-            parser.add_argument(flag, default=default, help=help_text, **_scalar(hint))
+            parser.add_argument(flag, default=default, help=help_text, **_scalar(hint, f.metadata))
     return parser
 
 
@@ -261,4 +366,6 @@ def parse(cls: type[T], argv: Sequence[str] | None = None, description: str | No
     """Parse ``argv`` (default ``sys.argv[1:]``) into ``cls``; several values arrive as tuples."""
     namespace = build_parser(cls, description).parse_args(argv)
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in vars(namespace).items()}
-    return cls(**values)
+    args = cls(**values)
+    check_paths(args)
+    return args
