@@ -648,3 +648,26 @@ def test_robustness_lands_the_conditions_the_file_records_unless_preset_is_given
         in json.loads((tmp_path / "file" / "robustness.json").read_text())["conditions_from"]
     )
     assert "(--preset)" in document["conditions_from"]
+
+
+def test_robustness_lands_with_the_options_the_file_records_unless_duration_is_given(tmp_path, capsys):
+    recorded = SimulationOptions(duration_after_touchdown=0.4, control_rate=2000.0)
+    path = save_params(tmp_path / "best.json", BASELINE_PARAMS, conditions=PAPER_CASES["vertical"],
+                       options=recorded)  # fmt: skip
+    grid = ["--vz", "-2.0", "--vx", "0"]
+    shortened = dataclasses.replace(recorded, duration_after_touchdown=0.3)
+    for flags, landed in (([], recorded), (["--duration", "0.3"], shortened)):
+        out = tmp_path / ("file" if not flags else "duration")
+        atlas_robustness.main(["--params", str(path), *grid, "--out", str(out), *flags])
+        printed = capsys.readouterr().out
+        document = json.loads((out / "robustness.json").read_text())
+        assert document["options"] == dataclasses.asdict(landed)
+        assert f"simulation options: {document['options_from']}" in printed
+        conditions = dataclasses.replace(PAPER_CASES["vertical"], vertical_velocity=-2.0)
+        metrics = simulate_landing(conditions, BASELINE_PARAMS, options=landed).metrics
+        assert document["rows"][0]["torque_margin"] == metrics["torque_margin"]
+    bare = save_params(tmp_path / "bare.json", BASELINE_PARAMS)
+    atlas_robustness.main(["--params", str(bare), *grid, "--out", str(tmp_path / "bare")])
+    document = json.loads((tmp_path / "bare" / "robustness.json").read_text())
+    assert document["options"] == dataclasses.asdict(SimulationOptions())
+    assert "records none" in document["options_from"]

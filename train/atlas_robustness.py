@@ -7,7 +7,8 @@
 Lands the set (any parameter-set file: best.json, pareto.json with --index, a calibration baseline)
 at every (vz, vx, payload) of the grid, with the other conditions (slope, terrain, ground, faults ...)
 those the file records, the landing it was tuned on (a slope sweep's best.json: its slope), or, with
---preset or where the file records none, the paper case's; it prints which. "safe" is every landing
+--preset or where the file records none, the paper case's, and with the simulation options the file
+records (--duration replaces their time after touchdown); it prints which. "safe" is every landing
 constraint <= 0 (fllwr_gym.objectives). Prints the safe vertical-velocity intervals per (vx,
 payload) and writes OUT/robustness.json and OUT/robustness.png (per payload: vz × vx, colour the smaller
 margin where safe, × where not).
@@ -35,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import conditions_to_dict, load_conditions, load_param_file, load_params
+from fllwr_gym.io import conditions_to_dict, load_conditions, load_options, load_param_file, load_params
 from fllwr_gym.params import PAPER_CASES, DescentConditions
 from fllwr_gym.run_info import run_info
 from fllwr_gym.simulate import SimulationOptions
@@ -75,7 +76,11 @@ class Args:
     payload: tuple[float, ...] = field((140.0,), "payloads [kg]")
     vary: str = field("", "001's lander: a parameter (e.g. k_fy) replaced by each of --values, one row each")
     values: tuple[float, ...] = field((), "001's lander: the values of --vary (001 Fig. 3: k_fy)")
-    duration: float = field(3.0, "fllwr: simulated seconds after touchdown at most", positive=True)
+    duration: float | None = field(
+        None,
+        "fllwr: simulated seconds after touchdown at most (default: the --params file's options, else 3)",
+        positive=True,
+    )
     n_workers: int = field(1, "landings in parallel processes", low=1)
     out: Path = field(Path("runs/robustness"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
 
@@ -223,6 +228,19 @@ def base_conditions(args: Args) -> tuple[DescentConditions, str]:
     return recorded, f"those of {args.params}{where} (--preset to use a paper case's)"
 
 
+def landing_options(args: Args) -> tuple[SimulationOptions, str]:
+    """(options, where they come from) of the FLLWR landings: the --params file's recorded options (its
+    sets were measured with them) where it records any, else the defaults; --duration replaces their
+    simulated time after touchdown."""
+    recorded = load_options(args.params)
+    options = recorded or SimulationOptions()
+    where = f"those of {args.params}" if recorded else f"the defaults ({args.params} records none)"
+    if args.duration is not None:
+        options = dataclasses.replace(options, duration_after_touchdown=args.duration)
+        where += f", {args.duration:g} s after touchdown (--duration)"
+    return options, where
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> None:
     with user_errors(ValueError, TypeError, OSError):  # bad flag values and files
@@ -241,9 +259,10 @@ def main(argv: list[str] | None = None) -> None:
             dataclasses.replace(base, vertical_velocity=v, horizontal_velocity=x, payload=m)
             for m, x, v in itertools.product(args.payload, args.vx, args.vz)
         ]
-        options = SimulationOptions(duration_after_touchdown=args.duration)
+        options, options_from = landing_options(args)
         check_writable(args.out)
     print(f"conditions other than vz, vx, payload: {described}")
+    print(f"simulation options: {options_from}")
     rows = robustness(params, conditions, options, args.n_workers)
     summary = []
     for m, x in itertools.product(args.payload, args.vx):
@@ -257,6 +276,8 @@ def main(argv: list[str] | None = None) -> None:
         "index": args.index,
         "conditions": conditions_to_dict(base),
         "conditions_from": described,
+        "options": dataclasses.asdict(options),
+        "options_from": options_from,
         "summary": summary,
         "rows": rows,
         "run": run_info(),
