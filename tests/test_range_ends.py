@@ -1,12 +1,14 @@
 """Landings at the ends of the admitted control rates and ground dampings: the touchdown detector fires
-soon after the first contact at every rate (its window is a fixed time, ``TOUCHDOWN_JUMP_WINDOW``), and
-a ground damped up to its documented bound lands as it does at eight times the rate (its damping is
-integrated implicitly once a step is too long for it, ``model.ground_contact_parameters``)."""
+soon after the first contact at every rate (its window is a fixed time, ``TOUCHDOWN_JUMP_WINDOW``) and
+on a soft, undamped ground (its speed criteria, ``controller.phases``), and a ground damped up to its
+documented bound lands as it does at eight times the rate (its damping is integrated implicitly once a
+step is too long for it, ``model.ground_contact_parameters``)."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 
 import mujoco
 import numpy as np
@@ -15,6 +17,7 @@ from conftest import hold_posture_ctrl, stance_data
 
 from fllwr_gym import simulate_landing
 from fllwr_gym.controller.tick import JUMP_RING, jump_window_ticks
+from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.model import (
     CONTACT_IMPEDANCE,
     ModelIndex,
@@ -25,6 +28,7 @@ from fllwr_gym.model import (
 )
 from fllwr_gym.options import CONTROL_RATE_RANGE, MIN_DURATION_AFTER_TOUCHDOWN, RATE_AGREEMENT
 from fllwr_gym.params import (
+    BASELINE_PARAMS,
     CONTROL_RATE,
     GROUND_DAMPING_IMPLICIT_ABOVE,
     PAPER_CASES,
@@ -138,17 +142,68 @@ def test_damped_grounds_land_as_at_eight_times_the_rate(damping):
     assert abs(coarse["min_body_height"] - fine["min_body_height"]) <= height
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="on the paper's K_g with B_g below ~500 N·s/m the ground decelerates a foot relative to the "
-    "body more slowly than the impact detector's threshold (0.105 m/s in 0.25 ms): touchdown is "
-    "detected 0.22 s late (B_g = 0) or never (100-300 N·s/m); the virtual_force detector sees it in 2-7 ms",
-)
-def test_undamped_ground_touchdown_is_detected():
-    conditions = dataclasses.replace(VERTICAL, ground_damping=DAMPING_RANGE[0])
+SOFT_STIFFNESSES = (*DEFAULT_CONDITION_RANGES["ground_stiffness"], GroundParams().stiffness)
+"""The ends of the env's K_g range and the paper's K_g [N/m]."""
+SOFT_DAMPINGS = (DAMPING_RANGE[0], 300.0)
+"""The documented low end of B_g (an undamped ground) and the highest the 0.25 ms jump criterion missed on
+the paper's vertical case (it catches 500 N·s/m) [N·s/m]."""
+SOFT_DETECTION_BOUND = 3.0e-3
+"""Most time from a leg's first contact to its detection on those grounds [s] (measured: 2.5 ms at 2 kHz
+on K_g = 6000 N/m, B_g = 0, where the ground's force starts from zero; 0.03-0.5 ms at 300 N·s/m)."""
+
+
+def _first_contacts(result) -> np.ndarray:
+    """Each foot's first tick with a ground force [s] (the ground truth of evaluate.touchdown_grid)."""
+    touching = result.foot_force > 0.0
+    assert touching.any(axis=0).all()
+    return result.t[np.argmax(touching, axis=0)]
+
+
+@pytest.mark.parametrize("rate", [CONTROL_RATE_RANGE[0], CONTROL_RATE, 32000.0])
+def test_soft_undamped_ground_touchdown_is_detected_at_every_rate(rate):
+    """The paper's vertical case on K_g 6000/12000/24000 N/m × B_g 0/300 N·s/m × 0/140 kg payload: every
+    leg is detected after its first contact and within SOFT_DETECTION_BOUND (by the jump criterion alone,
+    0.09-1.6 s late or as the landing ended)."""
+    for stiffness, damping, payload in itertools.product(SOFT_STIFFNESSES, SOFT_DAMPINGS, (0.0, 140.0)):
+        conditions = dataclasses.replace(
+            VERTICAL, ground_stiffness=stiffness, ground_damping=damping, payload=payload
+        )
+        result = simulate_landing(
+            conditions, control_rate=rate, duration_after_touchdown=MIN_DURATION_AFTER_TOUCHDOWN
+        )
+        delay = result.touchdown_detected - _first_contacts(result)
+        where = (stiffness, damping, payload)
+        assert np.all(delay > 0.0) and np.all(delay <= SOFT_DETECTION_BOUND), (where, delay)
+
+
+def test_soft_grounds_land_as_with_a_first_contact_detector():
+    """At 4 kHz each of those landings fails or succeeds, for the same reason, as with a detector that
+    fires on a tiptoe's first 0.1 mm/s (jump ratio ~0, floor 1e-4 m/s: on flat ground, with all four feet
+    landing together, never early): bit-identical at 300 N·s/m (both fire one tick after the contact);
+    within 5 N·m and 4 mm at B_g = 0, where the foot needs 1-2 ms to move measurably (measured 4.4 N·m,
+    3.2 mm)."""
+    first_motion = dataclasses.replace(BASELINE_PARAMS, touchdown_jump_ratio=1e-9, touchdown_jump_floor=1e-4)
+    for stiffness, damping, payload in itertools.product(SOFT_STIFFNESSES, SOFT_DAMPINGS, (0.0, 140.0)):
+        conditions = dataclasses.replace(
+            VERTICAL, ground_stiffness=stiffness, ground_damping=damping, payload=payload
+        )
+        landed = simulate_landing(conditions).metrics
+        reference = simulate_landing(conditions, first_motion).metrics
+        where = (stiffness, damping, payload)
+        assert landed["failure_reason"] == reference["failure_reason"], (where, landed["failure_reason"])
+        torque, height = (0.0, 0.0) if damping > 0.0 else (5.0, 0.004)
+        assert abs(landed["peak_torque"] - reference["peak_torque"]) <= torque, where
+        assert abs(landed["min_body_height"] - reference["min_body_height"]) <= height, where
+
+
+def test_legs_landing_after_the_first_on_undamped_ground_are_detected():
+    """On steps (feet landing 14-28 ms apart) the later legs are caught by the stopped-foot criterion:
+    each after its first contact and within 20 ms of it (measured 11.5-15 ms; the jump criterion alone
+    saw them 76-220 ms late)."""
+    conditions = dataclasses.replace(VERTICAL, ground_damping=0.0, foot_offsets=(0.06, 0.03, 0.0, 0.01))
     result = simulate_landing(conditions, duration_after_touchdown=MIN_DURATION_AFTER_TOUCHDOWN)
-    delay = result.touchdown_detected - result.metrics["touchdown_time"]
-    assert np.all(delay <= 0.01), delay
+    delay = result.touchdown_detected - _first_contacts(result)
+    assert np.all(delay > 0.0) and np.all(delay <= 0.02), delay
 
 
 def test_a_damping_past_what_mujoco_can_express_is_refused_naming_it():

@@ -3,8 +3,9 @@
 Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.sensors.read_sensors`):
 
 1. **State switching** (Sec. 4.2, :mod:`.phases`): each aerial leg's touchdown is detected (by default
-   from the impact's jump of its tiptoe velocity; optionally the paper's virtual tiptoe force of Eq. 19-20
-   against the touchdown threshold); the body phase follows.
+   from the impact's jump of its tiptoe velocity, or, on a ground too soft and undamped for a jump, from
+   the tiptoe's upward speed relative to the body; optionally the paper's virtual tiptoe force of
+   Eq. 19-20 against the touchdown threshold); the body phase follows.
 2. **Trajectory planning** (Sec. 4.3, :mod:`.trajectory`): tiptoes hold Table 1 until full support. At
    full support a level world frame is placed at the body origin (yaw kept), the tiptoes are recorded in
    it, and the body is planned by Eq. 21 from z = 0 at the body's estimated vertical velocity with zero
@@ -79,6 +80,7 @@ from fllwr_gym.controller.phases import (
     detector_index,
     impact,
     pushes_down,
+    stopped_foot,
 )
 from fllwr_gym.controller.stabilizer import demand_into, impedance_torque, pid_step
 from fllwr_gym.controller.trajectory import (
@@ -99,7 +101,13 @@ from fllwr_gym.kinematics import (
     tiptoe_velocity_into,
     vertical_force_torques_into,
 )
-from fllwr_gym.params import TOUCHDOWN_JUMP_WINDOW, ComplianceParams, RobotParams
+from fllwr_gym.params import (
+    TOUCHDOWN_JUMP_WINDOW,
+    TOUCHDOWN_STOP_FLOOR,
+    TOUCHDOWN_STOP_RATIO,
+    ComplianceParams,
+    RobotParams,
+)
 from fllwr_gym.params.compliance import SHORTEST_COMPRESSION
 from fllwr_gym.sensors import (
     READOUT_RING,
@@ -176,6 +184,8 @@ CONFIG_DTYPE = np.dtype(
         ("dt", np.float64),
         ("imu_period", np.int64),
         ("jump_window_ticks", np.int64),  # the impact detector's window, in ticks (jump_window_ticks())
+        ("stop_ratio", np.float64),  # the impact detector's stopped-foot criterion (TOUCHDOWN_STOP_RATIO)
+        ("stop_floor", np.float64),  # [m/s] (TOUCHDOWN_STOP_FLOOR)
         ("solver", np.int64),  # force_distribution.SOLVERS index
         ("detector", np.int64),  # TOUCHDOWN_DETECTORS index
         ("geometry", np.float64, (6,)),  # kinematics.geometry_array
@@ -239,6 +249,7 @@ STATE_DTYPE = np.dtype(
         ("tiptoe_history", np.float64, (JUMP_RING, 4, 3)),
         ("tiptoe_velocity_now", np.float64, (4, 3)),
         ("tiptoe_jump", np.float64, (4,)),  # norm of each tiptoe velocity's change over the window
+        ("legs_sagged", np.bool_),  # a tiptoe moved down relative to the body in the air (_detect_touchdown)
         ("joint_angle", np.float64, (4, 3)),  # the latest readout
         ("joint_speed", np.float64, (4, 3)),
         ("roll", np.float64),  # the latest IMU sample, held between samples
@@ -291,6 +302,8 @@ def make_config(
     config["dt"] = control_period
     config["imu_period"] = imu_period
     config["jump_window_ticks"] = jump_window_ticks(control_period)
+    config["stop_ratio"] = TOUCHDOWN_STOP_RATIO
+    config["stop_floor"] = TOUCHDOWN_STOP_FLOOR
     config["solver"] = solver_index(solver)
     config["detector"] = detector_index(detector)
     config["mass"] = body.mass
@@ -502,7 +515,8 @@ def _start_full_support(c, s, t: float) -> None:
 def _tiptoe_jumps(c, s) -> None:
     """The norm of each tiptoe velocity's change over the detection window, since the joint sample
     ``c.jump_window_ticks`` ticks back (0 until there is one), into ``s.tiptoe_jump``; at the paper's
-    4 kHz the window is one tick: the change since the last sample."""
+    4 kHz the window is one tick: the change since the last sample. The velocities themselves go into
+    ``s.tiptoe_velocity_now``."""
     tiptoe_velocity_into(s.joint_angle, s.joint_speed, c.geometry, s.tiptoe_velocity_now)
     window = c.jump_window_ticks
     slot = s.tick % window  # holds tick (s.tick − window)'s sample, and takes this one's
@@ -516,6 +530,28 @@ def _tiptoe_jumps(c, s) -> None:
 
 
 @jit_inline
+def _impact_touching(c, s, leg: int, falling: bool) -> bool:
+    """The impact detector's verdict on ``leg`` (:mod:`.phases`): its tiptoe velocity's jump within the
+    window (:func:`.phases.impact`); or, while every leg is in the air (``falling``) and no tiptoe has
+    moved down relative to the body (``s.legs_sagged``), its upward speed relative to the body, the
+    change since the fall began (the same floor and share, no ratio); or, once a leg has landed, an upward
+    speed of a foot the ground has stopped (:func:`.phases.stopped_foot`). Upward: y_l, the body's z."""
+    floor, share = c.touchdown_jump_floor, c.touchdown_jump_share
+    others = 0.0
+    others_up = 0.0
+    for other in range(4):
+        if other != leg:
+            others = max(others, s.tiptoe_jump[other])
+            others_up = max(others_up, s.tiptoe_velocity_now[other, 1])
+    up = s.tiptoe_velocity_now[leg, 1]
+    if impact(s.tiptoe_jump[leg], others, s.velocity_estimate, c.touchdown_jump_ratio, floor, share):
+        return True
+    if falling:
+        return not s.legs_sagged and impact(up, others_up, 0.0, 0.0, floor, share)
+    return stopped_foot(up, s.velocity_estimate, c.stop_ratio, c.stop_floor)
+
+
+@jit_inline
 def _detect_touchdown(c, s, t: float) -> None:
     """Step 1: touchdowns (and transition 1), then the body phase."""
     impact_detector = c.detector == _IMPACT
@@ -524,20 +560,16 @@ def _detect_touchdown(c, s, t: float) -> None:
     else:
         _virtual_forces(c, s)
     grounded = np.int64(0)  # not a literal: body_phase_after is compiled once
+    falling = s.body_phase == _PREPARATION  # no leg grounded before this tick
+    if falling and impact_detector:
+        # the ground only pushes a foot up: a tiptoe that moves down relative to the body in the air says
+        # the legs are loaded (a robot released from a support), not in free fall, for the whole landing
+        for leg in range(4):
+            if s.tiptoe_velocity_now[leg, 1] < -c.touchdown_jump_floor:
+                s.legs_sagged = True
     for leg in range(4):
         if impact_detector:
-            others = 0.0
-            for other in range(4):
-                if other != leg:
-                    others = max(others, s.tiptoe_jump[other])
-            touching = impact(
-                s.tiptoe_jump[leg],
-                others,
-                s.velocity_estimate,
-                c.touchdown_jump_ratio,
-                c.touchdown_jump_floor,
-                c.touchdown_jump_share,
-            )
+            touching = _impact_touching(c, s, leg, falling)
         else:
             touching = pushes_down(s.virtual_force[leg, 1], c.touchdown_threshold)
         if s.leg_phase[leg] == _AERIAL and touching:

@@ -36,6 +36,8 @@ from fllwr_gym.params.constants import (
     TORQUE_SENSOR_PRECISION,
     TORQUE_SENSOR_RANGE,
     TOUCHDOWN_JUMP_WINDOW,
+    TOUCHDOWN_STOP_FLOOR,
+    TOUCHDOWN_STOP_RATIO,
 )
 from fllwr_gym.params.robot import NOZZLE_CLEARANCE, RobotParams
 
@@ -62,6 +64,8 @@ __all__ = [
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",
     "TOUCHDOWN_JUMP_WINDOW",
+    "TOUCHDOWN_STOP_FLOOR",
+    "TOUCHDOWN_STOP_RATIO",
     "ComplianceParams",
     "DescentConditions",
     "GroundParams",

@@ -49,6 +49,14 @@ class DescentConditions:
     fall from 2.25 m reaches 2.20 m/s), so the two modes land the paper cases at slightly different speeds.
     ``faults`` (:class:`fllwr_gym.faults.Faults`) degrades the robot: its IDUs, its sensors, its payload's
     placement; the default is the perfect robot.
+
+    The ground's whole ranges land as their physics says (``ground_stiffness`` up to 1e7 N/m,
+    ``ground_damping`` from 0 to 1e6 N·s/m): a ground damped under about 500 N·s/m brakes a foot too
+    gently for the impact detector's 0.25 ms jump, and its free-fall and stopped-foot criteria see the
+    touchdown instead (0.06-2.5 ms after the first contact on the paper's vertical case, K_g
+    6000-24000 N/m, B_g 0-300 N·s/m, 2-32 kHz: :mod:`fllwr_gym.controller.phases`, ``docs/terrain.md``);
+    one damped past what the explicit step can follow has its damping integrated implicitly
+    (:data:`~fllwr_gym.params.GROUND_DAMPING_IMPLICIT_ABOVE`).
     """
 
     vertical_velocity: float = param(

@@ -27,6 +27,8 @@ __all__ = [
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",
     "TOUCHDOWN_JUMP_WINDOW",
+    "TOUCHDOWN_STOP_FLOOR",
+    "TOUCHDOWN_STOP_RATIO",
 ]
 
 LUNAR_GRAVITY = 1.633
@@ -67,6 +69,29 @@ change within one sample shrinks with the sample time: above about 20 kHz it sta
 threshold (0.05 × 2.1 m/s) and a one-sample detector sees the touchdown 2.6 s late (24-32 kHz) or never
 (100 kHz). Over a fixed window the change is the same at every rate, and so is the detector's margin
 over sensor noise. At control rates below 4 kHz the window is one sample (longer than 0.25 ms)."""
+
+TOUCHDOWN_STOP_RATIO = 0.5
+"""Fraction of the estimated descent speed at which a tiptoe moving up relative to the body (along the
+body's z) marks a touchdown once some leg has landed: the impact detector's stopped-foot criterion
+(:func:`fllwr_gym.controller.phases.stopped_foot`) [-]. Why: a foot the ground has stopped moves up
+relative to the still-falling body at the body's full descent speed, however softly the ground brakes it
+(000 Sec. 4.2: a touchdown whose force rises slowly is the one the impact criterion misses); an aerial leg
+swung by the landed legs' pull on the body moves at a fraction of it. Calibrated on
+``evaluate.touchdown_grid``'s 8 terrains × K0 × B0 × transition 1 (384 landings a descent) over the 12
+descents of its ``--wide`` grid and the CI grid (v_z −1/−2.1/−3 m/s on K_g 6000-24000 N/m, B_g
+1000-4000 N·s/m: grounds the 0.25 ms jump criterion detects exactly one tick after the first contact),
+with a floor of 0.1 m/s: at 0.3 eleven aerial legs were declared grounded 0.5-19 ms early, at 0.5 one (an
+undamped K0 = 5000 N·m/rad leg ringing at 0.24 m/s while the body, slowed to 0.48 m/s, settled on rocks
+on a slope), which :data:`TOUCHDOWN_STOP_FLOOR` rejects; with both, all 4608 landings of these grids keep
+every detection time, failure and metric they had before the speed criteria (and at 0.5 the stopped-foot
+criterion sees a later leg on steps of a soft, undamped ground 11-15 ms after its contact)."""
+TOUCHDOWN_STOP_FLOOR = 0.3
+"""Least upward speed of a tiptoe relative to the body for the stopped-foot criterion (with
+:data:`TOUCHDOWN_STOP_RATIO`) [m/s] (calibrated with it: above the 0.24 m/s at which an undamped stiff
+aerial leg rang on that grid, while the body's descent had slowed to under 0.5 m/s; on the soft, weakly
+damped grounds this criterion is for, raising it from 0.1 to 0.3 m/s changed no detection). Below a
+descent of 0.6 m/s it, not the ratio, is the threshold, so a leg that lands after the body has nearly
+stopped is left to the 0.25 ms jump criterion."""
 
 GROUND_DAMPING_IMPLICIT_ABOVE = 0.75
 """Step ratio h Â B_g (physics step × the foot's inverse inertia × ground damping) above which the ground's
