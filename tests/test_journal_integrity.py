@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import time
+import warnings
 from functools import cache
 from pathlib import Path
 
@@ -62,6 +63,19 @@ def sound_journal() -> bytes:
     path.unlink()
     folder.rmdir()
     return normalised(data)
+
+
+@cache
+def sound_trials() -> dict[tuple[str, int], tuple]:
+    """:func:`snapshot` of :func:`sound_journal` (read it only)."""
+    folder = Path(os.environ.get("TMPDIR", "/tmp")) / f"fllwr-journal-sound-{os.getpid()}"
+    folder.mkdir(exist_ok=True)
+    path = write(folder / "journal.log", sound_journal())
+    try:
+        return snapshot(open_storage(path))
+    finally:
+        path.unlink()
+        folder.rmdir()
 
 
 def normalised(data: bytes) -> bytes:
@@ -336,6 +350,148 @@ def test_random_damage_never_changes_an_intact_trial(tmp_path, damage):
     for key in intact:
         assert found.get(key) == sound[key], key
     assert all(state != TrialState.RUNNING for state, *_ in found.values())
+
+
+NEWLINES = (b"\n", b"}\n{", b"}\n", b"\n{", b"\r\n", b"\n\n", b'}\n{"op_code":', b",\n", b"\n}", b'"\n"')
+"""What the newline fuzzer writes into a journal or inserts: a newline alone or with the brace or quote
+of a record's end or start around it."""
+
+
+def with_damage(data: bytes, damage: list[tuple[str, int, bytes | int]]) -> tuple[bytes, set[int]]:
+    """``data`` with each ``(kind, offset, what)`` applied at its offset in ``data`` (modulo its
+    length; the last one first, one that overlaps another left out): ``overwrite`` or ``insert`` the
+    bytes ``what``, ``delete`` ``what`` bytes. Returns the bytes and the offsets of ``data`` whose line
+    changed (an insertion changes the line it lands in, not the one it is put in front of when it ends
+    with a newline)."""
+    broken, touched = bytearray(data), set()
+    applied: list[range] = []
+    for kind, start, what in sorted(((k, w % len(data), x) for k, w, x in damage), key=lambda d: -d[1]):
+        span = range(start, start + (what if kind == "delete" else len(what)) + 1)
+        if any(span.start < other.stop and other.start < span.stop for other in applied):
+            continue
+        applied.append(span)
+        if kind == "overwrite":
+            patch = bytes(what)[: len(data) - start]
+            broken[start : start + len(patch)] = patch
+            touched |= {start + k for k, byte in enumerate(patch) if data[start + k] != byte}
+        elif kind == "insert":
+            broken[start:start] = what
+            if not ((start == 0 or data[start - 1] == 10) and bytes(what).endswith(b"\n")):
+                touched.add(start)
+        else:
+            del broken[start : start + what]
+            touched |= set(range(start, min(start + what, len(data))))
+    return bytes(broken), touched
+
+
+def near_a_line_start(data: bytes) -> st.SearchStrategy[int]:
+    starts = [0]
+    for raw in lines_of(data)[:-1]:
+        starts.append(starts[-1] + len(raw) + 1)
+    return st.builds(lambda s, d: max(s + d, 0), st.sampled_from(starts), st.integers(-4, 4))
+
+
+_ONE_NEWLINE_DAMAGE = st.one_of(
+    st.tuples(
+        st.sampled_from(["overwrite", "insert"]),
+        near_a_line_start(sound_journal()) | st.integers(0, 10**9),
+        st.sampled_from(NEWLINES),
+    ),
+    st.tuples(
+        st.just("delete"), near_a_line_start(sound_journal()) | st.integers(0, 10**9), st.integers(1, 3)
+    ),
+)
+
+
+@settings(
+    max_examples=EXAMPLES or 200,
+    derandomize=not EXAMPLES,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+# offsets in sound_journal()
+# a newline written into the CREATE_STUDY of "a": its two halves are one study (counted as two, the
+# second rebuilt one took study id 1 and every trial of "b" with it)
+@example(damage=[("overwrite", 31, b"\n{")])
+@example(damage=[("insert", 41, b'}\n{"op_code":')])
+# the last CREATE_TRIAL split over two lines: its study id, on the second, places the rebuilt trial
+@example(damage=[("insert", 14976, b"\n")])
+# the newline and the brace between two records deleted: the line is cut before the second record's
+# op code, and the first keeps its closing brace (and is kept)
+@example(damage=[("delete", 14933, 2)])
+# that closing brace deleted too: the rebuilt CREATE_TRIAL is read from its own op code, not from the
+# record joined before it (whose worker ran trials of the other study)
+@example(damage=[("delete", 14932, 3)])
+# a newline inside a record's trial id: the record is lost, and the trial running then is named in
+# the report although it completed later
+@example(damage=[("insert", 8644, b"\n{")])
+# a brace and a newline written inside the last CREATE_TRIAL, after its distributions: its first part
+# reads as a record of Optuna's own writer (no checksum), but it is damage (its checksum is on the
+# next line), and the trial is rebuilt and named, not kept without its parameters
+@example(damage=[("overwrite", 15405, b"}\n")])
+# bytes deleted from a trial id ("trial_id":11 read as 1): the trial running then is named too
+@example(damage=[("delete", 14257, 3)])
+@example(damage=[("delete", 14256, 1)])
+# two CREATE_TRIAL lines in a row damaged: rebuilt in the order they were written, each in its study
+@example(damage=[("delete", 246, 3), ("delete", 575, 2)])
+@given(st.lists(_ONE_NEWLINE_DAMAGE, min_size=1, max_size=3))
+def test_newlines_written_into_a_journal_never_change_an_intact_trial(tmp_path, damage):
+    """Newlines written into a real journal or between its records (``}\\n{`` and its kin, inserted or
+    over other bytes), or deleted with a byte or two around them: the open either takes the journal as
+    it is (or mends a torn end) or refuses it untouched; ``repair_copy`` of the same bytes agrees with
+    an open that took them; every trial whose lines (and its study's creation) are intact is found with
+    its own number and values, none is left RUNNING, and every trial found otherwise is named in the
+    repair's report (its study rebuilt, where that was lost)."""
+    data, sound = sound_journal(), sound_trials()
+    broken, touched = with_damage(data, damage)
+    intact = set(sound)
+    for start, end, keys in owners(data):
+        if any(start <= i < end for i in touched):
+            intact -= keys
+    folder = tmp_path / f"case{len(list(tmp_path.iterdir()))}"
+    path = write(folder / "j.log", broken)
+    copy = write(folder / "copy.log", broken)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a torn end mended
+            found = snapshot(open_storage(path))
+    except JournalDamagedError as error:
+        assert path.read_bytes() == broken and "\n" not in str(error)
+        out = path.with_name("j.log.repaired")
+        text = repair_copy(path, out).text()
+        found = snapshot(open_storage(out))
+        lost_studies = {name for name, _ in sound} - {name for name, _ in found}
+        rebuilt = {name for name, _ in found} - {name for name, _ in sound}
+        for (name, number), trial in sound.items():
+            if found.get((name, number)) != trial:
+                named = f"trial {number} of study {name!r}" in text
+                assert named or (name in lost_studies and rebuilt), (name, number)
+    else:
+        repair_copy(copy, folder / "copy.repaired")
+        assert snapshot(open_storage(folder / "copy.repaired")) == found
+    for key in intact:
+        assert found.get(key) == sound[key], key
+    assert all(state != TrialState.RUNNING for state, *_ in found.values())
+
+
+@pytest.mark.parametrize("nth", [0, 2, 4, -1])
+@pytest.mark.parametrize("how", ["insert", "overwrite"])
+def test_a_record_a_newline_cut_in_two_is_joined_again(tmp_path, nth, how):
+    """One newline added inside a record, or written over one of its bytes: the open refuses, and the
+    repaired copy joins the two parts again (its checksum says how): every trial as it was."""
+    data, sound = sound_journal(), sound_trials()
+    rows = lines_of(data)
+    index = nth % len(rows)
+    at = sum(len(r) + 1 for r in rows[:index]) + len(rows[index]) // 2
+    broken, _ = with_damage(data, [(how, at, b"\n")])
+    path = write(tmp_path / "j.log", broken)
+    refused_untouched(path)
+    out = path.with_name("j.log.repaired")
+    report = repair_copy(path, out)
+    assert report.rejoined == [(at - len(rows[index]) // 2, index + 1)] and not report.dropped
+    assert "joined again" in report.text() and out.read_bytes() == data
+    assert snapshot(open_storage(out)) == sound
 
 
 def test_repair_journal_command_writes_a_copy_and_a_report(tmp_path):

@@ -1,6 +1,8 @@
 """Many-machine storage on a real PostgreSQL: a SIGKILLed worker's trial is failed by heartbeat and
 retried; a database restart mid-sweep fails and retries the running trial and the sweep goes on; a
-database that stays away ends the sweep with one line.
+restart while a sweep exports its files or between an atlas's cells is waited for; a trial whose start
+was committed but never confirmed gets a heartbeat and is failed by it; a database that stays away ends
+the sweep or the atlas with one line.
 
 The shared server comes from ``FLLWR_POSTGRES_URL`` (``.ci/run`` installs and starts one with
 ``.ci/postgres.sh`` and sets it); without it, the default URL that script creates is tried. The restart
@@ -13,7 +15,10 @@ SQLite storage whose connection is made to fail).
 
 from __future__ import annotations
 
+import dataclasses
 import glob
+import json
+import math
 import os
 import pwd
 import shutil
@@ -30,8 +35,9 @@ import pytest
 import sqlalchemy
 from optuna.exceptions import StorageInternalError
 from optuna.trial import TrialState
-from test_sweep import FAST, SPEC, kill_mid_trial, quiet
+from test_sweep import FAST, SHORT, SPEC, kill_mid_trial, quiet
 
+from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning import storage as storage_mod
 from fllwr_gym.tuning.storage import (
     INTERRUPTED,
@@ -44,8 +50,9 @@ from fllwr_gym.tuning.storage import (
     open_storage,
     retry_with_backoff,
 )
-from fllwr_gym.tuning.sweep import RunSettings, optimize
+from fllwr_gym.tuning.sweep import RunSettings, export, optimize
 from fllwr_gym.tuning.sweep import run as run_mod
+from train import atlas as atlas_cli
 from train import sweep
 
 DEFAULT_URL = "postgresql://fllwr:fllwr@127.0.0.1:5432/fllwr_test"
@@ -271,6 +278,187 @@ def test_a_trial_failed_by_another_worker_meanwhile_is_not_run_twice(tmp_path, m
     assert len([t for t in result.trials if t.state == TrialState.FAIL]) == 1
 
 
+# --- reads outside the trials: the export and the atlas, without a server ----------------------------
+
+READS = (
+    "get_study_id_from_name",
+    "get_study_directions",
+    "get_study_user_attrs",
+    "get_study_system_attrs",
+    "get_trial",
+    "get_all_trials",
+    "_get_trials",
+)
+
+
+def outage(monkeypatch, calls: float) -> list[str]:
+    """From now on the next ``calls`` reads of every ``ReconnectingRDBStorage`` lose their connection
+    (``math.inf``: the database stays away); returns the names of the reads that failed."""
+    failed: list[str] = []
+    for name in READS:
+        original = getattr(ReconnectingRDBStorage, name)
+
+        def patched(self, *args, _original=original, _name=name, **kwargs):
+            if len(failed) < calls:
+                failed.append(_name)
+                raise lost()
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(ReconnectingRDBStorage, name, patched)
+    return failed
+
+
+def test_the_export_waits_for_a_database_that_went_away(tmp_path, monkeypatch, capsys):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    study = optimize("export", SPEC, quiet(storage=url), 2)
+    before = export(study, tmp_path / "before", url, plots=False)
+    failed = outage(monkeypatch, 3)
+    after = export(study, tmp_path / "after", url)  # best.json, pareto.json, trials.csv and the plots
+    assert len(failed) == 3
+    assert set(before) < set(after) and (tmp_path / "after" / "pareto_front.png").stat().st_size > 0
+    assert (tmp_path / "after" / "trials.csv").read_text() == (tmp_path / "before" / "trials.csv").read_text()
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith(f"warning: storage {url}: connection lost (server closed the connection"), err
+    assert "it answered again after" in err
+
+
+def test_a_database_away_past_the_timeout_during_the_export_ends_the_sweep_with_one_line(
+    tmp_path, monkeypatch, capsys
+):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    real = sweep.export
+
+    def export_after_it_went(*args, **kwargs):
+        outage(monkeypatch, math.inf)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "export", export_after_it_went)
+    argv = ["--study", "s", "--storage", url, "--n-trials", "1", "--storage-timeout", "0.5"]
+    with pytest.raises(SystemExit) as caught:
+        sweep.main([*argv, "--out", str(tmp_path / "out"), *FAST])
+    err = capsys.readouterr().err
+    assert caught.value.code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"error: storage {url} did not answer for 0.5 s"), err
+    assert "--storage-timeout 0.5" in err and not (tmp_path / "out" / "best.json").exists()
+
+
+GRID = atlas_mod.AtlasGrid(vertical=(-1.5, -2.0), horizontal=(0.0,), payload=(140.0,))
+ATLAS = ["--vz", "-1.5", "-2.0", "--vx", "0", "--payload", "140", "--duration", str(SHORT), "--no-progress"]
+
+
+def after_first_cell(monkeypatch, then) -> list[int]:
+    """Call ``then()`` once, when the atlas's first cell has run; returns [1] once it was called."""
+    real, called = atlas_mod.optimize, []
+
+    def cell(*args, **kwargs):
+        study = real(*args, **kwargs)
+        if not called:
+            called.append(1)
+            then()
+        return study
+
+    monkeypatch.setattr(atlas_mod, "optimize", cell)
+    return called
+
+
+def test_the_atlas_waits_between_cells_for_a_database_that_went_away(tmp_path, monkeypatch, capsys):
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    template = dataclasses.replace(SPEC, conditions=GRID.base)
+    failed: list[str] = []
+    after_first_cell(monkeypatch, lambda: failed.extend([""]) or outage(monkeypatch, 3))
+    lines: list[str] = []
+    studies = atlas_mod.run_atlas("t", GRID, template, quiet(storage=url), 2, log=lines.append)
+    err = capsys.readouterr().err
+    assert failed and "Traceback" not in err and err.count("\n") == 1, err
+    assert "connection lost" in err and "it answered again after" in err
+    assert [len(s.trials) for s in studies.values()] == [2, 2]
+    assert all(t.state == TrialState.COMPLETE for s in studies.values() for t in s.trials)
+    document = atlas_mod.atlas_document("t", GRID, studies, template, url)
+    assert [c["n_trials"] for c in document["cells"]] == [2, 2]
+
+
+def test_a_database_away_past_the_timeout_between_cells_ends_the_atlas_with_one_line(
+    tmp_path, monkeypatch, capsys
+):
+    url, out = f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path / "atlas"
+    after_first_cell(monkeypatch, lambda: outage(monkeypatch, math.inf))
+    argv = [*ATLAS, "--n-trials", "1", "--storage", url, "--out", str(out), "--range-points", "0"]
+    with pytest.raises(SystemExit) as caught:
+        atlas_cli.main([*argv, "--storage-timeout", "0.5"])
+    err = capsys.readouterr().err
+    assert caught.value.code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"error: storage {url} did not answer for 0.5 s") and "--storage-timeout 0.5" in err
+    assert not (out / "atlas.json").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_the_atlas_storage_timeout_is_checked_before_anything_runs(tmp_path, capsys, value):
+    out = tmp_path / "atlas"
+    with pytest.raises(SystemExit) as caught:
+        atlas_cli.main([*ATLAS, "--n-trials", "1", "--out", str(out), "--storage-timeout", value])
+    err = capsys.readouterr().err
+    assert caught.value.code == 2 and err.count("\n") == 1 and err.startswith("error: "), err
+    assert "storage-timeout" in err or "storage_timeout" in err, err  # the flag, or RunSettings' field
+    assert not (out / "journal.log").exists()
+
+
+# --- a start committed but never confirmed ---------------------------------------------------------
+
+
+def confirmation_lost(monkeypatch, method: str, when) -> list[int]:
+    """Make ``RDBStorage.method`` commit and then lose its connection once, on the first call ``when``
+    says, before Optuna (or this package's worker) learns of the trial it started; returns [trial id]."""
+    original = getattr(optuna.storages.RDBStorage, method)
+    lost_on: list[int] = []
+
+    def patched(self, *args, **kwargs):
+        result = original(self, *args, **kwargs)
+        if not lost_on and when(*args, **kwargs):
+            lost_on.append(result._trial_id if method == "_create_new_trial" else args[0])
+            raise lost()
+        return result
+
+    monkeypatch.setattr(optuna.storages.RDBStorage, method, patched)
+    return lost_on
+
+
+@pytest.mark.parametrize(
+    ("which", "method", "when"),
+    [
+        ("a new trial", "_create_new_trial", lambda study_id, template=None: template is None),
+        (
+            "a queued trial",
+            "set_trial_state_values",
+            lambda trial_id, state, values=None: state.name == "RUNNING",
+        ),
+    ],
+)
+def test_a_trial_whose_start_was_not_confirmed_is_failed_by_heartbeat_and_run_again(
+    tmp_path, monkeypatch, capsys, which, method, when
+):
+    """The database committed the trial's start but the worker never heard of it (the connection went
+    at that moment): no heartbeat thread ever ran for it, and Optuna fails only trials that have a
+    heartbeat. It gets one: the heartbeat check fails it once it is stale and queues it again."""
+    url, name = f"sqlite:///{tmp_path / 'db.sqlite'}", "unconfirmed"
+    settings = quiet(storage=url, heartbeat_interval=1, grace_period=1)
+    optimize(name, SPEC, settings, 0)  # the study, its base queued
+    lost_on = confirmation_lost(monkeypatch, method, when)
+    optimize(name, SPEC, settings, 2)
+    monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert lost_on and "Traceback" not in err and err.count("\n") == 1, err
+    assert "had no heartbeat" in err, err
+    time.sleep(2.5)  # past the grace period of the heartbeat it was given (SQLite keeps whole seconds)
+    result = optimize(name, SPEC, settings, 1)  # the next trial start fails it and queues it again
+    by_id = {t._trial_id: t for t in result.trials}
+    unconfirmed = by_id[lost_on[0]]
+    assert unconfirmed.state == TrialState.FAIL, which
+    (retry,) = [t for t in result.trials if t.system_attrs.get("failed_trial") == unconfirmed.number]
+    assert retry.state in (TrialState.WAITING, TrialState.COMPLETE)
+    assert not [t for t in result.trials if t.state == TrialState.RUNNING]
+
+
 # --- a private PostgreSQL cluster, restarted and stopped ---------------------------------------------
 
 
@@ -441,3 +629,28 @@ def test_a_database_that_stays_away_ends_the_sweep_with_one_line(cluster, capsys
     assert "--storage-timeout 2" in err
     assert ended - stopped[0] < timeout + 10  # the timeout, a landing and a connection attempt
     assert complete_trials(url, study) >= 2  # what was committed before is there
+
+
+def test_a_database_restart_between_atlas_cells_is_waited_for(cluster, monkeypatch, capsys, tmp_path):
+    """The server goes down as the atlas's first cell ends and comes back a second later: the atlas
+    reads and opens the next cell through it and writes its file; nothing committed before is lost."""
+    url, prefix, out = cluster.url(), f"atlas-{uuid.uuid4().hex[:8]}", tmp_path / "atlas"
+    restarted = threading.Event()
+
+    def restart_soon():
+        cluster.stop()
+        threading.Timer(1.0, lambda: (cluster.start(), restarted.set())).start()
+
+    after_first_cell(monkeypatch, restart_soon)
+    argv = [*ATLAS, "--n-trials", "2", "--storage", url, "--prefix", prefix, "--range-points", "0"]
+    try:
+        atlas_cli.main([*argv, "--out", str(out)])
+    finally:
+        restarted.wait(30)
+        if not cluster.running():
+            cluster.start()
+    err = capsys.readouterr().err
+    assert restarted.is_set() and "Traceback" not in err and "s3cret-pw" not in err, err
+    assert err.count("\n") == 1 and "postgresql://fllwr:***@127.0.0.1" in err and "answered again" in err, err
+    atlas = json.loads((out / "atlas.json").read_text())
+    assert [c["n_trials"] for c in atlas["cells"]] == [2, 2]

@@ -146,6 +146,11 @@ class Args:
         False, "fllwr: stop a landing at once when it fails for good (as train.sweep)"
     )
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
+    storage_timeout: float = field(
+        _SETTINGS.storage_timeout,
+        "RDB storage: seconds to wait for a database that stopped answering (a restart) before the atlas "
+        "ends; a trial it interrupted is failed and run again, the cells done are kept",
+    )
     range_points: int = field(9, "descent speeds per set for the ranges figure (0: skip it)")
     range_span: float = field(0.6, "the ranges figure extends the grid's speeds by this on each side [m/s]")
     out: Path = field(Path("runs/atlas"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
@@ -208,6 +213,7 @@ def main(argv: list[str] | None = None) -> None:
             n_startup_trials=args.n_startup_trials,
             n_workers=args.n_workers,
             storage=storage,
+            storage_timeout=args.storage_timeout,
             progress=args.progress,
         )
         check_atlas(template, settings, args.n_trials, args.warm_per_neighbour)

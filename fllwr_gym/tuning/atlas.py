@@ -38,7 +38,7 @@ from fllwr_gym.tuning.atlas_grid import AtlasGrid, Cell, Grid, ImpedanceGrid, gr
 from fllwr_gym.tuning.atlas_plots import plot_parameters, plot_ranges
 from fllwr_gym.tuning.atlas_query import ATLAS_FORMAT, atlas_interpolated, atlas_lookup, load_atlas
 from fllwr_gym.tuning.robustness import check_range_figure, range_velocities, robustness, safe_intervals
-from fllwr_gym.tuning.storage import describe_storage
+from fllwr_gym.tuning.storage import WaitingStorage, describe_storage
 from fllwr_gym.tuning.sweep import (
     RunSettings,
     SweepSpec,
@@ -108,11 +108,18 @@ def run_atlas(
     warm_per_neighbour: int = 5,
     log: Any = print,
 ) -> dict[str, optuna.Study]:
-    """Run (or top up to ``n_trials`` finished trials) the study of every cell; returns them by name."""
+    """Run (or top up to ``n_trials`` finished trials) the study of every cell; returns them by name.
+
+    The storage is opened once (a database that does not answer then ends the atlas at once); after
+    that, every read and each cell's start wait for a database that stopped answering (a restart
+    between two cells), as a sweep's trials do: ``settings.storage_timeout`` seconds at most, then one
+    :class:`~fllwr_gym.tuning.storage.StorageUnavailableError`. The studies returned read the same way."""
     check_atlas(template, settings, n_trials, warm_per_neighbour)
     if template.system != grid.system:
         raise ValueError(f"the grid is for system {grid.system!r}, the template for {template.system!r}")
     storage = settings.open_storage()
+    what = describe_storage(settings.storage)
+    reads = WaitingStorage(storage, timeout=settings.storage_timeout, what=what)
     studies: dict[str, optuna.Study] = {}
     for cell in grid.cells():
         name = grid.study_name(prefix, cell)
@@ -122,10 +129,10 @@ def run_atlas(
             other_name = grid.study_name(prefix, other)
             if other_name in studies:
                 warm += _warm_sets(studies[other_name], warm_per_neighbour)
-        done = finished_trials(storage, name)
+        done = finished_trials(reads, name)
         todo = max(0, n_trials - done)
         log(f"{name}: {done} trials done, {todo} to run, {len(warm)} warm-start sets from neighbours")
-        study = optimize(name, spec, settings, todo, warm_start=warm)
+        study = optimize(name, spec, settings, todo, warm_start=warm, storage=storage)
         studies[name] = study
         log(f"  {_summary(best_trial(study), spec.landing_system.margin_names)}")
     return studies

@@ -140,6 +140,11 @@ class Line:
     fixed: bytes | None = None
     """A damaged line's bytes with one byte set back by its checksum, where exactly one such byte
     makes it an intact record."""
+    split: bool = False
+    """The first part of a record that a newline cut in two (the next line ends with its checksum)."""
+    joined: bytes | None = None
+    """Of a ``split`` line: the record it and the next line make, the newline taken out (an added
+    one) or set back by the checksum (a byte changed to it), where that is an intact record."""
 
 
 def _problem(raw: bytes) -> tuple[dict[str, Any] | None, str]:
@@ -265,7 +270,52 @@ def scan(data: bytes) -> list[Line]:
             else:
                 lines.append(Line(offset, number, raw, "damaged", reason=reason, fixed=_corrected(raw)))
         offset += len(raw) + 1
+    _find_splits(lines)
     return lines
+
+
+def _find_splits(lines: list[Line]) -> None:
+    """Mark each line that is the first part of a record a newline cut in two: one without a checksum
+    followed by a damaged line that ends with one and starts no record. Damage, also where the first
+    part reads as a record of Optuna's own writer (which writes no checksum: the newline came after a
+    closing brace); ``joined`` where the two parts make an intact record again."""
+    for first, second in itertools.pairwise(lines):
+        if (
+            first.kind in ("record", "damaged")
+            and second.kind == "damaged"
+            and second.number == first.number + 1
+            and _CRC_TAIL.search(first.raw) is None
+            and _CRC_TAIL.search(second.raw) is not None
+            and not second.raw.startswith(_RECORD_START)
+        ):
+            if first.kind == "record":
+                first.kind, first.record = "damaged", None
+                first.reason = (
+                    "a record's first part, cut off by a newline (its checksum is on the next line)"
+                )
+            first.split = True
+            for joined in (first.raw + second.raw, _corrected(first.raw + b"\n" + second.raw)):
+                if joined is not None and _CRC_TAIL.search(joined) and _problem(joined)[0] is not None:
+                    first.joined = joined
+                    break
+
+
+def _crc_table() -> list[int]:
+    table = []
+    for n in range(256):
+        c = n
+        for _ in range(8):
+            c = (c >> 1) ^ 0xEDB88320 if c & 1 else c >> 1
+        table.append(c)
+    return table
+
+
+_CRC_TABLE = _crc_table()
+"""zlib's CRC-32 table: the register after one byte ``b`` from 0, and what a change ``b`` to one byte
+changes the register by (it is linear)."""
+_CRC_INDEX = {entry: b for b, entry in enumerate(_CRC_TABLE)}
+_CRC_TOP = {entry >> 24: b for b, entry in enumerate(_CRC_TABLE)}
+"""The byte whose table entry has this top byte (each top byte is one entry's): inverts a step."""
 
 
 def _corrected(raw: bytes) -> bytes | None:
@@ -282,16 +332,20 @@ def _corrected(raw: bytes) -> bytes | None:
     if len(true) == len(written) and sum(a != b for a, b in zip(true, written, strict=True)) == 1:
         if _problem(body)[0] is not None:  # one of the checksum's digits changed
             found.append(body[:-1] + b',"%s":%s}' % (CRC_KEY.encode(), true))
-    head = 0
-    for i in range(len(body) - 1):
-        rest = body[i + 1 :]
-        for value in range(256):
-            if value != body[i] and zlib.crc32(rest, zlib.crc32(bytes((value,)), head)) == crc:
-                candidate = raw[:i] + bytes((value,)) + raw[i + 1 :]
+    # CRC-32 is linear: changing byte i by d changes the checksum of the body by d's table entry carried
+    # through the bytes after it. Carried back from the last byte, the change the written checksum needs
+    # names, at each byte, the one value (if any) that gives it: one pass, not 256 checksums a byte.
+    change = zlib.crc32(body) ^ crc if crc <= 0xFFFFFFFF else 0
+    for i in range(len(body) - 1, -1, -1):
+        if i < len(body) - 1 and change:
+            d = _CRC_INDEX.get(change)
+            if d is not None:
+                candidate = raw[:i] + bytes((body[i] ^ d,)) + raw[i + 1 :]
                 if _problem(candidate)[0] is not None:
                     found.append(candidate)
-        head = zlib.crc32(body[i : i + 1], head)
-    return found[0] if len(found) == 1 else None
+        k = _CRC_TOP[change >> 24]  # the change one byte earlier (the step over a zero byte undone)
+        change = (((change ^ _CRC_TABLE[k]) << 8) & 0xFFFFFFFF) | k
+    return found[-1] if len(found) == 1 else None
 
 
 def check(path: Path, lines: list[Line]) -> None:
@@ -351,12 +405,14 @@ class RepairReport:
     """What :func:`repair_copy` did: ``dropped`` (offset, line, why) of lines not kept, ``placeholders``
     (offset, what) of CREATE records rebuilt, ``failed`` trial ids left unfinished and failed,
     ``damaged_trials`` trial ids that lost a record, ``kept`` records kept (``corrected``: (offset,
-    line) of those with one changed byte set back by their checksum)."""
+    line) of those with one changed byte set back by their checksum; ``rejoined``: of those a newline
+    cut in two, made whole)."""
 
     source: Path
     out: Path
     kept: int = 0
     corrected: list[tuple[int, int]] = dataclasses.field(default_factory=list)
+    rejoined: list[tuple[int, int]] = dataclasses.field(default_factory=list)
     dropped: list[tuple[int, int, str]] = dataclasses.field(default_factory=list)
     placeholders: list[tuple[int, str]] = dataclasses.field(default_factory=list)
     failed: list[str] = dataclasses.field(default_factory=list)
@@ -372,6 +428,11 @@ class RepairReport:
         rows += [
             f"  byte {offset} (line {number}): one changed byte set back by its checksum"
             for offset, number in self.corrected
+        ]
+        rows += [
+            f"  byte {offset} (lines {number}-{number + 1}): one record cut in two by a newline, joined "
+            "again (its checksum matches)"
+            for offset, number in self.rejoined
         ]
         rows += [f"  byte {offset} (line {number}): not kept: {why}" for offset, number, why in self.dropped]
         rows += [f"  byte {offset}: rebuilt: {what}" for offset, what in self.placeholders]
@@ -442,6 +503,36 @@ def _violations(records: Iterable[dict[str, Any]]) -> int:
     return bad
 
 
+def _records_of(damaged: list[Line]) -> list[Line]:
+    """The damaged lines of a run joined into the records they held, where one record was cut in two:
+    the pieces of one line (:func:`_pieces`), and consecutive lines where a changed or added newline
+    split a record (the first without the checksum that ends a record, the next without the op code or
+    the worker id that start one). Each keeps the offset and line number of its first part."""
+    by_line: dict[int, Line] = {}
+    for piece in damaged:
+        if piece.number in by_line:
+            by_line[piece.number].raw += piece.raw
+        else:
+            by_line[piece.number] = Line(
+                piece.offset, piece.number, piece.raw, "damaged", reason=piece.reason
+            )
+    records: list[Line] = []
+    previous: Line | None = None  # the line before, as it was read
+    for number, line in by_line.items():
+        split = (
+            previous is not None
+            and number == previous.number + 1
+            and b'"crc32"' not in previous.raw
+            and not (b'"op_code"' in line.raw and b'"worker_id"' in line.raw)
+        )
+        previous = dataclasses.replace(line)
+        if split:
+            records[-1].raw += line.raw
+        else:
+            records.append(line)
+    return records
+
+
 def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
     """How many CREATE_STUDY and CREATE_TRIAL records to rebuild in each run of lines that are not
     records and hold damage (keyed by the index of its first line): the numbers with which the whole
@@ -467,10 +558,8 @@ def _rebuilt_counts(lines: list[Line]) -> dict[int, tuple[int, int]]:
         if not damaged:
             continue
         held = studies = trials = 0
-        by_line: dict[int, bytes] = {}  # the pieces of one line read together: a record cut in two
-        for piece in damaged:  # is counted once
-            by_line[piece.number] = by_line.get(piece.number, b"") + piece.raw
-        for raw in by_line.values():
+        for record in _records_of(damaged):
+            raw = record.raw
             ops = Counter(m[1] for m in _SALVAGE["op_code"].finditer(raw))
             # changed newlines join records into one damaged line: count what is left of each record
             n = max(1, *(raw.count(key) for key in (b'"op_code"', b'"worker_id"', b'"crc32"')))
@@ -547,11 +636,19 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
         so_far.append(record)
 
     pieces: list[Line] = []
-    for line in lines:
+    rest = iter(lines)
+    for line in rest:
+        if line.joined is not None:  # a record a newline cut in two: one record again
+            record = _problem(line.joined)[0]
+            pieces.append(Line(line.offset, line.number, line.joined, "record", record))
+            report.rejoined.append((line.offset, line.number))
+            next(rest)  # its second part
+            continue
         if line.kind == "damaged" and line.fixed is not None:
             line.kind, line.raw, line.record = "record", line.fixed, _problem(line.fixed)[0]
             report.corrected.append((line.offset, line.number))
-        pieces += _pieces(line) if line.kind == "damaged" else [line]
+        # the first part of a split record is not cut further: its start may read as a record
+        pieces += _pieces(line) if line.kind == "damaged" and not line.split else [line]
     lines = _unique_creates(pieces)
     creates_seen = {line.raw for line in lines if _is_create_trial(line)}
     chosen = _rebuilt_counts(lines)
@@ -592,16 +689,25 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
             keep({"op_code": 0, "worker_id": "journal-repair", "study_name": name, "directions": directions})
             studies.append(name)
             report.placeholders.append((offset, f"CREATE_STUDY of study {name!r}"))
-        # the pieces read as CREATE_TRIAL records, then those that may be one, then the others
-        creates = sorted(damaged, key=lambda d: _create_likeness(d.raw))
-        creates += damaged[-1:] * (n_trials - len(creates))  # more than one in a piece
+        # the records the run held (a record split over two lines read whole): those read as CREATE_TRIAL
+        # records, then those that may be one, then the others
+        held = _records_of(damaged)
+        creates = sorted(held, key=lambda d: _create_likeness(d.raw))
+        creates += held[-1:] * (n_trials - len(creates))  # more than one in a piece
         used: Counter[int] = Counter()
-        for piece in creates[:n_trials] if studies else []:  # no study yet: no trial can be in one
+        # in the order they were written (each trial id is the count of CREATE_TRIAL records before it)
+        chosen_creates = sorted(creates[:n_trials], key=lambda d: d.offset)
+        for piece in chosen_creates if studies else []:  # no study yet: no trial can be in one
             trial_id = len(trial_study)
-            # the n-th record rebuilt from one piece: read from after the study_id of the one before
+            # the n-th record rebuilt from one piece: read from its op code where the piece holds the
+            # n-th op code 4 (after the records it is joined to), else after the study_id of the one before
+            found = [m.start() for m in _SALVAGE["op_code"].finditer(piece.raw) if m[1] == b"4"]
             cuts = [m.end() for m in _SALVAGE["study_id"].finditer(piece.raw)]
             n, used[piece.offset] = used[piece.offset], used[piece.offset] + 1
-            text = piece.raw[cuts[n - 1] :] if 0 < n <= len(cuts) else piece.raw
+            if n < len(found):
+                text = piece.raw[found[n] :]
+            else:
+                text = piece.raw[cuts[n - 1] :] if 0 < n <= len(cuts) else piece.raw
             study = _placeholder_study(lines, i - 1, trial_id, trial_study, text, len(studies))
             refs, _ = _references(lines, i)
             workers = Counter(w for t, _, w in refs if t == trial_id)
@@ -635,14 +741,22 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
             report.placeholders.append(
                 (piece.offset, f"CREATE_TRIAL of trial id {trial_id} (study {studies[study]!r})")
             )
-        for piece in damaged:
+        for piece in held:
             # every trial id read in it (damage can write one more): each of them may have lost it
-            named = [int(m[1]) for m in _SALVAGE["trial_id"].finditer(piece.raw)]
+            ids = list(_SALVAGE["trial_id"].finditer(piece.raw))
+            named = [int(m[1]) for m in ids]
             for trial in named:
                 if trial < len(trial_study):
                     touched.setdefault(trial, f"a record of it (byte {piece.offset}) was damaged and dropped")
-            if not named and _salvage(piece.raw, "op_code") not in ("0", "4"):
-                unnamed.append((len(so_far), _salvage(piece.raw, "worker_id"), piece.offset))
+            # an id cut short or run into other bytes may be another trial's, and so may one of a trial
+            # that its worker does not run: then the trial is taken as unknown too
+            unsure = any(piece.raw[m.end() : m.end() + 1] not in (b",", b"}") for m in ids)
+            worker = _salvage(piece.raw, "worker_id")
+            running_now = _running(so_far)
+            unsure |= worker is not None and any(running_now.get(t) != worker for t in named)
+            op = _salvage(piece.raw, "op_code")
+            if (not named or unsure) and op not in ("0", "2", "3", "4"):  # a trial's record
+                unnamed.append((len(so_far), worker, piece.offset))
 
     replay = JournalStorageReplayResult("journal-repair-")
     replay.apply_logs(json.loads(row) for row in output)
@@ -650,9 +764,9 @@ def repair_copy(path: str | Path, out: str | Path) -> RepairReport:
         running = _running(so_far[:before])
         if worker in running.values():
             running = {t: w for t, w in running.items() if w == worker}
-        for trial_id in running:
-            if replay._trials[trial_id].state == TrialState.RUNNING:
-                touched.setdefault(trial_id, f"a record lost at byte {offset} may have been its last")
+        for trial_id in running:  # one of them lost it: each is named, those left unfinished failed
+            last = " last" if replay._trials[trial_id].state == TrialState.RUNNING else ""
+            touched.setdefault(trial_id, f"a record lost at byte {offset} may have been its{last}")
     if report.dropped:
         for trial_id in _moved_on(so_far):
             if replay._trials[trial_id].state == TrialState.RUNNING:
@@ -727,10 +841,10 @@ def _unique_creates(lines: list[Line]) -> list[Line]:
 
 
 def _pieces(line: Line) -> list[Line]:
-    """A damaged line cut before each ``"op_code"`` in it and after each checksum that ends a record (a
-    changed newline joins two records): the longest start of each piece that is an intact record is
-    kept as one, the rest stays damaged."""
-    starts = [max(m.start() - 1, 0) for m in _OP.finditer(line.raw)]
+    """A damaged line cut before each ``"op_code"`` in it (before its ``{``, where one is there) and
+    after each checksum that ends a record (a changed newline joins two records): the longest start of
+    each piece that is an intact record is kept as one, the rest stays damaged."""
+    starts = [m.start() - (line.raw[m.start() - 1 : m.start()] == b"{") for m in _OP.finditer(line.raw)]
     ends = [m.end() for m in _RECORD_END.finditer(line.raw)]
     starts = sorted({0, *starts, *(end for end in ends if end < len(line.raw))})
     out: list[Line] = []

@@ -12,8 +12,13 @@
   A database that stops answering (a restart, a failover) is waited for, trying again with a doubling
   pause (:data:`BACKOFF`, :func:`retry_with_backoff`), for :data:`STORAGE_TIMEOUT` seconds at most
   (``--storage-timeout``); the trial running then is failed and queued again once it answers
-  (:func:`fail_interrupted_trial`), and the sweep goes on. A database away for longer ends the sweep
-  with a one-line :class:`StorageUnavailableError` naming it (password hidden) and the wait.
+  (:func:`fail_interrupted_trial`), and the sweep goes on. Reads outside the trials (a sweep's export,
+  an atlas between its cells) wait the same way (:class:`WaitingStorage`). A trial whose start the
+  database committed but never confirmed has no heartbeat for Optuna to find stale: it is given one
+  (:func:`give_heartbeats`, when a worker starts and after a lost connection) and so is failed and
+  queued again once that is ``grace_period`` seconds old. A database away for longer ends the sweep
+  (or the atlas) with a one-line :class:`StorageUnavailableError` naming it (password hidden) and the
+  wait.
 
 The journal file survives torn writes (:class:`SafeJournalFileBackend`): a record cut short (a worker
 killed mid-append, a full disk) is found when the journal is opened and before each append, and
@@ -37,11 +42,13 @@ queues the retry.
 
 from __future__ import annotations
 
+import abc
 import datetime
 import logging
 import os
 import re
 import socket
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -70,11 +77,13 @@ __all__ = [
     "SafeJournalFileBackend",
     "StorageError",
     "StorageUnavailableError",
+    "WaitingStorage",
     "connection_lost",
     "database_error",
     "describe_storage",
     "error_chain",
     "fail_interrupted_trial",
+    "give_heartbeats",
     "has_heartbeat",
     "mask_password",
     "open_storage",
@@ -98,8 +107,8 @@ RECOVERED_ATTR = "recovered"
 """System attribute set on a trial failed by :func:`recover_dead_workers` or
 :func:`fail_interrupted_trial` (why, and by whom)."""
 STORAGE_TIMEOUT = 120.0
-"""Seconds a sweep waits for a database that stopped answering (a restart, a failover) before it ends
-with a one-line :class:`StorageUnavailableError` (``--storage-timeout``)."""
+"""Seconds a sweep or an atlas waits for a database that stopped answering (a restart, a failover)
+before it ends with a one-line :class:`StorageUnavailableError` (``--storage-timeout``)."""
 BACKOFF = (0.1, 5.0)
 """First and longest pause [s] between tries to reach a database that stopped answering (each pause
 twice the one before)."""
@@ -365,10 +374,100 @@ def retry_with_backoff(
                 raise StorageUnavailableError(
                     f"storage {what} did not answer for {waited:.1f} s after its connection was lost "
                     f"(last: {database_error(error)}); the trials it holds are kept: run again once it "
-                    f"is back (--storage-timeout {timeout:g} is how long a sweep waits)"
+                    f"is back (--storage-timeout {timeout:g} is how long a run waits for it)"
                 ) from None
             sleep(min(pause, timeout - waited))
             pause = min(2 * pause, backoff[1])
+
+
+_READS = (
+    "get_study_id_from_name",
+    "get_study_name_from_id",
+    "get_study_directions",
+    "get_study_user_attrs",
+    "get_study_system_attrs",
+    "get_all_studies",
+    "get_trial",
+    "get_all_trials",
+    "get_n_trials",
+    "get_best_trial",
+    "get_trial_id_from_study_id_trial_number",
+    "get_trial_number_from_id",
+    "get_trial_param",
+    "get_trial_params",
+    "get_trial_user_attrs",
+    "get_trial_system_attrs",
+)
+_WRITES = (
+    "create_new_study",
+    "delete_study",
+    "set_study_user_attr",
+    "set_study_system_attr",
+    "create_new_trial",
+    "set_trial_param",
+    "set_trial_state_values",
+    "set_trial_intermediate_value",
+    "set_trial_user_attr",
+    "set_trial_system_attr",
+    "remove_session",
+)
+
+
+class WaitingStorage(BaseStorage):
+    """``storage`` (as ``optuna.load_study`` wraps it: an ``RDBStorage`` behind Optuna's cache) whose
+    reads wait for a database that stopped answering: tried again with :func:`retry_with_backoff`
+    (:data:`BACKOFF`) for ``timeout`` seconds, then :class:`StorageUnavailableError` naming ``what``;
+    a read that waited says so in one line on stderr. Writes are passed on once: one whose commit was
+    lost with the connection cannot be told from one that never arrived. What a sweep's results are
+    read through (its export and summary) and what an atlas reads its studies through."""
+
+    def __init__(self, storage: BaseStorage, *, timeout: float, what: str) -> None:
+        self.storage = optuna.storages.get_storage(storage)
+        self.timeout, self.what = timeout, what
+
+    def _read(self, operation: Callable[[], T]) -> T:
+        lost: list[BaseException] = []
+
+        def transient(error: BaseException) -> bool:
+            if connection_lost(error):
+                lost.append(error)
+                return True
+            return False
+
+        since = time.monotonic()
+        result = retry_with_backoff(operation, timeout=self.timeout, what=self.what, transient=transient)
+        if lost:
+            print(
+                f"warning: storage {self.what}: connection lost ({database_error(lost[0])}); it answered "
+                f"again after {time.monotonic() - since:.1f} s; the run goes on",
+                file=sys.stderr,
+                flush=True,
+            )
+        return result
+
+
+def _waiting(name: str) -> Callable[..., Any]:
+    def read(self: WaitingStorage, *args: Any, **kwargs: Any) -> Any:
+        operation = getattr(self.storage, name)
+        return self._read(lambda: operation(*args, **kwargs))
+
+    read.__name__, read.__qualname__ = name, f"WaitingStorage.{name}"
+    return read
+
+
+def _passed(name: str) -> Callable[..., Any]:
+    def write(self: WaitingStorage, *args: Any, **kwargs: Any) -> Any:
+        return getattr(self.storage, name)(*args, **kwargs)
+
+    write.__name__, write.__qualname__ = name, f"WaitingStorage.{name}"
+    return write
+
+
+for _name in _READS:
+    setattr(WaitingStorage, _name, _waiting(_name))
+for _name in _WRITES:
+    setattr(WaitingStorage, _name, _passed(_name))
+abc.update_abstractmethods(WaitingStorage)
 
 
 def _engine_kwargs(url: str) -> dict[str, Any]:
@@ -420,6 +519,27 @@ class ReconnectingRDBStorage(RDBStorage):
             if not connection_lost(error):
                 raise
 
+    def beat_unbeaten(self, study_id: int) -> list[int]:
+        """Record a heartbeat now for each RUNNING trial of the study that has none (a lost connection
+        errors from here); returns their ids. Every worker here beats from its trial's start on, so a
+        trial without a heartbeat is one whose start the database committed but never confirmed to its
+        worker, or one whose worker is between its start and its first beat (it beats anyway)."""
+        from optuna.storages._rdb import models
+        from optuna.storages._rdb.storage import _create_scoped_session
+
+        with _create_scoped_session(self.scoped_session) as session:
+            rows = (
+                session.query(models.TrialModel.trial_id)
+                .filter(models.TrialModel.study_id == study_id)
+                .filter(models.TrialModel.state == TrialState.RUNNING)
+                .filter(~models.TrialModel.heartbeats.any())
+                .all()
+            )
+        ids = [row[0] for row in rows]
+        for trial_id in ids:
+            RDBStorage.record_heartbeat(self, trial_id)
+        return ids
+
 
 def _backend(storage: BaseStorage) -> BaseStorage:
     return getattr(storage, "_backend", storage)  # optuna.load_study wraps an RDBStorage in a cache
@@ -430,6 +550,19 @@ def retried(study: optuna.Study, number: int) -> bool:
     return any(
         t.system_attrs.get("retry_history", [])[-1:] == [number] for t in study.get_trials(deepcopy=False)
     )
+
+
+def give_heartbeats(study: optuna.Study) -> list[int]:
+    """Give each RUNNING trial of ``study`` that has no heartbeat record one now
+    (:meth:`ReconnectingRDBStorage.beat_unbeaten`); returns their numbers. Optuna fails only a trial
+    whose heartbeat went stale: one whose start the database committed while the connection went,
+    before its worker heard of it, never had one and would stay RUNNING for ever; now it is failed and
+    queued again (``RetryHeartbeatStaleTrialCallback``) by the first trial start ``grace_period``
+    seconds later, unless a worker beats it. Nothing is done on other storages."""
+    backend = _backend(study._storage)
+    if not isinstance(backend, ReconnectingRDBStorage):
+        return []
+    return [backend.get_trial(trial_id).number for trial_id in backend.beat_unbeaten(study._study_id)]
 
 
 def fail_interrupted_trial(

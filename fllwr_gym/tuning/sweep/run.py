@@ -22,11 +22,13 @@ from fllwr_gym.tuning.storage import (
     RECOVERED_ATTR,
     WORKER_ATTR,
     StorageError,
+    WaitingStorage,
     connection_lost,
     database_error,
     describe_storage,
     error_chain,
     fail_interrupted_trial,
+    give_heartbeats,
     has_heartbeat,
     recover_dead_workers,
     retried,
@@ -153,11 +155,26 @@ def _worker(
     connection (a restart) is waited for (:func:`~fllwr_gym.tuning.storage.retry_with_backoff`, up to
     ``settings.storage_timeout`` seconds), the trial it interrupted is failed and queued again
     (:func:`~fllwr_gym.tuning.storage.fail_interrupted_trial`) and the worker goes on until ``n_trials``
-    trials finished (the interrupted one not counted, its copy is)."""
+    trials finished (the interrupted one not counted, its copy is). Opening the study waits too (the
+    sweep reached the database before it started this worker).
+
+    A trial whose start (its creation, or a queued trial taken) the database committed while the
+    connection went is RUNNING, but this worker never heard of it: Optuna started no heartbeat for it
+    and fails only trials whose heartbeat went stale, and :func:`fail_interrupted_trial` fails the trial
+    the worker knows it started. Such a trial is given a heartbeat
+    (:func:`~fllwr_gym.tuning.storage.give_heartbeats`) once the database answers, and when any worker
+    starts: the first trial start ``grace_period`` seconds later fails it and queues it again."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    storage = settings.open_storage()
-    study = optuna.load_study(study_name=name, storage=storage, sampler=worker_sampler(spec, settings))
+    what = describe_storage(settings.storage)
+
+    def load() -> tuple[optuna.storages.BaseStorage, optuna.Study]:
+        storage = settings.open_storage()
+        study = optuna.load_study(study_name=name, storage=storage, sampler=worker_sampler(spec, settings))
+        give_heartbeats(study)  # a start left unconfirmed by a worker that ended before it answered
+        return storage, study
+
+    storage, study = retry_with_backoff(load, timeout=settings.storage_timeout, what=what)
     database = has_heartbeat(storage)  # an RDBStorage (open_storage gives them heartbeats)
     finished: set[int] = set()
 
@@ -210,11 +227,13 @@ def _resume(
         ) from None
     since = time.monotonic()
 
-    def recover() -> tuple[FrozenTrial | None, bool]:
+    def recover() -> tuple[FrozenTrial | None, bool, list[int]]:
         trial = fail_interrupted_trial(study, max_retry=settings.max_retry)
-        return trial, trial is not None and retried(study, trial.number)
+        return trial, trial is not None and retried(study, trial.number), give_heartbeats(study)
 
-    trial, queued = retry_with_backoff(recover, timeout=settings.storage_timeout, what=what, since=since)
+    trial, queued, unbeaten = retry_with_backoff(
+        recover, timeout=settings.storage_timeout, what=what, since=since
+    )
     waited = time.monotonic() - since
     if trial is None or trial._trial_id in finished:
         outcome = "no trial was running"
@@ -224,6 +243,13 @@ def _resume(
     else:  # its result was committed before the connection went: it counts, and is not run again
         outcome = f"its trial {trial.number} had finished and counts"
         count(study, trial)
+    if unbeaten:  # most likely the start this worker tried as the connection went, committed unseen
+        numbers = ", ".join(map(str, unbeaten))
+        outcome += (
+            f"; running trial(s) {numbers} had no heartbeat (a start not confirmed): given one, they are "
+            f"failed and queued again after --grace-period {settings.grace_period} s unless a worker "
+            "runs them"
+        )
     if connection_lost(error):
         cause = f"connection lost ({why}); it answered again after {waited:.1f} s"
     else:
@@ -325,9 +351,17 @@ def optimize(
     n_trials: int,
     warm_start: Sequence[tuple[Any, str]] = (),
     log: Callable[[str], None] | None = None,
+    storage: optuna.storages.BaseStorage | None = None,
 ) -> optuna.Study:
     """Create or resume study ``name`` and run ``n_trials`` more trials, split over
-    ``settings.n_workers`` worker processes (one worker: in this process). Returns the study.
+    ``settings.n_workers`` worker processes (one worker: in this process). Returns the study, whose
+    reads wait for a database that stopped answering
+    (:class:`~fllwr_gym.tuning.storage.WaitingStorage`, ``settings.storage_timeout`` seconds at most).
+
+    ``storage``: ``settings.storage`` opened already (an atlas opens it once for all its cells); else
+    it is opened here, and a database that does not answer then ends the run at once
+    (:class:`StorageError`: a wrong URL is not waited for). Once it answered, a lost connection is
+    waited for, creating the study included.
 
     Several workers: a worker killed by a signal is reported through ``log`` (default: stderr) and
     replaced by a new one that runs the trials it had left (its running trial is failed and queued again,
@@ -339,18 +373,22 @@ def optimize(
     check_run(spec, settings, n_trials, warm_start)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    storage = settings.open_storage()
-    study = open_study(name, spec, storage, warm_start=warm_start)
-    shares = [
-        n_trials // settings.n_workers + (i < n_trials % settings.n_workers)
-        for i in range(settings.n_workers)
-    ]
-    margins = spec.landing_system.margin_names
+    storage = settings.open_storage() if storage is None else storage
     what = describe_storage(settings.storage)
 
     def patiently(operation: Callable[[], Any]) -> Any:  # a database restart is waited for
         return retry_with_backoff(operation, timeout=settings.storage_timeout, what=what)
 
+    def result() -> optuna.Study:
+        waiting = WaitingStorage(storage, timeout=settings.storage_timeout, what=what)
+        return optuna.load_study(study_name=name, storage=waiting)
+
+    study = patiently(lambda: open_study(name, spec, storage, warm_start=warm_start))
+    shares = [
+        n_trials // settings.n_workers + (i < n_trials % settings.n_workers)
+        for i in range(settings.n_workers)
+    ]
+    margins = spec.landing_system.margin_names
     if settings.n_workers == 1:
         progress = Progress(name, n_trials, margins) if settings.progress else None
         try:
@@ -358,7 +396,7 @@ def optimize(
         finally:
             if progress is not None:
                 progress.close()
-        return patiently(lambda: optuna.load_study(study_name=name, storage=storage))
+        return result()
     context = multiprocessing.get_context("spawn")
     errors = context.SimpleQueue()
 
@@ -429,4 +467,4 @@ def optimize(
         raise SweepError(reported[0])
     if failures:
         raise RuntimeError("; ".join(failures))
-    return patiently(lambda: optuna.load_study(study_name=name, storage=storage))
+    return result()

@@ -277,7 +277,8 @@ def open_study(
 ) -> optuna.Study:
     """Create study ``name`` (the base as trial 0, then the ``(params, source)`` warm-start sets, each
     once, as enqueued trials) or load it and check it was created for the same ``spec`` (a robust
-    study: and that the spec still draws the conditions it recorded)."""
+    study: and that the spec still draws the conditions it recorded). The spec is stored last, so that
+    called again after a lost connection cut it short, it queues only the sets not queued yet."""
     space = spec.space()
     for params, source in [(spec.base, "base"), *warm_start]:  # before the study exists
         try:
@@ -293,12 +294,9 @@ def open_study(
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             study.set_metric_names(list(spec.objective_names))
     drawn = conditions_json(spec.landing_system, spec.robust_conditions())
-    if stored is None:
-        study.set_user_attr(SPEC_ATTR, spec.to_attrs())
-        if spec.robust is not None:
-            study.set_user_attr(CONDITIONS_ATTR, drawn)
+    if stored is None:  # new, or its making was cut short (a lost connection): made whole, each set once
         space = spec.space()
-        queued: list[dict[str, float]] = []
+        queued = [t.system_attrs.get("fixed_params", t.params) for t in study.get_trials(deepcopy=False)]
         for params, source in [(spec.base, "base"), *warm_start]:
             values = space.values(params)
             space.from_values(values)  # raises if a warm-start set leaves the tuned ranges
@@ -306,6 +304,9 @@ def open_study(
                 continue
             queued.append(values)
             study.enqueue_trial(values, user_attrs={SOURCE_ATTR: source})
+        if spec.robust is not None:
+            study.set_user_attr(CONDITIONS_ATTR, drawn)
+        study.set_user_attr(SPEC_ATTR, spec.to_attrs())  # last: a study that holds its spec is whole
     elif SweepSpec.from_attrs(stored).to_attrs() != spec.to_attrs():
         old, new = SweepSpec.from_attrs(stored).to_attrs(), spec.to_attrs()
         diff = sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
