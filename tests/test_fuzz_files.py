@@ -258,11 +258,6 @@ def test_damaged_files_load_or_are_refused_in_one_line_naming_them(tmp_path: Pat
     assert not problems, f"{len(problems)} problems ({summary}):\n" + "\n".join(problems)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="atlas_lookup reads an atlas's cells unchecked: a damaged cell raises KeyError or TypeError, "
-    "a bad set a ValueError without the file's name",
-)
 def test_damaged_atlas_cells_are_refused_in_one_line_naming_the_file(tmp_path: Path) -> None:
     problems = _fuzz_readers(tmp_path, {"atlas": ATLAS_LOOKUP}, known=True)
     assert not problems, f"{len(problems)} problems:\n" + "\n".join(problems)

@@ -45,7 +45,42 @@ def load_atlas(atlas: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
         raise ParamFileError(f"{atlas}: not an atlas, no {missing}")
     if not isinstance(document["cells"], list) or not isinstance(document["axes"], dict):
         raise ParamFileError(f"{atlas}: 'cells' must be a list and 'axes' an object")
+    _check_cells(atlas, document)
     return document
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_cells(path: str | Path, document: Mapping[str, Any]) -> None:
+    """Every axis a list of finite numbers, every cell an object with a finite value on each axis and a
+    ``params`` that is null or a set of the atlas's system: else ``ParamFileError`` naming the file."""
+    try:
+        system = get_system(document["system"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ParamFileError(f"{path}: 'system' {document['system']!r} is no system ({error})") from None
+    axes = document["axes"]
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values or not all(_finite(v) for v in values):
+            raise ParamFileError(f"{path}: axis {key!r} must be a non-empty list of finite numbers")
+    for i, cell in enumerate(document["cells"]):
+        if not isinstance(cell, dict):
+            raise ParamFileError(f"{path}: cell {i} is not an object")
+        bad = [key for key in axes if not _finite(cell.get(key))]
+        if bad:
+            raise ParamFileError(f"{path}: cell {i} has no finite value of {bad}")
+        if "params" not in cell:
+            raise ParamFileError(f"{path}: cell {i} has no 'params' (null where no set is safe)")
+        params = cell["params"]
+        if params is None:
+            continue
+        if not isinstance(params, dict):
+            raise ParamFileError(f"{path}: cell {i}'s 'params' is not an object")
+        try:
+            system.params_from_dict(params)
+        except (KeyError, TypeError, ValueError) as error:
+            raise ParamFileError(f"{path}: cell {i}'s 'params': {error}") from None
 
 
 def atlas_lookup(atlas: Mapping[str, Any] | str | Path, conditions: Any) -> Any | None:
