@@ -5,7 +5,9 @@ force that keeps both sagittal IDUs under T (lever arms from Eq. 7, spring from 
 needed to stop the falling mass (kinetic + potential energy) between 0.75 m and the lowest body height.
 Ground damping and dynamics are ignored. Used to choose the geometry in assets/README.md:
 
-    python -m tools.geometry_bound --hip 0.3 --thigh 0.5 --shank 1.0 --spring 8000
+    fllwr geometry-bound --hip 0.45 --thigh 0.525 --shank 0.95 --spring 8000
+
+(the defaults are the shipped robot's, ``RobotParams()``).
 """
 
 from __future__ import annotations
@@ -50,12 +52,16 @@ def peak_torque_bound(robot: RobotParams, mass: float, speed: float, lowest: flo
     return high
 
 
+SHIPPED = RobotParams()
+"""The shipped robot, whose geometry the flags default to."""
+
+
 @dataclass(frozen=True)
 class Args:
-    hip: float = field(0.30, "hip offset |x| = |y| [m]")
-    thigh: float = field(0.50, "thigh length [m]")
-    shank: float = field(1.00, "shank length [m]")
-    spring: float = field(8000.0, "spring stiffness [N/m]")
+    hip: float = field(SHIPPED.hip_offset, "hip offset |x| = |y| [m]")
+    thigh: float = field(SHIPPED.thigh_length, "thigh length [m]")
+    shank: float = field(SHIPPED.shank_length, "shank length [m]")
+    spring: float = field(SHIPPED.spring_stiffness, "spring stiffness [N/m]")
     mass: float = field(180.0, "landing mass [kg]", positive=True)
     speed: float = field(2.1, "touchdown speed [m/s]", positive=True)
     lowest: float = field(0.398, "lowest body height allowed [m], below the touchdown height", positive=True)
