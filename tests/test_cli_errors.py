@@ -51,6 +51,18 @@ def test_sweep_storage_that_is_a_folder(tmp_path, capsys):
     assert str(tmp_path) in err and "folder" in err
 
 
+@pytest.mark.parametrize(("main", "flags"), [(sweep.main, FAST), (atlas_cli.main, ["--duration", "0.3"])])
+def test_an_unopenable_storage_leaves_no_output_folder(tmp_path, capsys, main, flags):
+    out = tmp_path / "new" / "out"
+    err = refused(main, ["--storage", "nope://host/db", "--out", str(out), *flags], capsys)
+    assert "nope://host/db" in err and not (tmp_path / "new").exists()
+    kept = tmp_path / "kept"
+    (kept / "mine.txt").parent.mkdir()
+    (kept / "mine.txt").write_text("a user's file")
+    refused(main, ["--storage", "nope://host/db", "--out", str(kept), *flags], capsys)
+    assert (kept / "mine.txt").read_text() == "a user's file"
+
+
 @pytest.mark.parametrize(
     ("flags", "names"),
     [

@@ -261,13 +261,35 @@ def user_errors(*kinds: type[BaseException]) -> Iterator[None]:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+_MADE_FOLDERS: list[Path] = []
+"""The folders :func:`check_writable` created in the running command, outermost first."""
+
+
+def _remove_empty_made_folders() -> None:
+    """Remove the folders :func:`check_writable` made that are still empty, innermost first."""
+    for folder in reversed(_MADE_FOLDERS):
+        try:
+            folder.rmdir()  # only if empty: whatever was written there stays
+        except OSError:
+            pass
+    _MADE_FOLDERS.clear()
+
+
 def cli_main(main: F) -> F:
-    """Decorate a command's ``main``: a :class:`UserError` raised anywhere in it is one line, exit 2."""
+    """Decorate a command's ``main``: a :class:`UserError` raised anywhere in it is one line, exit 2; a
+    command that ends on an error leaves no empty output folder it made (:func:`check_writable`)."""
 
     @functools.wraps(main)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        with user_errors():
-            return main(*args, **kwargs)
+        _MADE_FOLDERS.clear()
+        try:
+            with user_errors():
+                return main(*args, **kwargs)
+        except BaseException:
+            _remove_empty_made_folders()
+            raise
+        finally:
+            _MADE_FOLDERS.clear()
 
     return typing.cast(F, wrapper)
 
@@ -279,7 +301,9 @@ def check_writable(folder: Path, flag: str = "--out") -> Path:
     try:
         if folder.exists() and not folder.is_dir():
             raise UsageError(f"{flag} {folder} is a file, not a folder")
+        made = [p for p in (*reversed(folder.parents), folder) if not p.exists()]
         folder.mkdir(parents=True, exist_ok=True)
+        _MADE_FOLDERS.extend(made)
         fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-test-")
         try:
             os.write(fd, b"\0" * 65536)
