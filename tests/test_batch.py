@@ -3,6 +3,10 @@
 import dataclasses
 import math
 import os
+import subprocess
+import sys
+import textwrap
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -10,6 +14,7 @@ import pytest
 from fllwr_gym import BASELINE_PARAMS, PAPER_CASES, simulate_landing, simulate_landings
 from fllwr_gym.batch import parallel_map
 from fllwr_gym.result import SERIES_NAMES
+from fllwr_gym.tuning.sweep import RunSettings
 
 VERTICAL = PAPER_CASES["vertical"]
 SHORT = {"duration_after_touchdown": 1.5}  # long enough to settle (a success must)
@@ -110,3 +115,86 @@ def test_a_dead_worker_raises_and_the_next_call_starts_a_new_pool() -> None:
     with pytest.raises(RuntimeError, match="ended abruptly"):
         parallel_map(_exit_at_three, range(6), 2, chunksize=1)
     assert parallel_map(abs, [-1, -2, -3], 2) == [1, 2, 3]
+
+
+class _InOrder(Executor):
+    """An executor whose futures are no concurrent.futures.Future (they are read in order)."""
+
+    class _Done:
+        def __init__(self, value):
+            self.value = value
+
+        def result(self):
+            return self.value
+
+        def cancel(self):
+            return False
+
+    def submit(self, fn, /, *args, **kwargs):
+        return self._Done(fn(*args, **kwargs))
+
+
+def test_any_executor_gives_the_serial_results_in_order(serial) -> None:
+    with ThreadPoolExecutor(2) as threads:
+        batch = simulate_landings(CONDITIONS, PARAMS, executor=threads, **SHORT)
+        assert parallel_map(np.square, range(23), executor=threads, chunksize=4) == [x * x for x in range(23)]
+        with pytest.raises(KeyError, match="five") as error:
+            parallel_map(_square_or_fail, range(9), executor=threads, what="job")
+        assert any("raised by job 5" in note for note in error.value.__notes__)
+    for one, many in zip(serial, batch, strict=True):
+        assert same_metrics(one.metrics, many.metrics) and one.body_pos.tobytes() == many.body_pos.tobytes()
+    metrics = simulate_landings(CONDITIONS, PARAMS, executor=_InOrder(), metrics_only=True, **SHORT)
+    assert all(same_metrics(m, r.metrics) for m, r in zip(metrics, serial, strict=True))
+    assert simulate_landings([], executor=_InOrder()) == []
+    with pytest.raises(TypeError, match=r"executor must be a concurrent\.futures\.Executor or None, got int"):
+        simulate_landings(CONDITIONS, executor=2)
+    assert isinstance(ThreadPoolExecutor(1).submit(abs, -1), Future)
+    # a study's landing_executor: one process drives the trials
+    with pytest.raises(ValueError, match="landing_executor needs n_workers=1"):
+        RunSettings(n_workers=2, landing_executor=_InOrder())
+    with pytest.raises(ValueError, match="landing_executor must be a concurrent"):
+        RunSettings(landing_executor="tcp://scheduler:8786")
+
+
+def _run_script(tmp_path, body: str) -> subprocess.CompletedProcess:
+    script = tmp_path / "landings.py"
+    script.write_text(
+        "import dataclasses\n"
+        "from fllwr_gym import PAPER_CASES, simulate_landings\n"
+        'cases = [dataclasses.replace(PAPER_CASES["vertical"], vertical_velocity=v) for v in (-1.5, -2.0)]\n'
+        + textwrap.dedent(body)
+    )
+    return subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+
+
+BATCH = "print(len(simulate_landings(cases, n_workers=2, metrics_only=True, duration_after_touchdown=0.2)))"
+
+
+def test_a_script_without_its_main_guard_gets_one_clear_error(tmp_path) -> None:
+    run = _run_script(tmp_path, BATCH + "\n")  # line 4, at the top level: refused before any worker starts
+    assert run.returncode == 1 and "ended abruptly" not in run.stderr
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"RuntimeError: {tmp_path / 'landings.py'} line 4 (print(len(simulate_landings(")
+    assert 'outside `if __name__ == "__main__":`' in last and "or pass n_workers=1" in last
+    assert "spawned worker" not in run.stderr  # no worker started
+    # where something might keep a worker from the call (a try), the workers start, stop at the call
+    # (one line each) and the error says why
+    run = _run_script(tmp_path, f"try:\n    {BATCH}\nexcept KeyboardInterrupt:\n    pass\n")
+    assert run.returncode == 1 and "ended abruptly" not in run.stderr
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("RuntimeError: the pool's worker processes could not start: ")
+    assert "landings.py line 5 " in last and 'outside `if __name__ == "__main__":`' in last
+    assert "fllwr_gym: a spawned worker of the batch's pool ran the script" in run.stderr
+    # with the guard (here around a function's call) the batch runs
+    run = _run_script(tmp_path, f"def main():\n    {BATCH}\nif __name__ == '__main__':\n    main()\n")
+    assert run.returncode == 0 and run.stdout.strip() == "2", run.stderr
+    # python -c: no script for a worker to run again, the same lines run
+    source = (
+        (tmp_path / "landings.py").read_text().replace("if __name__ == '__main__':\n    main()\n", "main()\n")
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", source], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0 and run.stdout.strip() == "2", run.stderr

@@ -38,6 +38,7 @@ import math
 import re
 import typing
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -316,13 +317,17 @@ def landing_oracle(
     base: Any = None,
     options: Any = None,
     n_workers: int | None = 1,
+    *,
+    executor: Executor | None = None,
 ) -> SafeBatch:
     """``is_safe`` for :func:`bisect_envelope`: lands ``params`` at each point (``base`` conditions,
     default the system's, with the point's fields replaced by ``system.with_axes``) with ``options``
     (default the system's) and reports every constraint ≤ 0. ``system``: a
     :class:`~fllwr_gym.landing_system.LandingSystem` or its ``--system`` name. The FLLWR's batches go
     through :func:`~fllwr_gym.batch.simulate_landings` (metrics only) on ``n_workers`` processes; any
-    other system's through its lander (:func:`~fllwr_gym.tuning.robustness.robustness`)."""
+    other system's through its lander (:func:`~fllwr_gym.tuning.robustness.robustness`). ``executor``:
+    every batch through that :class:`concurrent.futures.Executor` instead (a Dask cluster's: the
+    envelope the same, each bisection round's landings spread over its machines)."""
     from fllwr_gym.fllwr_system import FllwrSystem
     from fllwr_gym.systems import get_system
 
@@ -344,6 +349,7 @@ def landing_oracle(
                 options=options,
                 n_workers=n_workers,
                 metrics_only=True,
+                executor=executor,
             )
             return [constraints_met(system.constraints(m)) for m in metrics]
 
@@ -352,7 +358,9 @@ def landing_oracle(
     from fllwr_gym.tuning.robustness import robustness
 
     def is_safe_other(points: list[Point]) -> list[bool]:
-        rows = robustness(params, conditions(points), options, n_workers or 1, system=system.name)
+        rows = robustness(
+            params, conditions(points), options, n_workers or 1, system=system.name, executor=executor
+        )
         return [bool(r["safe"]) for r in rows]
 
     return is_safe_other

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from concurrent.futures import Executor
 from typing import Any
 
 import numpy as np
@@ -46,14 +47,17 @@ def robustness(
     options: SimulationOptions | Any | None = None,
     n_workers: int = 1,
     system: str = "fllwr",
+    *,
+    executor: Executor | None = None,
 ) -> list[dict[str, Any]]:
     """Land ``params`` in each of ``conditions`` (``n_workers`` processes of
-    :func:`~fllwr_gym.batch.parallel_map`, in order); one row per landing: the
+    :func:`~fllwr_gym.batch.parallel_map`, in order; ``executor``: through that
+    :class:`concurrent.futures.Executor` instead, a Dask cluster's for one); one row per landing: the
     condition (the system's axes), ``safe`` (every constraint ≤ 0) and the summary metrics. ``system``:
     :data:`~fllwr_gym.systems.SYSTEM_NAMES` (an impedance set lands through its env)."""
     options = get_system(system).default_options() if options is None else options
     land = functools.partial(_land_row, system, params, options)
-    return parallel_map(land, conditions, n_workers, what="landing")
+    return parallel_map(land, conditions, n_workers, what="landing", executor=executor)
 
 
 def safe_intervals(values: Sequence[float], safe: Sequence[bool]) -> list[tuple[float, float]]:

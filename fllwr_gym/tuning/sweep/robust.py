@@ -35,6 +35,7 @@ import hashlib
 import json
 import math
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -229,12 +230,14 @@ def land_all(
     n_workers: int = 1,
     *,
     margin: float = 0.0,
+    executor: Executor | None = None,
 ) -> list[Landing[Any]]:
     """``params`` landed in each of ``conditions`` by the system's sweep lander (with the design
-    ``margin``), on ``n_workers`` processes (:func:`~fllwr_gym.batch.parallel_map`; 1: in this process),
-    in order, each :class:`~fllwr_gym.landing_system.Landing` without its time series."""
+    ``margin``), on ``n_workers`` processes (:func:`~fllwr_gym.batch.parallel_map`; 1: in this process;
+    ``executor``: through that :class:`concurrent.futures.Executor` instead), in order, each
+    :class:`~fllwr_gym.landing_system.Landing` without its time series."""
     land = functools.partial(_land, system_name, options, margin, params)
-    return parallel_map(land, conditions, n_workers, what="landing")
+    return parallel_map(land, conditions, n_workers, what="landing", executor=executor)
 
 
 @dataclass(frozen=True)

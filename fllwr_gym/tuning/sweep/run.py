@@ -187,7 +187,9 @@ def _worker(
             progress.add(trial)
 
     recover(study)
-    objective: Callable[[optuna.Trial], Any] = LandingObjective(spec, settings.landing_workers)
+    objective: Callable[[optuna.Trial], Any] = LandingObjective(
+        spec, settings.landing_workers, settings.landing_executor
+    )
     if database:
         objective = _Guarded(objective)
     lost, finished_at_loss = 0, -1

@@ -7,7 +7,7 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -194,6 +194,8 @@ class RunSettings:
     storage_timeout: float = STORAGE_TIMEOUT  # s, RDB storages only: wait for a database that went away
     progress: bool = True
     landing_workers: int = 1  # robust studies: processes landing one trial's N conditions
+    # robust studies: a concurrent.futures.Executor landing them instead (a Dask cluster's; n_workers 1)
+    landing_executor: Any = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.sampler not in SAMPLERS:
@@ -213,6 +215,15 @@ class RunSettings:
             if value < low or (high is not None and value > high):
                 bound = f">= {low}" if high is None else f"in [{low}, {high}]"
                 raise ValueError(f"{name} must be {bound}, got {value}")
+        if self.landing_executor is not None:
+            if not callable(getattr(self.landing_executor, "submit", None)):
+                kind = type(self.landing_executor).__name__
+                raise ValueError(f"landing_executor must be a concurrent.futures.Executor, got {kind}")
+            if self.n_workers != 1:
+                raise ValueError(
+                    "landing_executor needs n_workers=1: the sweep's worker processes cannot share one "
+                    "executor (start a sweep per machine on one storage instead, each with its own)"
+                )
         if self.stale_after is not None and not (math.isfinite(self.stale_after) and self.stale_after > 0):
             raise ValueError(f"stale_after must be a finite number of seconds > 0, got {self.stale_after}")
         timeout = self.storage_timeout
@@ -327,13 +338,16 @@ class LandingObjective:
     impedance systems, which also record the landed set, its action and the env's reward).
 
     A robust spec: one trial = the same N landings of ``spec.robust_conditions()`` (drawn once, here),
-    on ``landing_workers`` processes, summed up by :func:`~fllwr_gym.tuning.sweep.robust.evaluate`."""
+    on ``landing_workers`` processes (or through ``landing_executor``, a
+    :class:`concurrent.futures.Executor`: the same landings, in the same order), summed up by
+    :func:`~fllwr_gym.tuning.sweep.robust.evaluate`."""
 
-    def __init__(self, spec: SweepSpec, landing_workers: int = 1) -> None:
+    def __init__(self, spec: SweepSpec, landing_workers: int = 1, landing_executor: Any = None) -> None:
         self.spec = spec
         self.space = spec.space()
         self.land = spec.landing_system.lander(spec.options)
         self.landing_workers = landing_workers
+        self.landing_executor = landing_executor
         self.conditions = spec.robust_conditions()
         self.digest = conditions_digest(spec.landing_system, self.conditions) if spec.robust else ""
 
@@ -363,7 +377,13 @@ class LandingObjective:
         spec, system = self.spec, self.spec.landing_system
         assert spec.robust is not None
         landings = land_all(
-            spec.system, spec.options, params, self.conditions, self.landing_workers, margin=spec.margin
+            spec.system,
+            spec.options,
+            params,
+            self.conditions,
+            self.landing_workers,
+            margin=spec.margin,
+            executor=self.landing_executor,
         )
         names = [n for n in dict.fromkeys((*system.margin_names, *spec.objective_names)) if n != "reward"]
         result = evaluate(spec.robust, landings, names)
