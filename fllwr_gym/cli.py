@@ -56,6 +56,7 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "benchmark": ("evaluate.benchmark", "cost of a landing against bare mj_step"),
     "throughput": ("evaluate.env_throughput", "landings per second through the env and directly"),
     "batch-throughput": ("evaluate.batch_throughput", "landings/s per core: direct, env, batches"),
+    "sweep-profile": ("evaluate.sweep_profile", "a sweep's time split: landing, storage, sampler, other"),
     "decided-stopping": ("evaluate.decided_stopping", "the outcome-decided stop against full landings"),
     "model-check": ("evaluate.model_check", "the model dropped with its legs on a joint PD"),
     "calibrate": ("evaluate.calibrate_baseline", "fit the unpublished constants to the paper's landings"),

@@ -671,3 +671,18 @@ def test_robustness_lands_with_the_options_the_file_records_unless_duration_is_g
     document = json.loads((tmp_path / "bare" / "robustness.json").read_text())
     assert document["options"] == dataclasses.asdict(SimulationOptions())
     assert "records none" in document["options_from"]
+
+
+def test_a_trial_costs_at_most_five_durable_journal_writes(tmp_path, monkeypatch):
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(fd), real(fd))[1])
+    journal = tmp_path / "j.log"
+    study = optimize("d", SPEC, quiet(storage=str(journal), sampler="random", seed=1), 6)
+    complete = study.get_trials(states=(TrialState.COMPLETE,))
+    assert len(complete) == 6 and all(len(t.params) == len(SPEC.tuned) and t.user_attrs for t in complete)
+    assert len(synced) <= 5 * len(complete), f"{len(synced)} fsyncs for {len(complete)} trials"
+    reread = optuna.load_study(study_name="d", storage=open_storage(journal))  # every record made it
+    assert [(t.params, t.values, t.user_attrs) for t in reread.trials] == [
+        (t.params, t.values, t.user_attrs) for t in study.trials
+    ]

@@ -215,13 +215,24 @@ def repair_journal(path: str | Path, *, locked: bool = False) -> Path | None:
     return aside
 
 
+DEFERRED_OPS = frozenset({5, 7, 8, 9})
+"""Journal operations appended without an ``fsync`` of their own (``SET_TRIAL_PARAM``,
+``SET_TRIAL_INTERMEDIATE_VALUE``, ``SET_TRIAL_USER_ATTR``, ``SET_TRIAL_SYSTEM_ATTR``): a running trial's
+details, made durable by the next durable operation (an ``fsync`` flushes the whole file), at the latest
+its trial's end (``SET_TRIAL_STATE_VALUES``). A killed process loses none of them (they are in the
+operating system's cache); a power cut before the trial ends loses at most that running trial's, which
+the journal check then sees as a torn or missing record of a trial still RUNNING."""
+
+
 class SafeJournalFileBackend(JournalFileBackend):
     """Optuna's ``JournalFileBackend`` on the journal's absolute path, locked by
     :class:`~fllwr_gym.tuning.journal.JournalLock`, that checks the journal when opened and mends a
     torn one then and before each append (:func:`repair_journal`), writes each record with its checksum
     and leaves no torn record itself: an append that fails is cut back to the journal's previous size
-    and raises :class:`JournalWriteError`. ``repaired``: where the damage found on opening went (None:
-    there was none)."""
+    and raises :class:`JournalWriteError`. Only appends holding an operation outside
+    :data:`DEFERRED_OPS` are synced to disk (a trial's creation, state and end; the study's records): a
+    sweep's trial costs 2-3 durable writes, not one per parameter and metric. ``repaired``: where the
+    damage found on opening went (None: there was none)."""
 
     def __init__(self, file_path: str | Path, lock_obj: BaseJournalFileLock | None = None) -> None:
         path = Path(file_path).resolve()
@@ -257,7 +268,8 @@ class SafeJournalFileBackend(JournalFileBackend):
                 size = os.fstat(fd).st_size
                 try:
                     _write_all(fd, data)
-                    os.fsync(fd)
+                    if any(log.get("op_code") not in DEFERRED_OPS for log in logs):
+                        os.fsync(fd)
                 except OSError as error:
                     try:
                         os.ftruncate(fd, size)
