@@ -87,20 +87,45 @@ def job_help_code(commands: list[list[str]], *, argv0: str | None = None, first_
     )
 
 
+def _fuzz_modules() -> dict[str, object]:
+    """The loaded fuzz modules (``tests/test_fuzz*.py``) that counted something, by short name."""
+    import sys
+
+    modules = {}
+    for name in sorted(sys.modules):
+        short = name.rpartition(".")[2]
+        if short.startswith("test_fuzz") and getattr(sys.modules[name], "COUNTS", None):
+            modules[short] = sys.modules[name]
+    return modules
+
+
+def pytest_sessionfinish(session) -> None:
+    """``FLLWR_FUZZ_REPORT=PATH``: the fuzz modules' counts (and problems, where a module keeps them) as
+    JSON, ``{"counts": ..., "problems": ...}`` for one module, keyed by module for several."""
+    import json
+    import os
+
+    path = os.environ.get("FLLWR_FUZZ_REPORT")
+    modules = _fuzz_modules()
+    if not path or not modules:
+        return
+    reports = {
+        short: {
+            "counts": dict(sorted(module.COUNTS.items())),
+            "problems": list(getattr(module, "PROBLEMS", [])),
+        }
+        for short, module in modules.items()
+    }
+    with open(path, "w") as out:
+        json.dump(next(iter(reports.values())) if len(reports) == 1 else reports, out, indent=2)
+
+
 def pytest_terminal_summary(terminalreporter) -> None:
     """The fuzz modules' counts (each ``tests/test_fuzz*.py`` keeps a ``COUNTS`` counter), one line per
     module, and the command-line fuzz's per job: what CI ran, also where every test passed."""
-    import sys
-
-    for name in sorted(sys.modules):
-        counts = (
-            getattr(sys.modules[name], "COUNTS", None)
-            if name.rpartition(".")[2].startswith("test_fuzz")
-            else None
-        )
-        if not counts:
-            continue
-        terminalreporter.write_sep("-", f"fuzz counts: {name.rpartition('.')[2]}")
+    for short, module in _fuzz_modules().items():
+        counts = module.COUNTS
+        terminalreporter.write_sep("-", f"fuzz counts: {short}")
         overall = {k: v for k, v in sorted(counts.items()) if not k.startswith("job ")}
         terminalreporter.write_line(", ".join(f"{key} {value}" for key, value in overall.items()))
         jobs: dict[str, list[str]] = {}

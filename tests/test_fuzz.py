@@ -17,14 +17,11 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 import math
 import os
-from collections.abc import Iterator
 from typing import Any
 
-import numpy as np
-import pytest
+from fuzz_strategies import env_actions
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -147,15 +144,6 @@ def _check_metrics(metrics: dict[str, Any]) -> None:
     COUNTS[f"reason_{metrics['failure_reason'] or 'success'}"] += 1
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _report() -> Iterator[None]:
-    yield
-    path = os.environ.get("FLLWR_FUZZ_REPORT")
-    if path:
-        with open(path, "w") as out:
-            json.dump(dict(sorted(COUNTS.items())), out, indent=2)
-
-
 @PROFILE
 @given(
     conditions=_changes(DescentConditions, CONDITION_FIELDS, 4),
@@ -190,25 +178,7 @@ ENV = FLLWRLandingEnv(
     sim_options={"duration_after_touchdown": MIN_DURATION_AFTER_TOUCHDOWN, "early_stop": True}
 )
 N_ACTIONS = ENV.action_space.shape[0]
-ACTION_VALUES = st.one_of(
-    st.floats(-1.0, 1.0), st.sampled_from([-1.0, 1.0, 0.0, 1.0 + 1e-6, -1.5, 2.0, math.nan, math.inf])
-)
-ACTIONS = st.one_of(
-    st.lists(ACTION_VALUES, min_size=N_ACTIONS, max_size=N_ACTIONS).map(np.array),
-    st.lists(st.floats(-1.0, 1.0), min_size=N_ACTIONS, max_size=N_ACTIONS).map(
-        lambda a: np.array(a, np.float32)
-    ),
-    st.sampled_from(
-        [
-            np.zeros(N_ACTIONS - 1),
-            np.zeros((2, N_ACTIONS)),
-            ["0"] * N_ACTIONS,
-            None,
-            "zeros",
-            [True] * N_ACTIONS,
-        ]
-    ),
-)
+ACTIONS = env_actions(N_ACTIONS)
 
 
 @PROFILE

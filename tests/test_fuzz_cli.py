@@ -27,7 +27,6 @@ import collections
 import contextlib
 import dataclasses
 import io
-import json
 import multiprocessing.process
 import os
 import random
@@ -313,15 +312,6 @@ def _check(case: Case, outcome: Outcome, created: list[str]) -> str:
     if outcome.kind in ("validated", "finished"):
         return f"{outcome.kind}: a bad value got past the checks" if case.must_refuse else ""
     return f"{outcome.kind}: {outcome.detail or outcome.stderr[-600:]}"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report() -> Iterator[None]:
-    yield
-    path = os.environ.get("FLLWR_FUZZ_REPORT")
-    if path:
-        with open(path, "w") as out:
-            json.dump({"counts": dict(sorted(COUNTS.items())), "problems": PROBLEMS}, out, indent=2)
 
 
 REPOSITORY = Path(__file__).resolve().parents[1]

@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-import pytest
 
 from evaluate import reproduce_paper
 from fllwr_gym import cli
@@ -209,15 +208,6 @@ def _documented(error: BaseException, path: Path) -> str:
     if "\n" in message:
         return f"{type(error).__name__} of several lines: {message[:300]!r}"
     return ""
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _report() -> Iterator[None]:
-    yield
-    path = os.environ.get("FLLWR_FUZZ_REPORT")
-    if path:
-        with open(path, "w") as out:
-            json.dump({"counts": dict(sorted(COUNTS.items())), "problems": PROBLEMS}, out, indent=2)
 
 
 def _fuzz_readers(tmp_path: Path, readers: dict[str, list], known: bool = False) -> list[str]:

@@ -16,14 +16,12 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import json
 import math
 import os
-from collections.abc import Iterator
 from typing import Any
 
-import numpy as np
 import pytest
+from fuzz_strategies import env_actions
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -144,15 +142,6 @@ def _check_metrics(metrics: dict[str, Any], steps: int, test: str) -> None:
     COUNTS[f"{test}_success"] += bool(metrics["success"])
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _report() -> Iterator[None]:
-    yield
-    path = os.environ.get("FLLWR_FUZZ_REPORT")
-    if path:
-        with open(path, "w") as out:
-            json.dump(dict(sorted(COUNTS.items())), out, indent=2)
-
-
 @PROFILE
 @given(
     conditions=_changes(ImpedanceConditions, 3),
@@ -195,25 +184,7 @@ def test_every_impedance_landing_raises_a_documented_error_or_lands_with_consist
 ENV = ImpedanceLegLandingEnv(options=SimOptions(window=0.5, timestep=1.0e-3))
 TRIPOD_ENV = ImpedanceLegLandingEnv(lander=TripodParams(), options=SimOptions(window=0.3, timestep=2.0e-3))
 N_ACTIONS = ENV.action_space.shape[0]
-ACTION_VALUES = st.one_of(
-    st.floats(-1.0, 1.0), st.sampled_from([-1.0, 1.0, 0.0, 1.0 + 1e-6, -1.5, 2.0, math.nan, math.inf])
-)
-ACTIONS = st.one_of(
-    st.lists(ACTION_VALUES, min_size=N_ACTIONS, max_size=N_ACTIONS).map(np.array),
-    st.lists(st.floats(-1.0, 1.0), min_size=N_ACTIONS, max_size=N_ACTIONS).map(
-        lambda a: np.array(a, np.float32)
-    ),
-    st.sampled_from(
-        [
-            np.zeros(N_ACTIONS - 1),
-            np.zeros((2, N_ACTIONS)),
-            ["0"] * N_ACTIONS,
-            None,
-            "zeros",
-            [True] * N_ACTIONS,
-        ]
-    ),
-)
+ACTIONS = env_actions(N_ACTIONS)
 
 
 @settings(PROFILE, max_examples=max(PROFILE.max_examples // 3, 1))
