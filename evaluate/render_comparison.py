@@ -6,8 +6,10 @@ The descent is the parameter file's own (a sweep's ``best.json`` records its con
 both sets land it (:func:`fllwr_gym.simulate_landing`), are replayed headless on
 ``landing_model(conditions)`` from the same camera, and each frame is labelled with its set's outcome
 (failure reason, or safe with its margins). Writes ``OUT/landing_comparison.gif`` and, at the tuned set's
-lowest body height, ``OUT/landing_comparison_frame.png``. Exits with status 3 and says so when no OpenGL
-context can be made (headless: MUJOCO_GL=egl or osmesa).
+lowest body height, ``OUT/landing_comparison_frame.png``. Frames are drawn at ``--quality still`` (the
+spotlight's shadow, 4× multisampling: a figure for the README); ``--quality video`` draws the GIF as the
+env's videos are, ~13× faster a frame (``fllwr_gym.envs.rendering.RenderQuality``). Exits with status 3
+and says so when no OpenGL context can be made (headless: MUJOCO_GL=egl or osmesa).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import dataclasses
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -45,6 +48,7 @@ class Args:
     fps: float = field(20.0, "frames per simulated second", positive=True)
     duration: float = field(1.2, "s simulated after touchdown", positive=True)
     camera: str = field("side", "camera of the model")
+    quality: Literal["video", "still"] = field("still", "render quality of the GIF's frames")
 
 
 def outcome(result: LandingResult) -> str:
@@ -88,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 width=args.width,
                 height=args.height,
                 camera=args.camera,
+                quality=args.quality,
             )
             for result in results
         ]

@@ -5,7 +5,11 @@
 Without a display and without ``MUJOCO_GL``, ``import fllwr_gym`` picks EGL, or OSMesa (Debian's
 libosmesa6) where EGL has no device. The landing is the env's: the preset's conditions, the given
 action (default 0, the calibrated baseline), replayed from ``LandingResult.qpos`` on
-``landing_model(conditions)``. Exits with status 3 and says so when no OpenGL context can be made.
+``landing_model(conditions)``. The GIF's frames are drawn at ``--quality video`` (the env's
+``rgb_array_list``: no shadow, no anti-aliasing), the PNG as a still (the spotlight's shadow, 4×
+multisampling); ``--quality still`` draws the GIF so too, ~13× the CPU time a frame
+(``fllwr_gym.envs.rendering.RenderQuality``, docs/performance.md). Exits with status 3 and says so when
+no OpenGL context can be made.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ class Args:
     fps: float = field(20.0, "frames per simulated second", positive=True)
     duration: float = field(1.0, "s simulated after touchdown", positive=True)
     camera: str = field("side", "camera of the model")
+    quality: Literal["video", "still"] = field("video", "render quality of the GIF's frames")
     slope: float | None = field(None, "ground slope [rad] (fllwr_gym.terrain)")
     slope_direction: float | None = field(None, "direction the ground falls to, from +x [rad]")
     foot_offsets: tuple[float, ...] | None = field(
@@ -62,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
             width=args.width,
             height=args.height,
             camera=args.camera,
+            render_quality=args.quality,
         )
     name = args.case + ("-terrain" if terrain else "")
     env.metadata = {**env.metadata, "render_fps": args.fps}

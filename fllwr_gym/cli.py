@@ -53,6 +53,7 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "compare": ("evaluate.compare_methods", "baseline, policy, atlas and per-condition optimum compared"),
     "render": ("evaluate.render_landing", "a PNG and a GIF of a landing, headless"),
     "render-comparison": ("evaluate.render_comparison", "the baseline and a tuned set side by side, a GIF"),
+    "video-benchmark": ("evaluate.video_benchmark", "CPU time of a landing's video against the landing"),
     "benchmark": ("evaluate.benchmark", "cost of a landing against bare mj_step"),
     "throughput": ("evaluate.env_throughput", "landings per second through the env and directly"),
     "batch-throughput": ("evaluate.batch_throughput", "landings/s per core: direct, env, batches"),

@@ -16,6 +16,11 @@ of yours while recording adds its frame to the video, as with ``RecordVideo``.) 
     env.reset(seed=0, options={"conditions": "parabolic"})
     env.step(np.zeros(env.action_space.shape, np.float32))
     env.close()  # runs/videos/rl-video-episode-0.mp4
+
+Cost (CPU, software GL, docs/performance.md): the landing's frames ~1.7× the landing, the MP4 (moviepy
+starting ffmpeg) ~2× more, and ``RecordVideo``'s default ``gc_trigger`` a ``gc.collect()`` an episode
+(~1.5× the landing in a process holding numba and MuJoCo); ``gc_trigger=None`` leaves the reference cycles
+of moviepy's clips to Python's collector.
 """
 
 from __future__ import annotations

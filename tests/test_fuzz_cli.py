@@ -46,6 +46,7 @@ import optuna
 import pytest
 
 import fllwr_gym.batch
+import fllwr_gym.envs.rendering
 import fllwr_gym.impedance_leg.simulate
 import fllwr_gym.simulate
 from fllwr_gym import cli
@@ -92,6 +93,7 @@ _EXPENSIVE = [
     (optuna.storages.RDBStorage, "__init__"),
     (mujoco, "mj_step"),  # a simulation stepped by the job itself
     (mujoco.renderer.Renderer, "__init__"),  # an offscreen render context
+    (fllwr_gym.envs.rendering, "_gl_context"),  # the GL context a LandingReplay draws in
 ]
 
 

@@ -213,3 +213,144 @@ def test_render_comparison_puts_both_landings_side_by_side(tmp_path: Path) -> No
     assert baseline.startswith("baseline - ") and tuned.startswith("tuned - ")
     with Image.open(tmp_path / "landing_comparison.gif") as gif:
         assert gif.size == (160, 60 + 22) and gif.n_frames >= 3
+
+
+# ---- render quality, the video path, the GIF writer ----------------------------------------------------
+
+
+def test_render_quality_presets_and_coercion() -> None:
+    from fllwr_gym.envs.rendering import STILL_QUALITY, VIDEO_QUALITY, RenderQuality, coerce_quality
+
+    assert not VIDEO_QUALITY.shadows and VIDEO_QUALITY.samples == 0 and not VIDEO_QUALITY.skybox
+    assert STILL_QUALITY.shadows and STILL_QUALITY.samples == 4 and STILL_QUALITY.skybox
+    assert STILL_QUALITY.slices == 28 and STILL_QUALITY.stacks == 16  # MuJoCo's own
+    assert coerce_quality(None, VIDEO_QUALITY) is VIDEO_QUALITY
+    assert coerce_quality("still", VIDEO_QUALITY) is STILL_QUALITY
+    assert coerce_quality({"shadows": True}, VIDEO_QUALITY) == RenderQuality(shadows=True)
+    for bad, match in [
+        ("pretty", "'pretty'"),
+        ({"shadow": True}, "'shadow'"),
+        ({"samples": -1}, "samples"),
+        ({"shadow_size": 0}, "shadow_size"),
+        ({"slices": 2.5}, "slices"),
+        ({"floor_size": float("nan")}, "floor_size"),
+        ({"skybox": 1}, "skybox"),
+        (3, "render quality"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            coerce_quality(bad, VIDEO_QUALITY)
+
+
+def test_env_render_sizes_and_quality_follow_the_mode() -> None:
+    """Without width/height, a list (a video) is 320 x 240 at VIDEO_QUALITY and a still 480 x 360 at
+    STILL_QUALITY; the user's size and quality are kept. (No frame is drawn: no GL needed.)"""
+    from fllwr_gym.envs.landing import FLLWRLandingEnv
+    from fllwr_gym.envs.rendering import STILL_QUALITY, VIDEO_QUALITY, RenderQuality
+
+    video = FLLWRLandingEnv(render_mode="rgb_array_list")
+    still = FLLWRLandingEnv(render_mode="rgb_array")
+    assert (video.width, video.height, video.render_quality) == (320, 240, VIDEO_QUALITY)
+    assert (still.width, still.height, still.render_quality) == (480, 360, STILL_QUALITY)
+    mine = FLLWRLandingEnv(render_mode="rgb_array_list", width=480, height=360, render_quality={"samples": 4})
+    assert (mine.width, mine.height, mine.render_quality) == (480, 360, RenderQuality(samples=4))
+    with pytest.raises(ValueError, match="shadow"):
+        FLLWRLandingEnv(render_mode="rgb_array", render_quality={"shadow": True})
+
+
+def test_save_video_gif_holds_every_frame(tmp_path: Path) -> None:
+    """The shared palette and the transparent unchanged pixels decode to the frames (no GL needed)."""
+    import numpy as np
+    from PIL import Image, ImageSequence
+
+    from fllwr_gym.envs.rendering import save_video
+
+    rng = np.random.default_rng(0)
+    base = np.zeros((48, 64, 3), np.uint8)
+    base[24:] = (100, 100, 96)  # a ground
+    frames = []
+    for k in range(12):
+        frame = base.copy()
+        frame[10 + k : 20 + k, 20:40] = (230, 190, 60)  # a body moving down
+        frame[40:44, 2 * k : 2 * k + 4] = rng.integers(0, 255, 3)  # a spot of another colour
+        frames.append(frame)
+    save_video(frames, tmp_path / "clip.gif", fps=20)
+    with Image.open(tmp_path / "clip.gif") as gif:
+        decoded = [np.asarray(f.convert("RGB"), dtype=int) for f in ImageSequence.Iterator(gif)]
+        assert gif.info["duration"] == 50 and gif.info["loop"] == 0
+    assert len(decoded) == len(frames)
+    for got, want in zip(decoded, frames, strict=True):
+        assert got.shape == want.shape and np.abs(got - want).mean() < 2.0
+
+
+VIDEO_PATH_SCRIPT = (
+    "import dataclasses, json\n"
+    "import numpy as np\n"
+    "import fllwr_gym\n"
+    "from fllwr_gym.envs.landing import FLLWRLandingEnv\n"
+    "from fllwr_gym.envs.rendering import (LandingReplay, STILL_QUALITY, frame_indices,\n"
+    "    render_landing_frames)\n"
+    "from fllwr_gym.params import PAPER_CASES, RobotParams\n"
+    "from fllwr_gym.simulate import SimulationOptions\n"
+    "out = {}\n"
+    f"env = FLLWRLandingEnv(render_mode='rgb_array_list', sim_options={FAST!r})\n"
+    "action = np.zeros(env.action_space.shape, np.float32)\n"
+    "env.reset(options={'conditions': 'vertical'})\n"
+    "env.step(action)\n"
+    "frames = env.render()\n"
+    "out['video'] = [len(frames), list(frames[0].shape), len(frame_indices(env.last_result.t, 30))]\n"
+    "context = env._renderer._context\n"
+    "rocks = dataclasses.replace(PAPER_CASES['vertical'], rock_density=3.0, rock_size=0.15, terrain_seed=1)\n"
+    "for conditions in ('parabolic', rocks):\n"
+    "    env.reset(options={'conditions': conditions})\n"
+    "    env.step(action)\n"
+    "    frames = env.render()\n"
+    "    out.setdefault('retargeted', []).append([len(frames), float(np.std(frames[-1])),\n"
+    "        env._renderer._context is context, env._renderer.model.ngeom])\n"
+    "result = env.last_result\n"
+    "env.close()\n"
+    "still = render_landing_frames(result, times=[0.05, 0.1])\n"
+    "out['still'] = [len(still), list(still[0].shape)]\n"
+    "options = SimulationOptions(**" + repr(FAST) + ")\n"
+    "qpos = result.qpos[len(result.t) // 2]\n"
+    "pictures = {}\n"
+    "for name, quality in [('video', None), ('still', STILL_QUALITY), ('shadow', {'shadows': True})]:\n"
+    "    with LandingReplay(result.conditions, RobotParams(), options, 96, 72, 'side', quality) as replay:\n"
+    "        pictures[name] = [replay.frame(qpos), replay.frame(qpos)]\n"
+    "    try:\n"
+    "        replay.frame(qpos)\n"
+    "    except RuntimeError as error:\n"
+    "        out['closed'] = str(error)\n"
+    "out['same'] = all(bool(np.array_equal(a, b)) for a, b in pictures.values())\n"
+    "out['differ'] = [float(np.abs(pictures[n][0].astype(int) - pictures['video'][0]).mean())\n"
+    "                 for n in ('still', 'shadow')]\n"
+    "print(json.dumps(out))\n"
+)
+
+
+@pytest.mark.skipif(not HEADLESS, reason="neither EGL nor OSMesa is usable here")
+def test_video_path_sizes_frames_retarget_and_qualities() -> None:
+    """The env's list: 320 x 240 frames, one a 1/30 s of simulated time; another condition (another
+    model, rocks: more geoms) keeps the render context; stills default to 480 x 360; the qualities draw
+    alike twice and differ from each other; a closed replay refuses to draw."""
+    out = run_child(VIDEO_PATH_SCRIPT, child_env())
+    count, shape, expected = out["video"]
+    assert shape == [240, 320, 3] and count == expected
+    (parabolic, rocks) = out["retargeted"]
+    assert parabolic[0] >= 3 and parabolic[1] > 5.0 and parabolic[2]
+    assert rocks[1] > 5.0 and rocks[2] and rocks[3] > 23  # the rocks' geoms, in the same context
+    assert out["still"] == [2, [360, 480, 3]]
+    assert out["same"] and min(out["differ"]) > 0.5
+    assert "closed" in out["closed"]
+
+
+@pytest.mark.skipif(not HEADLESS, reason="neither EGL nor OSMesa is usable here")
+def test_video_benchmark_prints_the_ratio() -> None:
+    """``fllwr evaluate video-benchmark`` runs and prints each path's video against the landing."""
+    done = subprocess.run(
+        [sys.executable, "-m", "fllwr_gym", "evaluate", "video-benchmark", "--repeats", "1"],
+        capture_output=True, text=True, cwd=ROOT, env=child_env(), timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    text = done.stdout
+    assert "env rgb_array_list" in text and "before: mujoco.Renderer" in text
+    assert "ratio video / landing (env rgb_array_list): " in text

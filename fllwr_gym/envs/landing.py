@@ -17,7 +17,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.envs.base import ConditionToParamsEnv
-from fllwr_gym.envs.rendering import VIEWS, HumanViewer, LandingReplay
+from fllwr_gym.envs.rendering import (
+    STILL_QUALITY,
+    STILL_SIZE,
+    VIDEO_QUALITY,
+    VIDEO_SIZE,
+    VIEWS,
+    HumanViewer,
+    LandingReplay,
+    RenderQuality,
+    coerce_quality,
+)
 from fllwr_gym.faults import Faults
 from fllwr_gym.fllwr_system import (
     DEFAULT_CONDITION_RANGES,
@@ -186,8 +196,9 @@ _DOC = """
     | ``reward_weights`` | ``RewardWeights()`` | weights of the reward terms [-] |
     | ``margin`` | 0 | design margin the constraints require, a fraction of each rating in [0, 1) [-] |
     | ``render_mode`` | ``None`` | ``"human"``, ``"rgb_array"`` or ``"rgb_array_list"`` |
-    | ``width``, ``height`` | 480, 360 | frame size [pixel] |
+    | ``width``, ``height`` | ``None`` | frame size [pixel]: 480 × 360, 320 × 240 for ``rgb_array_list`` |
     | ``camera`` | ``"side"`` | a view of ``VIEWS`` (``"side"``, ``"front"``, ``"above"``) or an MJCF camera |
+    | ``render_quality`` | ``None`` | ``"video"`` for ``rgb_array_list``, else ``"still"`` (Rendering) |
 
     Unknown arguments raise ``TypeError``; invalid values and ranges ``ValueError`` naming them.
 
@@ -197,10 +208,17 @@ _DOC = """
     the last landing, or before the first step the robot at its initial posture. ``"rgb_array_list"``:
     the first ``render()`` after a step returns the landing replayed (``LandingResult.qpos`` on
     ``landing_model``) at ``metadata["render_fps"]`` frames per simulated second, later ones the current
-    state. Video: :class:`fllwr_gym.wrappers.RecordLandingVideo` (``RecordVideo`` recording every frame
-    of the list; Gymnasium's own ``RecordVideo`` keeps one frame per step, so two per landing), MP4 with
-    the ``video`` extra; ``fllwr_gym.envs.rendering.save_video`` writes frames as an animated GIF
-    without extra dependencies.
+    state. The list is a video: by default 320 × 240 frames at ``VIDEO_QUALITY`` (no shadow, no
+    anti-aliasing, no sky: ~1.6 ms of CPU a frame in software GL, a landing's 32 frames ~1.7× the landing
+    itself); ``"rgb_array"`` draws a still, 480 × 360 at ``STILL_QUALITY`` (the spotlight's shadow, 4×
+    multisampling: ~27 ms). ``width``, ``height`` and ``render_quality`` choose otherwise
+    (``fllwr_gym.envs.rendering.RenderQuality``: ``shadows``, ``shadow_size`` [pixel], ``samples`` [per
+    pixel], ``skybox``, ``slices`` [-], ``floor_size`` [m]; or a dict of them, or ``"video"`` /
+    ``"still"``). Video: :class:`fllwr_gym.wrappers.RecordLandingVideo` (``RecordVideo`` recording every
+    frame of the list; Gymnasium's own ``RecordVideo`` keeps one frame per step, so two per landing),
+    MP4 with the ``video`` extra; ``fllwr_gym.envs.rendering.save_video`` writes frames as an animated
+    GIF without extra dependencies. Measured figures: docs/performance.md (``fllwr evaluate
+    video-benchmark``).
     ``"human"``: each step replays the landing in real time in MuJoCo's viewer (needs a display; Xvfb
     works). Headless, ``import fllwr_gym`` sets ``MUJOCO_GL=egl`` (or ``osmesa``) itself when mujoco is
     not imported yet (:mod:`fllwr_gym._gl`); otherwise set ``MUJOCO_GL`` before importing mujoco.
@@ -238,9 +256,10 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         reward_weights: RewardWeights | None = None,
         margin: float = 0.0,
         render_mode: str | None = None,
-        width: int = 480,
-        height: int = 360,
+        width: int | None = None,
+        height: int | None = None,
         camera: str = "side",
+        render_quality: RenderQuality | Mapping[str, Any] | str | None = None,
     ) -> None:
         parameter_space = ParameterSpace(names=tuple(tuned), base=base_params, ranges=param_ranges or {})
         if isinstance(base_conditions, str):
@@ -272,6 +291,10 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
             )
         self.render_mode = render_mode
         model = landing_model(base_conditions, self.robot, self.sim_options)
+        video = render_mode == "rgb_array_list"
+        width = (VIDEO_SIZE if video else STILL_SIZE)[0] if width is None else width
+        height = (VIDEO_SIZE if video else STILL_SIZE)[1] if height is None else height
+        self.render_quality = coerce_quality(render_quality, VIDEO_QUALITY if video else STILL_QUALITY)
         for name, value, limit in (
             ("width", width, model.vis.global_.offwidth),
             ("height", height, model.vis.global_.offheight),
@@ -302,12 +325,18 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
 
     # ---- rendering ---------------------------------------------------------------------------------
     def _replay(self) -> LandingReplay:
-        if self._renderer is None or self._renderer.conditions != self.conditions:
-            if self._renderer is not None:
-                self._renderer.close()
+        if self._renderer is None:
             self._renderer = LandingReplay(
-                self.conditions, self.robot, self.sim_options, self.width, self.height, self.camera
+                self.conditions,
+                self.robot,
+                self.sim_options,
+                self.width,
+                self.height,
+                self.camera,
+                self.render_quality,
             )
+        else:  # another condition: the same render context (textures, framebuffer), a new model
+            self._renderer.retarget(self.conditions)
         return self._renderer
 
     def render(self) -> NDArray[np.uint8] | list[NDArray[np.uint8]] | None:
