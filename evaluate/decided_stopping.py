@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from fllwr_gym.batch import parallel_map
+from fllwr_gym.faults import PERFECT, Faults
 from fllwr_gym.objectives import (
     CONSTRAINT_NAMES,
     TIP_OVER_ANGLE,
@@ -94,6 +95,14 @@ def random_sets(n: int, seed: int) -> dict[str, ComplianceParams]:
     return {f"random{i}": space.to_params(rng.uniform(-1.0, 1.0, len(DEFAULT_TUNED))) for i in range(n)}
 
 
+FAULT_SETS = {
+    "sensors": Faults(latency=0.002, velocity_error=0.1, imu_noise=0.002),
+    "dead thigh": PERFECT.with_idu(1, "thigh", scale=0.0),
+    "weak rocker": PERFECT.with_idu(2, "rocker", scale=0.8),
+}
+"""The faults ``--faults`` lands every grid point under as well (assumed: a sensor set inside the robust
+comparison's uncertainty, 2 ms latency, 0.1 m/s of navigation error, 0.11° of IMU noise; leg 1's thigh IDU
+dead; leg 2's rocker IDU at 80 % of its rating)."""
 ROCK_SIZE = 0.15
 """Mean rock diameter of the grid's rocky ground [m] (the env's uneven ranges span 0.05-0.2 m)."""
 
@@ -116,6 +125,7 @@ def grid_jobs(
     paper: bool = True,
     when_failed: bool = False,
     rocks: tuple[float, ...] = (0.0,),
+    faults: dict[str, Faults] | None = None,
 ) -> list[Job]:
     """The paper's cases in both start modes (``paper``), then every (v_z, v_x, slope, rock density, set)
     of the grid on the paper's other conditions (the slope falls along +x, the direction of travel; the
@@ -132,8 +142,9 @@ def grid_jobs(
         for (case, conditions), start in itertools.product(PAPER_CASES.items(), ("touchdown", "release")):
             full = dataclasses.replace(options, start=start)
             jobs.append(job(f"paper {case}/{start}", conditions, BASELINE_PARAMS, full))
-    grid = itertools.product(vz, vx, slope, rocks, sets.items())
-    for i, (v, u, s, density, (set_name, params)) in enumerate(grid):
+    fault_sets = {"": PERFECT, **(faults or {})}
+    grid = itertools.product(fault_sets.items(), vz, vx, slope, rocks, sets.items())
+    for i, ((fault_name, fault), v, u, s, density, (set_name, params)) in enumerate(grid):
         conditions = dataclasses.replace(
             DescentConditions(),
             vertical_velocity=v,
@@ -142,9 +153,11 @@ def grid_jobs(
             slope_direction=0.0,
             rock_density=density,
             rock_size=ROCK_SIZE,
-            terrain_seed=i,
+            terrain_seed=i % (len(vz) * len(vx) * len(slope) * len(rocks) * len(sets)),
+            faults=fault,
         )
         name = f"vz={v:g} vx={u:g} slope={s:g}" + (f" rocks={density:g}" if density else "")
+        name += f" {fault_name}" if fault_name else ""
         jobs.append(job(f"{name} {set_name}", conditions, params, options))
     return jobs
 
@@ -290,6 +303,7 @@ class Args:
         None, "simulated seconds after touchdown at most (default: the sweeps' 3)", positive=True
     )
     failed: bool = field(False, "also stop_when_failed: stop at once when a landing has failed for good")
+    faults: bool = field(False, "also land every grid point under each of FAULT_SETS")
     repeats: int = field(1, "runs of each landing and variant, alternating; the fastest is timed", low=1)
     n_workers: int = field(1, "processes (each landing's pair is timed inside one)", low=1)
     out: Path | None = field(None, "write the records and the summary here (JSON)", path="output-file")  # noqa: RUF009
@@ -304,8 +318,9 @@ def main(argv: list[str] | None = None) -> None:
             options = dataclasses.replace(options, duration_after_touchdown=args.duration)
         sets = {**corner_sets(), **random_sets(args.random, args.seed)}
         jobs = grid_jobs(
-            args.vz, args.vx, args.slope, sets, options, when_failed=args.failed, rocks=args.rocks
-        )
+            args.vz, args.vx, args.slope, sets, options, when_failed=args.failed, rocks=args.rocks,
+            faults=FAULT_SETS if args.faults else None,
+        )  # fmt: skip
     started = time.perf_counter()
     land = functools.partial(land_pair, repeats=args.repeats)
     records = parallel_map(land, jobs, args.n_workers, what="landing")
@@ -322,6 +337,7 @@ def main(argv: list[str] | None = None) -> None:
         )
     summaries = {"grid": compare(grid), "all": compare(records)}
     shape = f"{len(args.vz)} v_z x {len(args.vx)} v_x x {len(args.slope)} slopes x {len(args.rocks)} grounds"
+    shape += f" x {1 + len(FAULT_SETS)} fault sets" if args.faults else ""
     lines = report(summaries["grid"], f"grid {shape} x {len(sets)} sets")
     lines += report(summaries["all"], "grid and paper cases")
     print("\n".join(lines))

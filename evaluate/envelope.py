@@ -40,6 +40,7 @@ from fllwr_gym.tuning.cli import (
     parse,
     parse_ranges,
     parse_values,
+    search_options,
     user_errors,
 )
 from fllwr_gym.tuning.envelope import (
@@ -196,7 +197,7 @@ def main(argv: list[str] | None = None) -> None:
         base = base_of(args)
         check_axes(args, spec, base)
         sets = param_sets(args)
-        options = system.options_from_flags(args.duration, args.start)
+        options = search_options({}, system.options_from_flags(args.duration, args.start))
         check_writable(args.out)
     b = spec.bisected
     print(

@@ -86,9 +86,10 @@ def test_sweep_writes_sets_that_reproduce_their_metrics(tmp_path):
     assert len(trials) == 5 and all(t.state == TrialState.COMPLETE for t in trials)
     assert trials[0].params == {name: getattr(BASELINE_PARAMS, name) for name in DEFAULT_TUNED}
     assert trials[0].user_attrs["source"] == "base"
-    landing = simulate_landing(
-        PAPER_CASES["parabolic"], BASELINE_PARAMS, duration_after_touchdown=SHORT
-    ).metrics
+    searched = SimulationOptions(duration_after_touchdown=SHORT, stop_when_decided=True)  # a search's default
+    landing = simulate_landing(PAPER_CASES["parabolic"], BASELINE_PARAMS, options=searched).metrics
+    full = simulate_landing(PAPER_CASES["parabolic"], BASELINE_PARAMS, duration_after_touchdown=SHORT).metrics
+    assert landing_constraints(landing) == landing_constraints(full)  # what the decided stop keeps
     for trial in trials:
         assert set(landing) <= set(trial.user_attrs)  # every metric is a user attribute
         expected = landing_constraints(trial.user_attrs)
@@ -686,3 +687,16 @@ def test_a_trial_costs_at_most_five_durable_journal_writes(tmp_path, monkeypatch
     assert [(t.params, t.values, t.user_attrs) for t in reread.trials] == [
         (t.params, t.values, t.user_attrs) for t in study.trials
     ]
+
+
+def test_a_study_resumes_with_the_decided_stop_on_or_off_but_not_with_another_failure_stop(tmp_path, capsys):
+    journal, out = tmp_path / "j.log", tmp_path / "out"
+    argv = ["--study", "r", "--storage", str(journal), "--out", str(out), *FAST]
+    sweep.main([*argv, "--n-trials", "2", "--no-stop-when-decided"])
+    sweep.main([*argv, "--n-trials", "2"])  # on by default: the same study, resumed
+    trials = optuna.load_study(study_name="r", storage=open_storage(journal)).trials
+    assert [t.user_attrs["stop_reason"] != "decided" for t in trials[:2]] == [True, True]
+    assert len(trials) == 4 and all(t.state == TrialState.COMPLETE for t in trials)
+    with pytest.raises(SystemExit) as stopped:
+        sweep.main([*argv, "--n-trials", "1", "--stop-when-failed"])
+    assert stopped.value.code == 2 and "stop_when_failed" in capsys.readouterr().err

@@ -139,11 +139,13 @@ class Args:
         f"{SimulationOptions().duration_after_touchdown:g}; impedance: SimOptions.window, "
         f"{_IMPEDANCE_OPTIONS.sim.window:g})",
     )
-    stop_when_decided: bool = field(
-        False, "fllwr: stop each landing once its constraints and objectives are decided (as train.sweep)"
+    stop_when_decided: bool | None = field(
+        None,
+        "fllwr: stop each landing once its constraints and objectives are decided (as train.sweep; "
+        "default: on)",
     )
-    stop_when_failed: bool = field(
-        False, "fllwr: stop a landing at once when it fails for good (as train.sweep)"
+    stop_when_failed: bool | None = field(
+        None, "fllwr: stop a landing at once when it fails for good (as train.sweep; default: off)"
     )
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     storage_timeout: float = field(

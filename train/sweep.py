@@ -6,7 +6,7 @@
     python -m train.sweep --storage postgresql://user:pw@host/db         # many machines (docs/sweeps.md)
     python -m train.sweep --system impedance-leg --vz -0.2 --n-trials 200  # 001's lander, via its env
     python -m train.sweep --preset vertical --robust 8 --ranges vertical_velocity=-2.4:-1.8  # robust
-    python -m train.sweep --preset parabolic --stop-when-decided         # each landing stops once decided
+    python -m train.sweep --preset parabolic --no-stop-when-decided      # every landing to its end
 
 Each trial is one landing; objectives: ``margins`` (maximise torque margin and height margin, 000 Sec.
 5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
@@ -15,11 +15,12 @@ again adds --n-trials trials). Writes OUT/best.json, OUT/pareto.json (two object
 best.json loads with fllwr_gym.io.load_params / load_conditions / load_options.
 Browse a study live: optuna-dashboard runs/sweeps/journal.log (or the PostgreSQL URL).
 
---stop-when-decided stops each landing once every metric its constraints and objectives read is decided
-(SimulationOptions.stop_when_decided, fllwr_gym.stopping): the same feasible set and constraint values
-(python -m evaluate.decided_stopping measures it), in fewer ticks; --stop-when-failed also stops a landing
-at once when it fails for good (its violations are then those up to the stop). Both are part of the
-study's options: a study resumes only with the flags it was made with.
+Each FLLWR landing stops once every metric its constraints and objectives read is decided
+(SimulationOptions.stop_when_decided, fllwr_gym.stopping; on by default, --no-stop-when-decided turns it
+off): the same feasible set and constraint values (python -m evaluate.decided_stopping measures it), in
+fewer ticks; a study resumes with it on or off. --stop-when-failed also stops a landing at once when it
+fails for good (its violations are then those up to the stop): part of the study's options, a study
+resumes only with the setting it was made with.
 
 --system impedance-leg / impedance-tripod sweeps the impedance filter of seed 001's lander instead, one
 trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gym.systems): the
@@ -178,13 +179,14 @@ class Args:
         f"{_DEFAULT_OPTIONS.duration_after_touchdown:g}; impedance: SimOptions.window, default 6)",
     )
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
-    stop_when_decided: bool = field(
-        False,
+    stop_when_decided: bool | None = field(
+        None,
         "fllwr: stop each landing once its constraints and objectives are decided (fllwr_gym.stopping): "
-        "the same feasible set and constraint values, in fewer ticks",
+        "the same feasible set and constraint values, in fewer ticks (default: on; "
+        "--no-stop-when-decided lands every trial to its end)",
     )
-    stop_when_failed: bool = field(
-        False,
+    stop_when_failed: bool | None = field(
+        None,
         "fllwr: stop a landing at once when it fails for good (torque over the limit, nozzle strike, "
         "bounce): the same feasible set, but a failed trial's violations only up to the stop",
     )

@@ -279,6 +279,19 @@ def _same_values(a: dict[str, float], b: dict[str, float]) -> bool:
     return a.keys() == b.keys() and all(a[k] == b[k] for k in a)
 
 
+RESUMABLE_OPTIONS = ("stop_when_decided",)
+"""Options a study may resume with changed: the outcome-decided stop keeps every constraint and
+objective value a trial records (``evaluate.decided_stopping``), so trials with and without it compare."""
+
+
+def _resumable(attrs: dict[str, Any]) -> dict[str, Any]:
+    """A spec's attributes without the :data:`RESUMABLE_OPTIONS`, for comparing a resumed study's."""
+    options = attrs.get("options")
+    if not isinstance(options, dict):
+        return attrs
+    return {**attrs, "options": {k: v for k, v in options.items() if k not in RESUMABLE_OPTIONS}}
+
+
 def open_study(
     name: str,
     spec: SweepSpec,
@@ -318,9 +331,17 @@ def open_study(
         if spec.robust is not None:
             study.set_user_attr(CONDITIONS_ATTR, drawn)
         study.set_user_attr(SPEC_ATTR, spec.to_attrs())  # last: a study that holds its spec is whole
-    elif SweepSpec.from_attrs(stored).to_attrs() != spec.to_attrs():
-        old, new = SweepSpec.from_attrs(stored).to_attrs(), spec.to_attrs()
+    elif _resumable(SweepSpec.from_attrs(stored).to_attrs()) != _resumable(spec.to_attrs()):
+        old, new = _resumable(SweepSpec.from_attrs(stored).to_attrs()), _resumable(spec.to_attrs())
         diff = sorted(k for k in old.keys() | new.keys() if old.get(k) != new.get(k))
+        if (
+            "options" in diff
+            and isinstance(old.get("options"), dict)
+            and isinstance(new.get("options"), dict)
+        ):
+            o, n = old["options"], new["options"]
+            diff.remove("options")
+            diff += sorted(f"options.{k}" for k in o.keys() | n.keys() if o.get(k) != n.get(k))
         raise SweepError(
             f"study {name!r} exists for another sweep (differs in {diff}); use another --study name"
         )
