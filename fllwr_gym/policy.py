@@ -305,7 +305,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
     from fllwr_gym.tuning.atlas_query import load_atlas
     from fllwr_gym.tuning.storage import open_storage
     from fllwr_gym.tuning.sweep.results import study_spec, trial_metrics, trial_params
-    from fllwr_gym.tuning.sweep.spec import RESUMABLE_OPTIONS
+    from fllwr_gym.tuning.sweep.spec import comparable_options
 
     path = Path(atlas)
     document = load_atlas(path)
@@ -313,13 +313,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
         raise ValueError(f"{path}: an atlas of the {document.get('system')!r} system, not of FLLWRLanding-v0")
     options = env.system.options_to_dict(env.sim_options)  # as the atlas document writes them
     recorded = document.get("options")
-
-    def landing_options(values: Any) -> Any:  # the decided stop keeps every metric the reward reads
-        if not isinstance(values, dict):
-            return values
-        return {k: v for k, v in values.items() if k not in RESUMABLE_OPTIONS}
-
-    if landing_options(recorded) != landing_options(options):
+    if comparable_options(recorded) != comparable_options(options):  # the decided stop keeps the reward
         raise ValueError(f"{path}: its landings used options {recorded}, the env's are {options}")
     journal = Path(document["storage"])
     if not journal.is_file():  # moved with its folder: the journal beside atlas.json

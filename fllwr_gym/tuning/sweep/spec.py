@@ -284,12 +284,17 @@ RESUMABLE_OPTIONS = ("stop_when_decided",)
 objective value a trial records (``evaluate.decided_stopping``), so trials with and without it compare."""
 
 
-def _resumable(attrs: dict[str, Any]) -> dict[str, Any]:
-    """A spec's attributes without the :data:`RESUMABLE_OPTIONS`, for comparing a resumed study's."""
-    options = attrs.get("options")
+def comparable_options(options: Any) -> Any:
+    """An options dict without the :data:`RESUMABLE_OPTIONS` (anything else as it is): what two landings'
+    options must share for their recorded metrics to compare."""
     if not isinstance(options, dict):
-        return attrs
-    return {**attrs, "options": {k: v for k, v in options.items() if k not in RESUMABLE_OPTIONS}}
+        return options
+    return {k: v for k, v in options.items() if k not in RESUMABLE_OPTIONS}
+
+
+def _resumable(attrs: dict[str, Any]) -> dict[str, Any]:
+    """A spec's attributes with :func:`comparable_options`, for comparing a resumed study's."""
+    return {**attrs, "options": comparable_options(attrs["options"])} if "options" in attrs else attrs
 
 
 def open_study(
