@@ -129,7 +129,7 @@ def settings_rows() -> list[tuple[str, tuple[int, int], RenderQuality | None]]:
     return [
         ("before: mujoco.Renderer, MuJoCo's settings, 1280x720 framebuffer", still, None),
         ("MuJoCo's settings, framebuffer of the frame's size", still, mujoco_defaults),
-        ("  shadow map 1024 (was 4096)", still, replace(mujoco_defaults, shadow_size=1024)),
+        ("  shadow map 1024 instead of 4096", still, replace(mujoco_defaults, shadow_size=1024)),
         ("  + finite floor: STILL_QUALITY", still, STILL_QUALITY),
         ("  + no shadow", still, replace(STILL_QUALITY, shadows=False)),
         ("  + no multisampling", still, replace(STILL_QUALITY, shadows=False, samples=0)),
