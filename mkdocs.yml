@@ -31,7 +31,7 @@ plugins:
             filters: ["!^_"]
 validation:
   nav:
-    # docs/constraints.md is generated from the code (fllwr_gym.objectives); the nav lists it where present.
+    # docs/constraints.md is generated from the code (fllwr_gym.fllwr.objectives); the nav lists it where present.
     not_found: info
     omitted_files: warn
   links:

@@ -1,5 +1,5 @@
 <!-- FLLWR: four-legged landing and walking robot (Yin et al. 2022, seed 000).
-     Written by fllwr_gym.model.robot_xml from RobotParams; provenance of every value: assets/README.md.
+     Written by fllwr_gym.fllwr.model.robot_xml from RobotParams; provenance of every value: assets/README.md.
      Joint coordinates: side = θs, thigh = θt, knee = θr − θt; tendon leg*_rocker = θr (the parallelogram). -->
 <mujoco model="fllwr">
   <compiler angle="radian" autolimits="true"/>

@@ -1,6 +1,6 @@
-<!-- FLLWR on a Kelvin-Voigt lunar ground. Written by fllwr_gym.model.scene_xml; see assets/README.md.
+<!-- FLLWR on a Kelvin-Voigt lunar ground. Written by fllwr_gym.fllwr.model.scene_xml; see assets/README.md.
      Contact pairs use solref = (-K_g Â, -B_g Â) with the foot's inverse inertia Â for the default payload;
-     fllwr_gym.model.set_ground / set_payload recompute them when the payload or ground changes. -->
+     fllwr_gym.fllwr.model.set_ground / set_payload recompute them when the payload or ground changes. -->
 <mujoco model="fllwr scene">
   <include file="fllwr.xml"/>
 

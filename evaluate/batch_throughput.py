@@ -33,11 +33,12 @@ from dataclasses import dataclass
 import gymnasium as gym
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
-from fllwr_gym.batch import parallel_map, shutdown_pool, simulate_landings
+from fllwr_gym.command_line import cli_main, field, parse, plain
 from fllwr_gym.errors import UsageError
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
-from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.simulation.batch import simulate_landings
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
+from fllwr_gym.parallel import parallel_map, shutdown_pool
 
 PATHS = ("simulate_landing", "env", "batch1", "batchN", "processes")
 START_DELAY = 4.0

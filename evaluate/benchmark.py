@@ -14,7 +14,8 @@ loops run with MuJoCo's profiler timer off, as a landing does (the same physics 
 compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step. And
 one Python bare loop with the bindings' defaults: the timer on, and MuJoCo computing the IMU's
 accelerometer in every step, as the MJCF defines it (the landing's loop computes it for the IMU's samples
-only, :func:`fllwr_gym._loop.make_accelerometer_lazy`): what a plain Python loop driving this MJCF pays.
+only, :func:`fllwr_gym.fllwr.simulation.loop.make_accelerometer_lazy`): what a plain Python loop driving this
+MJCF pays.
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -29,14 +30,19 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from fllwr_gym import _loop
-from fllwr_gym import simulate as simulate_module
-from fllwr_gym._numba_cache import jit
-from fllwr_gym.controller.force_distribution import SOLVERS, distribute, distribution_matrix, vtlsa_into
-from fllwr_gym.model import ModelIndex
-from fllwr_gym.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.command_line import cli_main, field, parse, user_errors
+from fllwr_gym.fllwr.controller.force_distribution import SOLVERS, distribute, distribution_matrix, vtlsa_into
+from fllwr_gym.fllwr.model import ModelIndex
+from fllwr_gym.fllwr.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
+from fllwr_gym.fllwr.simulation import loop as _loop
+from fllwr_gym.fllwr.simulation import simulate as simulate_module
+from fllwr_gym.fllwr.simulation.simulate import (
+    SimulationOptions,
+    initial_state,
+    landing_model,
+    simulate_landing,
+)
+from fllwr_gym.kernels import jit
 
 TARGET_RATIO = 1.1
 """The target for the ratio full landing / bare mj_step (docs/performance.md)."""
@@ -110,9 +116,11 @@ def _replay(
     conditions, robot, options, result, compiled: bool, timed: bool = False, eager: bool = False
 ) -> tuple[float, float]:
     """Seconds of the bare replay of ``result``'s torques, and how far it ends from the landing. With
-    MuJoCo's profiler timer off, as a landing runs (:class:`fllwr_gym._loop.profiler_timer_off`), unless
-    ``timed`` (the bindings' default, for the physics' own saving); on the landing's model, unless
-    ``eager`` (MuJoCo's own accelerometer in every step, :func:`fllwr_gym._loop.make_accelerometer_eager`)."""
+    MuJoCo's profiler timer off, as a landing runs
+    (:class:`fllwr_gym.fllwr.simulation.loop.profiler_timer_off`), unless ``timed`` (the bindings' default,
+    for the physics' own saving); on the landing's model, unless
+    ``eager`` (MuJoCo's own accelerometer in every step,
+    :func:`fllwr_gym.fllwr.simulation.loop.make_accelerometer_eager`)."""
     with contextlib.nullcontext() if timed else _loop.profiler_timer_off():
         return _bare_replay(conditions, robot, options, result, compiled, eager)
 

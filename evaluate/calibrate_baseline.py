@@ -64,11 +64,11 @@ from pathlib import Path
 import numpy as np
 import optuna
 
-from fllwr_gym.model.index import ModelIndex
-from fllwr_gym.params import BASELINE_PARAMS, IDU_SPEED_LIMIT, PAPER_CASES, ComplianceParams
+from fllwr_gym.command_line import SEED, cli_main, field, parse
+from fllwr_gym.fllwr.model.index import ModelIndex
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, IDU_SPEED_LIMIT, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, landing_model, simulate_landing
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import LandingResult, landing_model, simulate_landing
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse
 
 from .paper_sec5 import PAPER as PAPER_SEC5
 

@@ -38,16 +38,17 @@ from typing import Any
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map, simulate_landings
-from fllwr_gym.io import conditions_to_dict, params_to_dict
-from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
+from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
+from fllwr_gym.fllwr.objectives import landing_constraints, landing_reward, total_reward
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.batch import simulate_landings
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.parallel import parallel_map
+from fllwr_gym.param_sets import conditions_to_dict, params_to_dict
 from fllwr_gym.parameter_space import DEFAULT_TUNED
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.policy import load_condition_set, load_policy
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 METHODS = ("baseline", "policy", "atlas-nearest", "atlas-interp", "optimum")
 

@@ -36,27 +36,27 @@ from typing import Any
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.faults import PERFECT, Faults
-from fllwr_gym.objectives import (
+from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
+from fllwr_gym.fllwr.objectives import (
     CONSTRAINT_NAMES,
     TIP_OVER_ANGLE,
     landing_constraints,
     landing_reward,
     total_reward,
 )
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
-from fllwr_gym.params import (
+from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     NOZZLE_CLEARANCE,
     PAPER_CASES,
     ComplianceParams,
     DescentConditions,
 )
+from fllwr_gym.fllwr.params.faults import PERFECT, Faults
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, landing_model, simulate_landing
+from fllwr_gym.fllwr.simulation.stopping import DECIDED_STOP
+from fllwr_gym.parallel import parallel_map
+from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions, landing_model, simulate_landing
-from fllwr_gym.stopping import DECIDED_STOP
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 OBJECTIVES = ("torque_margin", "height_margin", "reward")
 """What a sweep maximises: the two margins (``--objective margins``) or the env reward."""

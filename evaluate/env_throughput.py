@@ -16,11 +16,11 @@ import statistics
 import time
 from dataclasses import dataclass
 
+from fllwr_gym.command_line import cli_main, field, parse, plain
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.errors import UsageError
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
-from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
 
 
 def _row(name: str, env_time: float, direct_time: float) -> str:

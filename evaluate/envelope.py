@@ -13,7 +13,7 @@ The first --axes entry is bisected (default the descent velocity, the most criti
 or two) span a grid of --cells values each. Every cell is scanned at --scan values of the bisected axis,
 then each change between safe and unsafe is bisected to --tolerance (fllwr_gym.tuning.envelope), so a
 cell may hold several safe intervals; each round's landings go out as one batch on --n-workers
-processes. "Safe": every landing constraint <= 0 (fllwr_gym.objectives: peak commanded IDU torque under
+processes. "Safe": every landing constraint <= 0 (fllwr_gym.fllwr.objectives: peak commanded IDU torque under
 200 N·m, nozzle clearance, bounce, tip-over, success). --params takes "baseline" (the system's base set:
 BASELINE_PARAMS, Case A) or parameter-set files (best.json; PATH#N for the N-th set of pareto.json);
 --from-study the best trial of each named study in --storage. The other conditions: --preset, with
@@ -30,10 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from fllwr_gym.errors import UsageError
-from fllwr_gym.io import load_param_file
-from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import (
+from fllwr_gym.command_line import (
     check_writable,
     cli_main,
     field,
@@ -43,6 +40,9 @@ from fllwr_gym.tuning.cli import (
     search_options,
     user_errors,
 )
+from fllwr_gym.errors import UsageError
+from fllwr_gym.param_sets import load_param_file
+from fllwr_gym.registry import DEFAULT_SYSTEM, SystemName, get_system
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,

@@ -4,10 +4,10 @@
     python -m evaluate.fault_effects --case parabolic --seeds 5 --json runs/faults.json
 
 Each row lands the paper case (000 Sec. 5, touchdown start) with the baseline compliance set and one
-:class:`fllwr_gym.faults.Faults` changed from the perfect robot: a dead rocker ("knee") IDU on each leg in
-turn, a dead thigh IDU, every IDU at 80 % capacity, a locked rocker and a locked thigh, the datasheet's
-sensors (4096-count encoders, 0.25 N·m torque-sensor noise), a 5 % torque-sensor gain error, 2 and 5 ms
-of latency, IMU noise (``--seeds`` seeds), an IMU pitch bias, ±0.3 m/s of navigation error in v_z and a
+:class:`fllwr_gym.fllwr.params.faults.Faults` changed from the perfect robot: a dead rocker ("knee") IDU on
+each leg in turn, a dead thigh IDU, every IDU at 80 % capacity, a locked rocker and a locked thigh, the
+datasheet's sensors (4096-count encoders, 0.25 N·m torque-sensor noise), a 5 % torque-sensor gain error, 2 and
+5 ms of latency, IMU noise (``--seeds`` seeds), an IMU pitch bias, ±0.3 m/s of navigation error in v_z and a
 payload 0.1 m off centre. Peak torque is the largest IDU torque the joints got [N·m] (the commanded one
 beside it), the lowest height that of the body origin [m]; safe: no failure (000 Sec. 6's 200 N·m and
 0.2575 m, no bounce, no tip-over).
@@ -23,11 +23,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.faults import Faults
-from fllwr_gym.params import PAPER_CASES, DescentConditions
-from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.command_line import cli_main, field, parse
+from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.params.faults import Faults
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
+from fllwr_gym.parallel import parallel_map
 
 IMU_NOISE = Faults(imu_noise=0.0035, imu_rate_noise=0.02, imu_accel_noise=0.05)
 """The IMU noise of the table (assumed, a tactical-grade unit at 0.5 kHz: 0.2° of roll and pitch,

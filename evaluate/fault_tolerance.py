@@ -25,13 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fllwr_gym.faults import IDU_NAMES
-from fllwr_gym.io import save_param_file
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.command_line import SEED, check_writable, cli_main, field, parse
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.params.faults import IDU_NAMES
+from fllwr_gym.param_sets import save_param_file
 from fllwr_gym.provenance import param_info
+from fllwr_gym.registry import get_system
 from fllwr_gym.run_info import run_info
-from fllwr_gym.systems import get_system
-from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,

@@ -41,7 +41,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from fllwr_gym.command_line import cli_main, field, parse, plain, user_errors
 from fllwr_gym.errors import UsageError
+from fllwr_gym.fllwr.simulation.metrics import flagged_runs
 from fllwr_gym.impedance_leg.params import (
     CASE_A,
     CASE_B,
@@ -53,9 +55,7 @@ from fllwr_gym.impedance_leg.params import (
 )
 from fllwr_gym.impedance_leg.search import SearchRow, grid_search, velocity_sweep
 from fllwr_gym.impedance_leg.simulate import ImpedanceLandingResult, simulate_impedance_landing
-from fllwr_gym.metrics import flagged_runs
 from fllwr_gym.run_info import run_info
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain, user_errors
 
 PAPER = {
     "touchdown_time": "24.29 s",
@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def _atlas(args: Args, criteria: Criteria) -> list[dict]:
     """The tuning tools' atlas on ImpedanceLegLanding-v0 (one TPE study per velocity, through the env)."""
-    from fllwr_gym.systems import EnvOptions
+    from fllwr_gym.registry import EnvOptions
     from fllwr_gym.tuning.atlas import ImpedanceGrid, atlas_document, plot_parameters, run_atlas
     from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 

@@ -20,11 +20,11 @@ import matplotlib.pyplot as plt
 import mujoco
 import numpy as np
 
-from fllwr_gym import kinematics
-from fllwr_gym.actuation import idu_torque
-from fllwr_gym.model import RELEASE_HEIGHT, ModelIndex, load_model, table1_joint_angles
-from fllwr_gym.params import LUNAR_GRAVITY, NOZZLE_CLEARANCE, PAPER_PAYLOAD, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.command_line import cli_main, field, parse
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.hardware.actuation import idu_torque
+from fllwr_gym.fllwr.model import RELEASE_HEIGHT, ModelIndex, load_model, table1_joint_angles
+from fllwr_gym.fllwr.params import LUNAR_GRAVITY, NOZZLE_CLEARANCE, PAPER_PAYLOAD, TABLE1_TIPTOES, RobotParams
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from fllwr_gym.params import NOZZLE_CLEARANCE, PAPER_CASES
+from fllwr_gym.fllwr.params import NOZZLE_CLEARANCE, PAPER_CASES
 
 __all__ = ["PAPER"]
 

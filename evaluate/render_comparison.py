@@ -22,14 +22,14 @@ from typing import Literal
 
 import numpy as np
 
+from fllwr_gym.command_line import cli_main, field, parse, plain, user_errors
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.envs.rendering import render_landing_frames, save_frame, save_video
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import load_conditions, load_options, load_params
-from fllwr_gym.options import SimulationOptions
-from fllwr_gym.params import BASELINE_PARAMS
-from fllwr_gym.simulate import LandingResult, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain, user_errors
+from fllwr_gym.fllwr.params import BASELINE_PARAMS
+from fllwr_gym.fllwr.simulation.options import SimulationOptions
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, simulate_landing
+from fllwr_gym.param_sets import load_conditions, load_options, load_params
 
 from .render_landing import NO_GL
 

@@ -34,19 +34,19 @@ from typing import Literal
 
 import numpy as np
 
-from fllwr_gym.controller.force_distribution import SOLVERS
-from fllwr_gym.io import load_params as load_param_set
-from fllwr_gym.io import read_json
-from fllwr_gym.metrics import LEVEL_TOLERANCE
-from fllwr_gym.params import (
+from fllwr_gym.command_line import check_writable, cli_main, field, parse, plain, report
+from fllwr_gym.fllwr.controller.force_distribution import SOLVERS
+from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     PAPER_CASES,
     ComplianceParams,
     DescentConditions,
 )
+from fllwr_gym.fllwr.simulation.metrics import LEVEL_TOLERANCE
+from fllwr_gym.fllwr.simulation.simulate import START_GAP, LandingResult, simulate_landing
+from fllwr_gym.param_sets import load_params as load_param_set
+from fllwr_gym.param_sets import read_json
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import START_GAP, LandingResult, simulate_landing
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, plain, report
 
 from .paper_sec5 import PAPER
 from .reproduce_paper_figures import figure13, figure14, figure_compliance
@@ -121,7 +121,8 @@ def parse_args(argv: list[str] | None = None) -> Args:
 
 def load_params(path: Path | None) -> ComplianceParams:
     """BASELINE_PARAMS with the fields named in the JSON file at ``path`` replaced (validated); a
-    parameter-set file (``params`` or ``sets``: :func:`fllwr_gym.io.load_params`) gives its first set."""
+    parameter-set file (``params`` or ``sets``: :func:`fllwr_gym.param_sets.load_params`) gives its first
+    set."""
     if path is None:
         return BASELINE_PARAMS
     data = read_json(path)

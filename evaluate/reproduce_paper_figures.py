@@ -1,7 +1,7 @@
 """The figures of :mod:`evaluate.reproduce_paper`: 000 Fig. 13 (vertical landing), Fig. 14 (parabolic
 landing) and the compliance planning of 000 Sec. 4.4 on uneven ground, each drawn from a
-:class:`~fllwr_gym.simulate.LandingResult`, the values ``reproduce_paper.case_values`` read off it and the
-paper's numbers (``reproduce_paper.PAPER``)."""
+:class:`~fllwr_gym.fllwr.simulation.simulate.LandingResult`, the values ``reproduce_paper.case_values`` read
+off it and the paper's numbers (``reproduce_paper.PAPER``)."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from fllwr_gym.metrics import LEVEL_TOLERANCE, PAPER_PITCH_SIGN
-from fllwr_gym.params import LEG_NAMES, NOZZLE_CLEARANCE, RobotParams
-from fllwr_gym.simulate import LandingResult
+from fllwr_gym.fllwr.params import LEG_NAMES, NOZZLE_CLEARANCE, RobotParams
+from fllwr_gym.fllwr.simulation.metrics import LEVEL_TOLERANCE, PAPER_PITCH_SIGN
+from fllwr_gym.fllwr.simulation.simulate import LandingResult
 
 __all__ = ["figure13", "figure14", "figure_compliance"]
 

@@ -1,8 +1,8 @@
 """The rig experiments of 000 Sec. 6.2 (Fig. 18-19) as a prediction: experiment vs rig vs flight.
 
-The rig (:mod:`fllwr_gym.rig`: Eq. 32's counterweights and rope, the rail, Earth gravity on every body,
-sandy soil from the literature) is fixed from the paper and the literature; nothing in it was fitted to
-the numbers below, which appear only here. Both predictions use the documented controller
+The rig (:mod:`fllwr_gym.fllwr.simulation.rig`: Eq. 32's counterweights and rope, the rail, Earth gravity on
+every body, sandy soil from the literature) is fixed from the paper and the literature; nothing in it was
+fitted to the numbers below, which appear only here. Both predictions use the documented controller
 (``BASELINE_PARAMS``) and the experiments' timeline (release from rest at 2.25 m, t = 0 at the release).
 Prints, for each figure 000 Sec. 6.2 gives, the experiment, our rig prediction and our flight prediction
 (:func:`fllwr_gym.simulate_landing`, the lunar landing of Sec. 5), then the ablations that explain the
@@ -37,13 +37,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from fllwr_gym.metrics import PAPER_PITCH_SIGN
-from fllwr_gym.params import NOZZLE_CLEARANCE, PAPER_CASES, RobotParams
+from fllwr_gym.command_line import cli_main, field, parse
+from fllwr_gym.fllwr.params import NOZZLE_CLEARANCE, PAPER_CASES, RobotParams
+from fllwr_gym.fllwr.simulation.metrics import PAPER_PITCH_SIGN
+from fllwr_gym.fllwr.simulation.rig import (
+    RIG_CASES,
+    RigParams,
+    rig_joint_addresses,
+    rig_model,
+    simulate_rig_landing,
+)
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, simulate_landing
 from fllwr_gym.provenance import param_info
-from fllwr_gym.rig import RIG_CASES, RigParams, rig_joint_addresses, rig_model, simulate_rig_landing
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import LandingResult, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
 
 from .reproduce_paper_figures import JOINT_STYLE, JOINTS, LEG_COLOURS
 

@@ -9,7 +9,7 @@ know before the descent (touchdown velocity, payload, slope) and what the hardwa
 (latency, the navigation's v_z error, IMU noise). Three parameter sets, each found with a stated budget
 of landings:
 
-* ``baseline``: :data:`~fllwr_gym.params.BASELINE_PARAMS` (no landings);
+* ``baseline``: :data:`~fllwr_gym.fllwr.params.BASELINE_PARAMS` (no landings);
 * ``nominal``: the best of a one-condition sweep at the paper case (``--trials`` landings);
 * ``robust``: the best of a robust sweep (``--robust`` conditions drawn from the uncertainty, the same
   for every trial, the worst case of each margin (``--cvar``), every drawn landing safe): ``--trials`` ×
@@ -23,8 +23,8 @@ dead IDU: ``evaluate.fault_tolerance``). Per set and held-out landing: success (
 the worst and the CVaR_0.1 (mean of the worst 10 %) of the torque and height margins, and the failures
 by reason; the torque margin is the commanded peak's, 1 − τ_cmd / 200 N·m (negative: a command
 saturated an IDU). Written into OUT: ``summary.json`` (every number, the sets, the conditions, run info),
-``sets/*.json`` (parameter-set files: ``fllwr_gym.io.load_param_file``, ``evaluate.envelope --params``),
-``comparison.png``.
+``sets/*.json`` (parameter-set files: ``fllwr_gym.param_sets.load_param_file``, ``evaluate.envelope
+--params``), ``comparison.png``.
 """
 
 from __future__ import annotations
@@ -39,12 +39,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from fllwr_gym.faults import IDU_NAMES
-from fllwr_gym.io import save_param_file
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.command_line import SEED, check_writable, cli_main, field, parse, parse_ranges, user_errors
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.params.faults import IDU_NAMES
+from fllwr_gym.param_sets import save_param_file
+from fllwr_gym.registry import get_system
 from fllwr_gym.run_info import run_info
-from fllwr_gym.systems import get_system
-from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse, parse_ranges, user_errors
 from fllwr_gym.tuning.sweep import RobustObjective, RunSettings, SweepSpec, finished_trials, optimize
 from fllwr_gym.tuning.sweep.results import best_trial, trial_params
 from fllwr_gym.tuning.sweep.robust import cvar, land_all

@@ -1,7 +1,7 @@
 """Land the baseline over a grid of descent speeds, payloads and slopes, and count how each landing ends.
 
 The compression the controller plans at full support starts at the body's own vertical velocity and only
-decelerates it (:func:`fllwr_gym.controller.trajectory.compression_plan`): a slow touchdown plans a
+decelerates it (:func:`fllwr_gym.fllwr.controller.trajectory.compression_plan`): a slow touchdown plans a
 shallower stroke, a fast one stops sooner within d. So no landing of the grid should fail because the
 plan asks the legs for less than the body's weight (the feet leave the ground: ``bounced``). The grid:
 
@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fllwr_gym.params import DescentConditions
-from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, report
+from fllwr_gym.command_line import cli_main, field, parse, report
+from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
 
 
 @dataclass(frozen=True)

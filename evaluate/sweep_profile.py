@@ -29,8 +29,8 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.command_line import cli_main, field, parse, user_errors
+from fllwr_gym.fllwr.params import PAPER_CASES
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, optimize
 
 CATEGORIES = ("landing", "storage", "sampler", "other")

@@ -24,12 +24,12 @@ from typing import Literal
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map
+from fllwr_gym.command_line import field, parse
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
+from fllwr_gym.parallel import parallel_map
 from fllwr_gym.provenance import param_info
-from fllwr_gym.simulate import simulate_landing
-from fllwr_gym.tuning.cli import field, parse
 
 _BASE = DescentConditions()
 TERRAINS: dict[str, DescentConditions] = {
@@ -128,7 +128,8 @@ def touchdown_grid(
     n_workers: int = 1,
 ) -> list[LegTouchdown]:
     """Four rows per landing of the grid (terrain × descent × K0 × B0 × transition 1), the landings on
-    ``n_workers`` processes (:func:`~fllwr_gym.batch.parallel_map`; the rows the same, in the same order)."""
+    ``n_workers`` processes (:func:`~fllwr_gym.parallel.parallel_map`; the rows the same, in the same
+    order)."""
     terrains = TERRAINS if terrains is None else terrains
     jobs = [
         (

@@ -43,6 +43,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from fllwr_gym.command_line import cli_main, field, parse, plain
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.envs.rendering import (
     STILL_QUALITY,
@@ -56,10 +57,14 @@ from fllwr_gym.envs.rendering import (
     render_landing_frames,
     save_video,
 )
-from fllwr_gym.model import ModelIndex
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, RobotParams
-from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse, plain
+from fllwr_gym.fllwr.model import ModelIndex
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import (
+    LandingResult,
+    SimulationOptions,
+    landing_model,
+    simulate_landing,
+)
 
 from .render_landing import NO_GL
 

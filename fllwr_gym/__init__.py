@@ -3,11 +3,8 @@
 # First: without a display and without MUJOCO_GL, importing _gl sets MUJOCO_GL=egl or osmesa before
 # anything below imports mujoco (which reads it once, at import).
 from fllwr_gym import _gl  # noqa: F401
-from fllwr_gym.batch import simulate_landings
-from fllwr_gym.faults import Faults
-from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
-from fllwr_gym.model import load_model
-from fllwr_gym.objectives import (
+from fllwr_gym.fllwr.model import load_model
+from fllwr_gym.fllwr.objectives import (
     CONSTRAINT_NAMES,
     REWARD_TERMS,
     RewardWeights,
@@ -15,8 +12,7 @@ from fllwr_gym.objectives import (
     landing_reward,
     total_reward,
 )
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
-from fllwr_gym.params import (
+from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     LUNAR_GRAVITY,
     PAPER_CASES,
@@ -25,7 +21,16 @@ from fllwr_gym.params import (
     GroundParams,
     RobotParams,
 )
-from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model, simulate_landing
+from fllwr_gym.fllwr.params.faults import Faults
+from fllwr_gym.fllwr.simulation.batch import simulate_landings
+from fllwr_gym.fllwr.simulation.simulate import (
+    LandingResult,
+    SimulationOptions,
+    landing_model,
+    simulate_landing,
+)
+from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
+from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 
 __all__ = [
     "BASELINE_PARAMS",

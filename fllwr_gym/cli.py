@@ -20,7 +20,7 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
-from fllwr_gym.tuning.cli import program
+from fllwr_gym.command_line import program
 
 __all__ = ["EVALUATE_JOBS", "JOBS", "main"]
 

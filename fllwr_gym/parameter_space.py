@@ -1,8 +1,8 @@
 """The one parameter box: the tuned fields of a parameter set and their map onto actions in [−1, 1]ⁿ.
 
 :class:`ParameterSpace` is the parameter space of every landing system: ``FLLWRLanding-v0``'s action over
-:class:`~fllwr_gym.params.ComplianceParams` (its defaults: :data:`DEFAULT_TUNED` around the calibrated
-:data:`~fllwr_gym.params.BASELINE_PARAMS`, the gains' :class:`LogFloors`) and the impedance envs' over
+:class:`~fllwr_gym.fllwr.params.ComplianceParams` (its defaults: :data:`DEFAULT_TUNED` around the calibrated
+:data:`~fllwr_gym.fllwr.params.BASELINE_PARAMS`, the gains' :class:`LogFloors`) and the impedance envs' over
 ``ImpedanceParams`` (:func:`fllwr_gym.impedance_leg.spaces.impedance_space`), and Optuna sweeps of
 both (``bounds`` → ``trial.suggest_float(name, low, high, log=log)``, then ``from_values``). What differs
 between the systems is data given to the one class: the parameter type (that of ``base``), the tuned
@@ -43,7 +43,7 @@ from typing import Any, Generic, Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.provenance import ParamInfo, check_type, param, validate
 
 __all__ = ["CENTRES", "DEFAULT_TUNED", "LOG_DECADE", "LogFloors", "ParameterSpace", "tunable_fields"]

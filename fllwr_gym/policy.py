@@ -37,7 +37,10 @@ from numpy.typing import NDArray
 from fllwr_gym.atomic import write_atomic
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.errors import UserError
-from fllwr_gym.io import (
+from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.params import PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import (
     ParamFileError,
     conditions_from_dict,
     conditions_to_dict,
@@ -47,9 +50,6 @@ from fllwr_gym.io import (
     read_json,
     refuse_unknown_keys,
 )
-from fllwr_gym.objectives import RewardWeights
-from fllwr_gym.params import PAPER_CASES, ComplianceParams, DescentConditions
-from fllwr_gym.simulate import SimulationOptions
 
 __all__ = [
     "ALGORITHMS",
@@ -301,7 +301,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
     system, the options, a condition outside the observed ranges, a set outside the tuned ranges)."""
     import optuna
 
-    from fllwr_gym.objectives import total_reward
+    from fllwr_gym.fllwr.objectives import total_reward
     from fllwr_gym.tuning.atlas_query import load_atlas
     from fllwr_gym.tuning.storage import open_storage
     from fllwr_gym.tuning.sweep.results import study_spec, trial_metrics, trial_params

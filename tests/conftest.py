@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from fllwr_gym import kinematics
-from fllwr_gym.model import ModelIndex, load_model, table1_joint_angles
-from fllwr_gym.params import RobotParams
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.model import ModelIndex, load_model, table1_joint_angles
+from fllwr_gym.fllwr.params import RobotParams
 
 HOLD_STIFFNESS = 3000.0  # N·m/rad, test-only posture hold (stiff enough to keep the stance within mm)
 HOLD_DAMPING = 60.0  # N·m·s/rad
@@ -22,10 +22,10 @@ def model() -> mujoco.MjModel:
 @pytest.fixture
 def explicit_ground(monkeypatch: pytest.MonkeyPatch):
     """Landings whose ground damping is stepped explicitly at any damping (never implicitly,
-    ``fllwr_gym.model.ground_contact_parameters``): B_g = 1e6 N·s/m then blows up at 4 kHz, the way to
+    ``fllwr_gym.fllwr.model.ground_contact_parameters``): B_g = 1e6 N·s/m then blows up at 4 kHz, the way to
     make a landing diverge for the bounds' tests. The shared models are rebuilt on both sides."""
-    from fllwr_gym import simulate
-    from fllwr_gym.model import setters
+    from fllwr_gym.fllwr.model import setters
+    from fllwr_gym.fllwr.simulation import simulate
 
     monkeypatch.setattr(setters, "GROUND_DAMPING_IMPLICIT_ABOVE", math.inf)
     simulate._shared_model.cache_clear()

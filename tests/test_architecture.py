@@ -12,37 +12,42 @@ ROOT = Path(__file__).resolve().parents[1]
 
 FOUNDATION = (
     "fllwr_gym.provenance",
-    "fllwr_gym.params",
-    "fllwr_gym.faults",
+    "fllwr_gym.fllwr.params",
+    "fllwr_gym.fllwr.params.faults",
     "fllwr_gym.errors",
-    "fllwr_gym._numba_cache",
-    "fllwr_gym._entries",
+    "fllwr_gym.kernels",
+    "fllwr_gym.c_entries",
 )
 """Declarations with units and sources, the numba guard and the optional kernels' C-function machinery:
 import nothing of the package above them."""
-CONTROLLER = ("fllwr_gym.controller", "fllwr_gym.kinematics", "fllwr_gym.sensors", "fllwr_gym.actuation")
+CONTROLLER = (
+    "fllwr_gym.fllwr.controller",
+    "fllwr_gym.fllwr.kinematics",
+    "fllwr_gym.fllwr.hardware.sensors",
+    "fllwr_gym.fllwr.hardware.actuation",
+)
 """The controller: reads sensor arrays, writes torque commands; knows nothing of MuJoCo or the fronts."""
 PHYSICS = (
-    "fllwr_gym.model",
-    "fllwr_gym.terrain",
-    "fllwr_gym._loop",
-    "fllwr_gym._compile_helper",
-    "fllwr_gym.stopping",
-    "fllwr_gym.options",
-    "fllwr_gym.result",
-    "fllwr_gym.metrics",
-    "fllwr_gym.simulate",
-    "fllwr_gym.rig",
-    "fllwr_gym.batch",
+    "fllwr_gym.fllwr.model",
+    "fllwr_gym.fllwr.model.terrain",
+    "fllwr_gym.fllwr.simulation.loop",
+    "fllwr_gym.fllwr.simulation.compile_helper",
+    "fllwr_gym.fllwr.simulation.stopping",
+    "fllwr_gym.fllwr.simulation.options",
+    "fllwr_gym.fllwr.simulation.result",
+    "fllwr_gym.fllwr.simulation.metrics",
+    "fllwr_gym.fllwr.simulation.simulate",
+    "fllwr_gym.fllwr.simulation.rig",
+    "fllwr_gym.fllwr.simulation.batch",
 )
 """One landing: conditions + parameters → model → controller tick → metrics."""
 TASK = (
-    "fllwr_gym.objectives",
+    "fllwr_gym.fllwr.objectives",
     "fllwr_gym.parameter_space",
-    "fllwr_gym.landing_system",
-    "fllwr_gym.fllwr_system",
-    "fllwr_gym.systems",
-    "fllwr_gym.io",
+    "fllwr_gym.task",
+    "fllwr_gym.fllwr.system",
+    "fllwr_gym.registry",
+    "fllwr_gym.param_sets",
 )
 """The task contract the fronts share: constraints, reward, parameter and condition spaces, files."""
 FRONTS = (
@@ -126,14 +131,14 @@ def test_import_direction(importers):
 
 
 def test_the_scan_finds_function_level_and_relative_imports(tmp_path):
-    controller = tmp_path / "fllwr_gym" / "controller"
+    controller = tmp_path / "fllwr_gym" / "fllwr" / "controller"
     controller.mkdir(parents=True)
     (controller / "probe.py").write_text("def f():\n    from ..model import x\n    import mujoco\n")
-    (tmp_path / "fllwr_gym" / "simulate.py").write_text("from fllwr_gym.controller import probe\n")
+    (tmp_path / "fllwr_gym" / "fllwr" / "simulate.py").write_text("from fllwr_gym.fllwr.controller import probe\n")
     found = breaches(tmp_path, CONTROLLER, FORBIDDEN[CONTROLLER])
     assert found == [
-        "fllwr_gym/controller/probe.py:2 imports fllwr_gym.model",
-        "fllwr_gym/controller/probe.py:2 imports fllwr_gym.model.x",
-        "fllwr_gym/controller/probe.py:3 imports mujoco",
+        "fllwr_gym/fllwr/controller/probe.py:2 imports fllwr_gym.fllwr.model",
+        "fllwr_gym/fllwr/controller/probe.py:2 imports fllwr_gym.fllwr.model.x",
+        "fllwr_gym/fllwr/controller/probe.py:3 imports mujoco",
     ]
     assert breaches(tmp_path, PHYSICS, FORBIDDEN[PHYSICS]) == []

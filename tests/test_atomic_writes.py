@@ -10,10 +10,10 @@ import optuna
 import pytest
 
 from fllwr_gym import atomic
+from fllwr_gym.command_line import check_writable
 from fllwr_gym.errors import UserError
-from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import check_writable
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, export, optimize
 
 optuna.logging.set_verbosity(optuna.logging.ERROR)

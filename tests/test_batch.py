@@ -1,4 +1,5 @@
-"""simulate_landings and parallel_map: the one process pool of the batch jobs (fllwr_gym.batch)."""
+"""simulate_landings and parallel_map: the one process pool of the batch jobs
+(fllwr_gym.fllwr.simulation.batch)."""
 
 import dataclasses
 import math
@@ -12,8 +13,8 @@ import numpy as np
 import pytest
 
 from fllwr_gym import BASELINE_PARAMS, PAPER_CASES, simulate_landing, simulate_landings
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.result import SERIES_NAMES
+from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
+from fllwr_gym.parallel import parallel_map
 from fllwr_gym.tuning.sweep import RunSettings
 
 VERTICAL = PAPER_CASES["vertical"]

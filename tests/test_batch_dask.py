@@ -1,5 +1,5 @@
 """simulate_landings on a real Dask cluster (a scheduler and two worker processes): the results those of
-the serial calls, bit for bit, in order (fllwr_gym.batch, ``executor=``)."""
+the serial calls, bit for bit, in order (fllwr_gym.fllwr.simulation.batch, ``executor=``)."""
 
 import logging
 from concurrent.futures import Executor
@@ -8,10 +8,10 @@ import pytest
 from test_batch import CONDITIONS, PARAMS, SHORT, _square_or_fail, same_metrics
 
 from fllwr_gym import simulate_landing, simulate_landings
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.result import SERIES_NAMES
-from fllwr_gym.simulate import SimulationOptions
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.parallel import parallel_map
 from fllwr_gym.tuning.robustness import robustness
 from fllwr_gym.tuning.sweep import RobustObjective, RunSettings, SweepSpec, optimize
 from fllwr_gym.tuning.sweep.robust import OUTCOMES_ATTR

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from fllwr_gym import DescentConditions, simulate_landing, stopping
-from fllwr_gym import simulate as simulate_module
-from fllwr_gym.simulate import (
+from fllwr_gym import DescentConditions, simulate_landing
+from fllwr_gym.fllwr.simulation import simulate as simulate_module
+from fllwr_gym.fllwr.simulation import stopping
+from fllwr_gym.fllwr.simulation.simulate import (
     MAX_BODY_SPEED,
     MAX_CONTACT_SPEED,
     MAX_FALL_TIME,

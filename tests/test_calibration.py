@@ -22,7 +22,7 @@ from evaluate.calibrate_baseline import (
     side_hold_table,
     unmet,
 )
-from fllwr_gym.params import BASELINE_PARAMS, IDU_SPEED_LIMIT
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, IDU_SPEED_LIMIT
 
 
 def paper_figures() -> dict[str, object]:

@@ -14,8 +14,8 @@ import pytest
 from conftest import job_help_code
 
 from fllwr_gym import cli
+from fllwr_gym.command_line import build_parser, field
 from fllwr_gym.parameter_space import tunable_fields
-from fllwr_gym.tuning.cli import build_parser, field
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from fllwr_gym.io import params_to_dict, save_params
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.param_sets import params_to_dict, save_params
 from train import atlas as atlas_cli
 from train import sweep
 

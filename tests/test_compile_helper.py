@@ -1,5 +1,5 @@
-"""The compile helper (:mod:`fllwr_gym._compile_helper`): the kernels it compiles are the ones the loop's
-first compile then loads from numba's cache, and it starts and ends only where it should."""
+"""The compile helper (:mod:`fllwr_gym.fllwr.simulation.compile_helper`): the kernels it compiles are the ones
+the loop's first compile then loads from numba's cache, and it starts and ends only where it should."""
 
 import json
 import os
@@ -11,7 +11,7 @@ from pathlib import Path
 import numba
 import pytest
 
-from fllwr_gym import _compile_helper
+from fllwr_gym.fllwr.simulation import compile_helper as _compile_helper
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -22,10 +22,10 @@ pytestmark = pytest.mark.skipif(
 _KERNELS = textwrap.dedent(
     """
     import json
-    from fllwr_gym.controller.compliance import switch_to
-    from fllwr_gym.controller.force_distribution import vtlsa_into
-    from fllwr_gym.controller.trajectory import joint_references_into
-    from fllwr_gym.kinematics import body_state_into, rotation_into, vertical_force_torques_into
+    from fllwr_gym.fllwr.controller.compliance_planning import switch_to
+    from fllwr_gym.fllwr.controller.force_distribution import vtlsa_into
+    from fllwr_gym.fllwr.controller.trajectory import joint_references_into
+    from fllwr_gym.fllwr.kinematics import body_state_into, rotation_into, vertical_force_torques_into
 
     KERNELS = {
         "vertical_force_torques_into": vertical_force_torques_into,
@@ -39,7 +39,7 @@ _KERNELS = textwrap.dedent(
 )
 _HELPER = _KERNELS + textwrap.dedent(
     """
-    from fllwr_gym import _compile_helper
+    from fllwr_gym.fllwr.simulation import compile_helper as _compile_helper
 
     _compile_helper.compile_kernels()
     print(json.dumps({name: len(k.signatures) for name, k in KERNELS.items()}))

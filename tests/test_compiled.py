@@ -11,15 +11,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from fllwr_gym import kinematics
-from fllwr_gym._numba_cache import cache_directory, drop_stale_numba_caches, power
-from fllwr_gym.controller.force_distribution import VTLSA_GROUPS, distribution_matrix, vtlsa
-from fllwr_gym.controller.phases import TOUCHDOWN_DETECTORS
-from fllwr_gym.controller.trajectory import joint_references_into
-from fllwr_gym.model import table1_joint_angles
-from fllwr_gym.params import TABLE1_TIPTOES, DescentConditions, RobotParams
-from fllwr_gym.sensors import roll_pitch
-from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.controller.force_distribution import VTLSA_GROUPS, distribution_matrix, vtlsa
+from fllwr_gym.fllwr.controller.phases import TOUCHDOWN_DETECTORS
+from fllwr_gym.fllwr.controller.trajectory import joint_references_into
+from fllwr_gym.fllwr.hardware.sensors import roll_pitch
+from fllwr_gym.fllwr.model import table1_joint_angles
+from fllwr_gym.fllwr.params import TABLE1_TIPTOES, DescentConditions, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
+from fllwr_gym.kernels import cache_directory, drop_stale_numba_caches, power
 
 ROBOT = RobotParams()
 LEG = ROBOT.leg
@@ -88,7 +88,7 @@ _LANDING = """
 import json, sys
 import numpy as np
 from fllwr_gym import simulate_landing
-from fllwr_gym.params import DescentConditions
+from fllwr_gym.fllwr.params import DescentConditions
 kwargs = json.loads(sys.argv[1])
 conditions = DescentConditions(foot_offsets=(0.06, 0.03, 0.0, 0.01), roll=0.05, pitch=-0.04)
 result = simulate_landing(conditions, duration_after_touchdown=0.25, early_stop=False, **kwargs)
@@ -220,7 +220,7 @@ def test_an_optional_part_is_compiled_once_and_announced_only_when_not_cached(
 ) -> None:
     import numba
 
-    from fllwr_gym import _entries
+    from fllwr_gym import c_entries as _entries
 
     if numba.config.DISABLE_JIT:
         pytest.skip("nothing is compiled under NUMBA_DISABLE_JIT=1")
@@ -245,8 +245,8 @@ def test_only_the_optional_parts_a_landing_uses_get_a_c_function(solver: str, de
     the configuration that names it (its address: the loop calls it)."""
     import numba
 
-    from fllwr_gym.controller.tick import NominalBody, make_config
-    from fllwr_gym.params import BASELINE_PARAMS
+    from fllwr_gym.fllwr.controller.landing_controller import NominalBody, make_config
+    from fllwr_gym.fllwr.params import BASELINE_PARAMS
 
     body = NominalBody(mass=50.0, inertia_xy=(1.0, 1.0), com_offset=(0.0, 0.0), gravity=1.62,
                        initial_vertical_velocity=-1.0)  # fmt: skip

@@ -11,8 +11,14 @@ import pytest
 
 from fllwr_gym import simulate_landing
 from fllwr_gym.envs.landing import FLLWRLandingEnv
-from fllwr_gym.fllwr_system import FllwrSystem
-from fllwr_gym.metrics import (
+from fllwr_gym.fllwr.objectives import (
+    CONSTRAINT_NAMES,
+    CONSTRAINTS,
+    constraints_markdown,
+    landing_constraints,
+)
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions, RobotParams
+from fllwr_gym.fllwr.simulation.metrics import (
     FAILURE_REASONS,
     LEG_QPOS,
     SETTLE_HEIGHT_TOLERANCE,
@@ -20,10 +26,9 @@ from fllwr_gym.metrics import (
     SETTLE_SPEED,
     joint_speeds,
 )
-from fllwr_gym.objectives import CONSTRAINT_NAMES, CONSTRAINTS, constraints_markdown, landing_constraints
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions, RobotParams
-from fllwr_gym.simulate import _index, landing_model
-from fllwr_gym.stopping import CALM_SPEED, SETTLE_TIME
+from fllwr_gym.fllwr.simulation.simulate import _index, landing_model
+from fllwr_gym.fllwr.simulation.stopping import CALM_SPEED, SETTLE_TIME
+from fllwr_gym.fllwr.system import FllwrSystem
 from tools.constraints_table import TARGET
 
 SHIFTED = ("torque", "clearance", "joint_overspeed")

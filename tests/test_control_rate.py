@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 
 from fllwr_gym import simulate_landing
-from fllwr_gym.options import CONTROL_RATE_RANGE, RATE_AGREEMENT
-from fllwr_gym.params import CONTROL_RATE, PAPER_CASES
+from fllwr_gym.fllwr.params import CONTROL_RATE, PAPER_CASES
+from fllwr_gym.fllwr.simulation.options import CONTROL_RATE_RANGE, RATE_AGREEMENT
 
 
 @pytest.mark.parametrize("case", sorted(PAPER_CASES))

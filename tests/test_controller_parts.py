@@ -3,12 +3,17 @@
 import numpy as np
 import pytest
 
-from fllwr_gym.controller.compliance import CoefficientSwitch
-from fllwr_gym.controller.force_distribution import SOLVERS, distribute, distribution_matrix
-from fllwr_gym.controller.phases import BodyPhase, LegPhase, next_body_phase, touched_down
-from fllwr_gym.controller.trajectory import SMOOTH_STOP_RATIO, BoundaryState, SepticProfile, compression_plan
-from fllwr_gym.params import TABLE1_TIPTOES, ComplianceParams
-from fllwr_gym.params.compliance import SHORTEST_COMPRESSION
+from fllwr_gym.fllwr.controller.compliance_planning import CoefficientSwitch
+from fllwr_gym.fllwr.controller.force_distribution import SOLVERS, distribute, distribution_matrix
+from fllwr_gym.fllwr.controller.phases import BodyPhase, LegPhase, next_body_phase, touched_down
+from fllwr_gym.fllwr.controller.trajectory import (
+    SMOOTH_STOP_RATIO,
+    BoundaryState,
+    SepticProfile,
+    compression_plan,
+)
+from fllwr_gym.fllwr.params import TABLE1_TIPTOES, ComplianceParams
+from fllwr_gym.fllwr.params.compliance import SHORTEST_COMPRESSION
 
 
 def numeric_derivative(f, t, h=1e-6):
@@ -208,7 +213,7 @@ def test_compliance_params_validate_ranges():
 def test_attitude_loop_rotates_a_tilted_rigid_body_back_level():
     """Eq. 25-29 closed on a rigid body (the paper's virtual model, Sec. 3.3): PID → Eq. 29 → foot forces →
     body accelerations by r × F; a 5° roll and −8° pitch decay to under 0.1° within 3 s."""
-    from fllwr_gym.controller.stabilizer import PID, stabilizer_demand
+    from fllwr_gym.fllwr.controller.stabilizer import PID, stabilizer_demand
 
     mass, inertia, gravity, dt = 180.0, np.array([12.0, 12.0]), 1.633, 2e-3
     height_loop, attitude_loop = PID(100.0, 10.0, 20.0), PID(200.0, 10.0, 30.0, channels=2)
@@ -231,7 +236,7 @@ def test_attitude_loop_rotates_a_tilted_rigid_body_back_level():
 
 
 def test_joint_impedance_is_eq18():
-    from fllwr_gym.controller.stabilizer import joint_impedance
+    from fllwr_gym.fllwr.controller.stabilizer import joint_impedance
 
     rng = np.random.default_rng(5)
     tau_r, k, b, th_r, th, w_r, w = rng.normal(size=(7, 12))

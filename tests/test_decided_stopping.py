@@ -23,12 +23,12 @@ from evaluate.decided_stopping import (
     random_sets,
 )
 from fllwr_gym import simulate_landing
-from fllwr_gym._loop import LOOP_CONFIG_DTYPE, STOP_REASONS
-from fllwr_gym.fllwr_system import FllwrSystem
-from fllwr_gym.objectives import _NEEDED, CONSTRAINT_NAMES, landing_constraints
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions
-from fllwr_gym.simulate import SERIES_NAMES, SimulationOptions, _schedule_end
-from fllwr_gym.stopping import (
+from fllwr_gym.fllwr.model.terrain import Terrain
+from fllwr_gym.fllwr.objectives import _NEEDED, CONSTRAINT_NAMES, landing_constraints
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE, STOP_REASONS
+from fllwr_gym.fllwr.simulation.simulate import SERIES_NAMES, SimulationOptions, _schedule_end
+from fllwr_gym.fllwr.simulation.stopping import (
     DECIDED_METRICS,
     DECIDED_STOP,
     DecidedStop,
@@ -36,7 +36,7 @@ from fllwr_gym.stopping import (
     terrain_height,
     terrain_height_bound,
 )
-from fllwr_gym.terrain import Terrain
+from fllwr_gym.fllwr.system import FllwrSystem
 
 REPO = Path(__file__).resolve().parents[1]
 GRID = {"vz": (-2.5, -1.2), "vx": (0.0, 0.5), "slope": (0.0, 0.15)}
@@ -112,9 +112,9 @@ def test_a_decided_landing_is_the_first_ticks_of_the_full_one() -> None:
 
 _UNCOMPILED = """
 import json, sys
-import fllwr_gym._loop as loop
+import fllwr_gym.fllwr.simulation.loop as loop
 from fllwr_gym import simulate_landing
-from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.fllwr.params import PAPER_CASES
 from evaluate.decided_stopping import corner_sets
 stiff = simulate_landing(PAPER_CASES["vertical"], corner_sets()["k0-high"], stop_when_decided=True,
                          stop_when_failed=True)

@@ -10,10 +10,10 @@ import mujoco
 import numpy as np
 import pytest
 
-import fllwr_gym.simulate as simulate
+import fllwr_gym.fllwr.simulation.simulate as simulate
 from fllwr_gym import simulate_landing
-from fllwr_gym._loop import mechanical_energy
-from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.loop import mechanical_energy
 
 
 @dataclass

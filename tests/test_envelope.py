@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from fllwr_gym.systems import get_system
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.envelope import (
     Axis,
     EnvelopeReport,

@@ -1,6 +1,6 @@
-"""Faults and sensor imperfection (:mod:`fllwr_gym.faults`): the perfect robot lands as before, each fault
-has the physical effect it claims (measured on MuJoCo's quantities or the controller's readout), noise is
-reproducible, bad values are refused, and faults are condition fields like any other (env, files)."""
+"""Faults and sensor imperfection (:mod:`fllwr_gym.fllwr.params.faults`): the perfect robot lands as before,
+each fault has the physical effect it claims (measured on MuJoCo's quantities or the controller's readout),
+noise is reproducible, bad values are refused, and faults are condition fields like any other (env, files)."""
 
 from __future__ import annotations
 
@@ -17,17 +17,15 @@ import numba
 import numpy as np
 import pytest
 
-import fllwr_gym.simulate as simulate_module
-from fllwr_gym.actuation import deliverable_torque, faulty_idu_torque
-from fllwr_gym.controller.tick import make_state, set_faults
-from fllwr_gym.faults import MAX_LATENCY_TICKS, PERFECT, Faults, fault_table
-from fllwr_gym.fllwr_system import condition_values, conditions_from_dict, conditions_to_dict
-from fllwr_gym.io import load_conditions, save_params
-from fllwr_gym.kinematics import paper_to_mujoco_angles
-from fllwr_gym.model import ModelIndex, table1_joint_angles
-from fllwr_gym.params import BASELINE_PARAMS, ENCODER_COUNTS, DescentConditions, RobotParams
-from fllwr_gym.sensors import read_sensors, sensor_noise
-from fllwr_gym.simulate import (
+import fllwr_gym.fllwr.simulation.simulate as simulate_module
+from fllwr_gym.fllwr.controller.landing_controller import make_state, set_faults
+from fllwr_gym.fllwr.hardware.actuation import deliverable_torque, faulty_idu_torque
+from fllwr_gym.fllwr.hardware.sensors import read_sensors, sensor_noise
+from fllwr_gym.fllwr.kinematics import paper_to_mujoco_angles
+from fllwr_gym.fllwr.model import ModelIndex, table1_joint_angles
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ENCODER_COUNTS, DescentConditions, RobotParams
+from fllwr_gym.fllwr.params.faults import MAX_LATENCY_TICKS, PERFECT, Faults, fault_table
+from fllwr_gym.fllwr.simulation.simulate import (
     SimulationOptions,
     controller_config,
     initial_state,
@@ -35,6 +33,8 @@ from fllwr_gym.simulate import (
     nominal_body,
     simulate_landing,
 )
+from fllwr_gym.fllwr.system import condition_values, conditions_from_dict, conditions_to_dict
+from fllwr_gym.param_sets import load_conditions, save_params
 
 SHORT = {"duration_after_touchdown": 0.3, "early_stop": False}
 SERIES = ("t", "body_pos", "body_vel", "joint_torque", "command_torque", "joint_speed", "qpos")
@@ -416,7 +416,9 @@ def test_faults_round_trip_through_files(tmp_path: Path) -> None:
 
 def test_the_docs_quote_the_fault_table() -> None:
     page = README.parent / "docs" / "faults.md"
-    assert fault_table() in page.read_text(), "regenerate the Faults table: fllwr_gym.faults.fault_table()"
+    assert fault_table() in page.read_text(), (
+        "regenerate the Faults table: fllwr_gym.fllwr.params.faults.fault_table()"
+    )
 
 
 def test_policy_env_arguments_carry_faults() -> None:

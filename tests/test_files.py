@@ -9,7 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from fllwr_gym.io import (
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import (
     ParamFileError,
     load_conditions,
     load_options,
@@ -20,8 +22,6 @@ from fllwr_gym.io import (
     save_param_sets,
     save_params,
 )
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
-from fllwr_gym.simulate import SimulationOptions
 
 OPTIONS = SimulationOptions(duration_after_touchdown=0.3)
 
@@ -178,7 +178,7 @@ def test_a_bare_dict_of_every_field_loads(tmp_path):
 
 
 def test_a_damaged_impedance_set_file_names_its_path_and_key(tmp_path):
-    from fllwr_gym.io import ParamFileError, load_param_file
+    from fllwr_gym.param_sets import ParamFileError, load_param_file
 
     path = tmp_path / "sets.json"
     for text, key in (
@@ -202,9 +202,9 @@ def test_one_loader_reads_the_old_files_of_every_system(tmp_path):
     import dataclasses
     import json
 
+    from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
     from fllwr_gym.impedance_leg.params import CASE_A, PAPER_CONDITIONS
-    from fllwr_gym.io import load_param_file
-    from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
+    from fllwr_gym.param_sets import load_param_file
 
     fllwr = tmp_path / "fllwr.json"
     fllwr.write_text(
@@ -246,8 +246,8 @@ def test_one_loader_reads_the_old_files_of_every_system(tmp_path):
 
 
 def test_options_of_old_studies_with_the_retired_controller_field_load():
-    from fllwr_gym.fllwr_system import options_from_dict
-    from fllwr_gym.simulate import SimulationOptions
+    from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+    from fllwr_gym.fllwr.system import options_from_dict
 
     assert options_from_dict({"controller": "compiled", "start": "touchdown"}) == SimulationOptions()
     with pytest.raises(ValueError, match="controller='reference'"):
@@ -301,7 +301,7 @@ def test_unknown_keys_are_refused_naming_the_key_the_file_and_the_allowed_keys(t
     ids=["deep-unclosed", "deep-valid", "latin-1", "utf-16"],
 )
 def test_deep_nesting_and_non_utf8_bytes_name_the_file(tmp_path, content, needle):
-    from fllwr_gym.io import read_json
+    from fllwr_gym.param_sets import read_json
     from fllwr_gym.policy import load_condition_set
     from fllwr_gym.tuning.atlas_query import load_atlas
 
@@ -318,8 +318,8 @@ def test_every_parameter_set_file_the_package_writes_loads_back(tmp_path):
     systems, one set or several (as the sweep export, evaluate.robust_comparison and
     evaluate.fault_tolerance write them), and calibrate_baseline's bare dict."""
     from fllwr_gym.impedance_leg.params import CASE_A
-    from fllwr_gym.io import save_param_file
-    from fllwr_gym.systems import get_system
+    from fllwr_gym.param_sets import save_param_file
+    from fllwr_gym.registry import get_system
 
     conditions, extra = PAPER_CASES["parabolic"], {"label": "robust", "landings_spent": 400}
     one = save_params(tmp_path / "one.json", BASELINE_PARAMS, conditions=conditions, options=OPTIONS,

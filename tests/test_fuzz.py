@@ -3,7 +3,7 @@
 Over DescentConditions, ComplianceParams, SimulationOptions and env actions at, inside and beyond their
 ranges (and of the wrong type): every call either raises the documented error (``ValueError`` or
 ``TypeError`` naming the field) or returns finite metrics whose ``success`` agrees with its
-constraints (all ≤ 0, :func:`fllwr_gym.objectives.landing_constraints`).
+constraints (all ≤ 0, :func:`fllwr_gym.fllwr.objectives.landing_constraints`).
 
 The CI profile (default) runs about a minute. A longer run:
 
@@ -27,10 +27,10 @@ from hypothesis import strategies as st
 
 from fllwr_gym import BASELINE_PARAMS, ComplianceParams, DescentConditions, simulate_landing
 from fllwr_gym.envs.landing import FLLWRLandingEnv
-from fllwr_gym.faults import Faults
-from fllwr_gym.objectives import landing_constraints
+from fllwr_gym.fllwr.objectives import landing_constraints
+from fllwr_gym.fllwr.params.faults import Faults
+from fllwr_gym.fllwr.simulation.simulate import MIN_DURATION_AFTER_TOUCHDOWN, SimulationOptions
 from fllwr_gym.provenance import param_info
-from fllwr_gym.simulate import MIN_DURATION_AFTER_TOUCHDOWN, SimulationOptions
 
 settings.register_profile(
     "ci", max_examples=700, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True

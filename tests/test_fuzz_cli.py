@@ -45,15 +45,15 @@ import mujoco.renderer
 import optuna
 import pytest
 
-import fllwr_gym.batch
 import fllwr_gym.envs.rendering
+import fllwr_gym.fllwr.simulation.simulate
 import fllwr_gym.impedance_leg.simulate
-import fllwr_gym.simulate
+import fllwr_gym.parallel
 from fllwr_gym import cli
-from fllwr_gym.io import save_params
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import save_params
 from fllwr_gym.policy import save_condition_set
-from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.storage import open_storage
 
 PROFILE = os.environ.get("FLLWR_FUZZ_PROFILE", "ci")
@@ -85,9 +85,9 @@ def _validated(*args: Any, **kwargs: Any) -> Any:
 
 
 _EXPENSIVE = [
-    (fllwr_gym.simulate, "run_loop"),  # an FLLWR landing (the env's, a batch's, a sweep's)
+    (fllwr_gym.fllwr.simulation.simulate, "run_loop"),  # an FLLWR landing (the env's, a batch's, a sweep's)
     (fllwr_gym.impedance_leg.simulate, "_simulate"),  # an impedance landing
-    (fllwr_gym.batch, "_get_pool"),  # landings on worker processes
+    (fllwr_gym.parallel, "_get_pool"),  # landings on worker processes
     (multiprocessing.process.BaseProcess, "start"),  # any other process (vec envs, sweep workers)
     (optuna.storages.JournalStorage, "__init__"),  # a study's storage (creates the journal)
     (optuna.storages.RDBStorage, "__init__"),
@@ -117,7 +117,7 @@ PATH_KINDS = {
     "output": "output_folder",
     "output-file": "output_file",
 }
-"""A path flag's kind from its ``path=`` metadata (``fllwr_gym.tuning.cli.PATH_KINDS``); without one, its
+"""A path flag's kind from its ``path=`` metadata (``fllwr_gym.command_line.PATH_KINDS``); without one, its
 name: :data:`INPUT_FILES`, :data:`INPUT_FOLDERS`, else an output folder."""
 INPUT_FILES = {"params", "journal", "heldout", "atlas", "policy"}
 INPUT_FOLDERS = {"cbo"}

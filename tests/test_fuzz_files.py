@@ -3,7 +3,7 @@ and journals, each a valid file damaged by a seeded mutation: cut short, bytes f
 wrong type, a key removed or added, nested deeper than anything the package writes, not UTF-8.
 
 Property: each reader either loads the file (the types it documents) or raises its documented error
-(a ``ValueError``, :class:`~fllwr_gym.io.ParamFileError` included, or a
+(a ``ValueError``, :class:`~fllwr_gym.param_sets.ParamFileError` included, or a
 :class:`~fllwr_gym.errors.UserError`) in one line naming the file; never another exception. A journal
 is read by ``fllwr repair-journal`` (exit status 0, or 2 with one ``error:`` line naming it; the journal
 unchanged) and by the storage that sweeps open (a study loads, or a one-line error naming it).
@@ -32,7 +32,9 @@ import optuna
 from evaluate import reproduce_paper
 from fllwr_gym import cli
 from fllwr_gym.errors import UserError
-from fllwr_gym.io import (
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import (
     ParamSetFile,
     load_conditions,
     load_options,
@@ -43,10 +45,8 @@ from fllwr_gym.io import (
     save_param_sets,
     save_params,
 )
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions
 from fllwr_gym.policy import load_condition_set, save_condition_set
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import get_system
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.atlas_query import ATLAS_FORMAT, atlas_lookup, load_atlas
 from fllwr_gym.tuning.storage import open_storage
 

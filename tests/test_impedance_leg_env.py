@@ -17,6 +17,7 @@ from fllwr_gym.envs.impedance_leg import (
     conditions_to_observation,
     params_to_action,
 )
+from fllwr_gym.fllwr.simulation.metrics import flagged_runs
 from fllwr_gym.impedance_leg import ENV_IDS, register_envs
 from fllwr_gym.impedance_leg.params import (
     CASE_A,
@@ -29,7 +30,6 @@ from fllwr_gym.impedance_leg.params import (
     TripodParams,
 )
 from fllwr_gym.impedance_leg.search import grid_search, velocity_sweep
-from fllwr_gym.metrics import flagged_runs
 
 FAST = SimOptions(window=0.5, flight_cutoff=0.3)
 

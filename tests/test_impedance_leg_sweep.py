@@ -16,6 +16,7 @@ from optuna.trial import TrialState
 
 import fllwr_gym  # noqa: F401 (registers the envs)
 from fllwr_gym.envs.impedance_leg import PARAM_NAMES, action_to_params, params_to_action
+from fllwr_gym.fllwr.params import BASELINE_PARAMS
 from fllwr_gym.impedance_leg import (
     CASE_A,
     PAPER_CONDITIONS,
@@ -25,9 +26,8 @@ from fllwr_gym.impedance_leg import (
     simulate_impedance_landing,
 )
 from fllwr_gym.impedance_leg.simulate import METRIC_KEYS
-from fllwr_gym.io import load_param_file
-from fllwr_gym.params import BASELINE_PARAMS
-from fllwr_gym.systems import EnvOptions, get_system, impedance_space
+from fllwr_gym.param_sets import load_param_file
+from fllwr_gym.registry import EnvOptions, get_system, impedance_space
 from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import (

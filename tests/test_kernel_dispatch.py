@@ -1,4 +1,4 @@
-"""The package's kernels (:class:`fllwr_gym._numba_cache.Kernel`): compiled for their compiled callers
+"""The package's kernels (:class:`fllwr_gym.kernels.Kernel`): compiled for their compiled callers
 without numba's CPython wrapper, callable from Python all the same, and runnable as plain Python."""
 
 import json
@@ -12,9 +12,9 @@ import numba
 import numpy as np
 import pytest
 
-from fllwr_gym import kinematics
-from fllwr_gym._numba_cache import Kernel, kernels_as_python
-from fllwr_gym.params import RobotParams
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.params import RobotParams
+from fllwr_gym.kernels import Kernel, kernels_as_python
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -52,7 +52,7 @@ _PROBE = textwrap.dedent(
 _KERNELS = textwrap.dedent(
     """
     import math
-    from fllwr_gym._numba_cache import jit
+    from fllwr_gym.kernels import jit
 
     @jit
     def callee(x):

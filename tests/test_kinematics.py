@@ -5,9 +5,9 @@ import numba
 import numpy as np
 import pytest
 
-from fllwr_gym import kinematics
-from fllwr_gym.model import ModelIndex, load_model, table1_joint_angles
-from fllwr_gym.params import TABLE1_TIPTOES, RobotParams
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.model import ModelIndex, load_model, table1_joint_angles
+from fllwr_gym.fllwr.params import TABLE1_TIPTOES, RobotParams
 
 ROBOT = RobotParams()
 LEG = ROBOT.leg

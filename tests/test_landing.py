@@ -13,11 +13,10 @@ import math
 import numpy as np
 import pytest
 
-import fllwr_gym.simulate as simulate_module
-from fllwr_gym.controller.force_distribution import SOLVERS
-from fllwr_gym.controller.phases import BodyPhase
-from fllwr_gym.metrics import LEVEL_TOLERANCE
-from fllwr_gym.params import (
+import fllwr_gym.fllwr.simulation.simulate as simulate_module
+from fllwr_gym.fllwr.controller.force_distribution import SOLVERS
+from fllwr_gym.fllwr.controller.phases import BodyPhase
+from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     CONTROL_RATE,
     LUNAR_GRAVITY,
@@ -25,7 +24,8 @@ from fllwr_gym.params import (
     DescentConditions,
     RobotParams,
 )
-from fllwr_gym.simulate import SERIES_NAMES, START_GAP, LandingResult, simulate_landing
+from fllwr_gym.fllwr.simulation.metrics import LEVEL_TOLERANCE
+from fllwr_gym.fllwr.simulation.simulate import SERIES_NAMES, START_GAP, LandingResult, simulate_landing
 
 DT = 1.0 / CONTROL_RATE
 FAST = {"start": "touchdown", "duration_after_touchdown": 0.8, "early_stop": False}

@@ -25,9 +25,9 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 
 import fllwr_gym
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES, FLLWRLandingEnv, condition_values
-from fllwr_gym.objectives import CONSTRAINT_NAMES, REWARD_TERMS, landing_constraints
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.fllwr.objectives import CONSTRAINT_NAMES, REWARD_TERMS, landing_constraints
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
 
 FAST = {"duration_after_touchdown": 0.1, "early_stop": False}
 SUBSET = {
@@ -379,7 +379,7 @@ def test_docstring_tables_are_generated_from_the_space_and_ranges() -> None:
     """The action and observation tables of the env's docstring are those of ParameterSpace and the
     default condition ranges (so k0's base is BASELINE_PARAMS.k0, not a stale copy)."""
     from fllwr_gym.envs.landing import action_table, observation_table
-    from fllwr_gym.fllwr_system import FllwrSystem
+    from fllwr_gym.fllwr.system import FllwrSystem
 
     doc = FLLWRLandingEnv.__doc__ or ""
     space = fllwr_gym.ParameterSpace(fllwr_gym.DEFAULT_TUNED, BASELINE_PARAMS)

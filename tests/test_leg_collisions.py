@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from fllwr_gym import simulate_landing
-from fllwr_gym.model import load_model
-from fllwr_gym.model.mjcf import ROCK_COLLISION_BIT
-from fllwr_gym.params import LEG_NAMES, PAPER_CASES, TABLE1_TIPTOES
-from fllwr_gym.simulate import landing_model
+from fllwr_gym.fllwr.model import load_model
+from fllwr_gym.fllwr.model.mjcf import ROCK_COLLISION_BIT
+from fllwr_gym.fllwr.params import LEG_NAMES, PAPER_CASES, TABLE1_TIPTOES
+from fllwr_gym.fllwr.simulation.simulate import landing_model
 
 CASE = PAPER_CASES["vertical"]
 

@@ -9,10 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from fllwr_gym import _loop, simulate_landing
-from fllwr_gym import simulate as simulate_module
-from fllwr_gym.params import PAPER_CASES, DescentConditions
-from fllwr_gym.result import SERIES_NAMES
+from fllwr_gym import simulate_landing
+from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.simulation import loop as _loop
+from fllwr_gym.fllwr.simulation import simulate as simulate_module
+from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
 
 SHORT = {"duration_after_touchdown": 0.3, "early_stop": True}
 
@@ -136,7 +137,7 @@ def test_models_of_past_conditions_are_freed() -> None:
     import gc
     import weakref
 
-    from fllwr_gym.simulate import SimulationOptions
+    from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 
     options = SimulationOptions(duration_after_touchdown=0.1)
     first = dataclasses.replace(PAPER_CASES["vertical"], payload=0.5)
@@ -236,7 +237,7 @@ def test_the_lazy_accelerometer_lands_as_mujocos_own_bit_for_bit(monkeypatch, co
     (noise, bias, latency), IMU rates that do and do not divide the control rate, both start modes."""
     import dataclasses
 
-    from fllwr_gym.faults import Faults
+    from fllwr_gym.fllwr.params.faults import Faults
 
     noisy = Faults(imu_noise=0.0035, imu_accel_noise=0.05, imu_accel_bias=0.02, latency=0.002)
     cases = [

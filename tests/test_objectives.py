@@ -6,8 +6,7 @@ import math
 
 import pytest
 
-from fllwr_gym.metrics import BOUNCE_LIMIT
-from fllwr_gym.objectives import (
+from fllwr_gym.fllwr.objectives import (
     CONSTRAINT_NAMES,
     REWARD_TERMS,
     TIP_OVER_ANGLE,
@@ -16,7 +15,8 @@ from fllwr_gym.objectives import (
     landing_reward,
     total_reward,
 )
-from fllwr_gym.params import IDU_SPEED_LIMIT
+from fllwr_gym.fllwr.params import IDU_SPEED_LIMIT
+from fllwr_gym.fllwr.simulation.metrics import BOUNCE_LIMIT
 
 
 def metrics(**kw: object) -> dict[str, object]:

@@ -52,7 +52,7 @@ def test_installed_wheel_loads_the_model_outside_the_source_tree(wheel, tmp_path
     # -S skips site-packages' .pth files, so the editable install of this checkout cannot answer the import;
     # the dependencies come from site-packages, put on the path by hand after the installed wheel.
     code = (
-        "import fllwr_gym, fllwr_gym.model as m; "
+        "import fllwr_gym, fllwr_gym.fllwr.model as m; "
         "model = fllwr_gym.load_model(); "
         "print(fllwr_gym.__file__); print(m.assets_dir()); print(model.nu)"
     )
@@ -119,11 +119,11 @@ def test_installed_fllwr_command_runs_every_job(installed, tmp_path):
 
 
 def test_committed_assets_are_what_the_builder_writes(tmp_path):
-    from fllwr_gym.model import write_assets
+    from fllwr_gym.fllwr.model import write_assets
 
     for path in write_assets(tmp_path):
         assert path.read_text() == (ROOT / "assets" / path.name).read_text(), (
-            f"assets/{path.name} is stale: run `python -m fllwr_gym.model`"
+            f"assets/{path.name} is stale: run `python -m fllwr_gym.fllwr.model`"
         )
 
 
@@ -131,7 +131,7 @@ def test_committed_scene_compiles_to_the_builders_model():
     import mujoco
     import numpy as np
 
-    from fllwr_gym.model import assets_dir, robot_xml, scene_xml
+    from fllwr_gym.fllwr.model import assets_dir, robot_xml, scene_xml
 
     shipped = mujoco.MjModel.from_xml_path(str(assets_dir() / "scene.xml"))
     built = mujoco.MjModel.from_xml_string(scene_xml(), {"fllwr.xml": robot_xml().encode()})
@@ -152,7 +152,7 @@ def test_committed_scene_compiles_to_the_builders_model():
 
 
 def test_assets_readme_provenance_table_is_current():
-    from fllwr_gym.params import GroundParams, RobotParams
+    from fllwr_gym.fllwr.params import GroundParams, RobotParams
     from fllwr_gym.provenance import describe
 
     text = (ROOT / "assets" / "README.md").read_text()

@@ -14,6 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.impedance_leg.params import CASE_A, CASE_B, ImpedanceBounds, ImpedanceParams
 from fllwr_gym.impedance_leg.spaces import (
     ACTION_TOLERANCE,
@@ -22,11 +23,10 @@ from fllwr_gym.impedance_leg.spaces import (
     ImpedanceSpace,
     impedance_space,
 )
-from fllwr_gym.landing_system import BoxParameterSpace
 from fllwr_gym.parameter_space import DEFAULT_TUNED, LOG_DECADE, LogFloors, ParameterSpace
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.provenance import param_info
-from fllwr_gym.systems import get_system
+from fllwr_gym.registry import get_system
+from fllwr_gym.task import BoxParameterSpace
 
 
 def test_bounds_come_from_the_field_ranges() -> None:

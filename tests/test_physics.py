@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import hold_posture_ctrl, settle_standing, stance_data
 
-from fllwr_gym.actuation import idu_torque
-from fllwr_gym.model import (
+from fllwr_gym.fllwr.hardware.actuation import idu_torque
+from fllwr_gym.fllwr.model import (
     FOOT_CONTACTS_SENSED,
     ModelIndex,
     current_ground,
@@ -18,7 +18,8 @@ from fllwr_gym.model import (
     set_payload,
     set_terrain,
 )
-from fllwr_gym.params import (
+from fllwr_gym.fllwr.model.terrain import Terrain
+from fllwr_gym.fllwr.params import (
     IDU_SPEED_LIMIT,
     IDU_TORQUE_LIMIT,
     LUNAR_GRAVITY,
@@ -26,7 +27,6 @@ from fllwr_gym.params import (
     GroundParams,
     RobotParams,
 )
-from fllwr_gym.terrain import Terrain
 
 ROBOT = RobotParams()
 

@@ -7,8 +7,8 @@ import dataclasses
 
 import mujoco
 
-from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.simulate import simulate_landing
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
 from tools.physics_options import VARIANTS, _scenario, compare
 
 SHORT = 0.3  # s after touchdown

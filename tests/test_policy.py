@@ -13,11 +13,13 @@ import optuna
 import pytest
 
 from evaluate import compare_methods
-from fllwr_gym.batch import simulate_landings
+from fllwr_gym.command_line import build_parser
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import params_to_dict
-from fllwr_gym.objectives import RewardWeights, landing_reward, total_reward
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.objectives import RewardWeights, landing_reward, total_reward
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.simulation.batch import simulate_landings
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.param_sets import params_to_dict
 from fllwr_gym.policy import (
     FixedConditions,
     PolicyLoadError,
@@ -29,8 +31,6 @@ from fllwr_gym.policy import (
     make_env,
     policy_params,
 )
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
-from fllwr_gym.tuning.cli import build_parser
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep.results import trial_params
 from train import atlas as atlas_cli

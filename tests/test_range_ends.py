@@ -16,9 +16,9 @@ import pytest
 from conftest import hold_posture_ctrl, stance_data
 
 from fllwr_gym import simulate_landing
-from fllwr_gym.controller.tick import JUMP_RING, jump_window_ticks
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
-from fllwr_gym.model import (
+from fllwr_gym.fllwr.controller.landing_controller import JUMP_RING, jump_window_ticks
+from fllwr_gym.fllwr.model import (
     CONTACT_IMPEDANCE,
     ModelIndex,
     current_ground,
@@ -26,8 +26,7 @@ from fllwr_gym.model import (
     ground_normal_inverse_inertia,
     load_model,
 )
-from fllwr_gym.options import CONTROL_RATE_RANGE, MIN_DURATION_AFTER_TOUCHDOWN, RATE_AGREEMENT
-from fllwr_gym.params import (
+from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     CONTROL_RATE,
     GROUND_DAMPING_IMPLICIT_ABOVE,
@@ -36,6 +35,11 @@ from fllwr_gym.params import (
     DescentConditions,
     GroundParams,
     RobotParams,
+)
+from fllwr_gym.fllwr.simulation.options import (
+    CONTROL_RATE_RANGE,
+    MIN_DURATION_AFTER_TOUCHDOWN,
+    RATE_AGREEMENT,
 )
 from fllwr_gym.provenance import param_info
 

@@ -193,9 +193,9 @@ def test_render_comparison_puts_both_landings_side_by_side(tmp_path: Path) -> No
 
     from PIL import Image
 
-    from fllwr_gym.io import save_params
-    from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
-    from fllwr_gym.simulate import SimulationOptions
+    from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+    from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+    from fllwr_gym.param_sets import save_params
 
     path = save_params(
         tmp_path / "set.json",
@@ -289,8 +289,8 @@ VIDEO_PATH_SCRIPT = (
     "from fllwr_gym.envs.landing import FLLWRLandingEnv\n"
     "from fllwr_gym.envs.rendering import (LandingReplay, STILL_QUALITY, frame_indices,\n"
     "    render_landing_frames)\n"
-    "from fllwr_gym.params import PAPER_CASES, RobotParams\n"
-    "from fllwr_gym.simulate import SimulationOptions\n"
+    "from fllwr_gym.fllwr.params import PAPER_CASES, RobotParams\n"
+    "from fllwr_gym.fllwr.simulation.simulate import SimulationOptions\n"
     "out = {}\n"
     f"env = FLLWRLandingEnv(render_mode='rgb_array_list', sim_options={FAST!r})\n"
     "action = np.zeros(env.action_space.shape, np.float32)\n"

@@ -1,5 +1,5 @@
-"""The rig scenario (000 Sec. 6, :mod:`fllwr_gym.rig`): Eq. 32, the platform's mechanics measured from
-MuJoCo's own state, provenance of every rig value, and the landing's determinism."""
+"""The rig scenario (000 Sec. 6, :mod:`fllwr_gym.fllwr.simulation.rig`): Eq. 32, the platform's mechanics
+measured from MuJoCo's own state, provenance of every rig value, and the landing's determinism."""
 
 from __future__ import annotations
 
@@ -11,10 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from fllwr_gym.model import ModelIndex
-from fllwr_gym.params import LUNAR_GRAVITY, RobotParams
-from fllwr_gym.provenance import param_info
-from fllwr_gym.rig import (
+from fllwr_gym.fllwr.model import ModelIndex
+from fllwr_gym.fllwr.params import LUNAR_GRAVITY, RobotParams
+from fllwr_gym.fllwr.simulation.rig import (
     RIG_CASES,
     RigParams,
     eq32_counterweights,
@@ -23,7 +22,8 @@ from fllwr_gym.rig import (
     rig_model,
     simulate_rig_landing,
 )
-from fllwr_gym.simulate import SimulationOptions, initial_state
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, initial_state
+from fllwr_gym.provenance import param_info
 
 FRICTIONLESS = RigParams(counterweight_friction=0.0, rail_friction=0.0)
 STEPS = 2000  # 0.5 s of free fall at 4 kHz
@@ -165,7 +165,7 @@ def test_every_rig_value_has_unit_and_source() -> None:
 def test_rig_cases_are_the_experiments_and_carry_no_measurements() -> None:
     assert set(RIG_CASES) == {"vertical", "parabolic"}
     assert RIG_CASES["parabolic"].horizontal_velocity == 0.4
-    import fllwr_gym.rig as rig_module
+    import fllwr_gym.fllwr.simulation.rig as rig_module
 
     source = open(rig_module.__file__).read()
     for measured in ("1.313", "0.3867", "166.6", "179.4", "8.583", "1.893"):

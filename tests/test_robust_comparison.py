@@ -6,8 +6,8 @@ import pytest
 
 from evaluate import robust_comparison as rc
 from fllwr_gym.errors import UsageError
-from fllwr_gym.faults import IDU_NAMES
-from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.params.faults import IDU_NAMES
 from train import sweep
 
 

@@ -14,11 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from optuna.trial import TrialState
 
+from fllwr_gym.command_line import parse_ranges
 from fllwr_gym.errors import UsageError
-from fllwr_gym.params import PAPER_CASES
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import get_system
-from fllwr_gym.tuning.cli import parse_ranges
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import (
     RobustObjective,

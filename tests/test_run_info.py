@@ -22,7 +22,7 @@ def test_reproduce_rig_summary_records_run_info(tmp_path) -> None:
 
 def test_calibration_writes_run_info_beside_baseline_json(tmp_path) -> None:
     from evaluate import calibrate_baseline
-    from fllwr_gym.io import load_params
+    from fllwr_gym.param_sets import load_params
 
     calibrate_baseline.main(["--trials", "2", "--out", str(tmp_path)])
     _assert_run(json.loads((tmp_path / "baseline_run.json").read_text()))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from evaluate.slow_descents import grid_rows
-from fllwr_gym.params import BASELINE_PARAMS
+from fllwr_gym.fllwr.params import BASELINE_PARAMS
 
 
 @pytest.mark.parametrize(("payload", "slope"), [(0.0, 0.0), (140.0, 0.0), (140.0, 0.15)])

@@ -21,7 +21,11 @@ import pytest
 from optuna.trial import TrialState
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
-from fllwr_gym.io import (
+from fllwr_gym.command_line import build_parser
+from fllwr_gym.fllwr.objectives import CONSTRAINT_NAMES, landing_constraints
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.param_sets import (
     load_conditions,
     load_options,
     load_param_file,
@@ -29,13 +33,9 @@ from fllwr_gym.io import (
     load_params,
     save_params,
 )
-from fllwr_gym.objectives import CONSTRAINT_NAMES, landing_constraints
 from fllwr_gym.parameter_space import DEFAULT_TUNED
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
 from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning import sweep as sweep_mod
-from fllwr_gym.tuning.cli import build_parser
 from fllwr_gym.tuning.storage import (
     RECOVERED_ATTR,
     WORKER_ATTR,
@@ -585,7 +585,7 @@ def test_sweep_command_logs_progress_and_says_the_base_fails(tmp_path, capsys):
 def test_landing_traces_are_what_the_failure_was_decided_on():
     """The figure's traces are the metrics' own: their extremes are the landing's peak command torque and
     lowest height, and the failure is marked at the first tick over the limit."""
-    from fllwr_gym.params import NOZZLE_CLEARANCE
+    from fllwr_gym.fllwr.params import NOZZLE_CLEARANCE
     from fllwr_gym.tuning.comparison import landing_traces
 
     slope = dataclasses.replace(PAPER_CASES["vertical"], slope=0.15)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import optuna
 import pytest
 
-from fllwr_gym.objectives import landing_constraints
-from fllwr_gym.options import SimulationOptions
-from fllwr_gym.params import PAPER_CASES
+from fllwr_gym.fllwr.objectives import landing_constraints
+from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.simulation.options import SimulationOptions
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep.spec import SweepSpec, named_constraints
 from train import sweep

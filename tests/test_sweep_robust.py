@@ -16,9 +16,9 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from fllwr_gym.io import save_params
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
-from fllwr_gym.simulate import SimulationOptions
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import save_params
 from fllwr_gym.tuning import storage as storage_mod
 from fllwr_gym.tuning.storage import RECOVERED_ATTR, WORKER_ATTR, describe_storage, open_storage
 from fllwr_gym.tuning.sweep import (

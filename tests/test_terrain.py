@@ -1,4 +1,5 @@
-"""The terrain function (fllwr_gym.terrain) against MuJoCo's own contacts, on every kind of terrain."""
+"""The terrain function (fllwr_gym.fllwr.model.terrain) against MuJoCo's own contacts, on every kind of
+terrain."""
 
 import dataclasses
 import math
@@ -8,10 +9,21 @@ import numpy as np
 import pytest
 from conftest import hold_posture_ctrl, stance_data
 
-from fllwr_gym.model import ModelIndex, load_model, set_terrain
-from fllwr_gym.params import TABLE1_TIPTOES, DescentConditions, GroundParams, RobotParams
-from fllwr_gym.simulate import SimulationOptions, initial_state, landing_model, simulate_landing
-from fllwr_gym.terrain import MAX_ROCK_COVERAGE, ROCK_FIELD_HALF, ROCK_SIZE_SPREAD, ROCK_SLOTS, Terrain
+from fllwr_gym.fllwr.model import ModelIndex, load_model, set_terrain
+from fllwr_gym.fllwr.model.terrain import (
+    MAX_ROCK_COVERAGE,
+    ROCK_FIELD_HALF,
+    ROCK_SIZE_SPREAD,
+    ROCK_SLOTS,
+    Terrain,
+)
+from fllwr_gym.fllwr.params import TABLE1_TIPTOES, DescentConditions, GroundParams, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import (
+    SimulationOptions,
+    initial_state,
+    landing_model,
+    simulate_landing,
+)
 
 ROBOT = RobotParams()
 FLAT = DescentConditions(vertical_velocity=-1.5)

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from evaluate.touchdown_grid import CI_DESCENTS, TERRAINS, summary, touchdown_grid
-from fllwr_gym.controller.compliance import CoefficientSwitch, bounded_start_rate
-from fllwr_gym.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.controller.compliance_planning import CoefficientSwitch, bounded_start_rate
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import simulate_landing
 from fllwr_gym.provenance import param_info
-from fllwr_gym.simulate import simulate_landing
 
 
 def test_touchdown_is_never_early_and_at_most_one_tick_late_over_the_grid():

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
-from fllwr_gym.params import ComplianceParams, DescentConditions, GroundParams, RobotParams
-from fllwr_gym.simulate import (
+from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions, GroundParams, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import (
     CONTROL_RATE_RANGE,
     MIN_DURATION_AFTER_TOUCHDOWN,
     MIN_IMU_RATE,

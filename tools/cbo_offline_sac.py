@@ -19,8 +19,8 @@ import numpy as np
 import optuna
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.command_line import cli_main, field, parse, user_errors
 from fllwr_gym.policy import Transitions, fill_replay_buffer, load_condition_set, make_env, policy_params
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
 from fllwr_gym.tuning.storage import open_storage
 
 

@@ -1,5 +1,5 @@
 """Write ``docs/constraints.md``, the constraints table, from the code
-(:func:`fllwr_gym.objectives.constraints_markdown`)::
+(:func:`fllwr_gym.fllwr.objectives.constraints_markdown`)::
 
     python -m tools.constraints_table          # docs/constraints.md
     python -m tools.constraints_table --check  # exit 1 if it is stale
@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fllwr_gym.objectives import constraints_markdown
+from fllwr_gym.fllwr.objectives import constraints_markdown
 
 TARGET = Path(__file__).resolve().parents[1] / "docs" / "constraints.md"
 

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fllwr_gym import kinematics
+from fllwr_gym.command_line import cli_main, field, parse, user_errors
 from fllwr_gym.errors import UsageError
-from fllwr_gym.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.params import LUNAR_GRAVITY, TABLE1_TIPTOES, RobotParams
 
 from .leg_geometry import with_slack_spring
 

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fllwr_gym.io import read_json
+from fllwr_gym.command_line import field, parse
+from fllwr_gym.param_sets import read_json
 from fllwr_gym.run_info import run_info
-from fllwr_gym.tuning.cli import field, parse
 
 UNEVEN_RANGES: dict[str, tuple[float, float]] = {
     "slope": (0.0, 0.2),
@@ -56,7 +56,7 @@ def _digest(*arrays: np.ndarray) -> str:
 def fllwr_landings(random: int, seed: int):
     """(name, conditions, params, start) of every FLLWR landing of the snapshot, in order."""
     from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES, FLLWRLandingEnv
-    from fllwr_gym.params import PAPER_CASES
+    from fllwr_gym.fllwr.params import PAPER_CASES
 
     for name, conditions in PAPER_CASES.items():
         for start in ("touchdown", "release"):
@@ -96,8 +96,8 @@ def impedance_landings(random: int, seed: int):
 
 
 def snapshot(random: int, seed: int) -> dict[str, dict]:
+    from fllwr_gym.fllwr.simulation.simulate import simulate_landing
     from fllwr_gym.impedance_leg.simulate import simulate_impedance_landing
-    from fllwr_gym.simulate import simulate_landing
 
     out = {}
     for name, conditions, params, start in fllwr_landings(random, seed):

@@ -4,7 +4,7 @@ The paper does not print the leg's dimensions. It states what they do (000 Sec. 
 thigh IDU's torque amplitude exceeds the shank's, and the spring between thigh and shank, by taking torque
 off the thigh and putting it on the shank, lowers the peak. This tool checks those facts for a geometry
 with a quasi-static model of the paper's landing: the body (180 kg) follows the controller's smooth
-compression plan (Eq. 21 from 2.1 m/s to rest, :func:`fllwr_gym.controller.trajectory.compression_plan`
+compression plan (Eq. 21 from 2.1 m/s to rest, :func:`fllwr_gym.fllwr.controller.trajectory.compression_plan`
 at ρ = 1) from the touchdown height 0.77 m down to ``--lowest``; each leg pushes a quarter of
 m (g + a_plan) straight up through the Table 1 tiptoe; the joint torques are Eq. 14, τ = Jᵀ F + H
 (Eq. 7, 12-13), with and without the spring; joint speeds follow the plan's velocity through the IK.
@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fllwr_gym import kinematics
-from fllwr_gym.controller.trajectory import BoundaryState, SepticProfile
+from fllwr_gym.command_line import cli_main, field, parse, user_errors
 from fllwr_gym.errors import UsageError
-from fllwr_gym.params import IDU_SPEED_LIMIT, LUNAR_GRAVITY, PAPER_PAYLOAD, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.tuning.cli import cli_main, field, parse, user_errors
+from fllwr_gym.fllwr import kinematics
+from fllwr_gym.fllwr.controller.trajectory import BoundaryState, SepticProfile
+from fllwr_gym.fllwr.params import IDU_SPEED_LIMIT, LUNAR_GRAVITY, PAPER_PAYLOAD, TABLE1_TIPTOES, RobotParams
 
 TOUCHDOWN_HEIGHT = -TABLE1_TIPTOES[0, 2] + RobotParams().foot_radius
 """Body origin height when the Table 1 feet touch flat ground [m]."""

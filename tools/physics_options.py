@@ -30,9 +30,9 @@ from pathlib import Path
 
 import mujoco
 
+from fllwr_gym.command_line import cli_main, field, parse
+from fllwr_gym.fllwr.simulation.simulate import landing_model, simulate_landing
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import landing_model, simulate_landing
-from fllwr_gym.tuning.cli import cli_main, field, parse
 
 from .landing_snapshot import fllwr_landings
 
@@ -67,7 +67,7 @@ VARIANTS: dict[str, Callable[[mujoco.MjModel], None]] = {
 
 @dataclass(frozen=True)
 class _OnModel:
-    """A :class:`fllwr_gym.simulate.Scenario`: the flight model with one option changed."""
+    """A :class:`fllwr_gym.fllwr.simulation.simulate.Scenario`: the flight model with one option changed."""
 
     model: mujoco.MjModel
     nominal_body: None

@@ -15,9 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from fllwr_gym.command_line import cli_main, field, parse
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import write_text_atomic
-from fllwr_gym.tuning.cli import cli_main, field, parse
+from fllwr_gym.param_sets import write_text_atomic
 from fllwr_gym.tuning.journal import repair_copy
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL
 

@@ -30,10 +30,20 @@ from pathlib import Path
 from typing import Literal
 
 from fllwr_gym.atomic import write_json_atomic
+from fllwr_gym.command_line import (
+    SEED,
+    check_writable,
+    cli_main,
+    field,
+    parse,
+    stop_overrides,
+    terrain_overrides,
+    user_errors,
+)
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.parameter_space import tunable_fields
+from fllwr_gym.registry import EnvOptions, get_system
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import EnvOptions, get_system
 from fllwr_gym.tuning.atlas import (
     AtlasGrid,
     ImpedanceGrid,
@@ -47,16 +57,6 @@ from fllwr_gym.tuning.atlas import (
     robustness,
     run_atlas,
     safe_intervals,
-)
-from fllwr_gym.tuning.cli import (
-    SEED,
-    check_writable,
-    cli_main,
-    field,
-    parse,
-    stop_overrides,
-    terrain_overrides,
-    user_errors,
 )
 from fllwr_gym.tuning.sweep import RunSettings, SweepSpec
 
@@ -82,7 +82,8 @@ class Args:
     vx: tuple[float, ...] = field(_GRID.horizontal, "horizontal velocities of the grid [m/s]")
     payload: tuple[float, ...] = field(_GRID.payload, "payloads of the grid [kg]")
     slope: float | None = field(
-        None, "fllwr: every cell's ground slope [rad] (fllwr_gym.terrain: tilts the contact normal)"
+        None,
+        "fllwr: every cell's ground slope [rad] (fllwr_gym.fllwr.model.terrain: tilts the contact normal)",
     )
     slope_direction: float | None = field(
         None, "fllwr: every cell's direction the ground falls towards, from +x [rad]"

@@ -9,7 +9,7 @@ at every (vz, vx, payload) of the grid, with the other conditions (slope, terrai
 those the file records, the landing it was tuned on (a slope sweep's best.json: its slope), or, with
 --preset or where the file records none, the paper case's, and with the simulation options the file
 records (--duration replaces their time after touchdown); it prints which. "safe" is every landing
-constraint <= 0 (fllwr_gym.objectives). Prints the safe vertical-velocity intervals per (vx,
+constraint <= 0 (fllwr_gym.fllwr.objectives). Prints the safe vertical-velocity intervals per (vx,
 payload) and writes OUT/robustness.json and OUT/robustness.png (per payload: vz × vx, colour the smaller
 margin where safe, × where not).
 
@@ -35,14 +35,20 @@ from typing import Any, Literal
 
 import numpy as np
 
+from fllwr_gym.command_line import check_writable, cli_main, field, parse, user_errors
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import conditions_to_dict, load_conditions, load_options, load_param_file, load_params
-from fllwr_gym.params import PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import (
+    conditions_to_dict,
+    load_conditions,
+    load_options,
+    load_param_file,
+    load_params,
+)
+from fllwr_gym.registry import DEFAULT_SYSTEM, EnvOptions, ImpedanceSystem, SystemName, get_system
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import DEFAULT_SYSTEM, EnvOptions, ImpedanceSystem, SystemName, get_system
 from fllwr_gym.tuning.atlas import robustness, safe_intervals
-from fllwr_gym.tuning.cli import check_writable, cli_main, field, parse, user_errors
 
 IMPEDANCE_VZ = tuple(round(-2.0 + 0.05 * i, 2) for i in range(39))
 """Default release velocities of an impedance robustness run: −2.0 … −0.1 m/s, the env's range."""

@@ -32,14 +32,14 @@ import optuna
 from optuna.trial import TrialState
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
-from fllwr_gym.io import read_json_or, write_json_atomic
-from fllwr_gym.objectives import RewardWeights
-from fllwr_gym.params import DescentConditions
+from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import read_json_or, write_json_atomic
 from fllwr_gym.policy import load_condition_set, make_env
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.contextual import ContextualGPSampler, fit_model
 from fllwr_gym.tuning.storage import open_storage
 

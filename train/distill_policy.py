@@ -44,9 +44,10 @@ import optuna
 from optuna.trial import FrozenTrial
 
 from fllwr_gym.cli import import_job
+from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import read_json_or, write_json_atomic
-from fllwr_gym.params import DescentConditions
+from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.param_sets import read_json_or, write_json_atomic
 from fllwr_gym.policy import (
     CONFIG_NAME,
     POLICY_FORMAT,
@@ -58,7 +59,6 @@ from fllwr_gym.policy import (
     save_condition_set,
 )
 from fllwr_gym.run_info import run_info
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.tuning.contextual import fit_model
 from fllwr_gym.tuning.storage import describe_storage, open_storage
 

@@ -33,12 +33,14 @@ from typing import Any, Literal
 
 import numpy as np
 
+from fllwr_gym.command_line import SEED, cli_main, field, parse, parse_ranges, user_errors
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import read_json
-from fllwr_gym.objectives import RewardWeights
+from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import read_json
 from fllwr_gym.parameter_space import DEFAULT_TUNED, tunable_fields
-from fllwr_gym.params import DescentConditions
 from fllwr_gym.policy import (
     CONFIG_NAME,
     POLICY_FORMAT,
@@ -56,9 +58,7 @@ from fllwr_gym.policy import (
     save_condition_set,
 )
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions
 from fllwr_gym.tuning.atlas_query import load_atlas
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, parse_ranges, user_errors
 
 
 def _cores() -> int:
@@ -185,7 +185,7 @@ def _make_training_env(env_json: dict[str, Any]) -> Any:
 def _make_eval_env(env_json: dict[str, Any], heldout_json: list[dict[str, Any]]) -> Any:
     from stable_baselines3.common.monitor import Monitor
 
-    from fllwr_gym.io import conditions_from_dict
+    from fllwr_gym.param_sets import conditions_from_dict
 
     conditions = [conditions_from_dict(c) for c in heldout_json]
     return Monitor(FixedConditions(make_env(env_kwargs_from_json(env_json)), conditions))
@@ -278,7 +278,7 @@ def train(args: Args) -> Path:
         probe = make_env(env_kwargs)
         for c in heldout:  # every held-out condition inside the observed ranges
             probe.conditions_to_observation(c)
-        from fllwr_gym.io import conditions_to_dict
+        from fllwr_gym.param_sets import conditions_to_dict
 
         heldout_json = [conditions_to_dict(c) for c in heldout]
     if args.prefill is not None:
@@ -425,7 +425,7 @@ def heldout_report(evaluations: dict[str, Any], n: int) -> str:
 
 
 def load_condition_set_from_json(items: list[dict[str, Any]]) -> list[Any]:
-    from fllwr_gym.io import conditions_from_dict
+    from fllwr_gym.param_sets import conditions_from_dict
 
     return [conditions_from_dict(c) for c in items]
 

@@ -46,8 +46,9 @@ from typing import Any, Literal
 
 import numpy as np
 
+from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.errors import UsageError
-from fllwr_gym.io import read_json
+from fllwr_gym.param_sets import read_json
 from fllwr_gym.policy import (
     CONFIG_NAME,
     env_kwargs_from_json,
@@ -58,7 +59,6 @@ from fllwr_gym.policy import (
 )
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.atlas_query import load_atlas
-from fllwr_gym.tuning.cli import SEED, cli_main, field, parse, user_errors
 
 from .policy import Args as TrainArgs
 from .policy import algorithm_kwargs, env_kwargs_of, train

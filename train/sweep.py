@@ -12,24 +12,24 @@ Each trial is one landing; objectives: ``margins`` (maximise torque margin and h
 5-6) or ``reward`` (the FLLWRLanding-v0 reward); the landing's success constraints go to the sampler
 via trial.set_constraint; trial 0 is the baseline. The study resumes by name (running the command
 again adds --n-trials trials). Writes OUT/best.json, OUT/pareto.json (two objectives) and the plots;
-best.json loads with fllwr_gym.io.load_params / load_conditions / load_options.
+best.json loads with fllwr_gym.param_sets.load_params / load_conditions / load_options.
 Browse a study live: optuna-dashboard runs/sweeps/journal.log (or the PostgreSQL URL).
 
 Each FLLWR landing stops once every metric its constraints and objectives read is decided
-(SimulationOptions.stop_when_decided, fllwr_gym.stopping; on by default, --no-stop-when-decided turns it
-off): the same feasible set and constraint values (python -m evaluate.decided_stopping measures it), in
-fewer ticks; a study resumes with it on or off. --stop-when-failed also stops a landing at once when it
-fails for good (its violations are then those up to the stop): part of the study's options, a study
-resumes only with the setting it was made with.
+(SimulationOptions.stop_when_decided, fllwr_gym.fllwr.simulation.stopping; on by default,
+--no-stop-when-decided turns it off): the same feasible set and constraint values (python -m
+evaluate.decided_stopping measures it), in fewer ticks; a study resumes with it on or off. --stop-when-failed
+also stops a landing at once when it fails for good (its violations are then those up to the stop): part of
+the study's options, a study resumes only with the setting it was made with.
 
 --system impedance-leg / impedance-tripod sweeps the impedance filter of seed 001's lander instead, one
-trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gym.systems): the
+trial = one step of ImpedanceLegLanding-v0 / ImpedanceTripodLanding-v0 (fllwr_gym.registry): the
 condition is 001 Sec. 5's (released from 10.85 m at --vz, default -0.4 m/s, on --gravity, default 1 mm/s²,
 --ground-stiffness, --ground-damping), objectives (torque margin, bounce margin) under Sec. 4's criteria
 (--torque-limit 100 N·m for both joints, --bounce-limit 0.8 m) as constraints, or the env's reward; trial
 0 is Case A; --preset, --vx, --vy, --payload, the terrain flags (--slope, --slope-direction,
 --foot-offsets, --rock-density, --rock-size, --terrain-seed) and --start are FLLWR-only. Its best.json and
-pareto.json also hold each set's env action; fllwr_gym.io.load_param_file reads the files of every
+pareto.json also hold each set's env action; fllwr_gym.param_sets.load_param_file reads the files of every
 system.
 
 --robust N makes each trial land N conditions instead of one: drawn once from --ranges FIELD=LOW:HIGH
@@ -51,13 +51,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from fllwr_gym.errors import UsageError
-from fllwr_gym.io import load_param_file
-from fllwr_gym.parameter_space import tunable_fields
-from fllwr_gym.params import DescentConditions
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import DEFAULT_SYSTEM, SystemName, get_system
-from fllwr_gym.tuning.cli import (
+from fllwr_gym.command_line import (
     SEED,
     check_writable,
     cli_main,
@@ -69,6 +63,12 @@ from fllwr_gym.tuning.cli import (
     terrain_overrides,
     user_errors,
 )
+from fllwr_gym.errors import UsageError
+from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.param_sets import load_param_file
+from fllwr_gym.parameter_space import tunable_fields
+from fllwr_gym.registry import DEFAULT_SYSTEM, SystemName, get_system
 from fllwr_gym.tuning.storage import DEFAULT_JOURNAL, STORAGE_TIMEOUT, describe_storage
 from fllwr_gym.tuning.sweep import (
     RobustObjective,
@@ -106,7 +106,7 @@ class Args:
     payload: float | None = field(None, "override: payload [kg] (the robot itself is 40 kg)")
     gravity: float | None = field(None, "override: gravity [m/s²]")
     slope: float | None = field(
-        None, "override: ground slope [rad] (fllwr_gym.terrain: tilts the contact normal)"
+        None, "override: ground slope [rad] (fllwr_gym.fllwr.model.terrain: tilts the contact normal)"
     )
     slope_direction: float | None = field(None, "override: direction the ground falls to, from +x [rad]")
     foot_offsets: tuple[float, ...] | None = field(
@@ -118,7 +118,8 @@ class Args:
     faults: tuple[str, ...] = field(
         (),
         "fllwr: faults and sensor imperfection of every landing, NAME=VALUE each, NAME a "
-        "fllwr_gym.faults.Faults field or component (idu_scale.leg1_rocker=0: a dead IDU; latency=0.004; "
+        "fllwr_gym.fllwr.params.faults.Faults field or component (idu_scale.leg1_rocker=0: a dead IDU; "
+        "latency=0.004; "
         "locked_joints.leg2_thigh=1)",
         metavar="NAME=VALUE",
     )
@@ -181,7 +182,8 @@ class Args:
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
     stop_when_decided: bool | None = field(
         None,
-        "fllwr: stop each landing once its constraints and objectives are decided (fllwr_gym.stopping): "
+        "fllwr: stop each landing once its constraints and objectives are decided "
+        "(fllwr_gym.fllwr.simulation.stopping): "
         "the same feasible set and constraint values, in fewer ticks (default: on; "
         "--no-stop-when-decided lands every trial to its end)",
     )

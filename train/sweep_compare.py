@@ -24,13 +24,13 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
-from fllwr_gym.batch import parallel_map
+from fllwr_gym.command_line import SEED, check_writable, cli_main, field, parse
 from fllwr_gym.errors import UsageError
-from fllwr_gym.objectives import landing_constraints, landing_reward, total_reward
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.objectives import landing_constraints, landing_reward, total_reward
+from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.parallel import parallel_map
 from fllwr_gym.run_info import run_info
-from fllwr_gym.simulate import SimulationOptions, simulate_landing
-from fllwr_gym.tuning.cli import SEED, check_writable, cli_main, field, parse
 from fllwr_gym.tuning.storage import open_storage
 from fllwr_gym.tuning.sweep import LandingObjective, SweepSpec, feasible, make_sampler, weakest_margin
 

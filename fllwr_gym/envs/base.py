@@ -1,10 +1,10 @@
 """The one condition → parameters env: observe a descent condition, choose a parameter set, land once.
 
-:class:`ConditionToParamsEnv` runs any :class:`~fllwr_gym.landing_system.LandingSystem`: ``reset``
-draws the conditions from the system's :class:`~fllwr_gym.landing_system.ConditionSpace` (or takes
+:class:`ConditionToParamsEnv` runs any :class:`~fllwr_gym.task.LandingSystem`: ``reset``
+draws the conditions from the system's :class:`~fllwr_gym.task.ConditionSpace` (or takes
 ``options={"conditions": ...}``), the observation is their normalised form, the action a point of the
-system's :class:`~fllwr_gym.landing_system.BoxParameterSpace`, and ``step`` is one
-:meth:`~fllwr_gym.landing_system.LandingSystem.land`: the reward, and in ``info`` every metric, the
+system's :class:`~fllwr_gym.task.BoxParameterSpace`, and ``step`` is one
+:meth:`~fllwr_gym.task.LandingSystem.land`: the reward, and in ``info`` every metric, the
 reward terms, the constraints ``constraint_<name>`` (≤ 0 feasible), the landed parameters
 ``param_<name>`` and the conditions ``condition_<name>``. Every episode is one step.
 ``FLLWRLanding-v0`` (:mod:`fllwr_gym.envs.landing`, which adds rendering), ``ImpedanceLegLanding-v0``
@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from fllwr_gym.landing_system import BoxParameterSpace, ConditionSpace, Landing, LandingSystem
+from fllwr_gym.task import BoxParameterSpace, ConditionSpace, Landing, LandingSystem
 
 __all__ = ["ConditionToParamsEnv"]
 

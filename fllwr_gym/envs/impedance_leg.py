@@ -25,9 +25,9 @@ from fllwr_gym.impedance_leg.spaces import (
     params_to_action,
 )
 from fllwr_gym.impedance_leg.system import EnvOptions, ImpedanceSystem
-from fllwr_gym.landing_system import ConditionSpace
 from fllwr_gym.parameter_space import ParameterSpace
 from fllwr_gym.provenance import param_info
+from fllwr_gym.task import ConditionSpace
 
 __all__ = [
     "OBSERVATION_NAMES",

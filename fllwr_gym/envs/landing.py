@@ -1,7 +1,7 @@
 """``FLLWRLanding-v0``: choose the landing controller's compliance parameters for a descent condition.
 
 The env is :class:`~fllwr_gym.envs.base.ConditionToParamsEnv` on the FLLWR
-(:class:`~fllwr_gym.fllwr_system.FllwrSystem`) plus rendering (:mod:`fllwr_gym.envs.rendering`). The
+(:class:`~fllwr_gym.fllwr.system.FllwrSystem`) plus rendering (:mod:`fllwr_gym.envs.rendering`). The
 tables of its docstring are generated from :class:`~fllwr_gym.parameter_space.ParameterSpace` and the
 condition ranges (:func:`action_table`, :func:`observation_table`).
 """
@@ -28,20 +28,26 @@ from fllwr_gym.envs.rendering import (
     RenderQuality,
     coerce_quality,
 )
-from fllwr_gym.faults import Faults
-from fllwr_gym.fllwr_system import (
+from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.params import (
+    BASELINE_PARAMS,
+    PAPER_CASES,
+    ComplianceParams,
+    DescentConditions,
+    RobotParams,
+)
+from fllwr_gym.fllwr.params.faults import Faults
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, SimulationOptions, landing_model
+from fllwr_gym.fllwr.system import (
     DEFAULT_CONDITION_RANGES,
     FllwrSystem,
     coerce_conditions,
     coerce_options,
     condition_values,
 )
-from fllwr_gym.landing_system import ConditionSpace
-from fllwr_gym.objectives import RewardWeights
 from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
-from fllwr_gym.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams, DescentConditions, RobotParams
 from fllwr_gym.provenance import param_info
-from fllwr_gym.simulate import LandingResult, SimulationOptions, landing_model
+from fllwr_gym.task import ConditionSpace
 
 __all__ = [
     "DEFAULT_CONDITION_RANGES",
@@ -127,10 +133,10 @@ _DOC = """
 
 {observation_table}
 
-    Other fields may be varied too: ``gravity`` [m/s²], the terrain (``fllwr_gym.terrain``: ``slope`` and
-    ``slope_direction`` [rad], ``foot_offsets`` [m] (one range for all four legs, observed as
+    Other fields may be varied too: ``gravity`` [m/s²], the terrain (``fllwr_gym.fllwr.model.terrain``:
+    ``slope`` and ``slope_direction`` [rad], ``foot_offsets`` [m] (one range for all four legs, observed as
     ``foot_offset_1..4``), ``rock_density`` [1/m²], ``rock_size`` [m], ``terrain_seed`` [-], drawn as a
-    whole number), ``release_height`` [m], and the faults (``fllwr_gym.faults.Faults``) as
+    whole number), ``release_height`` [m], and the faults (``fllwr_gym.fllwr.params.faults.Faults``) as
     ``faults.<field>``: ``faults.latency`` [s], ``faults.imu_noise`` [rad], ``faults.velocity_error``
     [m/s], ``faults.idu_scale`` [-] (one range for all 12 IDUs, observed as
     ``faults.idu_scale.leg1_side`` ... ``leg4_rocker``) ... (docs/faults.md). Fault fields alone are
@@ -145,10 +151,10 @@ _DOC = """
     ## Rewards
 
     ``reward = reward_torque + reward_clearance + reward_bounce + reward_tilt + reward_failure +
-    reward_weakest`` (``fllwr_gym.objectives``; the reward is their correctly rounded sum, ``math.fsum``),
-    with τ_cmd the largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min − 0.2575 m) /
-    0.2575 m, the largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg] against
-    45°:
+    reward_weakest`` (``fllwr_gym.fllwr.objectives``; the reward is their correctly rounded sum,
+    ``math.fsum``), with τ_cmd the largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min −
+    0.2575 m) / 0.2575 m, the largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg]
+    against 45°:
 
     | Term | Value (default weights ``RewardWeights()``) |
     |------|-------|

@@ -27,9 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fllwr_gym.atomic import atomic_path
-from fllwr_gym.model import ModelIndex
-from fllwr_gym.params import DescentConditions, RobotParams
-from fllwr_gym.simulate import LandingResult, SimulationOptions, initial_state, landing_model
+from fllwr_gym.fllwr.model import ModelIndex
+from fllwr_gym.fllwr.params import DescentConditions, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, SimulationOptions, initial_state, landing_model
 
 __all__ = [
     "STILL_QUALITY",
@@ -341,7 +341,8 @@ class LandingReplay:
             self.camera.lookat[:] = (x, y, VIEW_HEIGHT)
 
     def initial_qpos(self) -> NDArray[np.float64]:
-        """The landing's start (:func:`fllwr_gym.simulate.initial_state`: the state before the first tick)."""
+        """The landing's start (:func:`fllwr_gym.fllwr.simulation.simulate.initial_state`: the state before
+        the first tick)."""
         initial_state(self.model, self.data, self.robot, self.conditions, self.options)
         return self.data.qpos.copy()
 

@@ -13,7 +13,7 @@ z = 0, so the foot point's height is the paper's y_f and its penetration is −y
 floor through an explicit contact pair with ``solref = (−K Â, −B Â)`` and a flat ``solimp`` of impedance
 ``d = CONTACT_IMPEDANCE``, Â being the pair's ``body_invweight0``; MuJoCo's normal force is then the
 Kelvin-Voigt law of Eq. 7, ``K p + B ṗ`` clipped at zero, up to a relative error of order d (the recipe of
-``fllwr_gym.model``; ``tests/test_impedance_leg.py`` checks it). Friction uses an elliptic cone of
+``fllwr_gym.fllwr.model``; ``tests/test_impedance_leg.py`` checks it). Friction uses an elliptic cone of
 coefficient μ (Eq. 8); its tangential force is viscous, B·v_t, inside the cone (see ``set_ground``).
 """
 
@@ -28,13 +28,13 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
+from fllwr_gym.ground import GroundParams
 from fllwr_gym.impedance_leg.params import LegParams, TripodParams
-from fllwr_gym.params import GroundParams
 
 __all__ = ["CONTACT_IMPEDANCE", "LanderIndex", "build_model", "initial_qpos", "lander_xml", "set_ground"]
 
 CONTACT_IMPEDANCE = 1.0e-4
-"""Flat solimp impedance d of the foot-ground pairs [-]; assumed (fllwr_gym.model's verified value): small
+"""Flat solimp impedance d of the foot-ground pairs [-]; assumed (fllwr_gym.fllwr.model's verified value): small
 enough that the soft constraint reduces to the Kelvin-Voigt law, large enough to stay well conditioned."""
 LINK_RADIUS = 0.03
 """Radius of the segment capsules [m]; assumed, visual only (segments carry no contacts)."""

@@ -16,8 +16,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from fllwr_gym.options import MAX_SIMULATED_STEPS
-from fllwr_gym.params import GroundParams
+from fllwr_gym.ground import GroundParams
+from fllwr_gym.fllwr.simulation.options import MAX_SIMULATED_STEPS
 from fllwr_gym.provenance import param, validate
 
 __all__ = [
@@ -184,7 +184,8 @@ class ImpedanceConditions:
 
     @property
     def ground(self) -> GroundParams:
-        """The ground as the one type both landers' models take, :class:`~fllwr_gym.params.GroundParams`."""
+        """The ground as the one type both landers' models take,
+        :class:`~fllwr_gym.fllwr.params.GroundParams`."""
         return GroundParams(
             stiffness=self.ground_stiffness, damping=self.ground_damping, friction=self.friction
         )
@@ -251,10 +252,10 @@ class SimOptions:
     """Numerics of one simulated landing.
 
     Bounded like the FLLWR's ``SimulationOptions``: ``window / timestep`` (the steps after touchdown)
-    must be at most :data:`~fllwr_gym.options.MAX_SIMULATED_STEPS`, since every step is recorded in
-    arrays allocated up front; a smaller timestep or a longer window is refused here (``ValueError``
-    naming both fields and values) rather than bounded by a step limit at run time, because neither
-    depends on the landing: the cost is known before anything is simulated (``timestep = 1e-6`` ran
+    must be at most :data:`~fllwr_gym.fllwr.simulation.options.MAX_SIMULATED_STEPS`, since every step is
+    recorded in arrays allocated up front; a smaller timestep or a longer window is refused here
+    (``ValueError`` naming both fields and values) rather than bounded by a step limit at run time, because
+    neither depends on the landing: the cost is known before anything is simulated (``timestep = 1e-6`` ran
     past 90 s, ``window = 1e9`` asked for 14.6 TiB). The fall before touchdown depends on the conditions
     and is checked when the landing starts
     (:func:`~fllwr_gym.impedance_leg.simulate.simulate_impedance_landing`).

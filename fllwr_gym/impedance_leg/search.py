@@ -4,10 +4,11 @@
   k_fx, k_fy) at fixed m_fx = m_fy (Sec. 4 fixes both at 10 kg), and whether both peak joint torques
   stay under ``Criteria.torque_limit`` and the bounce of the main mass under ``Criteria.bounce_limit``.
 * :func:`velocity_sweep` (Sec. 4's range for Case A, Fig. 3): for one parameter set, which descent
-  velocities land softly; :func:`fllwr_gym.metrics.flagged_runs` writes the result the way the paper does.
+  velocities land softly; :func:`fllwr_gym.fllwr.simulation.metrics.flagged_runs` writes the result the way
+  the paper does.
 
 Every landing is one call of :func:`simulate_impedance_landing`; ``workers > 1`` spreads the calls over
-processes (:func:`fllwr_gym.batch.parallel_map`: results identical to a serial run, in the same order).
+processes (:func:`fllwr_gym.parallel.parallel_map`: results identical to a serial run, in the same order).
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map
 from fllwr_gym.impedance_leg.params import (
     PAPER_CONDITIONS,
     Criteria,
@@ -30,6 +30,7 @@ from fllwr_gym.impedance_leg.params import (
     TripodParams,
 )
 from fllwr_gym.impedance_leg.simulate import simulate_impedance_landing
+from fllwr_gym.parallel import parallel_map
 
 __all__ = ["SearchRow", "grid_search", "run_landings", "velocity_sweep"]
 
@@ -83,7 +84,7 @@ def run_landings(
     workers: int = 1,
 ) -> list[SearchRow]:
     """Simulate every (conditions, params, lander, options, criteria) job on ``workers`` processes
-    (:func:`~fllwr_gym.batch.parallel_map`); rows in the jobs' order."""
+    (:func:`~fllwr_gym.parallel.parallel_map`); rows in the jobs' order."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers!r}")
     return parallel_map(_one, jobs, workers, what="landing")

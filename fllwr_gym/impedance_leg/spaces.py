@@ -20,8 +20,8 @@ from fllwr_gym.impedance_leg.params import (
     ImpedanceConditions,
     ImpedanceParams,
 )
-from fllwr_gym.landing_system import ConditionRange, ConditionSpace
 from fllwr_gym.parameter_space import ParameterSpace
+from fllwr_gym.task import ConditionRange, ConditionSpace
 
 __all__ = [
     "ACTION_TOLERANCE",

@@ -1,5 +1,5 @@
 """The impedance lander of seed 001 (single leg or tripod) as a
-:class:`~fllwr_gym.landing_system.LandingSystem`.
+:class:`~fllwr_gym.task.LandingSystem`.
 
 One landing is :func:`~fllwr_gym.impedance_leg.simulate.simulate_impedance_landing`; the reward terms
 are ``reward_soft + reward_bounce + reward_torque + reward_failure``, the constraints
@@ -45,8 +45,8 @@ from fllwr_gym.impedance_leg.spaces import (
     replace_conditions,
     unnest_ground,
 )
-from fllwr_gym.landing_system import ConditionSpace, Landing
 from fllwr_gym.parameter_space import ParameterSpace
+from fllwr_gym.task import ConditionSpace, Landing
 
 __all__ = ["REWARD_TERMS", "EnvOptions", "ImpedanceSystem"]
 

@@ -19,7 +19,7 @@ robustness of one set (:mod:`~fllwr_gym.tuning.robustness`) and the figures
 (:mod:`~fllwr_gym.tuning.atlas_plots`); this module re-exports their public names.
 
 The same functions run the impedance lander of 001 itself (``SweepSpec.system`` ``"impedance-leg"`` /
-``"impedance-tripod"``, :mod:`fllwr_gym.systems`) on an ``ImpedanceGrid`` (release velocity ×
+``"impedance-tripod"``, :mod:`fllwr_gym.registry`) on an ``ImpedanceGrid`` (release velocity ×
 gravity × ground stiffness): every landing is then one step of the env.
 """
 
@@ -32,8 +32,8 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
-from fllwr_gym.params import ComplianceParams
-from fllwr_gym.systems import get_system
+from fllwr_gym.fllwr.params import ComplianceParams
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.atlas_grid import AtlasGrid, Cell, Grid, ImpedanceGrid, grid_type
 from fllwr_gym.tuning.atlas_plots import plot_parameters, plot_ranges
 from fllwr_gym.tuning.atlas_query import ATLAS_FORMAT, atlas_interpolated, atlas_lookup, load_atlas

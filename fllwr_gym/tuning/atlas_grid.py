@@ -9,10 +9,10 @@ import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
+from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
 from fllwr_gym.impedance_leg.params import COMET_GRAVITY, ImpedanceConditions
-from fllwr_gym.io import conditions_to_dict
-from fllwr_gym.params import PAPER_CASES, DescentConditions
-from fllwr_gym.systems import get_system
+from fllwr_gym.param_sets import conditions_to_dict
+from fllwr_gym.registry import get_system
 
 __all__ = ["AtlasGrid", "Cell", "Grid", "ImpedanceGrid", "grid_type"]
 

@@ -10,7 +10,7 @@ from typing import Any
 
 from fllwr_gym.atomic import save_figure
 from fllwr_gym.provenance import param_info
-from fllwr_gym.systems import get_system
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.robustness import safe_intervals
 
 __all__ = ["plot_parameters", "plot_ranges"]

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from fllwr_gym.io import ParamFileError, read_json, refuse_unknown_keys
-from fllwr_gym.systems import get_system
+from fllwr_gym.param_sets import ParamFileError, read_json, refuse_unknown_keys
+from fllwr_gym.registry import get_system
 
 __all__ = ["ATLAS_FORMAT", "ATLAS_KEYS", "atlas_interpolated", "atlas_lookup", "load_atlas"]
 
@@ -30,7 +30,7 @@ _ATLAS_REQUIRED = ("system", "axes", "cells")
 
 def load_atlas(atlas: Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
     """The atlas document itself, or read from its ``atlas.json``: ``ParamFileError`` (a ``ValueError``)
-    naming the path for a damaged file (:func:`fllwr_gym.io.read_json`), another format, a key outside
+    naming the path for a damaged file (:func:`fllwr_gym.param_sets.read_json`), another format, a key outside
     :data:`ATLAS_KEYS` or a missing ``system``, ``axes`` or ``cells``."""
     if isinstance(atlas, Mapping):
         return atlas

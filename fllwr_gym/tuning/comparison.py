@@ -1,12 +1,12 @@
 """The baseline's landing beside a tuned one, over time: what a sweep changed, as one figure.
 
-:func:`landing_traces` reduces a :class:`~fllwr_gym.simulate.LandingResult` to the two quantities its
-success criteria bound: the peak IDU torque (the largest ``|command torque|`` of the 12 joints, each
-tick, against the IDU limit, 000 Sec. 2.3) and the body origin's height above the ground straight below
-it (:class:`~fllwr_gym.terrain.Terrain`, against :data:`~fllwr_gym.params.NOZZLE_CLEARANCE`), the same
-quantities ``torque_saturated`` and ``height_violation`` are decided on (:mod:`fllwr_gym.metrics`), and
-the time of the failure, where the trace shows it. :func:`plot_landing_comparison` draws the landings
-side by side, a column each.
+:func:`landing_traces` reduces a :class:`~fllwr_gym.fllwr.simulation.simulate.LandingResult` to the two
+quantities its success criteria bound: the peak IDU torque (the largest ``|command torque|`` of the 12 joints,
+each tick, against the IDU limit, 000 Sec. 2.3) and the body origin's height above the ground straight below
+it (:class:`~fllwr_gym.fllwr.model.terrain.Terrain`, against
+:data:`~fllwr_gym.fllwr.params.NOZZLE_CLEARANCE`), the same quantities ``torque_saturated`` and
+``height_violation`` are decided on (:mod:`fllwr_gym.fllwr.simulation.metrics`), and the time of the failure,
+where the trace shows it. :func:`plot_landing_comparison` draws the landings side by side, a column each.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 
 from fllwr_gym.atomic import save_figure
-from fllwr_gym.params import NOZZLE_CLEARANCE, RobotParams
-from fllwr_gym.simulate import LandingResult
-from fllwr_gym.terrain import Terrain
+from fllwr_gym.fllwr.model.terrain import Terrain
+from fllwr_gym.fllwr.params import NOZZLE_CLEARANCE, RobotParams
+from fllwr_gym.fllwr.simulation.simulate import LandingResult
 
 __all__ = ["LandingTraces", "landing_traces", "plot_landing_comparison"]
 

@@ -14,18 +14,18 @@ lands far fewer (:func:`bisect_envelope`):
    along the axis: each change is bisected on its own, so a cell may have several safe intervals.
 
 Each round lands one batch (the scan, then one midpoint per open bracket of every cell) through the
-caller's ``is_safe`` (:func:`landing_oracle`: :func:`~fllwr_gym.batch.simulate_landings` for the
-FLLWR, the system's lander on :func:`~fllwr_gym.batch.parallel_map` for any other
-:class:`~fllwr_gym.landing_system.LandingSystem`), deterministic and in input order. The lattice values
+caller's ``is_safe`` (:func:`landing_oracle`: :func:`~fllwr_gym.fllwr.simulation.batch.simulate_landings` for
+the FLLWR, the system's lander on :func:`~fllwr_gym.parallel.parallel_map` for any other
+:class:`~fllwr_gym.task.LandingSystem`), deterministic and in input order. The lattice values
 between two landed values of equal safety count as that safety (what the scan cannot see: a safe or
 unsafe island narrower than the scan's spacing, is missed, the price of the savings); the safe
-intervals are then the runs of safe lattice values (:func:`~fllwr_gym.metrics.flagged_runs`), each
-``(first safe, last safe)`` value, the boundary within one ``step`` outside each end that is not an end
+intervals are then the runs of safe lattice values (:func:`~fllwr_gym.fllwr.simulation.metrics.flagged_runs`),
+each ``(first safe, last safe)`` value, the boundary within one ``step`` outside each end that is not an end
 of the box.
 
-"Safe" is every constraint of the system ≤ 0 (the FLLWR: :func:`~fllwr_gym.objectives.landing_constraints`
-with the robot's torque limit: peak commanded IDU torque under 200 N·m, nozzle clearance, bounce, tip-
-over, a successful landing).
+"Safe" is every constraint of the system ≤ 0 (the FLLWR:
+:func:`~fllwr_gym.fllwr.objectives.landing_constraints` with the robot's torque limit: peak commanded IDU
+torque under 200 N·m, nozzle clearance, bounce, tip- over, a successful landing).
 """
 
 from __future__ import annotations
@@ -46,9 +46,9 @@ from typing import Any
 import numpy as np
 
 from fllwr_gym.atomic import save_figure, write_atomic
-from fllwr_gym.landing_system import constraints_met
-from fllwr_gym.metrics import flagged_runs
+from fllwr_gym.fllwr.simulation.metrics import flagged_runs
 from fllwr_gym.provenance import param_info
+from fllwr_gym.task import constraints_met
 
 __all__ = [
     "FORMAT",
@@ -323,13 +323,13 @@ def landing_oracle(
     """``is_safe`` for :func:`bisect_envelope`: lands ``params`` at each point (``base`` conditions,
     default the system's, with the point's fields replaced by ``system.with_axes``) with ``options``
     (default the system's) and reports every constraint ≤ 0. ``system``: a
-    :class:`~fllwr_gym.landing_system.LandingSystem` or its ``--system`` name. The FLLWR's batches go
-    through :func:`~fllwr_gym.batch.simulate_landings` (metrics only) on ``n_workers`` processes; any
-    other system's through its lander (:func:`~fllwr_gym.tuning.robustness.robustness`). ``executor``:
-    every batch through that :class:`concurrent.futures.Executor` instead (a Dask cluster's: the
+    :class:`~fllwr_gym.task.LandingSystem` or its ``--system`` name. The FLLWR's batches go
+    through :func:`~fllwr_gym.fllwr.simulation.batch.simulate_landings` (metrics only) on ``n_workers``
+    processes; any other system's through its lander (:func:`~fllwr_gym.tuning.robustness.robustness`).
+    ``executor``: every batch through that :class:`concurrent.futures.Executor` instead (a Dask cluster's: the
     envelope the same, each bisection round's landings spread over its machines)."""
-    from fllwr_gym.fllwr_system import FllwrSystem
-    from fllwr_gym.systems import get_system
+    from fllwr_gym.fllwr.system import FllwrSystem
+    from fllwr_gym.registry import get_system
 
     system = get_system(system) if isinstance(system, str) else system
     base = system.default_conditions() if base is None else base
@@ -339,7 +339,7 @@ def landing_oracle(
         return [system.with_axes(base, point) for point in points]
 
     if isinstance(system, FllwrSystem):
-        from fllwr_gym.batch import simulate_landings
+        from fllwr_gym.fllwr.simulation.batch import simulate_landings
 
         def is_safe(points: list[Point]) -> list[bool]:
             metrics = simulate_landings(
@@ -439,7 +439,7 @@ def save_envelopes(
 
 
 def load_envelopes(path: str | Path) -> EnvelopeReport:
-    from fllwr_gym.io import read_json
+    from fllwr_gym.param_sets import read_json
 
     return EnvelopeReport.from_dict(read_json(path))
 
@@ -456,7 +456,7 @@ _SYMBOLS = {
 
 @functools.cache
 def _conditions_class(system: str) -> type:
-    from fllwr_gym.systems import get_system
+    from fllwr_gym.registry import get_system
 
     return type(get_system(system).default_conditions())
 
@@ -478,7 +478,7 @@ def symbol_unit(name: str, system: str = "fllwr") -> tuple[str, str]:
     """(symbol, or the field name in words without a ``faults.`` prefix; the unit of its ``param``
     declaration, "" where none or dimensionless)."""
     idu = re.fullmatch(r"faults\.idu_scale\.leg(\d)_(\w+)", name)
-    if idu:  # one IDU's torque capacity (fllwr_gym.faults): 1 rated, 0 dead
+    if idu:  # one IDU's torque capacity (fllwr_gym.fllwr.params.faults): 1 rated, 0 dead
         return f"leg {idu[1]} {idu[2]} IDU capacity", "× rating"
     unit = _unit(_conditions_class(system), name)
     words = name.removeprefix("faults.").replace(".", " ").replace("_", " ")

@@ -11,11 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.metrics import flagged_runs
-from fllwr_gym.params import ComplianceParams, DescentConditions
-from fllwr_gym.simulate import SimulationOptions
-from fllwr_gym.systems import get_system
+from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.metrics import flagged_runs
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.parallel import parallel_map
+from fllwr_gym.registry import get_system
 from fllwr_gym.tuning.atlas_grid import Grid
 
 __all__ = ["range_velocities", "robustness", "safe_intervals"]
@@ -51,10 +51,10 @@ def robustness(
     executor: Executor | None = None,
 ) -> list[dict[str, Any]]:
     """Land ``params`` in each of ``conditions`` (``n_workers`` processes of
-    :func:`~fllwr_gym.batch.parallel_map`, in order; ``executor``: through that
+    :func:`~fllwr_gym.parallel.parallel_map`, in order; ``executor``: through that
     :class:`concurrent.futures.Executor` instead, a Dask cluster's for one); one row per landing: the
     condition (the system's axes), ``safe`` (every constraint ≤ 0) and the summary metrics. ``system``:
-    :data:`~fllwr_gym.systems.SYSTEM_NAMES` (an impedance set lands through its env)."""
+    :data:`~fllwr_gym.registry.SYSTEM_NAMES` (an impedance set lands through its env)."""
     options = get_system(system).default_options() if options is None else options
     land = functools.partial(_land_row, system, params, options)
     return parallel_map(land, conditions, n_workers, what="landing", executor=executor)
@@ -62,7 +62,8 @@ def robustness(
 
 def safe_intervals(values: Sequence[float], safe: Sequence[bool]) -> list[tuple[float, float]]:
     """Runs of consecutive safe values, as (lowest, highest) of each run, over the sorted ``values``
-    (:func:`~fllwr_gym.metrics.flagged_runs` on the sorted values, every neighbour contiguous)."""
+    (:func:`~fllwr_gym.fllwr.simulation.metrics.flagged_runs` on the sorted values, every neighbour
+    contiguous)."""
     order = np.argsort(values)
     return flagged_runs([float(values[i]) for i in order], [bool(safe[i]) for i in order], step=math.inf)
 
@@ -78,7 +79,7 @@ def check_range_figure(points: int, span: float) -> None:
 
 def range_velocities(grid: Grid, points: int, span: float) -> tuple[float, ...]:
     """``points`` descent velocities from the grid's fastest − ``span`` to its slowest + ``span``
-    (within the system's admissible velocities, :meth:`~fllwr_gym.systems.System.velocity_limits`)."""
+    (within the system's admissible velocities, :meth:`~fllwr_gym.registry.System.velocity_limits`)."""
     velocities = next(iter(grid.axis_values().values()))
     lowest, highest = get_system(grid.system).velocity_limits()
     low = max(min(velocities) - span, lowest)

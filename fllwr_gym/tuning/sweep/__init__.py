@@ -6,26 +6,27 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
 
 * objective ``"margins"``: maximise (torque margin, height margin), the two numbers 000 Sec. 5-6
   report; ``"reward"``: maximise the ``FLLWRLanding-v0`` reward
-  (:func:`fllwr_gym.objectives.total_reward` of :func:`~fllwr_gym.objectives.landing_reward`);
-* constraints: :func:`~fllwr_gym.objectives.landing_constraints`, recorded as the trial's ``constraints``
+  (:func:`fllwr_gym.fllwr.objectives.total_reward` of :func:`~fllwr_gym.fllwr.objectives.landing_reward`);
+* constraints: :func:`~fllwr_gym.fllwr.objectives.landing_constraints`, recorded as the trial's
+``constraints``
   list (:func:`record_constraints`, which samplers and optuna-dashboard read); objectives named with
   ``study.set_metric_names``
   (all ≤ 0 ⇔ the landing succeeded); every metric of the landing is a user attribute, the reward terms
   are ``user_attrs["reward_terms"]``, the worker that ran it ``user_attrs["worker"]``;
 * search space: :class:`~fllwr_gym.parameter_space.ParameterSpace` bounds, ``suggest_float(log=...)``;
-* trial 0 of a new study is the base (by default :data:`~fllwr_gym.params.BASELINE_PARAMS`), then any
+* trial 0 of a new study is the base (by default :data:`~fllwr_gym.fllwr.params.BASELINE_PARAMS`), then any
   warm-start sets, as enqueued trials.
 
 :func:`optimize` runs ``n_trials`` more trials in ``n_workers`` processes (one: in this process) on one
 storage (:mod:`fllwr_gym.tuning.storage`); :func:`export` writes the best and Pareto sets as
-parameter-set files (:mod:`fllwr_gym.io`) and the plots.
+parameter-set files (:mod:`fllwr_gym.param_sets`) and the plots.
 
 The package by concern: :mod:`.spec` (what a study optimises, its sampler and one trial), :mod:`.run`
 (workers and :func:`optimize`), :mod:`.results` (reading a study: feasible, Pareto, best, verdict),
 :mod:`.export` (the files) and :mod:`.plots` (the PNGs).
 
-``SweepSpec.system`` picks what is tuned (:mod:`fllwr_gym.systems`, any
-:class:`~fllwr_gym.landing_system.LandingSystem`): the FLLWR (the default, all of the above), or 001's
+``SweepSpec.system`` picks what is tuned (:mod:`fllwr_gym.registry`, any
+:class:`~fllwr_gym.task.LandingSystem`): the FLLWR (the default, all of the above), or 001's
 impedance lander, single leg or tripod, where one trial is one step of its env: ``"margins"``
 maximises (torque margin, bounce margin) under 001 Sec. 4's criteria as constraints, ``"reward"``
 the env's reward; the base is

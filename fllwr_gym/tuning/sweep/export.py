@@ -14,7 +14,7 @@ from optuna.trial import FrozenTrial
 
 from fllwr_gym.atomic import atomic_path, write_atomic
 from fllwr_gym.errors import UserError
-from fllwr_gym.io import save_param_file
+from fllwr_gym.param_sets import save_param_file
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.comparison import plot_landing_comparison
 from fllwr_gym.tuning.storage import (

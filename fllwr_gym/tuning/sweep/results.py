@@ -9,10 +9,10 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from fllwr_gym.objectives import total_reward
-from fllwr_gym.params import ComplianceParams
+from fllwr_gym.fllwr.objectives import total_reward
+from fllwr_gym.fllwr.params import ComplianceParams
 from fllwr_gym.provenance import param_info
-from fllwr_gym.systems import DEFAULT_SYSTEM, get_system
+from fllwr_gym.registry import DEFAULT_SYSTEM, get_system
 from fllwr_gym.tuning.sweep.robust import OUTCOMES_ATTR, STATISTIC_ATTR, SUCCESS_RATE_ATTR
 from fllwr_gym.tuning.sweep.spec import (
     LANDED_ATTR,

@@ -41,9 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from fllwr_gym.batch import parallel_map
-from fllwr_gym.landing_system import ConditionSpace, Landing, LandingSystem
-from fllwr_gym.systems import get_system
+from fllwr_gym.parallel import parallel_map
+from fllwr_gym.registry import get_system
+from fllwr_gym.task import ConditionSpace, Landing, LandingSystem
 
 __all__ = [
     "CONDITIONS_ATTR",
@@ -233,9 +233,9 @@ def land_all(
     executor: Executor | None = None,
 ) -> list[Landing[Any]]:
     """``params`` landed in each of ``conditions`` by the system's sweep lander (with the design
-    ``margin``), on ``n_workers`` processes (:func:`~fllwr_gym.batch.parallel_map`; 1: in this process;
+    ``margin``), on ``n_workers`` processes (:func:`~fllwr_gym.parallel.parallel_map`; 1: in this process;
     ``executor``: through that :class:`concurrent.futures.Executor` instead), in order, each
-    :class:`~fllwr_gym.landing_system.Landing` without its time series."""
+    :class:`~fllwr_gym.task.Landing` without its time series."""
     land = functools.partial(_land, system_name, options, margin, params)
     return parallel_map(land, conditions, n_workers, what="landing", executor=executor)
 

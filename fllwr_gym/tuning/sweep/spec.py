@@ -15,8 +15,8 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from fllwr_gym.errors import UserError
-from fllwr_gym.objectives import check_margin
-from fllwr_gym.systems import DEFAULT_SYSTEM, Landing, LandingSystem, get_system
+from fllwr_gym.fllwr.objectives import check_margin
+from fllwr_gym.registry import DEFAULT_SYSTEM, Landing, LandingSystem, get_system
 from fllwr_gym.tuning.storage import (
     STORAGE_TIMEOUT,
     WORKER_ATTR,
