@@ -14,8 +14,8 @@ loops run with MuJoCo's profiler timer off, as a landing does (the same physics 
 compiled bare loop with the timer on (the Python bindings' default) shows what that saves a step. And
 one Python bare loop with the bindings' defaults: the timer on, and MuJoCo computing the IMU's
 accelerometer in every step, as the MJCF defines it (the landing's loop computes it for the IMU's samples
-only, :func:`fllwr_gym.fllwr.simulation.loop.make_accelerometer_lazy`): what a plain Python loop driving this
-MJCF pays.
+only, :func:`fllwr_gym.fllwr.simulation.accelerometer.make_accelerometer_lazy`): what a plain Python loop
+driving this MJCF pays.
 
     python -m evaluate.benchmark --repeats 5
 """
@@ -30,10 +30,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from fllwr_gym import mujoco_runtime
 from fllwr_gym.command_line import cli_main, field, parse, user_errors
 from fllwr_gym.fllwr.controller.force_distribution import SOLVERS, distribute, distribution_matrix, vtlsa_into
 from fllwr_gym.fllwr.model import ModelIndex
 from fllwr_gym.fllwr.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
+from fllwr_gym.fllwr.simulation import accelerometer, mujoco_c
 from fllwr_gym.fllwr.simulation import loop as _loop
 from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation.simulate import (
@@ -87,7 +89,7 @@ def _bare_steps(step: int, model: int, data: int, ctrl: np.ndarray, controls: np
     for k in range(controls.shape[0]):
         for i in range(ctrl.shape[0]):
             ctrl[i] = controls[k, i]
-        _loop.call_mujoco(step, model, data)
+        mujoco_c.call_mujoco(step, model, data)
 
 
 _LOOP_SECONDS: list[float] = []
@@ -103,13 +105,14 @@ def _timed_run_loop(*args, **kwargs):
 
 def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, object]:
     """Seconds of ``simulate_landing``, of its loop (``run_loop``) alone, and the landing."""
-    _loop.COMPILED_LOOP[0], simulate_module.run_loop = compiled, _timed_run_loop
+    simulate_module.run_loop = _timed_run_loop
     try:
-        start = time.perf_counter()
-        result = simulate_landing(conditions, options=options)
+        with contextlib.nullcontext() if compiled else _loop.python_loop():
+            start = time.perf_counter()
+            result = simulate_landing(conditions, options=options)
         return time.perf_counter() - start, _LOOP_SECONDS[-1], result
     finally:
-        _loop.COMPILED_LOOP[0], simulate_module.run_loop = True, _loop.run_loop
+        simulate_module.run_loop = _loop.run_loop
 
 
 def _replay(
@@ -117,11 +120,11 @@ def _replay(
 ) -> tuple[float, float]:
     """Seconds of the bare replay of ``result``'s torques, and how far it ends from the landing. With
     MuJoCo's profiler timer off, as a landing runs
-    (:class:`fllwr_gym.fllwr.simulation.loop.profiler_timer_off`), unless ``timed`` (the bindings' default,
+    (:class:`fllwr_gym.mujoco_runtime.profiler_timer_off`), unless ``timed`` (the bindings' default,
     for the physics' own saving); on the landing's model, unless
     ``eager`` (MuJoCo's own accelerometer in every step,
-    :func:`fllwr_gym.fllwr.simulation.loop.make_accelerometer_eager`)."""
-    with contextlib.nullcontext() if timed else _loop.profiler_timer_off():
+    :func:`fllwr_gym.fllwr.simulation.accelerometer.make_accelerometer_eager`)."""
+    with contextlib.nullcontext() if timed else mujoco_runtime.profiler_timer_off():
         return _bare_replay(conditions, robot, options, result, compiled, eager)
 
 
@@ -129,13 +132,13 @@ def _bare_replay(conditions, robot, options, result, compiled: bool, eager: bool
     steps = result.t.size
     model = landing_model(conditions, robot, options)
     if eager:
-        _loop.make_accelerometer_eager(model)
+        accelerometer.make_accelerometer_eager(model)
     data = mujoco.MjData(model)
     initial_state(model, data, robot, conditions, options)
     controls = np.zeros((steps, model.nu))
     controls[:, ModelIndex(model).actuators.ravel()] = result.joint_torque.reshape(steps, 12)
     if compiled:
-        step = _loop.mujoco_function("mj_step")
+        step = mujoco_c.mujoco_function("mj_step")
         start = time.perf_counter()
         _bare_steps(step, model._address, data._address, data.ctrl, controls)
     else:

@@ -43,7 +43,8 @@ from fllwr_gym.fllwr.params import (
     DescentConditions,
 )
 from fllwr_gym.fllwr.simulation.metrics import LEVEL_TOLERANCE
-from fllwr_gym.fllwr.simulation.simulate import START_GAP, LandingResult, simulate_landing
+from fllwr_gym.fllwr.simulation.options import START_GAP
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, simulate_landing
 from fllwr_gym.param_sets import load_params as load_param_set
 from fllwr_gym.param_sets import read_json
 from fllwr_gym.run_info import run_info

@@ -46,6 +46,7 @@ COMPILED_SOURCES = (
     _PACKAGE / "fllwr" / "kinematics.py",
     _PACKAGE / "fllwr" / "hardware" / "actuation.py",
     _PACKAGE / "fllwr" / "hardware" / "sensors.py",
+    _PACKAGE / "fllwr" / "model" / "terrain.py",
     _PACKAGE / "fllwr" / "controller" / "compliance_planning.py",
     _PACKAGE / "fllwr" / "controller" / "force_distribution.py",
     _PACKAGE / "fllwr" / "controller" / "landing_controller.py",
@@ -53,6 +54,8 @@ COMPILED_SOURCES = (
     _PACKAGE / "fllwr" / "controller" / "stabilizer.py",
     _PACKAGE / "fllwr" / "controller" / "trajectory.py",
     _PACKAGE / "fllwr" / "simulation" / "loop.py",
+    _PACKAGE / "fllwr" / "simulation" / "mujoco_c.py",
+    _PACKAGE / "fllwr" / "simulation" / "record.py",
     _PACKAGE / "fllwr" / "simulation" / "stopping.py",
 )
 """Every file that defines a kernel the control loop calls, or changes how the kernels compile."""

@@ -10,14 +10,10 @@ import pytest
 from fllwr_gym import DescentConditions, simulate_landing
 from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation import stopping
-from fllwr_gym.fllwr.simulation.simulate import (
-    MAX_BODY_SPEED,
-    MAX_CONTACT_SPEED,
-    MAX_FALL_TIME,
-    MAX_SIMULATED_STEPS,
-    SimulationOptions,
-    foot_penetration_bound,
-)
+from fllwr_gym.fllwr.simulation.options import MAX_FALL_TIME
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.fllwr.simulation.stopping import MAX_BODY_SPEED, MAX_CONTACT_SPEED, foot_penetration_bound
+from fllwr_gym.mujoco_runtime import MAX_SIMULATED_STEPS
 
 SHORT = {"duration_after_touchdown": 0.2, "early_stop": True}
 

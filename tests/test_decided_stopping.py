@@ -23,18 +23,18 @@ from evaluate.decided_stopping import (
     random_sets,
 )
 from fllwr_gym import simulate_landing
-from fllwr_gym.fllwr.model.terrain import Terrain
+from fllwr_gym.fllwr.model.terrain import Terrain, terrain_height, terrain_height_bound
 from fllwr_gym.fllwr.objectives import _NEEDED, CONSTRAINT_NAMES, landing_constraints
 from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, DescentConditions
-from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE, STOP_REASONS
-from fllwr_gym.fllwr.simulation.simulate import SERIES_NAMES, SimulationOptions, _schedule_end
+from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE
+from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, _schedule_end
 from fllwr_gym.fllwr.simulation.stopping import (
     DECIDED_METRICS,
     DECIDED_STOP,
+    STOP_REASONS,
     DecidedStop,
     fill_decided_config,
-    terrain_height,
-    terrain_height_bound,
 )
 from fllwr_gym.fllwr.system import FllwrSystem
 
@@ -170,8 +170,9 @@ def test_the_loops_ground_is_the_metrics_ground() -> None:
         terrain = Terrain.from_conditions(conditions)
         fill_decided_config(
             config[0], when_decided=True, when_failed=True, schedule=0.0, control_rate=4000.0,
-            torque_limit=200.0, nozzle_clearance=0.2575, bounce_limit=0.005, terrain=terrain,
+            torque_limit=200.0, nozzle_clearance=0.2575, bounce_limit=0.005,
         )  # fmt: skip
+        terrain.fill(config[0])
         lc = config.view(np.recarray)[0]
         points = rng.uniform(-1.3, 1.3, (400, 2))
         expected = terrain.height(points)

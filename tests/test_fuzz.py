@@ -29,7 +29,8 @@ from fllwr_gym import BASELINE_PARAMS, ComplianceParams, DescentConditions, simu
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.fllwr.objectives import landing_constraints
 from fllwr_gym.fllwr.params.faults import Faults
-from fllwr_gym.fllwr.simulation.simulate import MIN_DURATION_AFTER_TOUCHDOWN, SimulationOptions
+from fllwr_gym.fllwr.simulation.options import MIN_DURATION_AFTER_TOUCHDOWN
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.provenance import param_info
 
 settings.register_profile(

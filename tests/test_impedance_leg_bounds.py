@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from fllwr_gym.fllwr.simulation.options import MAX_SIMULATED_STEPS
 from fllwr_gym.impedance_leg.params import (
     CASE_A,
     PAPER_CONDITIONS,
@@ -20,6 +19,7 @@ from fllwr_gym.impedance_leg.params import (
     SimOptions,
 )
 from fllwr_gym.impedance_leg.simulate import METRIC_KEYS, simulate_impedance_landing
+from fllwr_gym.mujoco_runtime import MAX_SIMULATED_STEPS
 
 LEG = LegParams()
 FAST = 5.0  # s a refusal may take at most: it must come before anything is simulated

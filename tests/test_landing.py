@@ -25,7 +25,9 @@ from fllwr_gym.fllwr.params import (
     RobotParams,
 )
 from fllwr_gym.fllwr.simulation.metrics import LEVEL_TOLERANCE
-from fllwr_gym.fllwr.simulation.simulate import SERIES_NAMES, START_GAP, LandingResult, simulate_landing
+from fllwr_gym.fllwr.simulation.options import START_GAP
+from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
+from fllwr_gym.fllwr.simulation.simulate import LandingResult, simulate_landing
 
 DT = 1.0 / CONTROL_RATE
 FAST = {"start": "touchdown", "duration_after_touchdown": 0.8, "early_stop": False}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import threading
 
@@ -9,8 +10,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from fllwr_gym import simulate_landing
+from fllwr_gym import mujoco_runtime, simulate_landing
 from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
+from fllwr_gym.fllwr.simulation import accelerometer
 from fllwr_gym.fllwr.simulation import loop as _loop
 from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
@@ -19,11 +21,8 @@ SHORT = {"duration_after_touchdown": 0.3, "early_stop": True}
 
 
 def land(compiled: bool, *args, **kwargs):
-    _loop.COMPILED_LOOP[0] = compiled
-    try:
+    with contextlib.nullcontext() if compiled else _loop.python_loop():
         return simulate_landing(*args, **kwargs)
-    finally:
-        _loop.COMPILED_LOOP[0] = True
 
 
 def assert_same_landing(a, b) -> None:
@@ -152,17 +151,19 @@ def test_models_of_past_conditions_are_freed() -> None:
     assert model() is None
 
 
-@pytest.mark.skipif(_loop._TIMER is None, reason="MuJoCo's library not found: the loop runs in Python")
+@pytest.mark.skipif(
+    mujoco_runtime.MJCB_TIME is None, reason="MuJoCo's library not found: the loop runs in Python"
+)
 @pytest.mark.parametrize("compiled", [True, False])
 def test_mujoco_profiler_timer_is_off_during_a_landing_and_restored_after(compiled: bool) -> None:
     """The landing's steps are counted in its data's timer but not timed (``mjcb_time`` null while it
     runs); afterwards the bindings' clock is back, so the same data's next step is timed (the
-    integrator's timer: the loop runs ``mj_step``'s sequence itself, ``_loop.make_accelerometer_lazy``,
-    and the setup's ``mj_forward`` runs timed)."""
-    clock = _loop._TIMER.value
+    integrator's timer: the loop runs ``mj_step``'s sequence itself,
+    ``accelerometer.make_accelerometer_lazy``, and the setup's ``mj_forward`` runs timed)."""
+    clock = mujoco_runtime.MJCB_TIME.value
     assert clock is not None  # the bindings set it at import
     result = land(compiled, PAPER_CASES["vertical"], duration_after_touchdown=0.1)
-    assert _loop._TIMER.value == clock
+    assert mujoco_runtime.MJCB_TIME.value == clock
     rate = simulate_module.SimulationOptions().control_rate
     model = simulate_module._shared_model(
         simulate_module._DEFAULT_ROBOT, simulate_module._model_key(result.conditions), rate
@@ -176,31 +177,31 @@ def test_mujoco_profiler_timer_is_off_during_a_landing_and_restored_after(compil
 
 def test_the_profiler_timer_comes_back_after_nested_and_threaded_landings() -> None:
     """Landings on two threads at once: the timer is off until the last one ends, then restored."""
-    clock = _loop._TIMER.value
+    clock = mujoco_runtime.MJCB_TIME.value
     seen = []
 
     def landing() -> None:
-        with _loop.profiler_timer_off():
-            seen.append(_loop._TIMER.value)
+        with mujoco_runtime.profiler_timer_off():
+            seen.append(mujoco_runtime.MJCB_TIME.value)
             simulate_landing(PAPER_CASES["vertical"], duration_after_touchdown=0.1)
-            seen.append(_loop._TIMER.value)
+            seen.append(mujoco_runtime.MJCB_TIME.value)
 
     threads = [threading.Thread(target=landing) for _ in range(2)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
-    assert seen == [None] * 4 and _loop._TIMER.value == clock
+    assert seen == [None] * 4 and mujoco_runtime.MJCB_TIME.value == clock
 
 
 def _make_eager(model: mujoco.MjModel) -> None:
     """``model``'s accelerometer MuJoCo's own sensor again (computed in every step)."""
-    assert _loop.lazy_accelerometer(model) is not None
-    _loop.make_accelerometer_eager(model)
-    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, _loop.ACCELEROMETER)
+    assert accelerometer.lazy_accelerometer(model) is not None
+    accelerometer.make_accelerometer_eager(model)
+    sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, accelerometer.ACCELEROMETER)
     assert model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_ACCELEROMETER
     assert model.sensor_needstage[sensor] == mujoco.mjtStage.mjSTAGE_ACC
-    assert _loop.lazy_accelerometer(model) is None
+    assert accelerometer.lazy_accelerometer(model) is None
 
 
 def test_a_lazy_accelerometer_on_another_integrator_is_refused(monkeypatch) -> None:
@@ -247,10 +248,10 @@ def test_the_lazy_accelerometer_lands_as_mujocos_own_bit_for_bit(monkeypatch, co
     model = simulate_module._shared_model(
         simulate_module._DEFAULT_ROBOT, simulate_module._model_key(cases[0][0]), 4000.0
     )
-    assert _loop.lazy_accelerometer(model) is not None
+    assert accelerometer.lazy_accelerometer(model) is not None
     lazy = [land(compiled, conditions, **options) for conditions, options in cases]
     _eager(monkeypatch)
-    assert _loop.lazy_accelerometer(simulate_module.landing_model(cases[0][0])) is None
+    assert accelerometer.lazy_accelerometer(simulate_module.landing_model(cases[0][0])) is None
     for (conditions, options), first in zip(cases, lazy, strict=True):
         assert_same_landing(first, land(compiled, conditions, **options))
     simulate_module._shared_model.cache_clear()
@@ -261,7 +262,7 @@ def test_the_lazy_accelerometer_reads_as_mujocos_sensor() -> None:
     conditions = PAPER_CASES["vertical"]
     result = simulate_landing(conditions, duration_after_touchdown=0.3)
     lazy_model = simulate_module.landing_model(conditions)
-    _, address = _loop.lazy_accelerometer(lazy_model)
+    _, address = accelerometer.lazy_accelerometer(lazy_model)
     eager_model = simulate_module.landing_model(conditions)
     _make_eager(eager_model)
     lazy, eager = mujoco.MjData(lazy_model), mujoco.MjData(eager_model)
@@ -272,7 +273,7 @@ def test_the_lazy_accelerometer_reads_as_mujocos_sensor() -> None:
             data.qpos[:] = result.qpos[row]
             data.qvel[:] = 0.1 * np.sin(np.arange(model.nv) + row)  # a moving state, contacts and all
             mujoco.mj_forward(model, data)
-        _loop.accelerometer_into(lazy_model, lazy)
+        accelerometer.accelerometer_into(lazy_model, lazy)
         np.testing.assert_array_equal(
             lazy.sensordata[address : address + 3], eager.sensordata[address : address + 3]
         )

@@ -11,13 +11,8 @@ import pytest
 
 import fllwr_gym  # noqa: F401 (registers FLLWRLanding-v0)
 from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions, GroundParams, RobotParams
-from fllwr_gym.fllwr.simulation.simulate import (
-    CONTROL_RATE_RANGE,
-    MIN_DURATION_AFTER_TOUCHDOWN,
-    MIN_IMU_RATE,
-    SimulationOptions,
-    simulate_landing,
-)
+from fllwr_gym.fllwr.simulation.options import CONTROL_RATE_RANGE, MIN_DURATION_AFTER_TOUCHDOWN, MIN_IMU_RATE
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
 
 NOT_REAL = [True, False, np.bool_(True), "100", None, 1 + 0j, [1.0], (1.0,), {"v": 1.0}]
 CLASSES = [DescentConditions, ComplianceParams, RobotParams, GroundParams]

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 
 from fllwr_gym.ground import GroundParams
-from fllwr_gym.fllwr.simulation.options import MAX_SIMULATED_STEPS
+from fllwr_gym.mujoco_runtime import MAX_SIMULATED_STEPS
 from fllwr_gym.provenance import param, validate
 
 __all__ = [
@@ -252,7 +252,7 @@ class SimOptions:
     """Numerics of one simulated landing.
 
     Bounded like the FLLWR's ``SimulationOptions``: ``window / timestep`` (the steps after touchdown)
-    must be at most :data:`~fllwr_gym.fllwr.simulation.options.MAX_SIMULATED_STEPS`, since every step is
+    must be at most :data:`~fllwr_gym.mujoco_runtime.MAX_SIMULATED_STEPS`, since every step is
     recorded in arrays allocated up front; a smaller timestep or a longer window is refused here
     (``ValueError`` naming both fields and values) rather than bounded by a step limit at run time, because
     neither depends on the landing: the cost is known before anything is simulated (``timestep = 1e-6`` ran

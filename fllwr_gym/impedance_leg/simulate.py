@@ -29,7 +29,7 @@ horizontally, so it is the change of x̃). A diverging or folding landing ends w
 and a ``failure_reason``.
 
 Bounds, as the FLLWR's (:mod:`fllwr_gym.fllwr.simulation.options`): a landing takes at most
-:data:`~fllwr_gym.fllwr.simulation.options.MAX_SIMULATED_STEPS` physics steps, since every step is recorded in
+:data:`~fllwr_gym.mujoco_runtime.MAX_SIMULATED_STEPS` physics steps, since every step is recorded in
 arrays allocated up front. ``SimOptions`` refuses a ``window / timestep`` over it; the simulated fall (from
 ``start_clearance`` to the ground) depends on the conditions, so a landing whose fall plus window would
 take more (gravity 1e-9 m/s² released at rest) is refused when it starts, with a ``ValueError`` naming
@@ -40,9 +40,9 @@ stop meaning anything: a touchdown speed of at least ``_MAX_SPEED`` (what the si
 diverged; ``height = 1e308`` overflowed to a NaN state that MuJoCo warned about and the controller
 reported as "singular leg") or a touchdown time too large for the clock to resolve a step (its ulp over a
 millionth of ``timestep``) is refused, naming the fields. MuJoCo's warnings are captured as in the
-FLLWR's landing (:class:`~fllwr_gym.fllwr.simulation.loop.captured_mujoco_warnings`: nothing printed, no
+FLLWR's landing (:class:`~fllwr_gym.mujoco_runtime.captured_mujoco_warnings`: nothing printed, no
 ``MUJOCO_LOG.TXT``) and reported as ``mujoco_warnings`` / ``mujoco_warning_names``
-(:func:`~fllwr_gym.fllwr.simulation.loop.warning_metrics`); one that made MuJoCo reset the state (bad qpos,
+(:func:`~fllwr_gym.mujoco_runtime.warning_metrics`); one that made MuJoCo reset the state (bad qpos,
 qvel or qacc) or zero a torque beyond its range (bad ctrl) ends the landing as ``diverged`` with a reason
 naming the warning.
 """
@@ -56,8 +56,6 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from fllwr_gym.fllwr.simulation.loop import captured_mujoco_warnings, warning_metrics
-from fllwr_gym.fllwr.simulation.options import MAX_SIMULATED_STEPS
 from fllwr_gym.impedance_leg.controller import ImpedanceController
 from fllwr_gym.impedance_leg.model import LanderIndex, build_model, initial_qpos
 from fllwr_gym.impedance_leg.params import (
@@ -69,6 +67,7 @@ from fllwr_gym.impedance_leg.params import (
     SimOptions,
     TripodParams,
 )
+from fllwr_gym.mujoco_runtime import MAX_SIMULATED_STEPS, captured_mujoco_warnings, warning_metrics
 
 __all__ = ["METRIC_KEYS", "ImpedanceLandingResult", "free_fall_start", "simulate_impedance_landing"]
 

@@ -182,7 +182,7 @@ def set_terrain(model: mujoco.MjModel, terrain: Terrain) -> None:
     # A world geom with an identity frame is flagged "same frame as its body" at compile time and keeps
     # the world's frame whatever geom_quat says: clear the flag so the tilt reaches the contacts.
     model.geom_sameframe[floor] = 0
-    for geom, top, centre in zip(index.step_geoms, terrain.step_tops, terrain._step_centres(), strict=True):
+    for geom, top, centre in zip(index.step_geoms, terrain.step_tops, terrain.step_centres(), strict=True):
         model.geom_sameframe[geom] = 0
         model.geom_quat[geom] = quat
         if top > 0.0:

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fllwr_gym.fllwr.params import TABLE1_TIPTOES
+from fllwr_gym.kernels import jit
 
 if TYPE_CHECKING:
     from fllwr_gym.fllwr.params import DescentConditions
@@ -87,6 +88,17 @@ def _plane_rotation(slope: float, direction: float) -> np.ndarray:
     across = np.array([-sd, cd, 0.0])
     normal = np.cross(downhill, across)
     return np.column_stack([downhill, across, normal])
+
+
+LOOP_FIELDS = [
+    ("terrain_rotation", np.float64, (3, 3)),  # Terrain.rotation (its third column: the plane's normal)
+    ("step_tops", np.float64, (4,)),
+    ("step_centres", np.float64, (4, 3)),
+    ("rocks", np.float64, (ROCK_SLOTS, 4)),
+    ("rock_count", np.int64),
+]
+"""The terrain's fields in the compiled loop's configuration (:meth:`Terrain.fill` writes them), which
+the stop checks and the outcome-decided stop read through the kernels below."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +156,15 @@ class Terrain:
         xy = np.asarray(xy, dtype=float)
         return -(n[0] * xy[..., 0] + n[1] * xy[..., 1]) / n[2]
 
-    def _step_centres(self) -> np.ndarray:
+    def fill(self, c: np.void) -> None:
+        """Write the terrain into the :data:`LOOP_FIELDS` of the loop configuration ``c`` (one record)."""
+        c["terrain_rotation"] = self.rotation
+        c["step_tops"] = self.step_tops
+        c["step_centres"] = self.step_centres()
+        c["rock_count"] = len(self.rocks)
+        c["rocks"][: len(self.rocks)] = self.rocks
+
+    def step_centres(self) -> np.ndarray:
         """(4, 3) centre of each step's top face (on the raised plane)."""
         z = self.plane_height(self.step_xy) + self.step_tops
         return np.column_stack([self.step_xy, z])
@@ -166,7 +186,7 @@ class Terrain:
         heights = plane
         normal = np.broadcast_to(self.normal, (flat.shape[0], 3)).copy() if normals else None
         rotation = self.rotation
-        for top, centre in zip(self.step_tops, self._step_centres(), strict=True):
+        for top, centre in zip(self.step_tops, self.step_centres(), strict=True):
             if top <= 0.0:
                 continue
             z = plane + top
@@ -196,7 +216,7 @@ class Terrain:
         points = centres - gaps[:, None] * np.array([0.0, 0.0, 1.0]) - radius * n
         normals = np.broadcast_to(n, centres.shape).copy()
         rotation = self.rotation
-        for top, centre in zip(self.step_tops, self._step_centres(), strict=True):
+        for top, centre in zip(self.step_tops, self.step_centres(), strict=True):
             if top <= 0.0:
                 continue
             gap = ((centres - centre) @ n - radius) / n[2]
@@ -289,3 +309,92 @@ def _draw_rocks(
                 f"another rock or a step in {_PLACEMENT_TRIES} draws; lower rock_density or rock_size"
             )
     return np.array(rocks, dtype=float).reshape(-1, 4)
+
+
+# --- the terrain in the compiled loop (its configuration's LOOP_FIELDS) -----------------------------
+
+
+@jit
+def _plane_height(r: np.ndarray, x: float, y: float) -> float:
+    return -(r[0, 2] * x + r[1, 2] * y) / r[2, 2]
+
+
+@jit
+def terrain_height(lc, x: float, y: float) -> float:
+    """The ground's height under ``(x, y)`` [m] from the terrain in the loop configuration ``lc``
+    (:data:`LOOP_FIELDS`, :meth:`Terrain.fill`): the highest of the plane, the steps' top faces and the
+    rocks' upper halves (as :meth:`Terrain.height`, the metrics' ground)."""
+    r = lc.terrain_rotation
+    plane = _plane_height(r, x, y)
+    height = plane
+    for i in range(4):
+        top = lc.step_tops[i]
+        if top <= 0.0:
+            continue
+        z = plane + top
+        p0, p1, p2 = x - lc.step_centres[i, 0], y - lc.step_centres[i, 1], z - lc.step_centres[i, 2]
+        along = p0 * r[0, 0] + p1 * r[1, 0] + p2 * r[2, 0]
+        across = p0 * r[0, 1] + p1 * r[1, 1] + p2 * r[2, 1]
+        if abs(along) <= STEP_HALF_SIZE[0] and abs(across) <= STEP_HALF_SIZE[1] and z > height:
+            height = z
+    for i in range(lc.rock_count):
+        rx, ry, rz, radius = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
+        rho2 = (x - rx) ** 2 + (y - ry) ** 2
+        if rho2 < radius * radius:
+            z = rz + math.sqrt(radius * radius - rho2)
+            if z > height:
+                height = z
+    return height
+
+
+@jit
+def _segment_distance(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
+    """Distance from the point ``(px, py)`` to the segment from ``(x0, y0)`` to ``(x1, y1)``."""
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    u = 0.0 if length2 == 0.0 else min(max(((px - x0) * dx + (py - y0) * dy) / length2, 0.0), 1.0)
+    return math.hypot(px - x0 - u * dx, py - y0 - u * dy)
+
+
+@jit
+def perch(lc, foot_pos: np.ndarray) -> float:
+    """How far the highest foot stands above the lowest one, each over the ground plane under it [m]: a
+    foot on a rock's flank may still slide off it, and the body sink by as much."""
+    r = lc.terrain_rotation
+    high, low = -math.inf, math.inf
+    for leg in range(4):
+        x, y, z = foot_pos[3 * leg], foot_pos[3 * leg + 1], foot_pos[3 * leg + 2]
+        above = z - _plane_height(r, x, y)
+        high, low = max(high, above), min(low, above)
+    return high - low
+
+
+@jit
+def terrain_height_bound(lc, x0: float, y0: float, x1: float, y1: float, radius: float) -> float:
+    """An upper bound of the ground's height [m] anywhere within ``radius`` of the segment from
+    ``(x0, y0)`` to ``(x1, y1)``: the plane at the higher end raised by its slope over ``radius``; a step
+    whose face may reach the region, raised by its top; each rock's highest point over the region."""
+    r = lc.terrain_rotation
+    grade = math.sqrt(r[0, 2] ** 2 + r[1, 2] ** 2) / r[2, 2]
+    plane = max(_plane_height(r, x0, y0), _plane_height(r, x1, y1)) + grade * radius
+    height = plane
+    half_diagonal = math.hypot(STEP_HALF_SIZE[0], STEP_HALF_SIZE[1])
+    for i in range(4):
+        top = lc.step_tops[i]
+        cx, cy = lc.step_centres[i, 0], lc.step_centres[i, 1]
+        if top > 0.0 and _segment_distance(cx, cy, x0, y0, x1, y1) <= radius + half_diagonal:
+            height = max(height, plane + top)
+    for i in range(lc.rock_count):
+        rx, ry, rz, rock = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
+        gap = _segment_distance(rx, ry, x0, y0, x1, y1) - radius
+        if gap < rock:
+            g = max(gap, 0.0)
+            height = max(height, rz + math.sqrt(rock * rock - g * g))
+    return height
+
+
+@jit
+def above_plane(lc, x: float, y: float, z: float) -> float:
+    """How far ``(x, y, z)`` lies above the ground plane along its normal [m] (negative: below)."""
+    r = lc.terrain_rotation
+    return r[0, 2] * x + r[1, 2] * y + r[2, 2] * z

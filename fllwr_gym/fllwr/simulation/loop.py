@@ -20,23 +20,19 @@ The record is one float row per tick; :data:`RECORD_LAYOUT` names its columns.
 
 from __future__ import annotations
 
-import ctypes
-import functools
+import contextlib
 import math
 import sys
 import threading
-from collections.abc import Callable
-from pathlib import Path
+from collections.abc import Callable, Iterator
 
 import mujoco
 import numba
 import numpy as np
-from llvmlite import ir
 from numba import types
 from numba.core import sigutils
 from numba.core.ccallback import CFunc
-from numba.extending import intrinsic, overload
-from numba.np.arrayobj import populate_array
+from numba.extending import overload
 
 from fllwr_gym.c_entries import array_at, call_c, entry_address, is_cached, record_address, record_at
 from fllwr_gym.fllwr.controller.landing_controller import (
@@ -47,114 +43,57 @@ from fllwr_gym.fllwr.controller.landing_controller import (
     controller_tick,
     prepare_fault_entries,
 )
-from fllwr_gym.fllwr.controller.phases import BodyPhase
 from fllwr_gym.fllwr.hardware.sensors import roll_pitch
-from fllwr_gym.fllwr.model import FOOT_CONTACTS_SENSED
-from fllwr_gym.fllwr.simulation import compile_helper
+from fllwr_gym.fllwr.model.terrain import LOOP_FIELDS as TERRAIN_LOOP_FIELDS
+from fllwr_gym.fllwr.simulation import compile_helper, mujoco_c
+from fllwr_gym.fllwr.simulation.accelerometer import (
+    accelerometer_at,
+    fits_lazy_accelerometer,
+    lazy_accelerometer,
+    step_sampling,
+)
+from fllwr_gym.fllwr.simulation.mujoco_c import (
+    F8,
+    I4,
+    address_of,
+    call_mujoco,
+    object_acceleration,
+    strided_view,
+    view1,
+    view2,
+)
+from fllwr_gym.fllwr.simulation.record import QPOS_COLUMN, decided_inputs, record_tick, record_width
 from fllwr_gym.fllwr.simulation.stopping import (
+    DECIDED_BASE,
     DECIDED_CONFIG_FIELDS,
     DECIDED_STATE_FIELDS,
-    DECIDED_STOPS,
+    DIVERGED,
+    DONE,
+    ENERGY,
+    FIRST_CONTACT,
+    GO_ON,
+    NONFINITE_COMMAND,
+    UNREACHABLE,
     EnergyBound,
     decided_stop,
     energy_past_bound,
+    failed_for_good,
+    foot_force_diverged,
+    landing_over,
+    state_diverged,
 )
-from fllwr_gym.kernels import jit, jit_inline
+from fllwr_gym.kernels import jit_inline
 
 __all__ = [
-    "ACCELEROMETER",
-    "COMPILED_LOOP",
-    "DIVERGENCE_CHECKS",
-    "FIRST_CONTACT",
-    "GO_ON",
+    "LOOP_CALL_DTYPE",
     "LOOP_CONFIG_DTYPE",
     "LOOP_STATE_DTYPE",
-    "RECORD_LAYOUT",
-    "STOP_REASONS",
-    "accelerometer_into",
-    "call_mujoco",
-    "captured_mujoco_warnings",
     "landing_loop",
-    "lazy_accelerometer",
     "loop_tick",
-    "make_accelerometer_eager",
-    "make_accelerometer_lazy",
     "mechanical_energy",
-    "mujoco_function",
-    "profiler_timer_off",
-    "record_width",
+    "python_loop",
     "run_loop",
-    "warning_metrics",
 ]
-
-_FULL = int(BodyPhase.FULL_SUPPORT)
-
-STOP_REASONS = (
-    "",
-    "done",
-    "diverged",
-    "nonfinite_command",
-    "body_hit_ground",
-    "tipped_over",
-    "unreachable_reference",
-    *DECIDED_STOPS,
-)
-"""Why a loop stops, by the code :func:`loop_tick` returns (:data:`GO_ON`: it does not); the last ones
-only with ``stop_when_decided`` / ``stop_when_failed``
-(:func:`fllwr_gym.fllwr.simulation.stopping.decided_stop`)."""
-GO_ON = STOP_REASONS.index("")
-""":func:`loop_tick`'s code for a tick after which the loop goes on."""
-FIRST_CONTACT = -1
-""":func:`loop_tick`'s code for a tick after which the loop goes on and whose physics step brought the
-first contact (a tick that also stops returns its stop reason; ``LOOP_STATE_DTYPE["first_contact"]``
-holds the time either way)."""
-_DECIDED_BASE = STOP_REASONS.index(DECIDED_STOPS[0]) - 1  # + decided_stop's code (1, 2, ...)
-_DONE, _DIVERGED, _NONFINITE, _BODY_HIT, _TIPPED, _UNREACHABLE = range(1, _DECIDED_BASE + 1)
-
-DIVERGENCE_CHECKS = (
-    "",
-    "mujoco_reset",
-    "nonfinite_state",
-    "body_speed",
-    "foot_force",
-    "penetration",
-    "energy",
-)
-"""Which bound a ``diverged`` landing broke, by ``LOOP_STATE_DTYPE["divergence"]``: MuJoCo reset its
-state (a bad qpos/qvel/qacc), a non-finite state, the body speed, a foot force or the penetration bound
-of the loop config; ``energy`` is checked by :func:`run_loop` every ``energy_check_ticks`` ticks and by
-:func:`fllwr_gym.simulate_landing` on the final state."""
-_RESET, _NONFINITE_STATE, _SPEED, _FORCE, _PENETRATION, _ENERGY = range(1, 7)
-
-# Column layout of a record row: (name, first column, shape) of each series; qpos fills the rest.
-_SHAPES = (
-    ("t", ()),
-    ("body_pos", (3,)),
-    ("body_vel", (3,)),
-    ("rpy", (3,)),
-    ("joint_torque", (4, 3)),
-    ("command_torque", (4, 3)),
-    ("joint_speed", (4, 3)),
-    ("foot_force", (4,)),
-    ("foot_pos", (4, 3)),
-    ("leg_phase", (4,)),
-    ("body_phase", ()),
-    ("stiffness", (4,)),
-    ("damping", (4,)),
-    ("height_reference", ()),
-)
-_starts = np.cumsum([0] + [int(np.prod(shape)) for _, shape in _SHAPES])
-RECORD_LAYOUT = {name: (int(start), shape) for (name, shape), start in zip(_SHAPES, _starts, strict=False)}
-"""Series name → (first column, shape) in a record row; ``qpos`` starts at column :data:`_QPOS`."""
-_T, _BODY_POS, _BODY_VEL, _RPY, _JOINT_TORQUE, _COMMAND, _JOINT_SPEED, _FOOT_FORCE, _FOOT_POS = (
-    int(s) for s in _starts[:9]
-)
-_LEG_PHASE, _BODY_PHASE, _STIFFNESS, _DAMPING, _HEIGHT_REFERENCE, _QPOS = (int(s) for s in _starts[9:15])
-
-
-def record_width(nq: int) -> int:
-    return _QPOS + nq
-
 
 LOOP_CONFIG_DTYPE = np.dtype(
     [
@@ -180,7 +119,7 @@ LOOP_CONFIG_DTYPE = np.dtype(
         ("max_foot_force", np.float64),  # [N]
         ("max_body_penetration", np.float64),  # [m] of the body origin below the ground plane
         ("max_foot_penetration", np.float64),  # [m] of a tiptoe below the ground plane
-        ("ground_normal", np.float64, (3,)),  # the ground plane's unit normal (the plane holds the origin)
+        *TERRAIN_LOOP_FIELDS,  # the ground (Terrain.fill): the plane holds the origin
         *DECIDED_CONFIG_FIELDS,
         ("decided_entry", np.int64),  # the address of _decided_entry compiled (run_loop sets it)
     ],
@@ -197,23 +136,13 @@ LOOP_STATE_DTYPE = np.dtype(
 )
 
 
-@jit
-def _all_finite(values: np.ndarray) -> bool:
-    for v in values:
-        if not math.isfinite(v):
-            return False
-    return True
-
-
 def _decided(lc, ls, s, time, qpos, qvel, roll, pitch, row) -> int:
     """:func:`fllwr_gym.fllwr.simulation.stopping.decided_stop` of the tick recorded in ``row`` (compiled:
     through its C function, :func:`_decided_entry`, compiled on the first landing that stops when decided or
     failed,
     so that a landing without these stops does not compile them)."""
-    return decided_stop(
-        lc, ls, s, time, qpos, qvel, roll, pitch, s.command, row[_JOINT_TORQUE : _JOINT_TORQUE + 12],
-        row[_FOOT_FORCE : _FOOT_FORCE + 4], row[_FOOT_POS : _FOOT_POS + 12],
-    )  # fmt: skip
+    torque, foot_force, foot_pos = decided_inputs(row)
+    return decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, s.command, torque, foot_force, foot_pos)
 
 
 @overload(_decided)
@@ -233,11 +162,10 @@ def _decided_compiled(lc, ls, s, time, qpos, qvel, roll, pitch, row):
 def _decided_entry(lc, ls, s, time, qpos, nq, qvel, nv, roll, pitch, row) -> int:
     """:func:`_decided` as a C function of the records' and arrays' addresses."""
     state = record_at(s, STATE_TYPE)
-    recorded = array_at(row, _QPOS + nq)
+    torque, foot_force, foot_pos = decided_inputs(array_at(row, QPOS_COLUMN + nq))
     return decided_stop(
         record_at(lc, _LOOP_CONFIG_TYPE), record_at(ls, _LOOP_STATE_TYPE), state, time, array_at(qpos, nq),
-        array_at(qvel, nv), roll, pitch, state.command, recorded[_JOINT_TORQUE : _JOINT_TORQUE + 12],
-        recorded[_FOOT_FORCE : _FOOT_FORCE + 4], recorded[_FOOT_POS : _FOOT_POS + 12],
+        array_at(qvel, nv), roll, pitch, state.command, torque, foot_force, foot_pos,
     )  # fmt: skip
 
 
@@ -283,89 +211,37 @@ def loop_tick(
     c, s, lc, ls = config[0], state[0], loop_config[0], loop_state[0]
     go_on = GO_ON
     if k > 0:
-        for w in lc.reset_warnings:
-            if warnings[w] > 0:
-                ls.divergence = _RESET
-                return _DIVERGED
-        if not (_all_finite(qpos) and _all_finite(qvel)):
-            ls.divergence = _NONFINITE_STATE
-            return _DIVERGED
-        if qvel[0] * qvel[0] + qvel[1] * qvel[1] + qvel[2] * qvel[2] > lc.max_body_speed_squared:
-            ls.divergence = _SPEED
-            return _DIVERGED
-        n = lc.ground_normal
-        if n[0] * qpos[0] + n[1] * qpos[1] + n[2] * qpos[2] < -lc.max_body_penetration:
-            ls.divergence = _PENETRATION
-            return _DIVERGED
-        for leg in range(4):
-            site = lc.tiptoe_sites[leg]
-            depth = n[0] * site_xpos[site, 0] + n[1] * site_xpos[site, 1] + n[2] * site_xpos[site, 2]
-            if depth < -lc.max_foot_penetration:
-                ls.divergence = _PENETRATION
-                return _DIVERGED
+        stop = state_diverged(lc, ls, qpos, qvel, site_xpos, warnings)
+        if stop != GO_ON:
+            return stop
         row = records[k - 1]
-        row[_T] = time
-        for i in range(3):
-            row[_BODY_POS + i] = qpos[i]
-            row[_BODY_VEL + i] = qvel[i]
         roll, pitch = roll_pitch(qpos, np.int64(3))  # the free joint's orientation
-        row[_RPY], row[_RPY + 1], row[_RPY + 2] = roll, pitch, 0.0
-        touching = False
-        for leg in range(4):
-            force = 0.0
-            for n in range(FOOT_CONTACTS_SENSED):
-                force += sensordata[lc.foot_contact_sensor + 3 * (FOOT_CONTACTS_SENSED * leg + n)]
-            row[_FOOT_FORCE + leg] = force
-            if force > lc.max_foot_force:
-                ls.divergence = _FORCE
-                return _DIVERGED
-            touching = touching or force != 0.0
-            row[_LEG_PHASE + leg] = s.leg_phase[leg]
-            row[_STIFFNESS + leg] = s.stiffness[leg]
-            row[_DAMPING + leg] = s.damping[leg]
-            for j in range(3):
-                row[_JOINT_TORQUE + 3 * leg + j] = sensordata[lc.torque_sensor + 3 * leg + j]
-                row[_COMMAND + 3 * leg + j] = s.command[leg, j]
-                row[_JOINT_SPEED + 3 * leg + j] = s.joint_speed[leg, j]
-                row[_FOOT_POS + 3 * leg + j] = site_xpos[lc.tiptoe_sites[leg], j]
-        row[_BODY_PHASE] = s.body_phase
-        row[_HEIGHT_REFERENCE] = s.height_reference
-        for i in range(qpos.shape[0]):
-            row[_QPOS + i] = qpos[i]
+        touching = record_tick(row, time, qpos, qvel, roll, pitch, s, lc, sensordata, site_xpos)
+        stop = foot_force_diverged(lc, ls, decided_inputs(row)[1])
+        if stop != GO_ON:
+            return stop
         if math.isnan(ls.first_contact) and touching:
             ls.first_contact = time
             go_on = FIRST_CONTACT
-        if sensordata[lc.body_contact_sensor] > 0.0:
-            return _BODY_HIT
-        if max(abs(roll), abs(pitch)) > lc.tip_over_angle:
-            return _TIPPED
+        stop = failed_for_good(lc, sensordata, roll, pitch)
+        if stop != GO_ON:
+            return stop
         if lc.stop_when_decided or lc.stop_when_failed:
             decided = _decided(lc, ls, s, time, qpos, qvel, roll, pitch, row)
             if decided:
-                return _DECIDED_BASE + decided
-        if not math.isnan(ls.first_contact):
-            if time - ls.first_contact > lc.duration_after_touchdown:
-                return _DONE
-            if lc.early_stop and s.body_phase == _FULL:
-                speed = math.sqrt(qvel[0] * qvel[0] + qvel[1] * qvel[1] + qvel[2] * qvel[2])
-                rate = max(abs(qvel[3]), abs(qvel[4]), abs(qvel[5]))
-                calm = (
-                    speed < lc.calm_speed
-                    and max(abs(roll), abs(pitch)) < lc.calm_angle
-                    and rate < lc.calm_rate
-                )
-                ls.settled_ticks = ls.settled_ticks + 1 if calm else 0
-                if ls.settled_ticks >= lc.settle_ticks and time - ls.first_contact > lc.min_settle_time:
-                    return _DONE
+                return DECIDED_BASE + decided
+        stop = landing_over(lc, ls, s, time, qvel, roll, pitch)
+        if stop != GO_ON:
+            return stop
     if k == lc.last_step:
-        return _DONE
+        return DONE
     controller_tick(c, s, time, sensordata)
     if s.unreachable:
-        return _UNREACHABLE
+        return UNREACHABLE
     for leg in range(4):
         for j in range(3):
             if not math.isfinite(s.command[leg, j]):
-                return _NONFINITE  # MuJoCo would zero a NaN control silently
+                return NONFINITE_COMMAND  # MuJoCo would zero a NaN control silently
             ctrl[lc.actuators[leg, j]] = s.delivered[leg, j]
     return go_on
 
@@ -377,94 +253,19 @@ def mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(data.energy[0] + data.energy[1])
 
 
-ACCELEROMETER = "imu_accel"
-"""The name of the IMU's accelerometer in the robot's MJCF (``fllwr_gym/fllwr/model/mjcf.py``)."""
+_python_loop = threading.local()
 
 
-def make_accelerometer_lazy(model: mujoco.MjModel) -> bool:
-    """Make ``model``'s IMU accelerometer one the landing loop fills itself, on the steps before an IMU
-    sample only; returns whether it did. MuJoCo computes an accelerometer in every step's sensor stage,
-    and it alone there needs ``mj_rnePostConstraint`` (~6 % of this model's step), while the controller
-    reads it every ``imu_period``-th tick. The sensor becomes a position-stage user sensor, so that
-    ``mj_step`` skips that call. Before an IMU sample, :func:`landing_loop` steps through ``mj_step``'s
-    own sequence (the checks, ``mj_forward``, ``mj_Euler``) with ``mj_rnePostConstraint`` and
-    ``mj_objectAcceleration`` of the sensor's site in between: the sensor's own computation on the same
-    data, so the same bits (``tests/test_loop.py``). A model this does not fit
-    (another integrator, ``mjENBL_FWDINV``, a cutoff, no such sensor) is left as it is."""
-    sensor = _accelerometer_sensor(model)
-    if (
-        sensor < 0
-        or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_ACCELEROMETER
-        or model.sensor_objtype[sensor] != mujoco.mjtObj.mjOBJ_SITE
-        or model.sensor_cutoff[sensor] != 0.0
-        or not _fits_lazy_accelerometer(model)
-    ):
-        return False
-    model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_USER
-    model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_POS
-    return True
-
-
-def make_accelerometer_eager(model: mujoco.MjModel) -> None:
-    """Undo :func:`make_accelerometer_lazy` on ``model``: its accelerometer MuJoCo's own sensor again,
-    computed in every step's sensor stage (as the MJCF defines it). Nothing for a model without a lazy
-    accelerometer."""
-    sensor = _accelerometer_sensor(model)
-    if sensor >= 0 and model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_USER:
-        model.sensor_type[sensor] = mujoco.mjtSensor.mjSENS_ACCELEROMETER
-        model.sensor_needstage[sensor] = mujoco.mjtStage.mjSTAGE_ACC
-
-
-def _accelerometer_sensor(model: mujoco.MjModel) -> int:
-    """The id of ``model``'s sensor named :data:`ACCELEROMETER` (-1: none)."""
-    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, ACCELEROMETER)
-
-
-def _fits_lazy_accelerometer(model: mujoco.MjModel) -> bool:
-    """Whether ``mj_step`` on ``model`` is the sequence :func:`landing_loop` runs for a lazy
-    accelerometer (the checks, ``mj_forward``, ``mj_Euler``)."""
-    euler = model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
-    return euler and not model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV
-
-
-def lazy_accelerometer(model: mujoco.MjModel) -> tuple[int, int] | None:
-    """(site id, first sensordata index) of ``model``'s accelerometer made lazy by
-    :func:`make_accelerometer_lazy`, or None."""
-    sensor = _accelerometer_sensor(model)
-    if sensor < 0 or model.sensor_type[sensor] != mujoco.mjtSensor.mjSENS_USER:
-        return None
-    return int(model.sensor_objid[sensor]), int(model.sensor_adr[sensor])
-
-
-def accelerometer_into(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """The lazy accelerometer's reading of ``data``'s forward state into its ``sensordata`` (after
-    ``mj_forward``; nothing for a model without a lazy accelerometer)."""
-    lazy = lazy_accelerometer(model)
-    if lazy is not None:
-        _accelerometer_at(model, data, *lazy, np.empty(6))
-
-
-def _accelerometer_at(model, data, site: int, address: int, acceleration: np.ndarray) -> None:
-    mujoco.mj_rnePostConstraint(model, data)
-    mujoco.mj_objectAcceleration(model, data, mujoco.mjtObj.mjOBJ_SITE, site, acceleration, 1)
-    data.sensordata[address : address + 3] = acceleration[3:]
-
-
-def _step_sampling(model, data, site: int, address: int, acceleration: np.ndarray) -> None:
-    """``mj_step`` (Euler) of a model with a lazy accelerometer at ``site`` and ``address``, the
-    accelerometer read in it: what :func:`landing_loop` runs before an IMU sample, from Python
-    (``mj_step`` itself on the other steps: the same sequence)."""
-    mujoco.mj_checkPos(model, data)
-    mujoco.mj_checkVel(model, data)
-    mujoco.mj_forward(model, data)
-    mujoco.mj_checkAcc(model, data)
-    _accelerometer_at(model, data, site, address, acceleration)
-    mujoco.mj_Euler(model, data)
-
-
-COMPILED_LOOP = [True]
-"""Whether :func:`run_loop` may run the compiled loop (``[False]``: always the Python loop, e.g. for the
-benchmark's comparison; both give the same landing, bit for bit)."""
+@contextlib.contextmanager
+def python_loop() -> Iterator[None]:
+    """Within it, :func:`run_loop` on this thread runs the Python loop whatever its arguments (the
+    benchmark's comparison; both loops give the same landing, bit for bit)."""
+    depth = getattr(_python_loop, "depth", 0)
+    _python_loop.depth = depth + 1
+    try:
+        yield
+    finally:
+        _python_loop.depth = depth
 
 
 def run_loop(
@@ -493,16 +294,17 @@ def run_loop(
     _prepare_entries(arrays)
     lazy = lazy_accelerometer(model)
     if lazy is not None:
-        if not _fits_lazy_accelerometer(model):
+        if not fits_lazy_accelerometer(model):
             raise ValueError(
                 f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which "
                 f"steps with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
                 f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
             )
-        _accelerometer_at(model, data, *lazy, np.empty(6))  # the first tick's IMU sample
+        accelerometer_at(model, data, *lazy, np.empty(6))  # the first tick's IMU sample
     bound = getattr(energy_exceeded, "__self__", None)
     if (
-        COMPILED_LOOP[0]
+        mujoco_c.AVAILABLE
+        and not getattr(_python_loop, "depth", 0)
         and not numba.config.DISABLE_JIT
         and energy is mechanical_energy
         and isinstance(bound, EnergyBound)
@@ -548,79 +350,20 @@ def _run_python(
             if code != FIRST_CONTACT:
                 return k, code, energy_at_touchdown
         if k % energy_check_ticks == 0 and energy_exceeded(energy(model, data), data.time):
-            loop_state[0]["divergence"] = DIVERGENCE_CHECKS.index("energy")
-            return k, _DIVERGED, energy_at_touchdown
+            loop_state[0]["divergence"] = ENERGY
+            return k, DIVERGED, energy_at_touchdown
         if not touched:
             before_q[:], before_v[:] = qpos, qvel
         if lazy is not None and int(state[0]["tick"]) % imu_period == 0:
-            _step_sampling(model, data, *lazy, acceleration)
+            step_sampling(model, data, *lazy, acceleration)
         else:
             mujoco.mj_step(model, data)
     raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
 
 
-# ---- The compiled loop: MuJoCo's C functions called from numba --------------------------------------
-
-
-_STEP_FUNCTIONS = (
-    "mj_step",
-    "mj_energyPos",
-    "mj_energyVel",
-    "mj_checkPos",
-    "mj_checkVel",
-    "mj_forward",
-    "mj_checkAcc",
-    "mj_Euler",
-    "mj_rnePostConstraint",
-    "mj_objectAcceleration",
-)
-"""MuJoCo's C functions :func:`landing_loop` calls (by address, fields of :data:`LOOP_CALL_DTYPE`)."""
-_C_FUNCTIONS = (*_STEP_FUNCTIONS, "mjb_makeBatch", "mjb_deleteBatch", "mjb_apply")
-
-
-def _mujoco_library() -> ctypes.CDLL | None:
-    """The MuJoCo shared library the bindings run on (the same file, so the same process-wide copy), or
-    None where it is not found or lacks a function the compiled loop calls (then the loop runs in
-    Python)."""
-    directory = Path(mujoco.__file__).parent
-    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
-        paths = sorted(directory.glob(pattern))
-        if paths:
-            try:
-                library = ctypes.CDLL(str(paths[-1]))
-            except OSError:
-                return None
-            return library if all(hasattr(library, name) for name in _C_FUNCTIONS) else None
-    return None
-
-
-_MJ = _mujoco_library()
-if _MJ is not None:
-    _MJ.mjb_makeBatch.restype = ctypes.c_void_p
-    _MJ.mjb_makeBatch.argtypes = [
-        ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int,
-    ]  # fmt: skip
-    _MJ.mjb_deleteBatch.argtypes = [ctypes.c_void_p]
-    _MJ.mjb_apply.restype = ctypes.c_int
-    _MJ.mjb_apply.argtypes = [
-        ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
-    ]  # fmt: skip
-    _MJ.mjb_error.restype = ctypes.c_char_p
-    _MJ.mjb_error.argtypes = [ctypes.c_void_p, ctypes.c_int]
-
-
-class _BatchConfig(ctypes.Structure):
-    _fields_ = [("nthread", ctypes.c_int), ("persistent", ctypes.c_ubyte)]  # mjBatchConfig
-
-
-def mujoco_function(name: str) -> int:
-    """The address of MuJoCo's C function ``name`` (for :func:`call_mujoco`)."""
-    return int(ctypes.cast(getattr(_MJ, name), ctypes.c_void_p).value)
-
-
 LOOP_CALL_DTYPE = np.dtype(
     [
-        *((name, np.int64) for name in _STEP_FUNCTIONS),  # addresses of MuJoCo's C functions
+        *((name, np.int64) for name in mujoco_c.STEP_FUNCTIONS),  # addresses of MuJoCo's C functions
         ("model", np.int64),  # mjModel*, mjData*
         ("data", np.int64),
         ("time", np.int64),  # &d->time, d->energy, d->qpos ... d->warning (mjWarningStat pairs of int)
@@ -662,93 +405,6 @@ LOOP_CALL_DTYPE = np.dtype(
 """What :func:`landing_loop` is handed (through ``mjb_apply``'s ``void* arg``): addresses and sizes."""
 
 
-@intrinsic
-def call_mujoco(typingctx, function, model, data):
-    """``function(model, data)`` for a C function ``void f(const mjModel*, mjData*)`` at an address."""
-    sig = types.void(types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        pointer = ir.IntType(8).as_pointer()
-        kind = ir.FunctionType(ir.VoidType(), [pointer, pointer])
-        callee = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(callee, [builder.inttoptr(args[1], pointer), builder.inttoptr(args[2], pointer)])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def object_acceleration(typingctx, function, model, data, site, result):
-    """MuJoCo's ``mj_objectAcceleration(model, data, mjOBJ_SITE, site, result, 1)`` at address
-    ``function``: the site's angular and linear acceleration in its own frame into the 6 float64 at
-    ``result``."""
-    sig = types.void(types.int64, types.int64, types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        pointer, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
-        double = ir.DoubleType().as_pointer()
-        kind = ir.FunctionType(ir.VoidType(), [pointer, pointer, i32, i32, double, i32])
-        callee = builder.inttoptr(args[0], kind.as_pointer())
-        builder.call(
-            callee,
-            [
-                builder.inttoptr(args[1], pointer),
-                builder.inttoptr(args[2], pointer),
-                ir.Constant(i32, int(mujoco.mjtObj.mjOBJ_SITE)),
-                builder.trunc(args[3], i32),
-                builder.inttoptr(args[4], double),
-                ir.Constant(i32, 1),
-            ],
-        )
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def _address_of(typingctx, pointer):
-    """A ``void*`` as an integer."""
-    sig = types.int64(types.voidptr)
-
-    def codegen(context, builder, signature, args):
-        return builder.ptrtoint(args[0], ir.IntType(64))
-
-    return sig, codegen
-
-
-def _view_intrinsic(ndim: int, strided: bool):
-    @intrinsic
-    def view(typingctx, address, shape, stride, dtype):
-        """A C-ordered array (``strided``: 1-D, ``stride`` bytes apart) of ``dtype`` at ``address``."""
-        element = dtype.instance_type
-        array = types.Array(element, ndim, "A" if strided else "C")
-        sig = array(types.int64, types.UniTuple(types.int64, ndim), types.int64, dtype)
-
-        def codegen(context, builder, signature, args):
-            result = context.make_array(array)(context, builder)
-            data_type = context.get_data_type(element)
-            size = context.get_abi_sizeof(data_type)
-            intp = context.get_value_type(types.intp)
-            shape = [builder.extract_value(args[1], i) for i in range(ndim)]
-            if strided:
-                strides = [args[2]]
-            else:
-                strides, step = [], ir.Constant(intp, size)  # C order
-                for extent in reversed(shape):
-                    strides.insert(0, step)
-                    step = builder.mul(step, extent)
-            pointer = builder.inttoptr(args[0], data_type.as_pointer())
-            size = ir.Constant(intp, size)
-            populate_array(result, data=pointer, shape=shape, strides=strides, itemsize=size, meminfo=None)
-            return result._getvalue()
-
-        return sig, codegen
-
-    return view
-
-
-_view1, _view2, _strided = _view_intrinsic(1, False), _view_intrinsic(2, False), _view_intrinsic(1, True)
-_F8, _I4 = numba.float64, numba.int32
 _LOOP_CONFIG_TYPE = numba.from_dtype(LOOP_CONFIG_DTYPE)
 _LOOP_STATE_TYPE = numba.from_dtype(LOOP_STATE_DTYPE)
 _CALL_TYPE = numba.from_dtype(LOOP_CALL_DTYPE)
@@ -783,22 +439,22 @@ def landing_loop(model, data, sim, argument) -> None:
     tick (:func:`loop_tick`, and in it :func:`~fllwr_gym.fllwr.controller.landing_controller.controller_tick`)
     is inlined into it, so that numba does not also optimise, generate and cache the whole controller's
     machine code for each of them (~0.5 s of a first run)."""
-    call = _view1(_address_of(argument), (1,), 0, _CALL_TYPE)[0]
-    config = _view1(call.config, (1,), 0, CONFIG_TYPE)
-    state = _view1(call.state, (1,), 0, STATE_TYPE)
-    loop_config = _view1(call.loop_config, (1,), 0, _LOOP_CONFIG_TYPE)
-    loop_state = _view1(call.loop_state, (1,), 0, _LOOP_STATE_TYPE)
-    qpos = _view1(call.qpos, (call.nq,), 0, _F8)
-    qvel = _view1(call.qvel, (call.nv,), 0, _F8)
-    sensordata = _view1(call.sensordata, (call.nsensordata,), 0, _F8)
-    site_xpos = _view2(call.site_xpos, (call.nsite, 3), 0, _F8)
-    ctrl = _view1(call.ctrl, (call.nu,), 0, _F8)
-    warnings = _strided(call.warning, (call.nwarning,), 8, _I4)
-    records = _view2(call.records, (call.record_rows, call.record_width), 0, _F8)
-    time = _view1(call.time, (1,), 0, _F8)
-    energy = _view1(call.energy, (2,), 0, _F8)
-    acceleration = _view1(call.acceleration, (6,), 0, _F8)
-    before = _view1(call.before, (2 * (call.nq + call.nv),), 0, _F8)  # the step's start, and a spare
+    call = view1(address_of(argument), (1,), 0, _CALL_TYPE)[0]
+    config = view1(call.config, (1,), 0, CONFIG_TYPE)
+    state = view1(call.state, (1,), 0, STATE_TYPE)
+    loop_config = view1(call.loop_config, (1,), 0, _LOOP_CONFIG_TYPE)
+    loop_state = view1(call.loop_state, (1,), 0, _LOOP_STATE_TYPE)
+    qpos = view1(call.qpos, (call.nq,), 0, F8)
+    qvel = view1(call.qvel, (call.nv,), 0, F8)
+    sensordata = view1(call.sensordata, (call.nsensordata,), 0, F8)
+    site_xpos = view2(call.site_xpos, (call.nsite, 3), 0, F8)
+    ctrl = view1(call.ctrl, (call.nu,), 0, F8)
+    warnings = strided_view(call.warning, (call.nwarning,), 8, I4)
+    records = view2(call.records, (call.record_rows, call.record_width), 0, F8)
+    time = view1(call.time, (1,), 0, F8)
+    energy = view1(call.energy, (2,), 0, F8)
+    acceleration = view1(call.acceleration, (6,), 0, F8)
+    before = view1(call.before, (2 * (call.nq + call.nv),), 0, F8)  # the step's start, and a spare
     energy_at_touchdown = math.nan
     touched = False
     _keep_state(before, qpos, qvel)
@@ -823,8 +479,8 @@ def landing_loop(model, data, sim, argument) -> None:
             call_mujoco(call.mj_energyVel, call.model, call.data)
             now = energy[0] + energy[1]
             if energy_past_bound(now, time[0], call.energy_start, call.idu_power, call.energy_slack):
-                loop_state[0].divergence = _ENERGY
-                call.last_call, call.stop, call.energy_at_touchdown = k, _DIVERGED, energy_at_touchdown
+                loop_state[0].divergence = ENERGY
+                call.last_call, call.stop, call.energy_at_touchdown = k, DIVERGED, energy_at_touchdown
                 return
         if not touched:
             _keep_state(before, qpos, qvel)
@@ -879,25 +535,6 @@ def _compiled_entry() -> int:
 _entries: list[CFunc] = []
 
 
-class _Batch:
-    """An ``mjBatch`` of one simulation of an empty model, run on the calling thread (one per thread,
-    :class:`_Batches`): what ``mjb_apply`` needs to run :func:`landing_loop` with MuJoCo's error
-    recovery."""
-
-    def __init__(self) -> None:
-        self.model = mujoco.MjModel.from_xml_string("<mujoco/>")
-        self.delete = _MJ.mjb_deleteBatch  # kept: at exit the module's globals may be gone first
-        config = _BatchConfig(nthread=1, persistent=0)
-        error = ctypes.create_string_buffer(1000)
-        self.pointer = _MJ.mjb_makeBatch(self.model._address, 1, ctypes.byref(config), error, len(error))
-        if not self.pointer:
-            raise mujoco.FatalError(error.value.decode(errors="replace"))
-
-    def __del__(self) -> None:
-        if getattr(self, "pointer", None):
-            self.delete(self.pointer)
-
-
 def _run_compiled(
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -926,7 +563,7 @@ def _run_compiled(
     warning = data.warning
     call = np.zeros(1, LOOP_CALL_DTYPE)
     c = call[0]
-    for name, address in zip(_STEP_FUNCTIONS, _FUNCTIONS, strict=True):
+    for name, address in zip(mujoco_c.STEP_FUNCTIONS, mujoco_c.FUNCTIONS, strict=True):
         c[name] = address
     c["accelerometer_site"], c["accelerometer_address"] = lazy if lazy is not None else (-1, -1)
     acceleration = np.empty(6)
@@ -946,120 +583,5 @@ def _run_compiled(
     c["record_rows"], c["record_width"] = records.shape
     c["max_steps"], c["energy_check_ticks"] = max_steps, energy_check_ticks
     c["energy_start"], c["idu_power"], c["energy_slack"] = bound.start, bound.idu_power, bound.slack
-    batch = _batches.batch
-    failed = _MJ.mjb_apply(batch.pointer, None, 0, entry, call.ctypes.data, 0)
-    if failed:
-        raise mujoco.FatalError(_MJ.mjb_error(batch.pointer, 0).decode(errors="replace"))
+    mujoco_c.apply(entry, call.ctypes.data)
     return int(c["last_call"]), int(c["stop"]), float(c["energy_at_touchdown"])
-
-
-class _Batches(threading.local):
-    """This thread's :class:`_Batch`, made at its first compiled landing."""
-
-    @functools.cached_property
-    def batch(self) -> _Batch:
-        return _Batch()
-
-
-_batches = _Batches()
-
-
-def _layout_holds() -> bool:
-    """Whether the C layout :func:`_run_compiled` relies on holds: ``time`` just before ``energy`` in
-    mjData, the warning counts 8 bytes apart (else the loop runs in Python)."""
-    model = mujoco.MjModel.from_xml_string("<mujoco/>")
-    data = mujoco.MjData(model)
-    data.time = 1.25
-    time_first = ctypes.c_double.from_address(data.energy.ctypes.data - 8).value == 1.25
-    return time_first and data.warning.number.strides == (8,)
-
-
-if _MJ is not None and _layout_holds():
-    _FUNCTIONS = tuple(mujoco_function(name) for name in _STEP_FUNCTIONS)
-else:  # pragma: no cover - MuJoCo builds without the batch API, or another mjData layout
-    COMPILED_LOOP[0] = False
-
-
-_WARNING_NAMES = tuple(
-    name.removeprefix("mjWARN_")
-    for name, value in sorted(mujoco.mjtWarning.__members__.items(), key=lambda item: int(item[1]))
-    if name != "mjNWARNING"
-)
-_capture = threading.local()
-_handler_lock = threading.Lock()
-_previous_handler: list = []
-
-
-def _dispatch_warning(message: str) -> None:
-    """MuJoCo's warning handler once a landing has run: inside a landing (on this thread) the warning is
-    dropped, since ``data.warning`` counts it and the metrics report it; elsewhere it goes where it went
-    before (the previous handler, or stdout as MuJoCo prints it)."""
-    if getattr(_capture, "depth", 0):
-        return
-    previous = _previous_handler[0]
-    if previous is not None:
-        previous(message)
-    else:
-        print(f"WARNING: {message}\n", flush=True)
-
-
-class captured_mujoco_warnings:
-    """Keep MuJoCo's warnings (``mju_user_warning``, process-wide) off stdout while this thread runs a
-    landing; installs :func:`_dispatch_warning` once, chaining whatever handler was there before."""
-
-    def __enter__(self) -> None:
-        with _handler_lock:
-            if mujoco.get_mju_user_warning() is not _dispatch_warning:
-                _previous_handler[:] = [mujoco.get_mju_user_warning()]
-                mujoco.set_mju_user_warning(_dispatch_warning)
-        _capture.depth = getattr(_capture, "depth", 0) + 1
-
-    def __exit__(self, *exc: object) -> None:
-        _capture.depth -= 1
-
-
-class profiler_timer_off:
-    """MuJoCo's profiler timer off while this thread runs a landing, and back on when the process's last
-    landing ends. The Python bindings set MuJoCo's ``mjcb_time`` callback (a C global) to a clock, which
-    ``mj_step`` reads twice in each of the 16 sections it times (``data.timer``): 32 clock reads, 0.7-0.8
-    µs of this model's 12.3-12.4 µs step (``python -m evaluate.benchmark``). Nothing in the physics
-    reads the timer, so a landing is the same bit for bit; only the landing's own ``data.timer``
-    durations stay 0. While a landing runs, another thread's ``mj_step`` is not timed either. A timer
-    someone set meanwhile (``mjcb_time`` no longer the null this put there) is left as it is."""
-
-    _lock = threading.Lock()
-    _depth = 0
-    _saved: int | None = None
-
-    def __enter__(self) -> None:
-        if _TIMER is None:
-            return
-        cls = type(self)
-        with cls._lock:
-            if cls._depth == 0:
-                cls._saved, _TIMER.value = _TIMER.value, None
-            cls._depth += 1
-
-    def __exit__(self, *exc: object) -> None:
-        if _TIMER is None:
-            return
-        cls = type(self)
-        with cls._lock:
-            cls._depth -= 1
-            if cls._depth == 0:
-                if _TIMER.value is None:
-                    _TIMER.value = cls._saved
-                cls._saved = None
-
-
-_TIMER = ctypes.c_void_p.in_dll(_MJ, "mjcb_time") if _MJ is not None else None
-"""MuJoCo's ``mjcb_time`` (the C global) in the library the bindings run on."""
-
-
-def warning_metrics(data: mujoco.MjData) -> dict[str, float | str]:
-    """MuJoCo's warnings of the landing (``data.warning``): how many were raised and which kinds."""
-    counts = data.warning.number
-    return {
-        "mujoco_warnings": float(counts.sum()),
-        "mujoco_warning_names": ",".join(name for name, n in zip(_WARNING_NAMES, counts, strict=True) if n),
-    }

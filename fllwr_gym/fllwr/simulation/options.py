@@ -9,6 +9,7 @@ from typing import Literal
 from fllwr_gym.fllwr.controller.force_distribution import solver_index
 from fllwr_gym.fllwr.controller.phases import detector_index
 from fllwr_gym.fllwr.params import CONTROL_RATE, IMU_RATE
+from fllwr_gym.mujoco_runtime import MAX_SIMULATED_STEPS
 from fllwr_gym.provenance import validate
 
 __all__ = [
@@ -16,7 +17,6 @@ __all__ = [
     "FALL_MARGIN",
     "MAX_DURATION_AFTER_TOUCHDOWN",
     "MAX_FALL_TIME",
-    "MAX_SIMULATED_STEPS",
     "MIN_DURATION_AFTER_TOUCHDOWN",
     "MIN_IMU_RATE",
     "RATE_AGREEMENT",
@@ -63,11 +63,6 @@ MAX_FALL_TIME = 60.0
 paper's 1.36 s; the release from 2.25 m at g = 0.001 m/s² falls 54.4 s and is admitted, one from 20 m at
 g = 1e-5 m/s², ~1,960 s, is not: such a fall is a mistyped gravity or height, and at 4 kHz it alone
 would cost 7.8 million steps)."""
-MAX_SIMULATED_STEPS = 500_000
-"""Most physics steps (= recorded rows) one landing may take [-]: the longest admissible landing at the
-paper's 4 kHz, a :data:`MAX_FALL_TIME` fall plus :data:`MAX_DURATION_AFTER_TOUCHDOWN`, is 480,200 steps.
-The record is allocated up front (86 floats a row): 500,000 rows are 344 MB and ~15 s of CPU, the most
-one landing may take; faster control rates shorten the simulated time they admit."""
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
-from fllwr_gym.fllwr.simulation.loop import RECORD_LAYOUT, record_width
+from fllwr_gym.fllwr.simulation.record import RECORD_LAYOUT, record_width
 
 __all__ = ["SERIES_NAMES", "LandingResult", "result_from_records"]
 

@@ -7,8 +7,8 @@ The loop (:mod:`fllwr_gym.fllwr.simulation.loop`) is the robot's hardware layer:
 (:mod:`fllwr_gym.fllwr.controller.landing_controller`) → IDU envelope
 (:mod:`fllwr_gym.fllwr.hardware.actuation`) → ``mj_step``. Ground truth (contacts, body pose) is used for
 metrics and the stop criteria (:mod:`fllwr_gym.fllwr.simulation.stopping`) only. The options live in
-:mod:`fllwr_gym.fllwr.simulation.options`, the result in :mod:`fllwr_gym.fllwr.simulation.result`; their names
-are importable from here too.
+:mod:`fllwr_gym.fllwr.simulation.options`, the result in :mod:`fllwr_gym.fllwr.simulation.result` (both
+types importable from here, as the signature of :func:`simulate_landing` names them).
 
 The conditions' faults (:class:`fllwr_gym.fllwr.params.faults.Faults`) go where they act: locked IDUs and the
 payload's centre of mass into the model (:func:`fllwr_gym.fllwr.model.lock_idus`,
@@ -53,45 +53,29 @@ from fllwr_gym.fllwr.params import (
     RobotParams,
 )
 from fllwr_gym.fllwr.params.faults import PERFECT
-from fllwr_gym.fllwr.simulation.loop import (
-    DIVERGENCE_CHECKS,
-    LOOP_CONFIG_DTYPE,
-    LOOP_STATE_DTYPE,
-    STOP_REASONS,
-    captured_mujoco_warnings,
-    make_accelerometer_lazy,
-    mechanical_energy,
-    profiler_timer_off,
-    record_width,
-    run_loop,
-    warning_metrics,
-)
+from fllwr_gym.fllwr.simulation.accelerometer import make_accelerometer_lazy
+from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE, LOOP_STATE_DTYPE, mechanical_energy, run_loop
 from fllwr_gym.fllwr.simulation.metrics import BOUNCE_LIMIT, SETTLE_HOLD, SETTLE_SPEED, landing_metrics
 from fllwr_gym.fllwr.simulation.options import (
-    CONTROL_RATE_RANGE,
     FALL_MARGIN,
-    MAX_DURATION_AFTER_TOUCHDOWN,
     MAX_FALL_TIME,
-    MAX_SIMULATED_STEPS,
-    MIN_DURATION_AFTER_TOUCHDOWN,
-    MIN_IMU_RATE,
     START_GAP,
     SimulationOptions,
 )
-from fllwr_gym.fllwr.simulation.result import SERIES_NAMES, LandingResult, result_from_records
+from fllwr_gym.fllwr.simulation.record import record_width
+from fllwr_gym.fllwr.simulation.result import LandingResult, result_from_records
 from fllwr_gym.fllwr.simulation.stopping import (
     CALM_ANGLE,
     CALM_RATE,
     CALM_SPEED,
-    DIVERGENCE_ENERGY_TOLERANCE,
+    DIVERGENCE_CHECKS,
     DIVERGENCE_FORCE_FACTOR,
     ENERGY_CHECK_TICKS,
     MAX_BODY_PENETRATION,
     MAX_BODY_SPEED,
-    MAX_CONTACT_SPEED,
     MIN_SETTLE_TIME,
-    PENETRATION_FACTOR,
     SETTLE_TIME,
+    STOP_REASONS,
     TIP_OVER_ANGLE,
     EnergyBound,
     fill_decided_config,
@@ -99,36 +83,18 @@ from fllwr_gym.fllwr.simulation.stopping import (
     start_decided_state,
 )
 from fllwr_gym.kernels import record_array
+from fllwr_gym.mujoco_runtime import (
+    MAX_SIMULATED_STEPS,
+    captured_mujoco_warnings,
+    profiler_timer_off,
+    warning_metrics,
+)
 
 __all__ = [
-    "CALM_ANGLE",
-    "CALM_RATE",
-    "CALM_SPEED",
-    "CONTROL_RATE_RANGE",
-    "DIVERGENCE_ENERGY_TOLERANCE",
-    "DIVERGENCE_FORCE_FACTOR",
-    "ENERGY_CHECK_TICKS",
-    "FALL_MARGIN",
-    "MAX_BODY_PENETRATION",
-    "MAX_BODY_SPEED",
-    "MAX_CONTACT_SPEED",
-    "MAX_DURATION_AFTER_TOUCHDOWN",
-    "MAX_FALL_TIME",
-    "MAX_SIMULATED_STEPS",
-    "MIN_DURATION_AFTER_TOUCHDOWN",
-    "MIN_IMU_RATE",
-    "MIN_SETTLE_TIME",
-    "PENETRATION_FACTOR",
-    "SERIES_NAMES",
-    "SETTLE_TIME",
-    "START_GAP",
-    "TIP_OVER_ANGLE",
     "LandingResult",
-    "NominalBody",
     "Scenario",
     "SimulationOptions",
     "controller_config",
-    "foot_penetration_bound",
     "initial_state",
     "landing_model",
     "nominal_body",
@@ -203,9 +169,9 @@ def landing_model(
     control-rate timestep applied); a fresh copy each call, the caller's to change. Replaying
     ``LandingResult.qpos`` on it (``mj_kinematics``) shows the landing, e.g. for rendering. Its IMU
     accelerometer is the landing loop's to fill
-    (:func:`fllwr_gym.fllwr.simulation.loop.make_accelerometer_lazy`): ``mj_step`` leaves it alone;
-    ``fllwr_gym.fllwr.simulation.loop.accelerometer_into(model, data)`` after ``mj_forward`` gives MuJoCo's
-    reading."""
+    (:func:`fllwr_gym.fllwr.simulation.accelerometer.make_accelerometer_lazy`): ``mj_step`` leaves it alone;
+    ``fllwr_gym.fllwr.simulation.accelerometer.accelerometer_into(model, data)`` after ``mj_forward`` gives
+    MuJoCo's reading."""
     conditions = conditions or DescentConditions()
     robot = robot or _DEFAULT_ROBOT
     options = options or _DEFAULT_OPTIONS
@@ -440,7 +406,6 @@ def simulate_landing(
         torque_limit=robot.torque_limit,
         nozzle_clearance=NOZZLE_CLEARANCE,
         bounce_limit=BOUNCE_LIMIT,
-        terrain=Terrain.from_conditions(conditions),
         settle_speed=SETTLE_SPEED,
         settle_hold=SETTLE_HOLD,
         leg_dofs=index.leg_dof,
@@ -557,5 +522,5 @@ def _loop_config(
     c["max_foot_force"] = DIVERGENCE_FORCE_FACTOR * (ground_law + mass * g)
     c["max_body_penetration"] = MAX_BODY_PENETRATION
     c["max_foot_penetration"] = depth
-    c["ground_normal"] = Terrain.from_conditions(conditions).normal
+    Terrain.from_conditions(conditions).fill(c)
     return config

@@ -36,7 +36,7 @@ the full landing's. The loop keeps those extremes as it goes and stops:
      height estimate), less the travel of one more hold at its vertical speed, less how far the highest
      foot stands above the lowest over the ground plane (a foot on a rock may slide off it), over the
      highest ground of its path back to where full support began (where the stance pulls it; widened by
-     :attr:`DecidedStop.path_radius`: :func:`terrain_height_bound`), lies
+     :attr:`DecidedStop.path_radius`: :func:`~fllwr_gym.fllwr.model.terrain.terrain_height_bound`), lies
      :attr:`DecidedStop.clearance_margin` above the lowest so far; or, where the landing's lowest point
      is its rest (a slow touchdown lowered by the compression plan), within
      :attr:`DecidedStop.clearance_tolerance` of the lowest so far and that far above the nozzle
@@ -60,9 +60,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fllwr_gym.fllwr.controller.phases import BodyPhase
-from fllwr_gym.fllwr.model.terrain import ROCK_SLOTS, STEP_HALF_SIZE, Terrain
+from fllwr_gym.fllwr.model.terrain import above_plane, perch, terrain_height, terrain_height_bound
 from fllwr_gym.fllwr.params import DescentConditions, RobotParams
-from fllwr_gym.kernels import jit, kernels_as_python
+from fllwr_gym.kernels import jit, jit_inline, kernels_as_python
 from fllwr_gym.provenance import param, param_info, validate
 
 __all__ = [
@@ -91,8 +91,6 @@ __all__ = [
     "fill_decided_config",
     "foot_penetration_bound",
     "start_decided_state",
-    "terrain_height",
-    "terrain_height_bound",
 ]
 
 TIP_OVER_ANGLE = math.radians(45.0)
@@ -318,6 +316,124 @@ safe or not), or failed for good (the failure reasons of
 _GO_ON, _DECIDED, _TORQUE_SATURATED, _HEIGHT_VIOLATION, _BOUNCED = range(5)
 _FULL_SUPPORT = int(BodyPhase.FULL_SUPPORT)
 
+STOP_REASONS = (
+    "",
+    "done",
+    "diverged",
+    "nonfinite_command",
+    "body_hit_ground",
+    "tipped_over",
+    "unreachable_reference",
+    *DECIDED_STOPS,
+)
+"""Why a loop stops, by the code :func:`~fllwr_gym.fllwr.simulation.loop.loop_tick` returns (:data:`GO_ON`: it
+does not); the last ones only with ``stop_when_decided`` / ``stop_when_failed``
+(:func:`decided_stop`)."""
+GO_ON = STOP_REASONS.index("")
+""":func:`~fllwr_gym.fllwr.simulation.loop.loop_tick`'s code for a tick after which the loop goes on."""
+FIRST_CONTACT = -1
+""":func:`~fllwr_gym.fllwr.simulation.loop.loop_tick`'s code for a tick after which the loop goes on and whose
+physics step brought the first contact (a tick that also stops returns its stop reason;
+``LOOP_STATE_DTYPE["first_contact"]`` holds the time either way)."""
+DECIDED_BASE = STOP_REASONS.index(DECIDED_STOPS[0]) - 1  # + decided_stop's code (1, 2, ...)
+DONE, DIVERGED, NONFINITE_COMMAND, BODY_HIT, TIPPED, UNREACHABLE = range(1, DECIDED_BASE + 1)
+
+DIVERGENCE_CHECKS = (
+    "",
+    "mujoco_reset",
+    "nonfinite_state",
+    "body_speed",
+    "foot_force",
+    "penetration",
+    "energy",
+)
+"""Which bound a ``diverged`` landing broke, by ``LOOP_STATE_DTYPE["divergence"]``: MuJoCo reset its
+state (a bad qpos/qvel/qacc), a non-finite state, the body speed, a foot force or the penetration bound
+of the loop config; ``energy`` is checked by :func:`~fllwr_gym.fllwr.simulation.loop.run_loop` every
+``energy_check_ticks`` ticks and by :func:`fllwr_gym.simulate_landing` on the final state."""
+_RESET, _NONFINITE_STATE, _SPEED, _FORCE, _PENETRATION, ENERGY = range(1, 7)
+
+
+@jit
+def _all_finite(values: np.ndarray) -> bool:
+    for v in values:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@jit_inline
+def state_diverged(lc, ls, qpos, qvel, site_xpos, warnings) -> int:
+    """:data:`DIVERGED` (its check in ``ls.divergence``) where the physics step just taken broke a bound
+    of the loop config: MuJoCo reset the state, a non-finite state, the body speed, the body or a tiptoe
+    below the ground plane; else :data:`GO_ON`."""
+    for w in lc.reset_warnings:
+        if warnings[w] > 0:
+            ls.divergence = _RESET
+            return DIVERGED
+    if not (_all_finite(qpos) and _all_finite(qvel)):
+        ls.divergence = _NONFINITE_STATE
+        return DIVERGED
+    if qvel[0] * qvel[0] + qvel[1] * qvel[1] + qvel[2] * qvel[2] > lc.max_body_speed_squared:
+        ls.divergence = _SPEED
+        return DIVERGED
+    if above_plane(lc, qpos[0], qpos[1], qpos[2]) < -lc.max_body_penetration:
+        ls.divergence = _PENETRATION
+        return DIVERGED
+    for leg in range(4):
+        site = lc.tiptoe_sites[leg]
+        if (
+            above_plane(lc, site_xpos[site, 0], site_xpos[site, 1], site_xpos[site, 2])
+            < -lc.max_foot_penetration
+        ):
+            ls.divergence = _PENETRATION
+            return DIVERGED
+    return GO_ON
+
+
+@jit_inline
+def foot_force_diverged(lc, ls, foot_force) -> int:
+    """:data:`DIVERGED` where a foot's contact force (the tick's recorded ``foot_force``, one per leg)
+    exceeds the loop config's bound; else :data:`GO_ON`."""
+    for leg in range(4):
+        if foot_force[leg] > lc.max_foot_force:
+            ls.divergence = _FORCE
+            return DIVERGED
+    return GO_ON
+
+
+@jit_inline
+def failed_for_good(lc, sensordata, roll, pitch) -> int:
+    """:data:`BODY_HIT` where the body touches the ground, :data:`TIPPED` past the tip-over angle; else
+    :data:`GO_ON`."""
+    if sensordata[lc.body_contact_sensor] > 0.0:
+        return BODY_HIT
+    if max(abs(roll), abs(pitch)) > lc.tip_over_angle:
+        return TIPPED
+    return GO_ON
+
+
+@jit_inline
+def landing_over(lc, ls, s, time, qvel, roll, pitch) -> int:
+    """:data:`DONE` once the window after the first contact has passed, or (``early_stop``) once the
+    robot in full support has been calm (body speed, tilt and angular rate under the loop config's
+    bounds) for ``settle_ticks`` ticks, no sooner than ``min_settle_time`` after the first contact; else
+    :data:`GO_ON`."""
+    if not math.isnan(ls.first_contact):
+        if time - ls.first_contact > lc.duration_after_touchdown:
+            return DONE
+        if lc.early_stop and s.body_phase == _FULL_SUPPORT:
+            speed = math.sqrt(qvel[0] * qvel[0] + qvel[1] * qvel[1] + qvel[2] * qvel[2])
+            rate = max(abs(qvel[3]), abs(qvel[4]), abs(qvel[5]))
+            calm = (
+                speed < lc.calm_speed and max(abs(roll), abs(pitch)) < lc.calm_angle and rate < lc.calm_rate
+            )
+            ls.settled_ticks = ls.settled_ticks + 1 if calm else 0
+            if ls.settled_ticks >= lc.settle_ticks and time - ls.first_contact > lc.min_settle_time:
+                return DONE
+    return GO_ON
+
+
 DECIDED_CONFIG_FIELDS = [
     ("stop_when_decided", np.bool_),
     ("stop_when_failed", np.bool_),
@@ -338,11 +454,6 @@ DECIDED_CONFIG_FIELDS = [
     ("torque_limit", np.float64),  # [N·m] RobotParams.torque_limit
     ("nozzle_clearance", np.float64),  # [m] NOZZLE_CLEARANCE
     ("bounce_limit", np.float64),  # [m] metrics.BOUNCE_LIMIT
-    ("terrain_rotation", np.float64, (3, 3)),  # Terrain.rotation (its third column: the plane's normal)
-    ("step_tops", np.float64, (4,)),
-    ("step_centres", np.float64, (4, 3)),
-    ("rocks", np.float64, (ROCK_SLOTS, 4)),
-    ("rock_count", np.int64),
 ]
 """Fields of the loop's configuration (``_loop.LOOP_CONFIG_DTYPE``) that :func:`decided_stop` reads."""
 DECIDED_STATE_FIELDS = [
@@ -369,7 +480,6 @@ def fill_decided_config(
     torque_limit: float,
     nozzle_clearance: float,
     bounce_limit: float,
-    terrain: Terrain,
     thresholds: DecidedStop = DECIDED_STOP,
     settle_speed: float = math.inf,
     settle_hold: float = 0.0,
@@ -394,11 +504,6 @@ def fill_decided_config(
     c["decided_settle_ticks"] = round(settle_hold * control_rate) + 1
     c["leg_dofs"] = np.arange(6, 18).reshape(4, 3) if leg_dofs is None else leg_dofs
     c["torque_limit"], c["nozzle_clearance"], c["bounce_limit"] = torque_limit, nozzle_clearance, bounce_limit
-    c["terrain_rotation"] = terrain.rotation
-    c["step_tops"] = terrain.step_tops
-    c["step_centres"] = terrain._step_centres()
-    c["rock_count"] = len(terrain.rocks)
-    c["rocks"][: len(terrain.rocks)] = terrain.rocks
 
 
 def start_decided_state(s: np.void) -> None:
@@ -410,85 +515,6 @@ def start_decided_state(s: np.void) -> None:
     s["decided_ticks"] = 0
     s["peak_joint_speed"] = 0.0
     s["settle_ticks"] = 0
-
-
-@jit
-def _plane_height(r: np.ndarray, x: float, y: float) -> float:
-    return -(r[0, 2] * x + r[1, 2] * y) / r[2, 2]
-
-
-@jit
-def terrain_height(lc, x: float, y: float) -> float:
-    """The ground's height under ``(x, y)`` [m] from the terrain in the loop configuration ``lc``: the
-    highest of the plane, the steps' top faces and the rocks' upper halves (as
-    :meth:`fllwr_gym.fllwr.model.terrain.Terrain.height`, the metrics' ground)."""
-    r = lc.terrain_rotation
-    plane = _plane_height(r, x, y)
-    height = plane
-    for i in range(4):
-        top = lc.step_tops[i]
-        if top <= 0.0:
-            continue
-        z = plane + top
-        p0, p1, p2 = x - lc.step_centres[i, 0], y - lc.step_centres[i, 1], z - lc.step_centres[i, 2]
-        along = p0 * r[0, 0] + p1 * r[1, 0] + p2 * r[2, 0]
-        across = p0 * r[0, 1] + p1 * r[1, 1] + p2 * r[2, 1]
-        if abs(along) <= STEP_HALF_SIZE[0] and abs(across) <= STEP_HALF_SIZE[1] and z > height:
-            height = z
-    for i in range(lc.rock_count):
-        rx, ry, rz, radius = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
-        rho2 = (x - rx) ** 2 + (y - ry) ** 2
-        if rho2 < radius * radius:
-            z = rz + math.sqrt(radius * radius - rho2)
-            if z > height:
-                height = z
-    return height
-
-
-@jit
-def _segment_distance(px: float, py: float, x0: float, y0: float, x1: float, y1: float) -> float:
-    """Distance from the point ``(px, py)`` to the segment from ``(x0, y0)`` to ``(x1, y1)``."""
-    dx, dy = x1 - x0, y1 - y0
-    length2 = dx * dx + dy * dy
-    u = 0.0 if length2 == 0.0 else min(max(((px - x0) * dx + (py - y0) * dy) / length2, 0.0), 1.0)
-    return math.hypot(px - x0 - u * dx, py - y0 - u * dy)
-
-
-@jit
-def _perch(lc, foot_pos: np.ndarray) -> float:
-    """How far the highest foot stands above the lowest one, each over the ground plane under it [m]: a
-    foot on a rock's flank may still slide off it, and the body sink by as much."""
-    r = lc.terrain_rotation
-    high, low = -math.inf, math.inf
-    for leg in range(4):
-        x, y, z = foot_pos[3 * leg], foot_pos[3 * leg + 1], foot_pos[3 * leg + 2]
-        above = z - _plane_height(r, x, y)
-        high, low = max(high, above), min(low, above)
-    return high - low
-
-
-@jit
-def terrain_height_bound(lc, x0: float, y0: float, x1: float, y1: float, radius: float) -> float:
-    """An upper bound of the ground's height [m] anywhere within ``radius`` of the segment from
-    ``(x0, y0)`` to ``(x1, y1)``: the plane at the higher end raised by its slope over ``radius``; a step
-    whose face may reach the region, raised by its top; each rock's highest point over the region."""
-    r = lc.terrain_rotation
-    grade = math.sqrt(r[0, 2] ** 2 + r[1, 2] ** 2) / r[2, 2]
-    plane = max(_plane_height(r, x0, y0), _plane_height(r, x1, y1)) + grade * radius
-    height = plane
-    half_diagonal = math.hypot(STEP_HALF_SIZE[0], STEP_HALF_SIZE[1])
-    for i in range(4):
-        top = lc.step_tops[i]
-        cx, cy = lc.step_centres[i, 0], lc.step_centres[i, 1]
-        if top > 0.0 and _segment_distance(cx, cy, x0, y0, x1, y1) <= radius + half_diagonal:
-            height = max(height, plane + top)
-    for i in range(lc.rock_count):
-        rx, ry, rz, rock = lc.rocks[i, 0], lc.rocks[i, 1], lc.rocks[i, 2], lc.rocks[i, 3]
-        gap = _segment_distance(rx, ry, x0, y0, x1, y1) - radius
-        if gap < rock:
-            g = max(gap, 0.0)
-            height = max(height, rz + math.sqrt(rock * rock - g * g))
-    return height
 
 
 @jit
@@ -555,7 +581,7 @@ def decided_stop(lc, ls, s, time, qpos, qvel, roll, pitch, command, torque, foot
         )
         final = qpos[2] - (s.height_estimate - s.height_reference)
         travel = abs(qvel[2]) * lc.decided_hold_time  # where it would be after one more hold at its speed
-        lowest = min(qpos[2], final) - travel - ground - _perch(lc, foot_pos)
+        lowest = min(qpos[2], final) - travel - ground - perch(lc, foot_pos)
         past = lowest - lc.decided_clearance_margin >= ls.min_clearance
         tolerance = lc.decided_clearance_tolerance
         at_rest = lowest >= ls.min_clearance - tolerance and lowest - tolerance > lc.nozzle_clearance
