@@ -36,7 +36,6 @@ from concurrent.futures.process import BrokenProcessPool
 from types import FrameType
 from typing import Any, TypeVar
 
-import fllwr_gym
 
 __all__ = ["available_cores", "check_executor", "parallel_map", "shutdown_pool"]
 
@@ -355,5 +354,5 @@ def _main_guard_error(strict: bool) -> str | None:
 
 
 def _in_package(filename: str) -> bool:
-    package = os.path.dirname(os.path.abspath(fllwr_gym.__file__))
+    package = os.path.dirname(os.path.abspath(__file__))  # this module sits at the package root
     return os.path.abspath(filename).startswith(package + os.sep)
