@@ -3,6 +3,8 @@
 # First: without a display and without MUJOCO_GL, importing _gl sets MUJOCO_GL=egl or osmesa before
 # anything below imports mujoco (which reads it once, at import).
 from fllwr_gym import _gl  # noqa: F401
+from fllwr_gym.envs import LANDING_ENV_ID
+from fllwr_gym.envs import register as _register_envs
 from fllwr_gym.fllwr.model import load_model
 from fllwr_gym.fllwr.objectives import (
     CONSTRAINT_NAMES,
@@ -29,7 +31,6 @@ from fllwr_gym.fllwr.simulation.simulate import (
     landing_model,
     simulate_landing,
 )
-from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
 from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 
 __all__ = [
@@ -59,20 +60,4 @@ __all__ = [
 ]
 __version__ = "0.1.0"
 
-LANDING_ENV_ID = "FLLWRLanding-v0"
-"""``gym.make(LANDING_ENV_ID)``: :class:`fllwr_gym.envs.landing.FLLWRLandingEnv`."""
-
-
-def _register_landing_env() -> None:
-    import gymnasium
-
-    if LANDING_ENV_ID not in gymnasium.registry:
-        # no passive checker (the envs pass gymnasium.utils.env_checker.check_env in the tests): Gymnasium's
-        # breaks every later step of an env whose first reset raised (a bad condition value)
-        gymnasium.register(
-            id=LANDING_ENV_ID, entry_point="fllwr_gym.envs.landing:FLLWRLandingEnv", disable_env_checker=True
-        )
-
-
-_register_impedance_leg_envs()
-_register_landing_env()
+_register_envs()  # every env id of fllwr_gym.envs.ENVS

@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 from fllwr_gym.fllwr.system import FllwrSystem
 from fllwr_gym.impedance_leg.params import TripodParams
-from fllwr_gym.impedance_leg.spaces import ImpedanceSpace, impedance_space
+from fllwr_gym.impedance_leg.spaces import impedance_space
 from fllwr_gym.impedance_leg.system import EnvOptions, ImpedanceSystem
 from fllwr_gym.task import Landing, LandingSystem
 
@@ -32,8 +32,6 @@ __all__ = [
     "DEFAULT_SYSTEM",
     "SYSTEM_NAMES",
     "EnvOptions",
-    "FllwrSystem",
-    "ImpedanceSpace",
     "ImpedanceSystem",
     "Landing",
     "LandingSystem",

@@ -156,7 +156,7 @@ def test_every_landing_raises_a_documented_error_or_lands_with_consistent_metric
     COUNTS["examples"] += 1
     gravity = conditions.get("gravity")
     if options["start"] == "release" and isinstance(gravity, float) and 0.0 < gravity < 1.0:
-        conditions["gravity"] = 1.0  # long release falls are bounded and tested in test_bounds
+        conditions["gravity"] = 1.0  # long release falls are bounded and tested in test_divergence_bounds
     try:
         built = (
             DescentConditions(**conditions),

@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from fllwr_gym.envs import register
 from fllwr_gym.envs.impedance_leg import (
     ImpedanceLegLandingEnv,
     action_to_params,
@@ -18,7 +19,6 @@ from fllwr_gym.envs.impedance_leg import (
     params_to_action,
 )
 from fllwr_gym.fllwr.simulation.metrics import flagged_runs
-from fllwr_gym.impedance_leg import ENV_IDS, register_envs
 from fllwr_gym.impedance_leg.params import (
     CASE_A,
     CASE_B,
@@ -48,9 +48,9 @@ def test_check_env_passes_without_warnings(cls: type[ImpedanceLegLandingEnv]) ->
 
 
 def test_registered_and_made_by_id() -> None:
-    register_envs()
-    register_envs()  # idempotent
-    for env_id in ENV_IDS:
+    register()
+    register()  # idempotent
+    for env_id in ("ImpedanceLegLanding-v0", "ImpedanceTripodLanding-v0"):
         env = gym.make(env_id, options=FAST)
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)

@@ -48,9 +48,9 @@ before it, so those landings are bit-identical; above 4 kHz the free-fall one fi
 first contact, before the 0.25 ms window has filled. On the paper's vertical case over B_g
 0-2000 N·s/m, K_g 6000-24000 N/m, 0/140 kg and 2/4/32 kHz every leg is detected 0.03-2.5 ms after its
 first contact, and each landing fails or succeeds as with a detector that fires on a tiptoe's first
-0.1 mm/s (``tests/test_range_ends.py``, ``docs/terrain.md``). On uneven soft, weakly damped ground a leg
-that lands after another is left to the stopped-foot criterion, 4-21 ms after its contact
-(``docs/terrain.md``).
+0.1 mm/s (``tests/test_rate_and_damping_ranges.py``, ``docs/terrain.md``). On uneven soft, weakly
+damped ground a leg that lands after another is left to the stopped-foot criterion, 4-21 ms after its
+contact (``docs/terrain.md``).
 
 The body is in LANDING_PREPARATION while every leg is aerial, SYNERGY_ADJUSTMENT while some are
 grounded, FULL_SUPPORT once all are; it never goes back.
@@ -121,7 +121,7 @@ def impact(
     evaluate/touchdown_grid.py, tests/test_touchdown.py). The window is a fixed time, not one sample:
     the ground decelerates a foot at a finite rate (~2000 m/s² relative to the body in the paper's
     vertical case), so the change within one sample shrinks with the sample time; one-sample differences
-    miss the touchdown above ~20 kHz (tests/test_range_ends.py)."""
+    miss the touchdown above ~20 kHz (tests/test_rate_and_damping_ranges.py)."""
     return jump > max(ratio * abs(descent_speed), floor, share * others)
 
 

@@ -9,7 +9,7 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
   (:func:`fllwr_gym.fllwr.objectives.total_reward` of :func:`~fllwr_gym.fllwr.objectives.landing_reward`);
 * constraints: :func:`~fllwr_gym.fllwr.objectives.landing_constraints`, recorded as the trial's
 ``constraints``
-  list (:func:`record_constraints`, which samplers and optuna-dashboard read); objectives named with
+  list (:func:`~.spec.record_constraints`, which samplers and optuna-dashboard read); objectives named with
   ``study.set_metric_names``
   (all ≤ 0 ⇔ the landing succeeded); every metric of the landing is a user attribute, the reward terms
   are ``user_attrs["reward_terms"]``, the worker that ran it ``user_attrs["worker"]``;
@@ -39,14 +39,8 @@ constraint the success rate (``min_success − rate ≤ 0``); ``robust.json`` an
 show the base's and the best set's landings.
 """
 
-from fllwr_gym.tuning.sweep.export import (
-    export,
-    plot_base_and_best,
-    save_robust,
-    save_trials_csv,
-    trials_table,
-)
-from fllwr_gym.tuning.sweep.plots import objective_label, pareto_axes, plot_robust, plot_study
+from fllwr_gym.tuning.sweep.export import export
+from fllwr_gym.tuning.sweep.plots import pareto_axes
 from fllwr_gym.tuning.sweep.results import (
     base_trial,
     best_trial,
@@ -56,7 +50,6 @@ from fllwr_gym.tuning.sweep.results import (
     margins_summary,
     parameter_table,
     pareto_front,
-    robust_summary,
     study_spec,
     study_verdict,
     trial_metrics,
@@ -68,48 +61,27 @@ from fllwr_gym.tuning.sweep.results import (
 from fllwr_gym.tuning.sweep.robust import RobustObjective, cvar, tail_size
 from fllwr_gym.tuning.sweep.run import COMPILE_NOTE, Progress, check_run, finished_trials, optimize
 from fllwr_gym.tuning.sweep.spec import (
-    ACTION_ATTR,
-    CONSTRAINT_NAMES_ATTR,
-    CONSTRAINTS_ATTR,
-    LANDED_ATTR,
-    NON_METRIC_ATTRS,
-    REWARD_ATTR,
     SAMPLER_SEED_ATTR,
-    SAMPLERS,
-    SOURCE_ATTR,
-    SPEC_ATTR,
     LandingObjective,
     RunSettings,
     SweepError,
     SweepSpec,
-    TrialSeededSampler,
     make_sampler,
     named_constraints,
     open_study,
-    record_constraints,
     trial_seed,
     worker_sampler,
 )
 
 __all__ = [
-    "ACTION_ATTR",
     "COMPILE_NOTE",
-    "CONSTRAINTS_ATTR",
-    "CONSTRAINT_NAMES_ATTR",
-    "LANDED_ATTR",
-    "NON_METRIC_ATTRS",
-    "REWARD_ATTR",
-    "SAMPLERS",
     "SAMPLER_SEED_ATTR",
-    "SOURCE_ATTR",
-    "SPEC_ATTR",
     "LandingObjective",
     "Progress",
     "RobustObjective",
     "RunSettings",
     "SweepError",
     "SweepSpec",
-    "TrialSeededSampler",
     "base_trial",
     "best_trial",
     "check_run",
@@ -122,19 +94,11 @@ __all__ = [
     "make_sampler",
     "margins_summary",
     "named_constraints",
-    "objective_label",
     "open_study",
     "optimize",
     "parameter_table",
     "pareto_axes",
     "pareto_front",
-    "plot_base_and_best",
-    "plot_robust",
-    "plot_study",
-    "record_constraints",
-    "robust_summary",
-    "save_robust",
-    "save_trials_csv",
     "study_spec",
     "study_verdict",
     "tail_size",
@@ -142,7 +106,6 @@ __all__ = [
     "trial_params",
     "trial_reward",
     "trial_seed",
-    "trials_table",
     "verdict",
     "weakest_margin",
     "worker_sampler",
