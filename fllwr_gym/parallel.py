@@ -36,7 +36,6 @@ from concurrent.futures.process import BrokenProcessPool
 from types import FrameType
 from typing import Any, TypeVar
 
-
 __all__ = ["available_cores", "check_executor", "parallel_map", "shutdown_pool"]
 
 T = TypeVar("T")
