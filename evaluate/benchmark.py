@@ -35,8 +35,7 @@ from fllwr_gym.command_line import cli_main, field, parse, user_errors
 from fllwr_gym.fllwr.controller.force_distribution import SOLVERS, distribute, distribution_matrix, vtlsa_into
 from fllwr_gym.fllwr.model import ModelIndex
 from fllwr_gym.fllwr.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
-from fllwr_gym.fllwr.simulation import accelerometer, mujoco_c
-from fllwr_gym.fllwr.simulation import loop as _loop
+from fllwr_gym.fllwr.simulation import accelerometer, loop, mujoco_c
 from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation.simulate import (
     SimulationOptions,
@@ -98,7 +97,7 @@ _LOOP_SECONDS: list[float] = []
 def _timed_run_loop(*args, **kwargs):
     start = time.perf_counter()
     try:
-        return _loop.run_loop(*args, **kwargs)
+        return loop.run_loop(*args, **kwargs)
     finally:
         _LOOP_SECONDS.append(time.perf_counter() - start)
 
@@ -107,12 +106,12 @@ def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, o
     """Seconds of ``simulate_landing``, of its loop (``run_loop``) alone, and the landing."""
     simulate_module.run_loop = _timed_run_loop
     try:
-        with contextlib.nullcontext() if compiled else _loop.python_loop():
+        with contextlib.nullcontext() if compiled else loop.python_loop():
             start = time.perf_counter()
             result = simulate_landing(conditions, options=options)
         return time.perf_counter() - start, _LOOP_SECONDS[-1], result
     finally:
-        simulate_module.run_loop = _loop.run_loop
+        simulate_module.run_loop = loop.run_loop
 
 
 def _replay(

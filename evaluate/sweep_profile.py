@@ -36,10 +36,8 @@ from fllwr_gym.tuning.sweep import RunSettings, SweepSpec, optimize
 CATEGORIES = ("landing", "storage", "sampler", "other")
 MEMORY_FOLDER = "/dev/shm"
 """A tmpfs, where a journal's writes and syncs cost no disk (the comparison is skipped without one)."""
-_LANDING = ("fllwr_gym/_loop", "fllwr_gym/simulate", "fllwr_gym/controller", "fllwr_gym/model",
-            "fllwr_gym/stopping", "fllwr_gym/metrics", "fllwr_gym/sensors", "fllwr_gym/actuation",
-            "fllwr_gym/kinematics", "fllwr_gym/terrain", "fllwr_gym/faults", "fllwr_gym/_entries",
-            "fllwr_gym/_numba", "/mujoco/", "/numba/", "/llvmlite/")  # fmt: skip
+_LANDING = ("fllwr_gym/fllwr/", "fllwr_gym/impedance_leg/", "fllwr_gym/c_entries", "fllwr_gym/kernels",
+            "fllwr_gym/_numba", "fllwr_gym/mujoco_runtime", "/mujoco/", "/numba/", "/llvmlite/")  # fmt: skip
 _STORAGE = ("/optuna/storages/", "fllwr_gym/tuning/storage", "fllwr_gym/tuning/journal", "/sqlalchemy/",
             "/psycopg/")  # fmt: skip
 _SAMPLER = ("/optuna/samplers/", "/optuna/_hypervolume/", "/optuna/search_space/")

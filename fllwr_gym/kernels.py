@@ -1,12 +1,12 @@
 """The numba decorators of the package's kernels, and the guard that keeps their on-disk caches current.
 
 numba (``cache=True``) keys each function's cache on the timestamp of the file that defines it, not on
-the files of the functions it calls and inlines. The loop's kernel (``_loop.loop_tick``) inlines the
-controller tick (``controller/tick.py``), which inlines every controller part's kernels (in
-:data:`COMPILED_SOURCES`): after an edit of a part, the loop would silently keep running the old code
-(checked: a cached caller in one file kept returning its callee's old result after the callee's file,
-in another module, changed). :func:`drop_stale_numba_caches` runs when this module is first imported,
-which every kernel module does (for :data:`jit`) before it defines a kernel; it hashes the sources
+the files of the functions it calls and inlines. The loop's kernel (``fllwr/simulation/loop.py``,
+``loop_tick``) inlines the controller tick (``fllwr/controller/landing_controller.py``), which inlines every
+controller part's kernels (in :data:`COMPILED_SOURCES`): after an edit of a part, the loop would silently keep
+running the old code (checked: a cached caller in one file kept returning its callee's old result after the
+callee's file, in another module, changed). :func:`drop_stale_numba_caches` runs when this module is first
+imported, which every kernel module does (for :data:`jit`) before it defines a kernel; it hashes the sources
 together and drops all their caches when the hash changed.
 """
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numba
 import pytest
 
-from fllwr_gym.fllwr.simulation import compile_helper as _compile_helper
+from fllwr_gym.fllwr.simulation import compile_helper
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -39,9 +39,9 @@ _KERNELS = textwrap.dedent(
 )
 _HELPER = _KERNELS + textwrap.dedent(
     """
-    from fllwr_gym.fllwr.simulation import compile_helper as _compile_helper
+    from fllwr_gym.fllwr.simulation import compile_helper
 
-    _compile_helper.compile_kernels()
+    compile_helper.compile_kernels()
     print(json.dumps({name: len(k.signatures) for name, k in KERNELS.items()}))
     """
 )
@@ -80,26 +80,26 @@ def test_the_loop_loads_the_helpers_kernels_from_the_cache(tmp_path) -> None:
 
 
 def test_the_helper_starts_only_where_it_can_help(monkeypatch) -> None:
-    monkeypatch.setattr(_compile_helper, "_usable_cores", lambda: 2)
-    monkeypatch.setattr(_compile_helper.multiprocessing, "parent_process", lambda: None)
-    monkeypatch.delenv(_compile_helper.ENV_SWITCH, raising=False)
-    assert _compile_helper.should_start()
-    monkeypatch.setenv(_compile_helper.ENV_SWITCH, "0")
-    assert not _compile_helper.should_start()
-    assert _compile_helper.start() is None
-    monkeypatch.delenv(_compile_helper.ENV_SWITCH)
-    monkeypatch.setattr(_compile_helper, "_usable_cores", lambda: 1)
-    assert not _compile_helper.should_start()
-    monkeypatch.setattr(_compile_helper, "_usable_cores", lambda: 2)
-    monkeypatch.setattr(_compile_helper.multiprocessing, "parent_process", lambda: object())  # a worker
-    assert not _compile_helper.should_start()
+    monkeypatch.setattr(compile_helper, "_usable_cores", lambda: 2)
+    monkeypatch.setattr(compile_helper.multiprocessing, "parent_process", lambda: None)
+    monkeypatch.delenv(compile_helper.ENV_SWITCH, raising=False)
+    assert compile_helper.should_start()
+    monkeypatch.setenv(compile_helper.ENV_SWITCH, "0")
+    assert not compile_helper.should_start()
+    assert compile_helper.start() is None
+    monkeypatch.delenv(compile_helper.ENV_SWITCH)
+    monkeypatch.setattr(compile_helper, "_usable_cores", lambda: 1)
+    assert not compile_helper.should_start()
+    monkeypatch.setattr(compile_helper, "_usable_cores", lambda: 2)
+    monkeypatch.setattr(compile_helper.multiprocessing, "parent_process", lambda: object())  # a worker
+    assert not compile_helper.should_start()
 
 
 def test_stop_ends_a_running_helper(monkeypatch, tmp_path) -> None:
-    monkeypatch.setattr(_compile_helper, "should_start", lambda: True)
+    monkeypatch.setattr(compile_helper, "should_start", lambda: True)
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # a cold cache: the helper has work to do
-    helper = _compile_helper.start()
+    helper = compile_helper.start()
     assert helper is not None and helper.poll() is None
-    _compile_helper.stop(helper)
+    compile_helper.stop(helper)
     assert helper.returncode is not None
-    _compile_helper.stop(None)
+    compile_helper.stop(None)

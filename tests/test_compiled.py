@@ -255,3 +255,27 @@ def test_only_the_optional_parts_a_landing_uses_get_a_c_function(solver: str, de
     compiled = not numba.config.DISABLE_JIT
     assert (config["solver_entry"] != 0) == (compiled and solver != "vtlsa")
     assert (config["detector_entry"] != 0) == (compiled and detector != "impact")
+
+
+def test_the_cache_guard_covers_every_module_that_defines_a_kernel() -> None:
+    """A kernel module missing from COMPILED_SOURCES would leave its stale machine code inlined into the
+    loop after an edit: every module of the package that defines a numba kernel is in the list."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    from numba.core.registry import CPUDispatcher
+
+    import fllwr_gym
+    from fllwr_gym.kernels import COMPILED_SOURCES
+
+    listed = {Path(p).resolve() for p in COMPILED_SOURCES}
+    defining = set()
+    for info in pkgutil.walk_packages(fllwr_gym.__path__, "fllwr_gym."):
+        if info.name.endswith("__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        for value in vars(module).values():
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == info.name:
+                defining.add(Path(inspect.getsourcefile(value.py_func)).resolve())
+    assert len(defining) > 10 and defining <= listed, sorted(map(str, defining - listed))

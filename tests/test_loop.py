@@ -12,8 +12,7 @@ import pytest
 
 from fllwr_gym import mujoco_runtime, simulate_landing
 from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
-from fllwr_gym.fllwr.simulation import accelerometer
-from fllwr_gym.fllwr.simulation import loop as _loop
+from fllwr_gym.fllwr.simulation import accelerometer, loop
 from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation.result import SERIES_NAMES
 
@@ -21,7 +20,7 @@ SHORT = {"duration_after_touchdown": 0.3, "early_stop": True}
 
 
 def land(compiled: bool, *args, **kwargs):
-    with contextlib.nullcontext() if compiled else _loop.python_loop():
+    with contextlib.nullcontext() if compiled else loop.python_loop():
         return simulate_landing(*args, **kwargs)
 
 
@@ -88,7 +87,7 @@ def test_other_energy_callables_run_the_python_loop(monkeypatch) -> None:
 
     def energy(model, data):
         calls.append(data.time)
-        return _loop.mechanical_energy(model, data)
+        return loop.mechanical_energy(model, data)
 
     monkeypatch.setattr(simulate_module, "mechanical_energy", energy)
     simulate_landing(**SHORT)
@@ -101,30 +100,30 @@ def test_run_loop_refuses_arrays_the_compiled_loop_cannot_take() -> None:
     bound = simulate_module.EnergyBound(0.0, simulate_module.RobotParams())
     arrays = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 1)))
     with pytest.raises(ValueError, match="dtypes"):
-        _loop.run_loop(model, data, 1, arrays, _loop.mechanical_energy, bound.exceeded, 40)
+        loop.run_loop(model, data, 1, arrays, loop.mechanical_energy, bound.exceeded, 40)
 
 
 def test_the_cache_check_tells_a_compiled_loop_from_a_cold_one() -> None:
     simulate_landing(**SHORT)
-    (entry,) = _loop._entries
-    assert _loop.is_cached(entry)
+    (entry,) = loop._entries
+    assert loop.is_cached(entry)
 
     def never_compiled(model, data, sim, argument) -> None:  # pragma: no cover
         return None
 
-    signature = _loop.sigutils.normalize_signature(_loop._ENTRY_SIGNATURE)
-    cold = _loop.CFunc(never_compiled, signature, locals={}, options={})
+    signature = loop.sigutils.normalize_signature(loop._ENTRY_SIGNATURE)
+    cold = loop.CFunc(never_compiled, signature, locals={}, options={})
     cold.enable_caching()
-    assert not _loop.is_cached(cold)
+    assert not loop.is_cached(cold)
 
 
 @pytest.mark.parametrize("cached", [False, True])
 def test_compilation_is_announced_only_when_the_cache_is_cold(monkeypatch, capfd, cached: bool) -> None:
-    monkeypatch.setattr(_loop, "_entries", [])
-    monkeypatch.setattr(_loop, "is_cached", lambda function: cached)
-    monkeypatch.setattr(_loop.CFunc, "compile", lambda self: None)  # what it would compile or load
-    monkeypatch.setattr(_loop.CFunc, "address", 0)
-    _loop._compiled_entry()
+    monkeypatch.setattr(loop, "_entries", [])
+    monkeypatch.setattr(loop, "is_cached", lambda function: cached)
+    monkeypatch.setattr(loop.CFunc, "compile", lambda self: None)  # what it would compile or load
+    monkeypatch.setattr(loop.CFunc, "address", 0)
+    loop._compiled_entry()
     err = capfd.readouterr().err
     assert ("compiling the control loop" in err) is not cached
 

@@ -13,14 +13,14 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.fllwr.har
    the touchdown speed so that the plan only decelerates (:func:`.trajectory.compression_plan`). Joint
    references are the inverse kinematics of the recorded tiptoes seen from the planned, level body; their
    rates map the planned body velocity through the inverse Jacobian.
-3. **Compliance planning** (Sec. 4.4, :mod:`.compliance`): thigh and rocker joints start at (K0, B0);
+3. **Compliance planning** (Sec. 4.4, :mod:`.compliance_planning`): thigh and rocker joints start at (K0, B0);
    transition 1 takes a grounded leg to the zero-tiptoe-force state (K = B = 0, no reference torque: the
    IDUs' net torque is 0 and the leg shrinks passively; the spring is left uncompensated, as the text
    describes the IDU torques going to 0 N·m); transition 2, at full support, to (K2, B2); transition 3,
    ``transition3_start`` later, to B3. A new switch starts from the current value and rate, so
    overlapping transitions stay smooth, with the rate clipped so that no switch leaves the interval
-   between the values it switches from and to (:func:`.compliance.bounded_start_rate`). Side joints hold
-   (K2, B3) throughout.
+   between the values it switches from and to (:func:`.compliance_planning.bounded_start_rate`). Side joints
+   hold (K2, B3) throughout.
 4. **Height and attitude stabilizer** (Sec. 4.5, :mod:`.stabilizer`, :mod:`.force_distribution`): during
    full support, PIDs on the estimated height (leg kinematics from the recorded tiptoes; vertical velocity
    from the IMU's acceleration integrated from the navigation's touchdown velocity, pulled towards the

@@ -1,4 +1,4 @@
-"""Every physical constant of the package, with its unit and source, in one place.
+"""Every physical constant of the FLLWR, with its unit and source, in one place.
 
 Sources: "000 Sec. N / Table N / Eq. N" refers to the seed paper 000_226d4d20c6a43ca9.txt (Yin et al. 2022,
 the FLLWR); "assumed (why)" marks a value the paper does not give, chosen as argued in
@@ -6,8 +6,7 @@ the FLLWR); "assumed (why)" marks a value the paper does not give, chosen as arg
 Control code reads these through the dataclasses; no number here is repeated elsewhere.
 
 * :mod:`~fllwr_gym.fllwr.params.constants`: lunar gravity, the IDU's ratings, the loop rates, the paper's
-payload
-  and release height, the legs' names and Table 1's tiptoes;
+  payload and release height, the legs' names and Table 1's tiptoes;
 * :mod:`~fllwr_gym.fllwr.params.robot`: :class:`RobotParams` and :data:`NOZZLE_CLEARANCE`;
 * :mod:`~fllwr_gym.fllwr.params.conditions`: :class:`GroundParams`, :class:`DescentConditions`,
 :data:`PAPER_CASES`;

@@ -12,10 +12,9 @@ robot**:
   ``1 + error`` minus the noise. The controller reads no torque (000's touchdown detection and stabiliser
   use angles, speeds and the IMU), so a torque sensor's error acts through the IDU alone.
 * **Sensors** (what the controller reads, :func:`fllwr_gym.fllwr.hardware.sensors.read_sensors`):
-``encoder_counts``
-  quantises the joint angles, ``imu_*`` add noise and bias to the IMU's readouts, ``latency`` delays every
-  readout by whole control ticks, ``velocity_error`` is the navigation's error in the vertical velocity
-  the controller starts from.
+  ``encoder_counts`` quantises the joint angles, ``imu_*`` add noise and bias to the IMU's readouts,
+  ``latency`` delays every readout by whole control ticks, ``velocity_error`` is the navigation's error in the
+  vertical velocity the controller starts from.
 * **Mass properties** (the physics): ``payload_com_offset`` moves the payload's centre of mass; the
   controller keeps its design data (the centred payload).
 

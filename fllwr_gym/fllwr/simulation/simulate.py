@@ -460,7 +460,8 @@ def controller_config(
     body: NominalBody,
     options: SimulationOptions,
 ) -> np.ndarray:
-    """The compiled controller's configuration for a landing on ``model`` (see :mod:`.controller.tick`)."""
+    """The compiled controller's configuration for a landing on ``model`` (see
+    :mod:`fllwr_gym.fllwr.controller.landing_controller`)."""
     index = _index(model)
     addresses = {
         "angle": index.joint_angle_sensors.start,

@@ -455,7 +455,7 @@ DECIDED_CONFIG_FIELDS = [
     ("nozzle_clearance", np.float64),  # [m] NOZZLE_CLEARANCE
     ("bounce_limit", np.float64),  # [m] metrics.BOUNCE_LIMIT
 ]
-"""Fields of the loop's configuration (``_loop.LOOP_CONFIG_DTYPE``) that :func:`decided_stop` reads."""
+"""Fields of the loop's configuration (``loop.LOOP_CONFIG_DTYPE``) that :func:`decided_stop` reads."""
 DECIDED_STATE_FIELDS = [
     ("peak_command", np.float64),  # running extremes over the recorded ticks (metrics.landing_metrics)
     ("peak_torque", np.float64),
@@ -467,7 +467,7 @@ DECIDED_STATE_FIELDS = [
     ("peak_joint_speed", np.float64),  # since the first contact [rad/s]
     ("settle_ticks", np.int64),  # consecutive ticks since the first contact with |v_z| <= settle speed
 ]
-"""Fields of the loop's state (``_loop.LOOP_STATE_DTYPE``) that :func:`decided_stop` keeps."""
+"""Fields of the loop's state (``loop.LOOP_STATE_DTYPE``) that :func:`decided_stop` keeps."""
 
 
 def fill_decided_config(

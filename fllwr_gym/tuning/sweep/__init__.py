@@ -8,11 +8,10 @@ name checks it optimises the same thing. Each trial is one :func:`~fllwr_gym.sim
   report; ``"reward"``: maximise the ``FLLWRLanding-v0`` reward
   (:func:`fllwr_gym.fllwr.objectives.total_reward` of :func:`~fllwr_gym.fllwr.objectives.landing_reward`);
 * constraints: :func:`~fllwr_gym.fllwr.objectives.landing_constraints`, recorded as the trial's
-``constraints``
-  list (:func:`~.spec.record_constraints`, which samplers and optuna-dashboard read); objectives named with
-  ``study.set_metric_names``
-  (all ≤ 0 ⇔ the landing succeeded); every metric of the landing is a user attribute, the reward terms
-  are ``user_attrs["reward_terms"]``, the worker that ran it ``user_attrs["worker"]``;
+  ``constraints`` list (:func:`~.spec.record_constraints`, which samplers and optuna-dashboard read);
+  objectives named with ``study.set_metric_names`` (all ≤ 0 ⇔ the landing succeeded); every metric of the
+  landing is a user attribute, the reward terms are ``user_attrs["reward_terms"]``, the worker that ran it
+  ``user_attrs["worker"]``;
 * search space: :class:`~fllwr_gym.parameter_space.ParameterSpace` bounds, ``suggest_float(log=...)``;
 * trial 0 of a new study is the base (by default :data:`~fllwr_gym.fllwr.params.BASELINE_PARAMS`), then any
   warm-start sets, as enqueued trials.
