@@ -45,7 +45,7 @@ def landing_traces(result: LandingResult, torque_limit: float | None = None) -> 
     touchdown = float(result.metrics["touchdown_time"])
     t = result.t - max(touchdown, 0.0)
     peak = np.abs(result.command_torque).reshape(result.t.size, -1).max(axis=1)
-    height = result.body_pos[:, 2] - Terrain.from_conditions(result.conditions).height(result.body_pos[:, :2])
+    height = Terrain.from_conditions(result.conditions).height_above(result.body_pos)
     reason = str(result.metrics["failure_reason"])
     crossed = {
         "torque_saturated": peak > limit,

@@ -93,7 +93,7 @@ from fllwr_gym.fllwr.hardware.sensors import (
     READOUT_RING,
     READOUT_WIDTH,
     TORQUE_CHANNEL,
-    _read_degraded,
+    read_degraded,
     read_sensors,
     sensor_noise,
 )
@@ -205,7 +205,7 @@ CONFIG_DTYPE = np.dtype(
         ("gyro_sensor", np.int64),
         ("accel_sensor", np.int64),
         # the hardware's faults (fllwr_gym.fllwr.params.faults.Faults, set_faults); all off: the perfect robot
-        ("sensor_faults", np.bool_),  # the readout goes through sensors._read_degraded
+        ("sensor_faults", np.bool_),  # the readout goes through sensors.read_degraded
         ("latency_ticks", np.int64),
         ("encoder_step", np.float64),  # [rad], 0: exact angles
         ("imu_noise", np.float64, (5,)),  # roll, pitch [rad], their rates [rad/s], vertical accel [m/s²]
@@ -426,7 +426,7 @@ _SOLVER_ENTRIES = {  # (C function, what it is, about how long it compiles [s])
 _DETECTOR_ENTRIES = {"virtual_force": (_virtual_force_entry, "the virtual-force touchdown detector", 1)}
 
 
-def _distribute(c, s) -> None:
+def distribute_forces(c, s) -> None:
     """Eq. 29's vertical tiptoe forces ``s.forces`` for ``s.demand`` by the configured solver (compiled:
     VTLSA inline, another solver through its C function)."""
     distribute_into(c.solver, s.distribution, s.demand, s.forces)
@@ -438,7 +438,7 @@ def _virtual_forces(c, s) -> None:
     _virtual_force_kernel(c, s)
 
 
-@overload(_distribute)
+@overload(distribute_forces)
 def _distribute_compiled(c, s):
     def distribute(c, s):
         if c.solver == _VTLSA:
@@ -469,7 +469,7 @@ def _virtual_forces_compiled(c, s):
 
 
 @jit_inline
-def _body_state(c, s) -> None:
+def body_state(c, s) -> None:
     """Tiptoes in the body frame and the body's velocity in the level world frame (feet not slipping),
     into ``s.p_body`` / ``s.body_velocity``, with ``s.rotation`` from the IMU."""
     rotation_into(s.roll, s.pitch, s.rotation)
@@ -491,7 +491,7 @@ def _body_state(c, s) -> None:
 @jit_inline
 def _start_full_support(c, s, t: float) -> None:
     s.full_support_time = t
-    _body_state(c, s)
+    body_state(c, s)
     for leg in range(4):  # the level world frame at the body origin (Sec. 4.3)
         s.world_tiptoes[leg, 0], s.world_tiptoes[leg, 1], s.world_tiptoes[leg, 2] = rotate(
             s.rotation[0:3], s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2]
@@ -592,7 +592,7 @@ def _same_bits(a: float, b: float) -> bool:
 
 
 @jit_inline
-def _plan_full_support(c, s, t: float) -> None:
+def plan_full_support(c, s, t: float) -> None:
     """Steps 2-4 during full support: transition 3, the joint references of the compression plan, and
     the stabilizer's reference torques."""
     if not s.transition3_started and t >= s.full_support_time + c.transition3_start:
@@ -610,7 +610,7 @@ def _plan_full_support(c, s, t: float) -> None:
             s.unreachable = True
             return
         s.references_of[0], s.references_of[1] = z_ref, vz_ref
-    _body_state(c, s)
+    body_state(c, s)
     height = 0.0
     for leg in range(4):
         world_z = rotate(s.rotation[0:3], s.p_body[leg, 0], s.p_body[leg, 1], s.p_body[leg, 2])[2]
@@ -656,8 +656,8 @@ def _plan_full_support(c, s, t: float) -> None:
         s.tiptoes_xy[leg, 0] = s.p_body[leg, 0] - c.com_xy[0]
         s.tiptoes_xy[leg, 1] = s.p_body[leg, 1] - c.com_xy[1]
     distribution_matrix_into(s.tiptoes_xy, s.distribution)
-    _distribute(c, s)
-    # Eq. 14, with the joint angles' sines and cosines _body_state computed
+    distribute_forces(c, s)
+    # Eq. 14, with the joint angles' sines and cosines body_state computed
     vertical_force_torques_into(s.joint_angle, s.joint_trig, s.forces, c.hip_rot, c.geometry, s.tau_ref)
 
 
@@ -671,7 +671,7 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
     if s.body_phase != _FULL:
         _detect_touchdown(c, s, t)
     if s.body_phase == _FULL:
-        _plan_full_support(c, s, t)
+        plan_full_support(c, s, t)
         if s.unreachable:
             return
     for leg in range(4):
@@ -728,7 +728,7 @@ _F8, _I8 = numba.float64, numba.int64
 
 
 def _degraded_entry(config: int, state: int, sensordata: int, size: int) -> int:
-    _read_degraded(record_at(config, CONFIG_TYPE), record_at(state, STATE_TYPE), array_at(sensordata, size))
+    read_degraded(record_at(config, CONFIG_TYPE), record_at(state, STATE_TYPE), array_at(sensordata, size))
     return 0
 
 

@@ -93,7 +93,7 @@ def roll_pitch(quat: np.ndarray, first: int) -> tuple[float, float]:
 
 
 @jit
-def _read_degraded(c, s, sensordata: np.ndarray) -> None:
+def read_degraded(c, s, sensordata: np.ndarray) -> None:
     """:func:`read_sensors` through imperfect sensors (module docstring)."""
     tick = s.tick
     ring = s.readout_ring
@@ -139,10 +139,10 @@ def _read_degraded(c, s, sensordata: np.ndarray) -> None:
 
 
 def _degraded_readout(c, s, sensordata: np.ndarray) -> None:
-    """:func:`_read_degraded` (compiled: through its C function, whose address is ``c.sensor_entry``,
+    """:func:`read_degraded` (compiled: through its C function, whose address is ``c.sensor_entry``,
     compiled on the first landing with faulty sensors, so that the perfect robot's does not compile it:
     :func:`fllwr_gym.fllwr.controller.landing_controller.prepare_fault_entries`)."""
-    _read_degraded(c, s, sensordata)
+    read_degraded(c, s, sensordata)
 
 
 @overload(_degraded_readout)

@@ -178,6 +178,12 @@ class Terrain:
         """The ground height of :meth:`height_and_normal` alone (its normals not computed)."""
         return self._ground(xy, normals=False)[0]
 
+    def height_above(self, points: np.ndarray) -> np.ndarray:
+        """How far each point (``(..., 3)``, e.g. the body origin over a landing) lies above the ground
+        straight below it [m] (:meth:`height` at its x, y)."""
+        points = np.asarray(points, dtype=float)
+        return points[..., 2] - self.height(points[..., :2])
+
     def _ground(self, xy: np.ndarray, normals: bool) -> tuple[np.ndarray, np.ndarray | None]:
         xy = np.asarray(xy, dtype=float)
         shape = xy.shape[:-1]

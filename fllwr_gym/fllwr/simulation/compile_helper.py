@@ -3,7 +3,7 @@
 numba compiles one function at a time in a process (a global compiler lock), and a cold start of the
 landing loop is ~8 s of that (docs/performance.md, "The first landing"). Typing the loop compiles each
 kernel the tick calls, in the order of the tick's code, and the full-support stage
-(:func:`~fllwr_gym.fllwr.controller.landing_controller._plan_full_support`: the reference inverse kinematics,
+(:func:`~fllwr_gym.fllwr.controller.landing_controller.plan_full_support`: the reference inverse kinematics,
 the body state, the force distribution, the Eq. 14 torques; ~2 s of the 3.7 s of kernel compiles in a traced
 cold start) comes late in it. So when the loop is not in numba's on-disk cache, :func:`start` runs this
 module in a child process, which compiles that stage's kernels for the same argument types (it calls
@@ -97,9 +97,9 @@ def compile_kernels() -> None:
     from fllwr_gym.fllwr.controller.landing_controller import (
         CONFIG_TYPE,
         STATE_TYPE,
-        _body_state,
-        _distribute,
-        _plan_full_support,
+        body_state,
+        distribute_forces,
+        plan_full_support,
     )
     from fllwr_gym.fllwr.controller.trajectory import joint_references_into
     from fllwr_gym.fllwr.kinematics import vertical_force_torques_into
@@ -108,11 +108,11 @@ def compile_kernels() -> None:
         c, s = config[0], state[0]
         joint_references_into(s.world_tiptoes, t, t, c.hip_pos, c.hip_rot, c.geometry, s.q_ref, s.dq_ref)
         vertical_force_torques_into(s.joint_angle, s.joint_trig, s.forces, c.hip_rot, c.geometry, s.tau_ref)
-        _body_state(c, s)
-        _distribute(c, s)
+        body_state(c, s)
+        distribute_forces(c, s)
 
     def stage(config, state, t):
-        _plan_full_support(config[0], state[0], t)
+        plan_full_support(config[0], state[0], t)
 
     signature = types.void(types.Array(CONFIG_TYPE, 1, "C"), types.Array(STATE_TYPE, 1, "C"), types.float64)
     for driver in (largest, stage):

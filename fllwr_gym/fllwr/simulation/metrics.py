@@ -193,7 +193,7 @@ def landing_metrics(
     metrics["torque_margin"] = 1.0 - metrics["peak_torque"] / limit
 
     # Nozzle clearance: the body origin above the ground straight below it (plane, step or rock).
-    height = result.body_pos[:, 2] - Terrain.from_conditions(c).height(result.body_pos[:, :2])
+    height = Terrain.from_conditions(c).height_above(result.body_pos)
     if touched and after.any():
         k = int(np.argmin(np.where(after, height, np.inf)))
         metrics["min_body_height"] = float(height[k])
