@@ -12,7 +12,9 @@ was spent: *landing* (the simulation: the package's loop, controller and model c
 A built-in function (``os.fsync``, a C call) is charged to its callers' categories in proportion to the
 time spent under each. Also printed: the journal's durable writes (``fsync`` calls) per trial, and with
 ``--busy-disk`` a second thread appends 64 KiB and syncs it to a file beside the journal in a loop, the
-way another job sharing the disk would. The export after the sweep is not part of it.
+way another job sharing the disk would. The export after the sweep is not part of it. Then the same
+seeded sweep runs twice unprofiled, on the storage (a new study) and on a journal in tmpfs: their
+difference per trial is what the storage costs (a database's round trips, a disk's syncs).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import shutil
 import tempfile
 import threading
 import time
+import uuid
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,24 +122,32 @@ def profiled_sweep(spec: SweepSpec, settings: RunSettings, trials: int) -> tuple
     start = time.perf_counter()
     try:
         profile.enable()
-        optimize("profiled", spec, settings, trials)
+        optimize(f"profiled-{uuid.uuid4().hex[:8]}", spec, settings, trials)
         profile.disable()
     finally:
         os.fsync = _REAL_FSYNC  # type: ignore[assignment]
     return time.perf_counter() - start, split(pstats.Stats(profile)), _SYNCS["fsync"] / trials
 
 
-def disk_cost(spec: SweepSpec, settings: RunSettings, trials: int, folder: Path) -> tuple[float, float]:
-    """Wall times [s] of the same seeded sweep unprofiled with its journal in ``folder`` and on tmpfs:
-    the same trials, so the difference is what the disk costs (the profiler slows Python, the storage
-    and the sampler, more than the compiled landing)."""
+def storage_cost(spec: SweepSpec, settings: RunSettings, trials: int, storage: str) -> tuple[float, float]:
+    """Wall times [s] of the same seeded sweep unprofiled on ``storage`` (a journal path or a database
+    URL; a new study) and on a journal in tmpfs: the same trials, so the difference is what the storage
+    costs beyond a journal's bookkeeping (the profiler slows Python, the storage and the sampler, more
+    than the compiled landing)."""
     walls = []
-    for parent in (folder, Path(tempfile.mkdtemp(dir=MEMORY_FOLDER))):
-        start = time.perf_counter()
-        optimize("unprofiled", spec, dataclasses.replace(settings, storage=str(parent / "j.log")), trials)
-        walls.append(time.perf_counter() - start)
-        if parent != folder:
-            shutil.rmtree(parent, ignore_errors=True)
+    memory = Path(tempfile.mkdtemp(dir=MEMORY_FOLDER))
+    try:
+        for where in (storage, str(memory / "j.log")):
+            start = time.perf_counter()
+            optimize(
+                f"unprofiled-{uuid.uuid4().hex[:8]}",
+                spec,
+                dataclasses.replace(settings, storage=where),
+                trials,
+            )
+            walls.append(time.perf_counter() - start)
+    finally:
+        shutil.rmtree(memory, ignore_errors=True)
     return walls[0], walls[1]
 
 
@@ -149,7 +160,9 @@ def main(argv: list[str] | None = None) -> None:
     storage = args.storage or str(folder / "journal.log")
     spec = SweepSpec(conditions=PAPER_CASES["parabolic"])
     settings = RunSettings(sampler=args.sampler, seed=0, storage=storage, progress=False)
-    optimize("warmup", spec, settings, 1)  # numba's kernels and the model loaded before the profile
+    optimize(
+        f"warmup-{uuid.uuid4().hex[:8]}", spec, settings, 1
+    )  # numba's kernels and the model loaded before the profile
     stop = threading.Event()
     writer = threading.Thread(target=_busy, args=(folder, stop), daemon=True)
     if args.busy_disk:
@@ -164,10 +177,13 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  {name:8s} {shares[name]:7.2f} s  {100 * shares[name] / profiled:5.1f} %")
         print(f"  storage + sampler: {100 * (shares['storage'] + shares['sampler']) / profiled:.1f} % of "
               f"the profiled time; {syncs:.1f} durable writes (fsync) a trial")  # fmt: skip
-        if Path(MEMORY_FOLDER).is_dir() and not args.storage:
-            disk, memory = disk_cost(spec, settings, args.trials, folder)
-            print(f"  unprofiled: {disk:.2f} s with the journal on disk, {memory:.2f} s on tmpfs: the "
-                  f"disk costs {100 * (disk - memory) / disk:.1f} % of the sweep")  # fmt: skip
+        if Path(MEMORY_FOLDER).is_dir():
+            where = args.storage or str(folder / "unprofiled.log")
+            stored, memory = storage_cost(spec, settings, args.trials, where)
+            what = "the database" if "://" in where else "the journal on disk"
+            print(f"  unprofiled: {stored:.2f} s on {what}, {memory:.2f} s with a journal on tmpfs: it costs "
+                  f"{1000 * (stored - memory) / args.trials:.1f} ms a trial, "
+                  f"{100 * (stored - memory) / stored:.1f} % of the sweep")  # fmt: skip
     finally:
         stop.set()
         if args.busy_disk:
