@@ -43,9 +43,9 @@ from fllwr_gym.fllwr.objectives import landing_constraints, landing_reward, tota
 from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams, DescentConditions
 from fllwr_gym.fllwr.simulation.batch import simulate_landings
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED
 from fllwr_gym.parallel import parallel_map
 from fllwr_gym.param_sets import conditions_to_dict, params_to_dict
-from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.policy import load_condition_set, load_policy
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.atlas_query import atlas_interpolated, atlas_lookup, load_atlas

@@ -54,8 +54,8 @@ from fllwr_gym.fllwr.params import (
 from fllwr_gym.fllwr.params.faults import PERFECT, Faults
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, landing_model, simulate_landing
 from fllwr_gym.fllwr.simulation.stopping import DECIDED_STOP
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED, compliance_space
 from fllwr_gym.parallel import parallel_map
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
 from fllwr_gym.run_info import run_info
 
 OBJECTIVES = ("torque_margin", "height_margin", "reward")
@@ -80,7 +80,7 @@ settling and failure constraints exactly (a decided landing has settled)."""
 def corner_sets() -> dict[str, ComplianceParams]:
     """The baseline and the low and high corners of K0 with B0 (the ends of their admissible ranges, as
     the action space has them), the rest at the baseline."""
-    space = ParameterSpace(("k0", "b0"), BASELINE_PARAMS)
+    space = compliance_space(("k0", "b0"), BASELINE_PARAMS)
     return {
         "baseline": BASELINE_PARAMS,
         "k0-low": space.from_values({"k0": space.bounds("k0")[0], "b0": space.bounds("b0")[0]}),
@@ -90,7 +90,7 @@ def corner_sets() -> dict[str, ComplianceParams]:
 
 def random_sets(n: int, seed: int) -> dict[str, ComplianceParams]:
     """``n`` seeded sets uniform over the action space of the tuned fields (``DEFAULT_TUNED``)."""
-    space = ParameterSpace(DEFAULT_TUNED, BASELINE_PARAMS)
+    space = compliance_space(DEFAULT_TUNED, BASELINE_PARAMS)
     rng = np.random.default_rng(seed)
     return {f"random{i}": space.to_params(rng.uniform(-1.0, 1.0, len(DEFAULT_TUNED))) for i in range(n)}
 

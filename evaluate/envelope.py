@@ -105,10 +105,14 @@ def spec_of(args: Args) -> EnvelopeSpec:
 
 def base_of(args: Args) -> Any:
     system = get_system(args.system)
-    base = system.presets[args.preset] if system.presets else system.default_conditions()
+    base = (
+        system.presentation.presets[args.preset]
+        if system.presentation.presets
+        else system.default_conditions()
+    )
     values = parse_values(args.base, "--base")
     try:
-        return system.with_axes(base, values)
+        return system.tuning.with_axes(base, values)
     except (TypeError, ValueError) as error:
         raise UsageError(f"--base {' '.join(args.base)}: {error}") from None
 
@@ -119,7 +123,7 @@ def check_axes(args: Args, spec: EnvelopeSpec, base: Any) -> None:
     for axis in (spec.bisected, *spec.grid):
         for value in (axis.low, axis.high):
             try:
-                system.with_axes(base, {axis.name: value})
+                system.tuning.with_axes(base, {axis.name: value})
             except (TypeError, ValueError) as error:
                 raise UsageError(f"--axes {axis.name}={axis.low}:{axis.high}: {error}") from None
 
@@ -177,7 +181,11 @@ def param_sets(args: Args) -> list[tuple[str, str, Any]]:
 def title_of(args: Args) -> str:
     """The other conditions in words: the preset (fllwr) or the system's, and the --base fields."""
     system = get_system(args.system)
-    where = f"{args.preset} preset (000 Table 3)" if system.presets else f"{system.name}'s default conditions"
+    where = (
+        f"{args.preset} preset (000 Table 3)"
+        if system.presentation.presets
+        else f"{system.name}'s default conditions"
+    )
     fields = [
         axis_value(name, value, system.name) for name, value in parse_values(args.base, "--base").items()
     ]
@@ -197,11 +205,12 @@ def main(argv: list[str] | None = None) -> None:
         base = base_of(args)
         check_axes(args, spec, base)
         sets = param_sets(args)
-        options = search_options({}, system.options_from_flags(args.duration, args.start))
+        options = search_options({}, system.presentation.options_from_flags(args.duration, args.start))
         check_writable(args.out)
     b = spec.bisected
     print(
-        f"{system.name}, base conditions {system.describe(base)} (the axes replace their fields); "
+        f"{system.name}, base conditions {system.presentation.describe(base)} "
+        "(the axes replace their fields); "
         f"{axis_label(b.name, system.name)} {b.low:g} … {b.high:g} "
         f"bisected to {spec.step:.4g} ({spec.n_lattice} values), scanned at {len(spec.scan_indices())}; "
         f"{len(spec.cell_points())} cells"
@@ -214,7 +223,7 @@ def main(argv: list[str] | None = None) -> None:
         start = time.perf_counter()
         envelope = bisect_envelope(spec, landing_oracle(system, params, base, options, args.n_workers))
         seconds = time.perf_counter() - start
-        done.append(SetEnvelope(label, source, system.params_to_dict(params), envelope))
+        done.append(SetEnvelope(label, source, system.forms.params_to_dict(params), envelope))
         print(
             f"{label}: {envelope.landings} landings in {envelope.rounds} rounds ({seconds:.0f} s), "
             f"{100 * envelope.safe_fraction:.1f} % of the box safe"
@@ -238,7 +247,11 @@ def main(argv: list[str] | None = None) -> None:
         f"resolution: {dense / mean:.1f}x fewer"
     )
     report = EnvelopeReport(
-        system.name, spec, system.conditions_to_dict(base), system.options_to_dict(options), tuple(done)
+        system.name,
+        spec,
+        system.forms.conditions_to_dict(base),
+        system.forms.options_to_dict(options),
+        tuple(done),
     )
     json_path = save_envelopes(args.out / "envelope.json", report, dense_check=checks or None)
     marks = {label: check["disagree"] for label, check in checks.items()}

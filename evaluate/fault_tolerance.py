@@ -180,9 +180,13 @@ def main(argv: list[str] | None = None) -> int:
         done = []
         for label, source, params in env_sets:
             envelope = bisect_envelope(spec, landing_oracle(system, params, base, options, args.n_workers))
-            done.append(SetEnvelope(label, source, system.params_to_dict(params), envelope))
+            done.append(SetEnvelope(label, source, system.forms.params_to_dict(params), envelope))
         report = EnvelopeReport(
-            system.name, spec, system.conditions_to_dict(base), system.options_to_dict(options), tuple(done)
+            system.name,
+            spec,
+            system.forms.conditions_to_dict(base),
+            system.forms.options_to_dict(options),
+            tuple(done),
         )
         save_envelopes(args.out / f"envelope-{idu}.json", report)
         plot_envelopes(
@@ -219,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         "sweeps": [
             {
                 **{k: v for k, v in r.items() if k != "best_params"},
-                "best_params": system.params_to_dict(r["best_params"]) if r["best_params"] else None,
+                "best_params": system.forms.params_to_dict(r["best_params"]) if r["best_params"] else None,
             }
             for r in rows
         ],

@@ -22,18 +22,19 @@ from typing import Literal
 
 import numpy as np
 
-from fllwr_gym.command_line import cli_main, field, parse, plain, terrain_overrides, user_errors
+from fllwr_gym.command_line import cli_main, field, parse, plain, user_errors
 from fllwr_gym.envs.landing import FLLWRLandingEnv
 from fllwr_gym.envs.rendering import render_landing_frames, save_frame, save_video
 from fllwr_gym.errors import UsageError
 from fllwr_gym.fllwr.params import PAPER_CASES
+from fllwr_gym.fllwr.presentation import TerrainFlags, terrain_overrides
 
 NO_GL = 3
 """Exit status when no OpenGL context is available."""
 
 
 @dataclass(frozen=True)
-class Args:
+class Args(TerrainFlags):
     case: Literal[tuple(sorted(PAPER_CASES))] = field("parabolic", "the paper case landed")  # type: ignore[valid-type]
     out: Path = field(Path("runs/render"), "output folder", path="output")  # noqa: RUF009
     width: int = field(320, "pixels", low=1)
@@ -42,14 +43,6 @@ class Args:
     duration: float = field(1.0, "s simulated after touchdown", positive=True)
     camera: str = field("side", "camera of the model")
     quality: Literal["video", "still"] = field("video", "render quality of the GIF's frames")
-    slope: float | None = field(None, "ground slope [rad] (fllwr_gym.fllwr.model.terrain)")
-    slope_direction: float | None = field(None, "direction the ground falls to, from +x [rad]")
-    foot_offsets: tuple[float, ...] | None = field(
-        None, "steps under legs 1-4 [m] (four values)", metavar="HEIGHT"
-    )
-    rock_density: float | None = field(None, "rocks per m²")
-    rock_size: float | None = field(None, "mean rock diameter [m]")
-    terrain_seed: int | None = field(None, "seed of the rock field")
 
 
 @cli_main

@@ -280,9 +280,9 @@ def main(argv: list[str] | None = None) -> int:
         "uncertainty": {k: list(v) for k, v in ranges.items()},
         "landings_spent": spent,
         "best_trials": best,
-        "sets": {m: system.params_to_dict(p) for m, p in sets.items()},
+        "sets": {m: system.forms.params_to_dict(p) for m, p in sets.items()},
         "results": results,
-        "heldout_conditions": [system.conditions_to_dict(c) for c in drawn],
+        "heldout_conditions": [system.forms.conditions_to_dict(c) for c in drawn],
         "run_info": run_info(),
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")

@@ -29,8 +29,9 @@ from fllwr_gym.fllwr.simulation.simulate import (
     landing_model,
     simulate_landing,
 )
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED
 from fllwr_gym.impedance_leg import register_envs as _register_impedance_leg_envs
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
+from fllwr_gym.parameter_space import ParameterSpace
 
 __all__ = [
     "BASELINE_PARAMS",

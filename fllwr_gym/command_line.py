@@ -60,12 +60,9 @@ __all__ = [
     "report",
     "search_options",
     "stop_overrides",
-    "terrain_overrides",
     "user_errors",
 ]
 
-TERRAIN_FLAGS = ("slope", "slope_direction", "foot_offsets", "rock_density", "rock_size", "terrain_seed")
-"""The DescentConditions terrain fields the sweep and atlas commands take as flags of the same names."""
 STOP_FLAGS = ("stop_when_decided", "stop_when_failed")
 """The SimulationOptions stops (:mod:`fllwr_gym.fllwr.simulation.stopping`) the sweep and atlas commands take
 as flags of the same names (FLLWR only)."""
@@ -184,13 +181,6 @@ def check_paths(args: Any) -> None:
             problem = _path_problem(Path(path), kind)
             if problem:
                 report(f"--{f.name.replace('_', '-')} {path} {problem}")
-
-
-def terrain_overrides(args: Any) -> dict[str, Any]:
-    """The terrain fields (:data:`TERRAIN_FLAGS`) that ``args`` sets, for ``dataclasses.replace`` of a
-    ``DescentConditions``."""
-    values = {name: getattr(args, name) for name in TERRAIN_FLAGS}
-    return {name: value for name, value in values.items() if value is not None}
 
 
 def parse_ranges(

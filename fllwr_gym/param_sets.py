@@ -39,20 +39,21 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from fllwr_gym.atomic import atomic_path, save_figure, write_atomic, write_json_atomic, write_text_atomic
 from fllwr_gym.errors import UserError
-from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
-from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
-from fllwr_gym.fllwr.system import (
+from fllwr_gym.fllwr.forms import (
     conditions_from_dict,
     conditions_to_dict,
     options_from_dict,
     params_from_dict,
     params_to_dict,
 )
+from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.registry import DEFAULT_SYSTEM, get_system
+from fllwr_gym.task import C, LandingSystem, O, P
 
 __all__ = [
     "ENTRY_KEYS",
@@ -62,6 +63,8 @@ __all__ = [
     "ParamFileError",
     "ParamSetFile",
     "SetIndexError",
+    "StoredSystem",
+    "SystemForms",
     "atomic_path",
     "conditions_from_dict",
     "conditions_to_dict",
@@ -344,6 +347,33 @@ def load_options(path: str | Path) -> SimulationOptions | None:
         raise ParamFileError(f"{path}: {error}") from None
 
 
+class SystemForms(Protocol[C, P, O]):
+    """A system's conditions, parameters and options as the JSON values of files and study attributes,
+    and back (``system.forms``); the round trip is exact, so what a file or a study holds lands the same."""
+
+    env_id: str
+    """The Gymnasium id of the system's env (the ``env`` of a file)."""
+
+    def conditions_to_dict(self, conditions: C) -> dict[str, Any]: ...
+
+    def conditions_from_dict(self, values: Mapping[str, Any]) -> C: ...
+
+    def params_to_dict(self, params: P) -> dict[str, Any]: ...
+
+    def params_from_dict(self, values: Mapping[str, Any], fill_from_base: bool = False) -> P: ...
+
+    def options_to_dict(self, options: O) -> dict[str, Any]: ...
+
+    def options_from_dict(self, values: Mapping[str, Any]) -> O: ...
+
+
+class StoredSystem(LandingSystem[C, P, O], Protocol):
+    """A system whose sets, conditions and options files and studies hold."""
+
+    @property
+    def forms(self) -> SystemForms[C, P, O]: ...
+
+
 # --- every system: one format -----------------------------------------------------------------------
 
 
@@ -365,7 +395,7 @@ class ParamSetFile:
 
 def save_param_file(
     path: str | Path,
-    system: Any,
+    system: StoredSystem[Any, Any, Any],
     sets: Sequence[tuple[Any, Sequence[float] | None, Mapping[str, Any] | None, Mapping[str, Any] | None]],
     *,
     conditions: Any = None,
@@ -374,20 +404,21 @@ def save_param_file(
     single: bool = False,
 ) -> Path:
     """Write ``(params, action or None, metrics or None, extra or None)`` sets of ``system`` (a
-    :class:`~fllwr_gym.task.LandingSystem`): the layout of the module docstring plus
+    :class:`StoredSystem`): the layout of the module docstring plus
     ``system`` and ``env``, and per set its ``action`` where there is one and its ``extra`` object (any
     further JSON values: a trial number, a label) where given (``single``: one set at the top level,
     else a ``sets`` list). Floats at repr precision."""
-    header: dict[str, Any] = {"format": FORMAT, "system": system.name, "env": system.env_id}
+    forms = system.forms
+    header: dict[str, Any] = {"format": FORMAT, "system": system.name, "env": forms.env_id}
     if conditions is not None:
-        header["conditions"] = system.conditions_to_dict(conditions)
+        header["conditions"] = forms.conditions_to_dict(conditions)
     if options is not None:
-        header["options"] = system.options_to_dict(options)
+        header["options"] = forms.options_to_dict(options)
     if source:
         header["source"] = dict(source)
     entries = []
     for params, action, metrics, extra in sets:
-        entry: dict[str, Any] = {"params": system.params_to_dict(params)}
+        entry: dict[str, Any] = {"params": forms.params_to_dict(params)}
         if action is not None:
             entry["action"] = [float(a) for a in action]
         if metrics is not None:
@@ -422,6 +453,7 @@ def load_param_file(path: str | Path, *, fill_from_base: bool = False) -> ParamS
         system = get_system(name)
     except ValueError as error:
         raise ParamFileError(f"{path}: 'system': {error}") from None
+    forms = system.forms
 
     def read(key: str, parse: Callable[[Any], Any], value: Any) -> Any:
         try:
@@ -432,7 +464,7 @@ def load_param_file(path: str | Path, *, fill_from_base: bool = False) -> ParamS
     entries = _entries(document, path)
     sets = document["sets"] if "sets" in document else [document]
     params = [
-        read(what, lambda v: system.params_from_dict(v, fill_from_base), values) for what, values in entries
+        read(what, lambda v: forms.params_from_dict(v, fill_from_base), values) for what, values in entries
     ]
     prefix = (lambda i: f"sets[{i}].") if "sets" in document else (lambda i: "")
     actions = [
@@ -441,10 +473,10 @@ def load_param_file(path: str | Path, *, fill_from_base: bool = False) -> ParamS
     ]
     return ParamSetFile(
         system=system.name,
-        conditions=read("conditions", system.conditions_from_dict, document["conditions"])
+        conditions=read("conditions", forms.conditions_from_dict, document["conditions"])
         if "conditions" in document
         else None,
-        options=read("options", system.options_from_dict, document["options"])
+        options=read("options", forms.options_from_dict, document["options"])
         if "options" in document
         else None,
         params=params,

@@ -1,8 +1,8 @@
 """The one parameter box: the tuned fields of a parameter set and their map onto actions in [−1, 1]ⁿ.
 
 :class:`ParameterSpace` is the parameter space of every landing system: ``FLLWRLanding-v0``'s action over
-:class:`~fllwr_gym.fllwr.params.ComplianceParams` (its defaults: :data:`DEFAULT_TUNED` around the calibrated
-:data:`~fllwr_gym.fllwr.params.BASELINE_PARAMS`, the gains' :class:`LogFloors`) and the impedance envs' over
+``ComplianceParams`` (:func:`fllwr_gym.fllwr.spaces.compliance_space`: ``DEFAULT_TUNED`` around the
+calibrated ``BASELINE_PARAMS``, the gains' ``LogFloors``) and the impedance envs' over
 ``ImpedanceParams`` (:func:`fllwr_gym.impedance_leg.spaces.impedance_space`), and Optuna sweeps of
 both (``bounds`` → ``trial.suggest_float(name, low, high, log=log)``, then ``from_values``). What differs
 between the systems is data given to the one class: the parameter type (that of ``base``), the tuned
@@ -11,7 +11,7 @@ names, ``ranges``, ``floors``, ``log``, ``centre`` and ``tolerance``. The untune
 Bounds. Each tuned field's range is its ``param(low=..., high=...)`` declaration in the parameter
 dataclass, or one given in ``ranges`` (which must lie inside the declared admissible range; the
 impedance lander's come from its ``ImpedanceBounds``). A declared range that starts at 0 starts at the
-field's entry of ``floors`` instead (the FLLWR's stiffness and damping gains, :class:`LogFloors`: they
+field's entry of ``floors`` instead (the FLLWR's stiffness and damping gains, ``LogFloors``: they
 may be 0 but span decades). A range is log-scaled when its low end is > 0 and it spans at least a decade
 (``high / low >= 10``), unless ``log`` says otherwise (``True``: every field, as the impedance lander's).
 
@@ -38,35 +38,17 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Generic, Literal, TypeVar
+from typing import Any, Generic, Literal, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams
-from fllwr_gym.provenance import ParamInfo, check_type, param, validate
+from fllwr_gym.provenance import ParamInfo, check_type
 
-__all__ = ["CENTRES", "DEFAULT_TUNED", "LOG_DECADE", "LogFloors", "ParameterSpace", "tunable_fields"]
+__all__ = ["CENTRES", "LOG_DECADE", "FieldFloors", "ParameterSpace", "tunable_fields"]
 
 P = TypeVar("P")
 """A parameter set (``ComplianceParams``, ``ImpedanceParams``)."""
-
-DEFAULT_TUNED: tuple[str, ...] = (
-    "k0",
-    "b0",
-    "k2",
-    "b2",
-    "b3",
-    "transition1_duration",
-    "transition2_duration",
-    "transition3_start",
-    "transition3_duration",
-    "compression",
-    "compression_duration",
-)
-"""The compliance set of 000 Sec. 4 that the user tunes (K0, B0, K2, B2, B3, the transition times, d and
-its duration T). The PID gains, virtual spring and touchdown threshold stay at the base: they shape the
-attitude loop and the touchdown detection rather than the legs' compliance."""
 
 LOG_DECADE = 10.0
 """A range is log-scaled when it starts above 0 and high / low is at least this ratio [-]."""
@@ -74,43 +56,15 @@ LOG_DECADE = 10.0
 CENTRES = ("base", "range")
 """What ``a = 0`` maps to (:class:`ParameterSpace`'s ``centre``): the base value, or the range's middle."""
 
-_STIFFNESS_FIELDS = ("k0", "k2")
-_DAMPING_FIELDS = ("b0", "b2", "b3")
+
+@runtime_checkable
+class FieldFloors(Protocol):
+    """Floors kept as one declared object (the FLLWR's ``LogFloors``): ``{field: low}`` by ``by_field``."""
+
+    def by_field(self) -> dict[str, float]: ...
 
 
-@dataclass(frozen=True)
-class LogFloors:
-    """Low ends of the action ranges of the gains whose ``ComplianceParams`` range starts at 0."""
-
-    stiffness: float = param(
-        10.0,
-        unit="N·m/rad",
-        source="assumed (limp: a quarter of the 180 kg lunar weight, ≈ 73 N on a ≈ 0.5 m lever, would "
-        "deflect such a joint by ≈ 3.7 rad; 2.7 decades below the 5000 N·m/rad top)",
-        doc="lowest K0 / K2 of the action range (log-scaled)",
-        positive=True,
-    )
-    damping: float = param(
-        0.1,
-        unit="N·m·s/rad",
-        source="assumed (at the 5.24 rad/s IDU speed limit it gives 0.5 N·m, 0.26 % of the 200 N·m "
-        "rating; 3.3 decades below the 200 N·m·s/rad top)",
-        doc="lowest B0 / B2 / B3 of the action range (log-scaled)",
-        positive=True,
-    )
-
-    def __post_init__(self) -> None:
-        validate(self)
-
-    def by_field(self) -> dict[str, float]:
-        """``{ComplianceParams field: floor}``: K0 and K2 at ``stiffness``, B0, B2 and B3 at ``damping``."""
-        return {
-            **{name: self.stiffness for name in _STIFFNESS_FIELDS},
-            **{name: self.damping for name in _DAMPING_FIELDS},
-        }
-
-
-def tunable_fields(cls: type = ComplianceParams) -> tuple[str, ...]:
+def tunable_fields(cls: type) -> tuple[str, ...]:
     """The fields of the parameter dataclass ``cls`` with a bounded ``param`` range, which
     :class:`ParameterSpace` tunes without ``ranges`` (for ``ComplianceParams``, the names a ``--tune``
     flag accepts), in field order."""
@@ -158,22 +112,22 @@ class ParameterSpace(Generic[P]):
     the space's: ``ComplianceParams``, ``ImpedanceParams``, ...) holding the values of everything else,
     and, with ``centre="base"``, the centre ``a = 0`` of each tuned field. ``ranges``: optional ``{name:
     (low, high)}`` replacing a field's declared range (it must lie inside it). ``floors``: ``{name:
-    low}`` or a :class:`LogFloors`, the low end of a tuned field whose declared range starts at 0
-    (entries for fields that are not tuned are ignored). ``log``: ``None`` (each field log-scaled where
-    its range starts above 0 and spans a decade), ``True`` / ``False`` (every field) or ``{name: bool}``
-    (those fields; the others by the decade rule). ``centre``: one of :data:`CENTRES`. ``tolerance``:
-    how far an action may leave [−1, 1] (then clipped) before ``to_params`` refuses it.
+    low}`` or a :class:`FieldFloors` (the FLLWR's ``LogFloors``), the low end of a tuned field whose
+    declared range starts at 0 (entries for fields that are not tuned are ignored). ``log``: ``None``
+    (each field log-scaled where its range starts above 0 and spans a decade), ``True`` / ``False``
+    (every field) or ``{name: bool}`` (those fields; the others by the decade rule). ``centre``: one
+    of :data:`CENTRES`. ``tolerance``: how far an action may leave [−1, 1] (then clipped) before
+    ``to_params`` refuses it.
 
-    The defaults are the FLLWR's (``FLLWRLanding-v0``'s action). Raises ``ValueError`` naming an unknown
-    or repeated name, a bad range, or a base value not inside its range (strictly, with
+    The FLLWR's space is :func:`fllwr_gym.fllwr.spaces.compliance_space`. Raises ``ValueError`` naming
+    an unknown or repeated name, a bad range, or a base value not inside its range (strictly, with
     ``centre="base"``).
     """
 
-    names: tuple[str, ...] = DEFAULT_TUNED
-    base: P = BASELINE_PARAMS  # type: ignore[assignment]
+    names: tuple[str, ...]
+    base: P
     ranges: Any = ()  # Mapping[str, tuple[float, float]]; stored as a sorted tuple of (name, low, high)
-    floors: Any = field(default_factory=LogFloors)  # LogFloors | Mapping[str, float]; a mapping: sorted
-    # tuple of (name, low)
+    floors: Any = ()  # FieldFloors | Mapping[str, float]; a mapping: stored as a sorted tuple of (name, low)
     log: Any = None  # None | bool | Mapping[str, bool]; a mapping is stored as a sorted tuple of (name, log)
     centre: Literal["base", "range"] = "base"
     tolerance: float = 0.0
@@ -264,7 +218,7 @@ class ParameterSpace(Generic[P]):
             centres.append(centre)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "ranges", tuple(sorted((n, lo, hi) for n, (lo, hi) in overrides.items())))
-        if not isinstance(self.floors, LogFloors):
+        if not isinstance(self.floors, FieldFloors):
             object.__setattr__(self, "floors", tuple(sorted(floors.items())))
         if logs_given is not None and not isinstance(self.log, bool):
             object.__setattr__(self, "log", tuple(sorted(logs_given.items())))
@@ -286,10 +240,10 @@ class ParameterSpace(Generic[P]):
 
     @staticmethod
     def _floors_mapping(floors: Any) -> dict[str, float]:
-        if isinstance(floors, LogFloors):
+        if isinstance(floors, FieldFloors):
             return floors.by_field()
         if not isinstance(floors, Mapping | tuple):
-            raise ValueError(f"floors must be a LogFloors or map field names to lows, got {floors!r}")
+            raise ValueError(f"floors must be a FieldFloors or map field names to lows, got {floors!r}")
         out = {}
         for name, (low,) in _pairs("floors", floors, 1).items():
             low = check_type(f"floors[{name!r}]", float, low)

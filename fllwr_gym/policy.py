@@ -311,7 +311,7 @@ def atlas_transitions(atlas: str | Path, env: FLLWRLandingEnv) -> Transitions:
     document = load_atlas(path)
     if document.get("system") != "fllwr":
         raise ValueError(f"{path}: an atlas of the {document.get('system')!r} system, not of FLLWRLanding-v0")
-    options = env.system.options_to_dict(env.sim_options)  # as the atlas document writes them
+    options = env.system.forms.options_to_dict(env.sim_options)  # as the atlas document writes them
     recorded = document.get("options")
     if comparable_options(recorded) != comparable_options(options):  # the decided stop keeps the reward
         raise ValueError(f"{path}: its landings used options {recorded}, the env's are {options}")

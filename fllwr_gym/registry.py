@@ -20,7 +20,7 @@ reads any of them, old ones included (:func:`fllwr_gym.param_sets.load_param_fil
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 from fllwr_gym.fllwr.system import FllwrSystem
 from fllwr_gym.impedance_leg.params import TripodParams
@@ -37,12 +37,17 @@ __all__ = [
     "ImpedanceSystem",
     "Landing",
     "LandingSystem",
+    "RegisteredSystem",
     "SystemName",
     "get_system",
     "impedance_space",
 ]
 
-_SYSTEMS: dict[str, LandingSystem[Any, Any, Any]] = {
+RegisteredSystem = FllwrSystem | ImpedanceSystem
+"""A system of the registry: its landing (:class:`~fllwr_gym.task.LandingSystem`) and the parts every front
+reads (``forms``, ``env``, ``tuning``, ``presentation``)."""
+
+_SYSTEMS: dict[str, RegisteredSystem] = {
     system.name: system
     for system in (
         FllwrSystem(),
@@ -57,7 +62,7 @@ SystemName = Literal[SYSTEM_NAMES]  # type: ignore[valid-type]
 """The ``--system`` flag's type: one of :data:`SYSTEM_NAMES` (its choices)."""
 
 
-def get_system(name: str) -> LandingSystem[Any, Any, Any]:
+def get_system(name: str) -> RegisteredSystem:
     """The system ``name`` (one of :data:`SYSTEM_NAMES`) with its default options."""
     if name not in _SYSTEMS:
         raise ValueError(f"system must be one of {SYSTEM_NAMES}, got {name!r}")

@@ -13,7 +13,13 @@ use that protocol. Its pieces:
   normaliser: uniform or log-uniform draws, observations in [−1, 1]);
 * :meth:`LandingSystem.land` ``(conditions, params) -> Landing``: the metrics of one landing, its
   constraints (≤ 0 feasible) and its reward terms and reward, with the options the system was made with;
-* the dict forms of conditions, parameters and options (study attributes, parameter-set files).
+* :func:`condition_ranges`: the one check of a ``{field: (low, high)}`` mapping of varied conditions.
+
+The rest a front needs of a system it reaches through a part the front's own protocol names: the dict
+forms of files and studies (``system.forms``, :class:`fllwr_gym.param_sets.SystemForms`), the env's
+condition handling (``system.env``, :class:`fllwr_gym.envs.base.EnvConditions`), the tuning tools'
+(``system.tuning``, :class:`fllwr_gym.tuning.part.TuningPart`) and the command lines' words
+(``system.presentation``, :class:`fllwr_gym.tuning.part.Presentation`).
 """
 
 from __future__ import annotations
@@ -26,12 +32,17 @@ from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from fllwr_gym.parameter_space import LOG_DECADE
+from fllwr_gym.provenance import ParamInfo, check_type
+
 __all__ = [
     "BoxParameterSpace",
     "ConditionRange",
     "ConditionSpace",
     "Landing",
     "LandingSystem",
+    "RangeField",
+    "condition_ranges",
     "constraints_met",
 ]
 
@@ -181,43 +192,25 @@ class ConditionSpace(Generic[C]):
 
 
 class LandingSystem(Protocol[C, P, O]):
-    """What the env and the tuning tools need of a landing system (see the module docstring).
+    """The landing of a system: its conditions, parameters and options, and one landing of them (see the
+    module docstring).
 
-    An instance carries its options (:attr:`options`); :meth:`with_options` gives one with others."""
+    An instance carries its options (:attr:`options`); :meth:`with_options` gives one with others. What
+    a front needs beyond the landing (files, the env, tuning, presentation) it reaches through a part of
+    the system that the front's own protocol names (``system.forms``, ``.env``, ``.tuning``,
+    ``.presentation``)."""
 
     name: str
     """The ``--system`` name."""
-    env_id: str
-    """The Gymnasium id of its env."""
     options: O
-    objective_names: Mapping[str, tuple[str, ...]]
-    """The values of each objective mode (``"margins"``, ``"reward"``), all maximised."""
-    margin_names: tuple[str, ...]
     constraint_names: tuple[str, ...]
-    summary_metrics: tuple[str, ...]
-    axes: tuple[str, ...]
-    """The condition fields an atlas grid spans (the first is the descent velocity)."""
-    presets: Mapping[str, C]
-    """Named descent conditions (``--preset``); may be empty."""
-    rounds_params: bool
-    """Whether a landed set is the suggested one rounded through the float32 action (the study then
-    records the landed set, its action and the reward)."""
-    replays: bool
-    """Whether :meth:`replay` gives a time series to plot (the base-vs-best landing comparison)."""
-    parameter_ratios: tuple[tuple[str, str], ...]
-    """(numerator, denominator) parameter pairs whose ratios the atlas also plots; may be empty."""
-
-    def atlas_title(self, criteria: Mapping[str, Any]) -> str:
-        """The atlas figure's title, given the saved options' ``criteria`` (empty if it has none)."""
-        ...
+    """The keys of :attr:`Landing.constraints` (≤ 0 feasible)."""
 
     def with_options(self, options: O) -> LandingSystem[C, P, O]: ...
 
     def default_conditions(self) -> C: ...
 
     def default_base(self) -> P: ...
-
-    def default_tuned(self) -> tuple[str, ...]: ...
 
     def default_options(self) -> O: ...
 
@@ -227,58 +220,62 @@ class LandingSystem(Protocol[C, P, O]):
         """The conditions drawn and observed (None: the env's defaults). ``ranges``: a ``{field: (low,
         high)}`` mapping of condition fields, every system (only those fields drawn, the rest from the
         base: what ``--ranges`` gives the policy and the robust sweeps; ``ValueError`` naming an unknown
-        field or a bound outside the field's admissible range); the impedance lander also takes its
-        env's ``ConditionBounds``."""
-        ...
-
-    def coerce_conditions(self, value: object, base: C) -> C:
-        """Conditions from a value given to ``reset`` (an instance, a preset name, a dict of fields)."""
-        ...
-
-    def condition_info(self, conditions: C) -> dict[str, float]:
-        """The conditions as ``info`` reports them (``condition_<name>``, without the prefix)."""
+        field or a bound outside the field's admissible range, :func:`condition_ranges`); the impedance
+        lander also takes its env's ``ConditionBounds``."""
         ...
 
     def land(self, conditions: C, params: P) -> Landing[P]: ...
 
-    def lander(self, options: O) -> Callable[[C, P], Landing[P]]: ...
 
-    def replay(self, conditions: C, params: P) -> Any: ...
+@dataclass(frozen=True)
+class RangeField:
+    """What :func:`condition_ranges` checks a ``(low, high)`` of one condition name against."""
 
-    def check(self, conditions: object, base: object, options: object) -> None: ...
+    declared: str
+    """The declaration named in messages (``DescentConditions.payload``, ``Faults.latency``)."""
+    info: ParamInfo
+    """The field's ``param`` declaration: its admissible range and unit."""
+    components: tuple[str, ...] = ()
+    """The observed names of its drawn values (empty: the name itself)."""
+    integer: bool = False
+    """Drawn as a whole number."""
+    log: bool | None = None
+    """None: log-scaled where low > 0 and high / low spans :data:`LOG_DECADE`; True / False: the
+    system's own rule for the field (True only where low > 0)."""
 
-    def conditions_to_dict(self, conditions: C) -> dict[str, Any]: ...
 
-    def conditions_from_dict(self, values: Mapping[str, Any]) -> C: ...
-
-    def params_to_dict(self, params: P) -> dict[str, Any]: ...
-
-    def params_from_dict(self, values: Mapping[str, Any], fill_from_base: bool = False) -> P: ...
-
-    def options_to_dict(self, options: O) -> dict[str, Any]: ...
-
-    def options_from_dict(self, values: Mapping[str, Any]) -> O: ...
-
-    def options_from_flags(
-        self,
-        duration: float | None = None,
-        start: str | None = None,
-        torque_limit: float | None = None,
-        bounce_limit: float | None = None,
-    ) -> O:
-        """The options of the command lines' flags (None: the default; a flag the system has no use for
-        is ignored)."""
-        ...
-
-    def with_axes(self, base: C, values: Mapping[str, Any]) -> C:
-        """``base`` with the fields in ``values`` replaced (flat names: the atlas axes, ``--vz``'s field,
-        ``ground_stiffness``, ...)."""
-        ...
-
-    def axis_values(self, conditions: C) -> dict[str, float]: ...
-
-    def velocity_limits(self) -> tuple[float, float]: ...
-
-    def describe(self, conditions: C) -> str: ...
-
-    def summary(self, metrics: Mapping[str, Any]) -> str: ...
+def condition_ranges(ranges: object, fields: Mapping[str, RangeField], what: str) -> list[ConditionRange]:
+    """The :class:`ConditionRange` of each entry of ``{name: (low, high)}``, in ``fields`` order: ``ranges``
+    a non-empty mapping of names of ``fields``, each bound a real number, finite, low <= high and within
+    the field's admissible range (``ValueError`` naming the entry; ``what``: the conditions' type name)."""
+    if not isinstance(ranges, Mapping) or not ranges:
+        raise ValueError(
+            f"condition_ranges must map at least one {what} field to (low, high), got {ranges!r}"
+        )
+    out = {}
+    for name, bounds in ranges.items():
+        if name not in fields:
+            raise ValueError(f"condition_ranges names unknown {what} field {name!r}; known: {sorted(fields)}")
+        if not isinstance(bounds, tuple | list | np.ndarray) or len(bounds) != 2:
+            raise ValueError(f"condition_ranges[{name!r}] must be (low, high), got {bounds!r}")
+        low, high = (check_type(f"condition_ranges[{name!r}]", float, b) for b in bounds)
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ValueError(
+                f"condition_ranges[{name!r}] must be finite (low, high) with low <= high, got {bounds!r}"
+            )
+        field = fields[name]
+        info = field.info
+        too_low = info.low is not None and (low < info.low or (low == info.low and not info.low_inclusive))
+        if too_low or (info.high is not None and high > info.high):
+            raise ValueError(
+                f"condition_ranges[{name!r}] = {(low, high)} leaves {field.declared}'s admissible "
+                f"range [{info.low}, {info.high}] {info.unit}"
+            )
+        if field.log is None:
+            log = bool(low > 0.0 and high / low >= LOG_DECADE)
+        else:
+            log = field.log and low > 0.0
+        out[name] = ConditionRange(
+            name, low, high, log=log, components=field.components, integer=field.integer
+        )
+    return [out[name] for name in fields if name in out]

@@ -134,7 +134,9 @@ def test_the_scan_finds_function_level_and_relative_imports(tmp_path):
     controller = tmp_path / "fllwr_gym" / "fllwr" / "controller"
     controller.mkdir(parents=True)
     (controller / "probe.py").write_text("def f():\n    from ..model import x\n    import mujoco\n")
-    (tmp_path / "fllwr_gym" / "fllwr" / "simulate.py").write_text("from fllwr_gym.fllwr.controller import probe\n")
+    (tmp_path / "fllwr_gym" / "fllwr" / "simulate.py").write_text(
+        "from fllwr_gym.fllwr.controller import probe\n"
+    )
     found = breaches(tmp_path, CONTROLLER, FORBIDDEN[CONTROLLER])
     assert found == [
         "fllwr_gym/fllwr/controller/probe.py:2 imports fllwr_gym.fllwr.model",

@@ -15,6 +15,7 @@ from conftest import job_help_code
 
 from fllwr_gym import cli
 from fllwr_gym.command_line import build_parser, field
+from fllwr_gym.fllwr.params import ComplianceParams
 from fllwr_gym.parameter_space import tunable_fields
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,7 +66,7 @@ def test_every_job_help_from_the_repository() -> None:
         assert not twice, (command, twice)
         assert "``" not in text and " V [V ...]" not in text and "{," not in text, command
     for command in ("sweep", "atlas", "train"):
-        assert " ".join(tunable_fields()) in " ".join(helps[command].split()), command
+        assert " ".join(tunable_fields(ComplianceParams)) in " ".join(helps[command].split()), command
     assert "FIELD=LOW:HIGH [FIELD=LOW:HIGH ...]" in helps["train"] and "ground_damping" in helps["train"]
 
 

@@ -192,7 +192,7 @@ def test_what_a_sweep_reads_is_what_the_stop_keeps_decided() -> None:
     """A constraint, the reward or an objective that starts reading another metric must make the decided
     stop wait for it too (``stopping.DECIDED_METRICS``)."""
     assert set(_NEEDED) <= set(DECIDED_METRICS)
-    objectives = {name for names in FllwrSystem.objective_names.values() for name in names}
+    objectives = {name for names in FllwrSystem().tuning.objective_names.values() for name in names}
     assert objectives - {"reward"} <= set(DECIDED_METRICS)
 
 

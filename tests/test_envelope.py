@@ -124,7 +124,7 @@ def test_axis_labels_name_the_unit_of_nested_and_component_fields():
 def test_a_small_envelope_of_the_baseline_matches_the_dense_scan():
     """On the simulator: every dense point's safety agrees with the envelope's intervals."""
     system = get_system("fllwr")
-    oracle = landing_oracle(system, system.default_base(), system.presets["parabolic"])
+    oracle = landing_oracle(system, system.default_base(), system.presentation.presets["parabolic"])
     spec = EnvelopeSpec(Axis(VZ, -3.2, -1.2), tolerance=0.1, scan=5)
     envelope = bisect_envelope(spec, oracle)
     landed, wrong = dense_disagreements(envelope, oracle)
@@ -133,9 +133,9 @@ def test_a_small_envelope_of_the_baseline_matches_the_dense_scan():
     assert envelope.cells[0].intervals and envelope.safe_fraction < 1.0  # a boundary inside the range
     assert envelope.landings < landed / 2
     # the oracle's safety is the system's: every constraint of its landing <= 0
-    base = system.presets["parabolic"]
+    base = system.presentation.presets["parabolic"]
     for v, safe in (envelope.cells[0].landed[0], envelope.cells[0].landed[-1]):  # unsafe, safe
-        constraints = system.land(system.with_axes(base, {VZ: v}), system.default_base()).constraints
+        constraints = system.land(system.tuning.with_axes(base, {VZ: v}), system.default_base()).constraints
         assert safe == all(c <= 0 for c in constraints.values())
 
 
@@ -144,7 +144,7 @@ def test_the_impedance_lander_through_the_same_oracle():
     spec = EnvelopeSpec(Axis("velocity", -2.0, -0.1), (Axis("gravity", 0.001, 0.01),), cells=(2,), scan=3)
     envelope = bisect_envelope(spec, landing_oracle(system, system.default_base()))
     conditions = [
-        system.with_axes(system.default_conditions(), {**c.at, "velocity": v})
+        system.tuning.with_axes(system.default_conditions(), {**c.at, "velocity": v})
         for c in envelope.cells
         for v, _ in c.landed
     ]

@@ -19,6 +19,7 @@ import pytest
 
 import fllwr_gym.fllwr.simulation.simulate as simulate_module
 from fllwr_gym.fllwr.controller.landing_controller import make_state, set_faults
+from fllwr_gym.fllwr.forms import conditions_from_dict, conditions_to_dict
 from fllwr_gym.fllwr.hardware.actuation import deliverable_torque, faulty_idu_torque
 from fllwr_gym.fllwr.hardware.sensors import read_sensors, sensor_noise
 from fllwr_gym.fllwr.kinematics import paper_to_mujoco_angles
@@ -33,7 +34,7 @@ from fllwr_gym.fllwr.simulation.simulate import (
     nominal_body,
     simulate_landing,
 )
-from fllwr_gym.fllwr.system import condition_values, conditions_from_dict, conditions_to_dict
+from fllwr_gym.fllwr.spaces import condition_values
 from fllwr_gym.param_sets import load_conditions, save_params
 
 SHORT = {"duration_after_touchdown": 0.3, "early_stop": False}

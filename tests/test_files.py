@@ -246,8 +246,8 @@ def test_one_loader_reads_the_old_files_of_every_system(tmp_path):
 
 
 def test_options_of_old_studies_with_the_retired_controller_field_load():
+    from fllwr_gym.fllwr.forms import options_from_dict
     from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
-    from fllwr_gym.fllwr.system import options_from_dict
 
     assert options_from_dict({"controller": "compiled", "start": "touchdown"}) == SimulationOptions()
     with pytest.raises(ValueError, match="controller='reference'"):

@@ -156,7 +156,7 @@ def _write_files(root: Path) -> dict[str, Path]:
         ),
         "conditions": save_condition_set(root / "heldout.json", [parabolic, vertical], seed=3),
     }
-    params = get_system("fllwr").params_to_dict(BASELINE_PARAMS)
+    params = get_system("fllwr").forms.params_to_dict(BASELINE_PARAMS)
     cells = [
         {"vertical_velocity": vz, "horizontal_velocity": 0.0, "payload": 140.0, "study": f"atlas/vz={vz}"}
         | ({"status": "safe", "params": params, "metrics": metrics} if vz < -2 else {"params": None})

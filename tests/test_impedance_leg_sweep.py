@@ -185,7 +185,7 @@ def test_bad_impedance_specs_are_refused(tmp_path):
     with pytest.raises(ValueError, match="b_fx"):
         open_study("o", SweepSpec(system="impedance-leg"), open_storage(tmp_path / "j.log"),
                    warm_start=[(dataclasses.replace(CASE_A, b_fx=0.5), "file")])  # fmt: skip
-    assert get_system("impedance-leg").axis_values(PAPER_CONDITIONS) == {
+    assert get_system("impedance-leg").tuning.axis_values(PAPER_CONDITIONS) == {
         "velocity": -0.4,
         "gravity": 1.0e-3,
         "ground_stiffness": 1.0e4,

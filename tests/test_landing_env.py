@@ -382,7 +382,7 @@ def test_docstring_tables_are_generated_from_the_space_and_ranges() -> None:
     from fllwr_gym.fllwr.system import FllwrSystem
 
     doc = FLLWRLandingEnv.__doc__ or ""
-    space = fllwr_gym.ParameterSpace(fllwr_gym.DEFAULT_TUNED, BASELINE_PARAMS)
+    space = FllwrSystem().space(fllwr_gym.DEFAULT_TUNED, BASELINE_PARAMS)
     assert action_table(space) in doc
     assert observation_table(FllwrSystem().condition_space(DEFAULT_CONDITION_RANGES)) in doc
     assert f"| {BASELINE_PARAMS.k0:g} |" in doc and "1187.14" not in doc

@@ -23,14 +23,15 @@ from fllwr_gym.impedance_leg.spaces import (
     ImpedanceSpace,
     impedance_space,
 )
-from fllwr_gym.parameter_space import DEFAULT_TUNED, LOG_DECADE, LogFloors, ParameterSpace
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED, LogFloors, compliance_space
+from fllwr_gym.parameter_space import LOG_DECADE, ParameterSpace
 from fllwr_gym.provenance import param_info
 from fllwr_gym.registry import get_system
 from fllwr_gym.task import BoxParameterSpace
 
 
 def test_bounds_come_from_the_field_ranges() -> None:
-    space = ParameterSpace()
+    space = compliance_space()
     floors = LogFloors()
     assert space.names == DEFAULT_TUNED and len(space) == len(DEFAULT_TUNED)
     for name in DEFAULT_TUNED:
@@ -49,7 +50,7 @@ def test_bounds_come_from_the_field_ranges() -> None:
 
 
 def test_baseline_round_trips_exactly_through_float32() -> None:
-    space = ParameterSpace()
+    space = compliance_space()
     action = space.to_action(BASELINE_PARAMS)
     assert action.dtype == np.float32
     assert np.array_equal(action, np.zeros(len(space), np.float32))  # the base is the centre a = 0
@@ -58,7 +59,7 @@ def test_baseline_round_trips_exactly_through_float32() -> None:
 
 
 def test_ends_and_monotonic() -> None:
-    space = ParameterSpace()
+    space = compliance_space()
     lo, hi = space.to_params(-np.ones(len(space))), space.to_params(np.ones(len(space)))
     grid = [space.to_params(np.full(len(space), x)) for x in np.linspace(-1.0, 1.0, 9)]
     for name in space.names:
@@ -73,7 +74,7 @@ def test_ends_and_monotonic() -> None:
 
 
 def test_float32_actions_round_trip_and_params_within_float32_resolution() -> None:
-    space = ParameterSpace()
+    space = compliance_space()
     rng = np.random.default_rng(7)
     actions = rng.uniform(-1.0, 1.0, (200, len(space))).astype(np.float32)
     assert np.abs(actions).min() > 1e-6  # the claim holds where float32 spacing exceeds float64 noise
@@ -97,7 +98,7 @@ def test_float32_actions_round_trip_and_params_within_float32_resolution() -> No
 
 def test_subset_space_keeps_the_rest_at_base() -> None:
     base = ComplianceParams()
-    space = ParameterSpace(names=("b2", "k0"), base=base)
+    space = compliance_space(names=("b2", "k0"), base=base)
     params = space.to_params(np.array([0.5, -0.5], np.float32))
     changed = {f.name for f in dataclasses.fields(base) if getattr(params, f.name) != getattr(base, f.name)}
     assert changed == {"b2", "k0"}
@@ -106,7 +107,7 @@ def test_subset_space_keeps_the_rest_at_base() -> None:
 
 
 def test_ranges_narrow_and_open_fields() -> None:
-    space = ParameterSpace(
+    space = compliance_space(
         names=("k0", "kp_height"), ranges={"k0": (300.0, 1200.0), "kp_height": (1.0, 1000.0)}
     )
     assert space.bounds("k0") == (300.0, 1200.0, False)  # a factor 4: linear
@@ -133,11 +134,11 @@ def test_ranges_narrow_and_open_fields() -> None:
 )
 def test_bad_space_raises(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        ParameterSpace(**kwargs)
+        compliance_space(**kwargs)
 
 
 def test_bad_actions_and_values_raise() -> None:
-    space = ParameterSpace()
+    space = compliance_space()
     n = len(space)
     bad = np.zeros(n)
     bad[1] = np.nan
@@ -209,18 +210,18 @@ def test_impedance_bounds_come_from_the_impedance_bounds_declarations() -> None:
 
 
 def test_fllwr_ranges_are_the_declarations() -> None:
-    space = ParameterSpace(tuple(n for n in DEFAULT_TUNED if n not in LogFloors().by_field()))
+    space = compliance_space(tuple(n for n in DEFAULT_TUNED if n not in LogFloors().by_field()))
     for name in space.names:
         info = param_info(ComplianceParams, name)
         assert space.bounds(name)[:2] == (info.low, info.high)
     floors = {f.name: _declared_default(LogFloors, f.name) for f in dataclasses.fields(LogFloors)}
-    gains = ParameterSpace(("k0", "b3"))
+    gains = compliance_space(("k0", "b3"))
     assert gains.bounds("k0")[0] == floors["stiffness"] and gains.bounds("b3")[0] == floors["damping"]
 
 
 _SPACES = {
-    "fllwr": ParameterSpace(),
-    "fllwr-subset": ParameterSpace(
+    "fllwr": compliance_space(),
+    "fllwr-subset": compliance_space(
         names=("b2", "k0", "compression", "kp_height"),
         ranges={"k0": (300.0, 1200.0), "kp_height": (1.0, 1000.0)},
     ),
@@ -286,33 +287,33 @@ def test_the_maps_differ_only_by_the_centre_option() -> None:
 
 
 def test_per_field_options() -> None:
-    linear = ParameterSpace(("k0", "transition1_duration"), log={"transition1_duration": False})
+    linear = compliance_space(("k0", "transition1_duration"), log={"transition1_duration": False})
     assert linear.bounds("transition1_duration")[2] is False and linear.bounds("k0")[2] is True
     assert linear.log == (("transition1_duration", False),)
-    forced = ParameterSpace(("k0",), ranges={"k0": (300.0, 1200.0)}, log=True)  # a factor 4: log anyway
+    forced = compliance_space(("k0",), ranges={"k0": (300.0, 1200.0)}, log=True)  # a factor 4: log anyway
     assert forced.bounds("k0") == (300.0, 1200.0, True)
     k0 = BASELINE_PARAMS.k0
     assert forced.to_params(np.array([0.5])).k0 == pytest.approx(k0 * (1200.0 / k0) ** 0.5, rel=1e-14)
-    floored = ParameterSpace(("k0", "b0"), floors={"k0": 100.0, "b0": 0.1, "k2": 5.0})
+    floored = compliance_space(("k0", "b0"), floors={"k0": 100.0, "b0": 0.1, "k2": 5.0})
     assert floored.bounds("k0")[0] == 100.0 and floored.bounds("b0")[0] == 0.1
     assert floored.floors == (("b0", 0.1), ("k0", 100.0), ("k2", 5.0))
     for space in (linear, floored, impedance_space(("b_fx",), CASE_B)):
         assert dataclasses.replace(space) == space  # the stored forms validate again
         assert pickle.loads(pickle.dumps(space)) == space and hash(space) == hash(dataclasses.replace(space))
     with pytest.raises(ValueError, match="cannot be log-scaled"):
-        ParameterSpace(("k0",), floors={}, log=True)  # the range reaches 0 without a floor
+        compliance_space(("k0",), floors={}, log=True)  # the range reaches 0 without a floor
     with pytest.raises(ValueError, match="'b0', which is not tuned"):
-        ParameterSpace(("k0",), log={"b0": True})
+        compliance_space(("k0",), log={"b0": True})
     with pytest.raises(ValueError, match="centre"):
-        ParameterSpace(centre="middle")  # type: ignore[arg-type]
+        compliance_space(centre="middle")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="tolerance"):
-        ParameterSpace(tolerance=-1.0)
+        compliance_space(tolerance=-1.0)
     with pytest.raises(ValueError, match="floors"):
-        ParameterSpace(floors={"k0": 0.0})
+        compliance_space(floors={"k0": 0.0})
 
 
 def test_tolerance_and_base_checks_follow_the_options() -> None:
-    imp, fllwr = impedance_space(), ParameterSpace()
+    imp, fllwr = impedance_space(), compliance_space()
     near = np.full(len(imp), 1.0 + 0.5 * ACTION_TOLERANCE)
     assert imp.to_params(near) == imp.to_params(np.ones(len(imp)))  # clipped
     with pytest.raises(ValueError, match=r"action\[0\] \(m_fx\) must lie in \[-1, 1\]"):

@@ -188,7 +188,7 @@ def test_recorded_values_are_the_statistic_of_the_recorded_landings(tmp_path, al
     constraint min_success − rate, and those margins are the landings' own (landed again here)."""
     s = spec(RobustObjective(VZ, n=4, seed=1, cvar=alpha, min_success=0.75))
     study = run(f"stat{alpha}", s, tmp_path / "j.log", n_trials=4)
-    margins = s.landing_system.margin_names
+    margins = s.landing_system.tuning.margin_names
     for trial in complete(study):
         outcomes = trial.user_attrs[OUTCOMES_ATTR]
         expected = [cvar(outcomes[name], alpha) for name in margins]
@@ -200,7 +200,7 @@ def test_recorded_values_are_the_statistic_of_the_recorded_landings(tmp_path, al
         assert named_constraints(trial) == {"success": 0.75 - rate}
         assert feasible(trial) == (rate >= 0.75)
     base = study.trials[0]
-    land = s.landing_system.lander(s.options)
+    land = s.landing_system.tuning.lander(s.options)
     again = [land(c, s.base) for c in s.robust_conditions()]
     assert base.user_attrs[OUTCOMES_ATTR]["torque_margin"] == [x.metrics["torque_margin"] for x in again]
     assert base.user_attrs[OUTCOMES_ATTR]["safe"] == [

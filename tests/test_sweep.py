@@ -25,6 +25,7 @@ from fllwr_gym.command_line import build_parser
 from fllwr_gym.fllwr.objectives import CONSTRAINT_NAMES, landing_constraints
 from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES, ComplianceParams
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions, simulate_landing
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED
 from fllwr_gym.param_sets import (
     load_conditions,
     load_options,
@@ -33,7 +34,6 @@ from fllwr_gym.param_sets import (
     load_params,
     save_params,
 )
-from fllwr_gym.parameter_space import DEFAULT_TUNED
 from fllwr_gym.tuning import atlas as atlas_mod
 from fllwr_gym.tuning import sweep as sweep_mod
 from fllwr_gym.tuning.storage import (

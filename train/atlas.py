@@ -37,9 +37,10 @@ from fllwr_gym.command_line import (
     field,
     parse,
     stop_overrides,
-    terrain_overrides,
     user_errors,
 )
+from fllwr_gym.fllwr.params import ComplianceParams
+from fllwr_gym.fllwr.presentation import TerrainFlags, terrain_overrides
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.registry import EnvOptions, get_system
@@ -68,7 +69,7 @@ _WARM_PER_NEIGHBOUR = inspect.signature(run_atlas).parameters["warm_per_neighbou
 
 
 @dataclass(frozen=True)
-class Args:
+class Args(TerrainFlags):
     system: Literal["fllwr", "impedance-leg", "impedance-tripod"] = field(
         "fllwr", "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env"
     )
@@ -81,23 +82,6 @@ class Args:
     )
     vx: tuple[float, ...] = field(_GRID.horizontal, "horizontal velocities of the grid [m/s]")
     payload: tuple[float, ...] = field(_GRID.payload, "payloads of the grid [kg]")
-    slope: float | None = field(
-        None,
-        "fllwr: every cell's ground slope [rad] (fllwr_gym.fllwr.model.terrain: tilts the contact normal)",
-    )
-    slope_direction: float | None = field(
-        None, "fllwr: every cell's direction the ground falls towards, from +x [rad]"
-    )
-    foot_offsets: tuple[float, ...] | None = field(
-        None,
-        "fllwr: every cell's height of a step under each of the 4 feet above the ground [m]",
-        metavar="HEIGHT",
-    )
-    rock_density: float | None = field(None, "fllwr: every cell's rocks per m² around the touchdown point")
-    rock_size: float | None = field(
-        None, "fllwr: every cell's mean rock diameter [m] (half of it above ground)"
-    )
-    terrain_seed: int | None = field(None, "fllwr: every cell's seed of the rock field")
     gravity: tuple[float, ...] = field(_IMPEDANCE_GRID.gravity, "impedance: gravities of the grid [m/s²]")
     ground_stiffness: tuple[float, ...] = field(
         _IMPEDANCE_GRID.ground_stiffness, "impedance: ground stiffnesses K of the grid [N/m]"
@@ -131,8 +115,8 @@ class Args:
     )
     tune: tuple[str, ...] = field(
         (),
-        f"fields to tune: fllwr, of {' '.join(tunable_fields())}; impedance, of m_fx m_fy b_fx b_fy k_fx "
-        "k_fy (default: the system's set, DEFAULT_TUNED or all six)",
+        f"fields to tune: fllwr, of {' '.join(tunable_fields(ComplianceParams))}; impedance, of m_fx m_fy "
+        "b_fx b_fy k_fx k_fy (default: the system's set, DEFAULT_TUNED or all six)",
     )
     duration: float | None = field(
         None,
@@ -187,7 +171,7 @@ _GRID_OF_FLAGS = {AtlasGrid: _fllwr_grid, ImpedanceGrid: _impedance_grid}
 
 def grid_and_template(args: Args) -> tuple[AtlasGrid | ImpedanceGrid, SweepSpec]:
     grid = _GRID_OF_FLAGS[grid_type(args.system)](args)
-    options = get_system(args.system).options_from_flags(
+    options = get_system(args.system).presentation.options_from_flags(
         duration=args.duration, torque_limit=args.torque_limit, bounce_limit=args.bounce_limit
     )
     options = stop_overrides(args, options)
@@ -228,14 +212,14 @@ def main(argv: list[str] | None = None) -> None:
     if args.range_points <= 0:
         return
     speeds = range_velocities(grid, args.range_points, args.range_span)
-    first, *others = system.axes
+    first, *others = system.tuning.axes
     ranges = []
     for cell in atlas["cells"]:
         if cell["params"] is None:
             continue
-        at = {k: cell[k] for k in system.axes}
-        conditions = [system.with_axes(grid.base, {**at, first: v}) for v in speeds]
-        params = system.params_from_dict(cell["params"])
+        at = {k: cell[k] for k in system.tuning.axes}
+        conditions = [system.tuning.with_axes(grid.base, {**at, first: v}) for v in speeds]
+        params = system.forms.params_from_dict(cell["params"])
         rows = robustness(params, conditions, template.options, args.n_workers, system=args.system)
         safe = safe_intervals([r[first] for r in rows], [r["safe"] for r in rows])
         ranges.append({**at, "rows": rows, "safe_vz_intervals": safe})

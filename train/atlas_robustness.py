@@ -180,7 +180,7 @@ def impedance_main(args: Args) -> None:
     if bool(args.vary) != bool(args.values):
         raise UsageError("--vary and --values go together")
     velocities = args.vz or IMPEDANCE_VZ
-    conditions = [system.with_axes(base, {"velocity": v}) for v in velocities]
+    conditions = [system.tuning.with_axes(base, {"velocity": v}) for v in velocities]
     sets = {"": params}
     if args.vary:
         sets = {f"{args.vary} = {v:g}": dataclasses.replace(params, **{args.vary: v}) for v in args.values}
@@ -202,7 +202,7 @@ def impedance_main(args: Args) -> None:
     (args.out / "robustness.json").write_text(json.dumps(document, indent=2) + "\n")
     c = options.criteria
     title = (
-        f"{source} on {system.env_id}"
+        f"{source} on {system.forms.env_id}"
         + (f", {args.vary} varied (cf. 001 Fig. 3)" if args.vary else "")
         + f"\nrelease velocities landed within τ1, τ2 < {c.torque_limit:g} N·m and "
         f"bounce < {c.bounce_limit:g} m"

@@ -37,10 +37,11 @@ from fllwr_gym.command_line import SEED, cli_main, field, parse, parse_ranges, u
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
 from fllwr_gym.errors import UsageError
 from fllwr_gym.fllwr.objectives import RewardWeights
-from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED
 from fllwr_gym.param_sets import read_json
-from fllwr_gym.parameter_space import DEFAULT_TUNED, tunable_fields
+from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.policy import (
     CONFIG_NAME,
     POLICY_FORMAT,
@@ -86,7 +87,8 @@ class Args:
         "vertical", "PAPER_CASES preset giving the fields --ranges does not vary"
     )
     tune: tuple[str, ...] = field(
-        DEFAULT_TUNED, f"ComplianceParams fields of the action, of {' '.join(tunable_fields())}"
+        DEFAULT_TUNED,
+        f"ComplianceParams fields of the action, of {' '.join(tunable_fields(ComplianceParams))}",
     )
     duration: float = field(3.0, "simulated seconds after touchdown at most")
     clearance_weight: float = field(

@@ -60,11 +60,11 @@ from fllwr_gym.command_line import (
     parse_ranges,
     parse_values,
     stop_overrides,
-    terrain_overrides,
     user_errors,
 )
 from fllwr_gym.errors import UsageError
-from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
+from fllwr_gym.fllwr.presentation import TerrainFlags, terrain_overrides
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.param_sets import load_param_file
 from fllwr_gym.parameter_space import tunable_fields
@@ -89,7 +89,7 @@ _DEFAULT_OPTIONS = SimulationOptions()
 
 
 @dataclass(frozen=True)
-class Args:
+class Args(TerrainFlags):
     system: SystemName = field(  # noqa: RUF009 (a str: one of SYSTEM_NAMES)
         DEFAULT_SYSTEM,
         "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env",
@@ -105,16 +105,6 @@ class Args:
     vy: float | None = field(None, "override: lateral velocity at touchdown [m/s]")
     payload: float | None = field(None, "override: payload [kg] (the robot itself is 40 kg)")
     gravity: float | None = field(None, "override: gravity [m/s²]")
-    slope: float | None = field(
-        None, "override: ground slope [rad] (fllwr_gym.fllwr.model.terrain: tilts the contact normal)"
-    )
-    slope_direction: float | None = field(None, "override: direction the ground falls to, from +x [rad]")
-    foot_offsets: tuple[float, ...] | None = field(
-        None, "override: step height under each of the 4 feet [m]", metavar="HEIGHT"
-    )
-    rock_density: float | None = field(None, "override: rocks per m² around the touchdown point")
-    rock_size: float | None = field(None, "override: mean rock diameter [m] (half-buried)")
-    terrain_seed: int | None = field(None, "override: seed of the rock field")
     faults: tuple[str, ...] = field(
         (),
         "fllwr: faults and sensor imperfection of every landing, NAME=VALUE each, NAME a "
@@ -171,8 +161,8 @@ class Args:
     tune: tuple[str, ...] = field(
         (),
         "fields to tune, the rest stay at the base: fllwr, of "
-        f"{' '.join(tunable_fields())}; impedance, of m_fx m_fy b_fx b_fy k_fx k_fy (default: the system's "
-        "set, DEFAULT_TUNED or all six)",
+        f"{' '.join(tunable_fields(ComplianceParams))}; impedance, of m_fx m_fy b_fx b_fy k_fx k_fy "
+        "(default: the system's set, DEFAULT_TUNED or all six)",
     )
     duration: float | None = field(
         None,
@@ -232,15 +222,22 @@ terrain; a field the system's conditions lack is not overridden."""
 def conditions_of(args: Args) -> Any:
     """The system's conditions (the FLLWR: the --preset; 001's lander: Sec. 5's) with the overrides."""
     system = get_system(args.system)
-    base = system.presets[args.preset] if system.presets else system.default_conditions()
-    overrides = {system.axes[0]: args.vz, **{name: getattr(args, flag) for flag, name in _FLAG_FIELDS}}
+    base = (
+        system.presentation.presets[args.preset]
+        if system.presentation.presets
+        else system.default_conditions()
+    )
+    overrides = {system.tuning.axes[0]: args.vz, **{name: getattr(args, flag) for flag, name in _FLAG_FIELDS}}
     overrides = {k: v for k, v in overrides.items() if v is not None} | terrain_overrides(args)
-    known = set(system.conditions_to_dict(base)) | set(system.condition_info(base))
-    flag_of = {system.axes[0]: "--vz", **{name: "--" + flag.replace("_", "-") for flag, name in _FLAG_FIELDS}}
+    known = set(system.forms.conditions_to_dict(base)) | set(system.env.condition_info(base))
+    flag_of = {
+        system.tuning.axes[0]: "--vz",
+        **{name: "--" + flag.replace("_", "-") for flag, name in _FLAG_FIELDS},
+    }
     unknown = [flag_of.get(k, "--" + k.replace("_", "-")) for k in overrides if k not in known]
     if unknown:
         raise UsageError(f"{' '.join(unknown)}: not a condition of --system {args.system}")
-    conditions = system.with_axes(base, {k: v for k, v in overrides.items() if k in known})
+    conditions = system.tuning.with_axes(base, {k: v for k, v in overrides.items() if k in known})
     return faults_of(args, system, conditions)
 
 
@@ -250,13 +247,13 @@ def faults_of(args: Args, system: Any, conditions: Any) -> Any:
     if not args.faults:
         return conditions
     values = {f"faults.{name}": value for name, value in parse_values(args.faults, "--faults").items()}
-    known = set(system.condition_info(conditions))
+    known = set(system.env.condition_info(conditions))
     unknown = sorted(name.removeprefix("faults.") for name in values if name not in known)
     if unknown:
         names = " ".join(sorted(n.removeprefix("faults.") for n in known if n.startswith("faults.")))
         raise UsageError(f"--faults: unknown name(s) {unknown} for --system {args.system}; known: {names}")
     try:
-        return system.with_axes(conditions, values)
+        return system.tuning.with_axes(conditions, values)
     except ValueError as error:
         raise UsageError(f"--faults: {error}") from None
 
@@ -297,7 +294,9 @@ def spec_of(args: Args) -> SweepSpec:
     if args.system == "fllwr" and any(value is not None for _, value in limits):
         given = " ".join(flag for flag, value in limits if value is not None)
         raise UsageError(f"{given}: for the impedance systems (the FLLWR's limits are its robot's)")
-    options = system.options_from_flags(args.duration, args.start, args.torque_limit, args.bounce_limit)
+    options = system.presentation.options_from_flags(
+        args.duration, args.start, args.torque_limit, args.bounce_limit
+    )
     options = stop_overrides(args, options)
     return SweepSpec(
         conditions=conditions_of(args),
@@ -316,7 +315,7 @@ def main(argv: list[str] | None = None) -> None:
         args = parse(Args, argv, __doc__)
         system = get_system(args.system)
         spec = spec_of(args)
-        name = args.study or (args.preset if system.presets else args.system) + (
+        name = args.study or (args.preset if system.presentation.presets else args.system) + (
             "-robust" if spec.robust else ""
         )
         settings = RunSettings(
@@ -347,7 +346,7 @@ def main(argv: list[str] | None = None) -> None:
         f"study {name!r} in {describe_storage(args.storage)}: {len(study.trials)} trials, "
         f"{len(feasible_trials(study))} feasible"
     )
-    print(f"  landing   {system.describe(spec.conditions)}")
+    print(f"  landing   {system.presentation.describe(spec.conditions)}")
     if spec.robust is not None:
         print(f"  robust    {spec.robust.describe()}")
     print(f"  base      {margins_summary(baseline, args.system) if baseline else 'not run yet'}")

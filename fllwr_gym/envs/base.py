@@ -7,14 +7,16 @@ system's :class:`~fllwr_gym.task.BoxParameterSpace`, and ``step`` is one
 :meth:`~fllwr_gym.task.LandingSystem.land`: the reward, and in ``info`` every metric, the
 reward terms, the constraints ``constraint_<name>`` (≤ 0 feasible), the landed parameters
 ``param_<name>`` and the conditions ``condition_<name>``. Every episode is one step.
-``FLLWRLanding-v0`` (:mod:`fllwr_gym.envs.landing`, which adds rendering), ``ImpedanceLegLanding-v0``
-and ``ImpedanceTripodLanding-v0`` (:mod:`fllwr_gym.envs.impedance_leg`) are this env.
+What the env needs of a system beyond its landing is :class:`EnvConditions`, its part ``system.env``
+(an :class:`EnvSystem`). ``FLLWRLanding-v0`` (:mod:`fllwr_gym.envs.landing`, which adds rendering),
+``ImpedanceLegLanding-v0`` and ``ImpedanceTripodLanding-v0`` (:mod:`fllwr_gym.envs.impedance_leg`) are
+this env.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -22,10 +24,29 @@ from numpy.typing import NDArray
 
 from fllwr_gym.task import BoxParameterSpace, ConditionSpace, Landing, LandingSystem
 
-__all__ = ["ConditionToParamsEnv"]
+__all__ = ["ConditionToParamsEnv", "EnvConditions", "EnvSystem"]
 
 C = TypeVar("C")
 P = TypeVar("P")
+
+
+class EnvConditions(Protocol[C]):
+    """A system's conditions as the env takes them at ``reset`` and reports them in ``info``."""
+
+    def coerce_conditions(self, value: object, base: C) -> C:
+        """Conditions from a value given to ``reset`` (an instance, a preset name, a dict of fields)."""
+        ...
+
+    def condition_info(self, conditions: C) -> dict[str, float]:
+        """The conditions as ``info`` reports them (``condition_<name>``, without the prefix)."""
+        ...
+
+
+class EnvSystem(LandingSystem[C, P, Any], Protocol):
+    """A system the env runs: its landing and its :class:`EnvConditions`."""
+
+    @property
+    def env(self) -> EnvConditions[C]: ...
 
 
 class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Generic[C, P]):
@@ -35,7 +56,7 @@ class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Ge
 
     def __init__(
         self,
-        system: LandingSystem[C, P, Any],
+        system: EnvSystem[C, P],
         parameter_space: BoxParameterSpace[P],
         condition_space: ConditionSpace[C],
         base_conditions: C,
@@ -73,7 +94,7 @@ class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Ge
         return self.condition_space.sample(rng, self.base_conditions)
 
     def _condition_info(self) -> dict[str, float]:
-        return {f"condition_{k}": v for k, v in self.system.condition_info(self.conditions).items()}
+        return {f"condition_{k}": v for k, v in self.system.env.condition_info(self.conditions).items()}
 
     # ---- Gymnasium API -------------------------------------------------------------------------------
     def reset(
@@ -86,7 +107,7 @@ class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Ge
         if unknown:
             raise ValueError(f"unknown reset options {unknown}; known: ['conditions']")
         if options and options.get("conditions") is not None:
-            conditions = self.system.coerce_conditions(options["conditions"], self.base_conditions)
+            conditions = self.system.env.coerce_conditions(options["conditions"], self.base_conditions)
         else:
             conditions = self.sample_conditions(self.np_random)
         obs = self.conditions_to_observation(conditions)

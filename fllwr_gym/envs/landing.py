@@ -28,6 +28,7 @@ from fllwr_gym.envs.rendering import (
     RenderQuality,
     coerce_quality,
 )
+from fllwr_gym.fllwr.forms import coerce_options
 from fllwr_gym.fllwr.objectives import RewardWeights
 from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
@@ -38,14 +39,15 @@ from fllwr_gym.fllwr.params import (
 )
 from fllwr_gym.fllwr.params.faults import Faults
 from fllwr_gym.fllwr.simulation.simulate import LandingResult, SimulationOptions, landing_model
-from fllwr_gym.fllwr.system import (
+from fllwr_gym.fllwr.spaces import (
     DEFAULT_CONDITION_RANGES,
-    FllwrSystem,
+    DEFAULT_TUNED,
     coerce_conditions,
-    coerce_options,
+    compliance_space,
     condition_values,
 )
-from fllwr_gym.parameter_space import DEFAULT_TUNED, ParameterSpace
+from fllwr_gym.fllwr.system import FllwrSystem
+from fllwr_gym.parameter_space import ParameterSpace
 from fllwr_gym.provenance import param_info
 from fllwr_gym.task import ConditionSpace
 
@@ -267,7 +269,7 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         camera: str = "side",
         render_quality: RenderQuality | Mapping[str, Any] | str | None = None,
     ) -> None:
-        parameter_space = ParameterSpace(names=tuple(tuned), base=base_params, ranges=param_ranges or {})
+        parameter_space = compliance_space(tuple(tuned), base_params, param_ranges)
         if isinstance(base_conditions, str):
             base_conditions = coerce_conditions(base_conditions, PAPER_CASES["vertical"])
         if not isinstance(base_conditions, DescentConditions):
@@ -393,5 +395,5 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
 
 
 FLLWRLandingEnv.__doc__ = _DOC.replace(
-    "{action_table}", action_table(ParameterSpace(DEFAULT_TUNED, BASELINE_PARAMS))
+    "{action_table}", action_table(compliance_space(DEFAULT_TUNED, BASELINE_PARAMS))
 ).replace("{observation_table}", observation_table(FllwrSystem().condition_space()))

@@ -16,8 +16,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from fllwr_gym.ground import GroundParams
 from fllwr_gym.fllwr.simulation.options import MAX_SIMULATED_STEPS
+from fllwr_gym.ground import GroundParams
 from fllwr_gym.provenance import param, validate
 
 __all__ = [

@@ -6,7 +6,6 @@ velocity linear, the others log-scaled)."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -21,7 +20,8 @@ from fllwr_gym.impedance_leg.params import (
     ImpedanceParams,
 )
 from fllwr_gym.parameter_space import ParameterSpace
-from fllwr_gym.task import ConditionRange, ConditionSpace
+from fllwr_gym.provenance import param_info
+from fllwr_gym.task import ConditionRange, ConditionSpace, RangeField, condition_ranges
 
 __all__ = [
     "ACTION_TOLERANCE",
@@ -29,6 +29,7 @@ __all__ = [
     "GROUND_FIELDS",
     "OBSERVATION_NAMES",
     "PARAM_NAMES",
+    "RANGE_FIELDS",
     "ImpedanceSpace",
     "action_ranges",
     "action_to_params",
@@ -137,30 +138,14 @@ def _all_values(conditions: ImpedanceConditions) -> dict[str, float]:
     return {name: float(getattr(conditions, name)) for name in _CONDITION_FIELDS}
 
 
-def _mapped_ranges(ranges: Mapping[str, Any]) -> list[ConditionRange]:
-    """The :class:`ConditionRange` of each field of ``{field: (low, high)}``, in ``ImpedanceConditions``
-    order (log-scaled where ``ConditionBounds`` log-scales the field and low > 0), each bound checked
-    against the field's admissible range (``ValueError`` naming the field)."""
-    if not ranges:
-        raise ValueError("condition ranges must map at least one ImpedanceConditions field to (low, high)")
-    out = {}
-    for name, bounds in ranges.items():
-        if name not in _CONDITION_FIELDS:
-            raise ValueError(
-                f"condition ranges name unknown ImpedanceConditions field {name!r}; known: "
-                f"{sorted(_CONDITION_FIELDS)}"
-            )
-        if not isinstance(bounds, tuple | list) or len(bounds) != 2:
-            raise ValueError(f"condition ranges[{name!r}] must be (low, high), got {bounds!r}")
-        low, high = (float(b) for b in bounds)
-        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ValueError(
-                f"condition ranges[{name!r}] must be finite (low, high) with low <= high, got {bounds!r}"
-            )
-        for value in (low, high):  # the field's own declaration checks it (ValueError naming it)
-            replace_conditions(ImpedanceConditions(), {name: value})
-        out[name] = ConditionRange(name, low, high, log=name in _LOG_FIELDS and low > 0.0)
-    return [out[name] for name in _CONDITION_FIELDS if name in out]
+RANGE_FIELDS: dict[str, RangeField] = {
+    name: RangeField(
+        f"ImpedanceConditions.{name}", param_info(ImpedanceConditions, name), log=name in _LOG_FIELDS
+    )
+    for name in _CONDITION_FIELDS
+}
+"""What a ``{field: (low, high)}`` mapping of conditions takes, in ``ImpedanceConditions`` order (log-scaled
+where ``ConditionBounds`` log-scales the field and low > 0)."""
 
 
 def condition_space(
@@ -172,7 +157,8 @@ def condition_space(
     a ``{field: (low, high)}`` mapping of ``ImpedanceConditions`` fields (what ``--ranges`` gives, as
     for the FLLWR): only those fields drawn, the others left at the base conditions."""
     if isinstance(bounds, Mapping):
-        return ConditionSpace(_mapped_ranges(bounds), _all_values, replace_conditions, tolerance=1e-12)
+        ranges = condition_ranges(bounds, RANGE_FIELDS, "ImpedanceConditions")
+        return ConditionSpace(ranges, _all_values, replace_conditions, tolerance=1e-12)
     bounds = ConditionBounds() if bounds is None else bounds
     if not isinstance(bounds, ConditionBounds):
         raise ValueError(f"condition_bounds must be a ConditionBounds or a mapping, got {bounds!r}")

@@ -13,7 +13,7 @@ The parameters are the six of :class:`ImpedanceParams` on a log-scaled box (the 
 ranges ``ImpedanceBounds``); the conditions (release velocity, gravity, ground stiffness and damping)
 are drawn and observed within ``ConditionBounds`` (velocity linear, the others log-scaled). The action
 is float32, so the set a sweep lands is the suggested one rounded through the action (a relative change
-of order 1e-7): :meth:`ImpedanceSystem.lander` lands that rounded set and returns it with its action.
+of order 1e-7): :meth:`ImpedanceTuning.lander` lands that rounded set and returns it with its action.
 """
 
 from __future__ import annotations
@@ -48,7 +48,15 @@ from fllwr_gym.impedance_leg.spaces import (
 from fllwr_gym.parameter_space import ParameterSpace
 from fllwr_gym.task import ConditionSpace, Landing
 
-__all__ = ["REWARD_TERMS", "EnvOptions", "ImpedanceSystem"]
+__all__ = [
+    "REWARD_TERMS",
+    "EnvOptions",
+    "ImpedanceEnv",
+    "ImpedanceForms",
+    "ImpedancePresentation",
+    "ImpedanceSystem",
+    "ImpedanceTuning",
+]
 
 REWARD_TERMS = ("reward_soft", "reward_bounce", "reward_torque", "reward_failure")
 
@@ -104,42 +112,15 @@ class EnvOptions:
 
 @dataclass(frozen=True)
 class ImpedanceSystem:
-    """The single leg (``lander`` a ``LegParams``) or the tripod (a ``TripodParams``) with ``options``."""
+    """The single leg (``lander`` a ``LegParams``) or the tripod (a ``TripodParams``) with ``options``;
+    ``env_id``: the Gymnasium id of its env (``forms.env_id``)."""
 
     name: str = "impedance-leg"
     env_id: str = "ImpedanceLegLanding-v0"
     lander_params: LegParams | TripodParams = field(default_factory=LegParams)
     options: EnvOptions = field(default_factory=EnvOptions)
 
-    objective_names: ClassVar[Mapping[str, tuple[str, ...]]] = {
-        "margins": ("torque_margin", "bounce_margin"),
-        "reward": ("reward",),
-    }
-    margin_names: ClassVar[tuple[str, ...]] = ("torque_margin", "bounce_margin")
     constraint_names: ClassVar[tuple[str, ...]] = ("torque", "bounce")
-    summary_metrics: ClassVar[tuple[str, ...]] = (
-        "torque_margin",
-        "bounce_margin",
-        "peak_torque_hip",
-        "peak_torque_knee",
-        "peak_torque",
-        "bounce_height",
-        "foot_bounce",
-        "slip",
-        "settled",
-    )
-    axes: ClassVar[tuple[str, ...]] = ("velocity", "gravity", "ground_stiffness")
-    presets: ClassVar[Mapping[str, ImpedanceConditions]] = {}
-    rounds_params: ClassVar[bool] = True
-    replays: ClassVar[bool] = False
-    parameter_ratios: ClassVar[tuple[tuple[str, str], ...]] = (("k_fy", "k_fx"), ("b_fy", "b_fx"))
-    """001 Fig. 2a plots these ratios of the impedance parameters against the descent velocity."""
-
-    def atlas_title(self, criteria: Mapping[str, Any]) -> str:
-        return (
-            f"{self.env_id}: best set per release velocity with τ1, τ2 < {criteria['torque_limit']:g} N·m "
-            f"and bounce < {criteria['bounce_limit']:g} m (red ×: none found; cf. 001 Fig. 2)"
-        )
 
     def __post_init__(self) -> None:
         if not isinstance(self.lander_params, LegParams | TripodParams):
@@ -147,18 +128,30 @@ class ImpedanceSystem:
         if not isinstance(self.options, EnvOptions):
             raise ValueError(f"options must be an EnvOptions, got {self.options!r}")
 
+    @property
+    def forms(self) -> ImpedanceForms:
+        return ImpedanceForms(self.env_id)
+
+    @property
+    def env(self) -> ImpedanceEnv:
+        return ImpedanceEnv()
+
+    @property
+    def tuning(self) -> ImpedanceTuning:
+        return ImpedanceTuning(self)
+
+    @property
+    def presentation(self) -> ImpedancePresentation:
+        return ImpedancePresentation(self.env_id)
+
     def with_options(self, options: EnvOptions) -> ImpedanceSystem:
         return dataclasses.replace(self, options=options)
 
-    # --- the pieces -----------------------------------------------------------------------------------
     def default_conditions(self) -> ImpedanceConditions:
         return PAPER_CONDITIONS
 
     def default_base(self) -> ImpedanceParams:
         return CASE_A
-
-    def default_tuned(self) -> tuple[str, ...]:
-        return PARAM_NAMES
 
     def default_options(self) -> EnvOptions:
         return EnvOptions()
@@ -174,6 +167,57 @@ class ImpedanceSystem:
         """The env's conditions (a ``ConditionBounds``, None: the defaults) or, from a ``{field: (low,
         high)}`` mapping, only those fields drawn (:func:`.spaces.condition_space`)."""
         return condition_space(ranges)
+
+    def land(self, conditions: ImpedanceConditions, params: ImpedanceParams) -> Landing[ImpedanceParams]:
+        """The landing of exactly ``params`` (the env's step); metrics ``METRIC_KEYS``."""
+        o = self.options
+        result = simulate_impedance_landing(conditions, params, self.lander_params, o.sim, o.criteria)
+        m = result.metrics
+        failed = bool(m["failure_reason"])
+        bounce = max(float(m["bounce_height"]), 0.0)
+        terms = {
+            "reward_soft": o.soft_weight if m["success"] else 0.0,
+            "reward_bounce": -o.bounce_weight * min(bounce / o.criteria.bounce_limit, 10.0),
+            "reward_torque": -o.torque_weight * min(float(m["peak_torque"]) / o.criteria.torque_limit, 10.0),
+            "reward_failure": -o.failure_penalty if failed else 0.0,
+        }
+        reward = 0.0
+        for value in terms.values():
+            reward += value
+        metrics = {key: m[key] for key in METRIC_KEYS}
+        constraints = {"torque": metrics["constraint_torque"], "bounce": metrics["constraint_bounce"]}
+        return Landing(metrics, terms, float(reward), constraints, params, result=result)
+
+
+@dataclass(frozen=True)
+class ImpedanceForms:
+    """The impedance lander's dict forms (:class:`fllwr_gym.param_sets.SystemForms`)."""
+
+    env_id: str
+
+    def conditions_to_dict(self, conditions: ImpedanceConditions) -> dict[str, Any]:
+        return dataclasses.asdict(conditions)
+
+    def conditions_from_dict(self, values: Mapping[str, Any]) -> ImpedanceConditions:
+        """Conditions from their dict (an old nested ``ground`` dict too)."""
+        return ImpedanceConditions(**unnest_ground(values))
+
+    def params_to_dict(self, params: ImpedanceParams) -> dict[str, Any]:
+        return dataclasses.asdict(params)
+
+    def params_from_dict(self, values: Mapping[str, Any], fill_from_base: bool = False) -> ImpedanceParams:
+        return dataclasses.replace(CASE_A, **values) if fill_from_base else ImpedanceParams(**values)
+
+    def options_to_dict(self, options: EnvOptions) -> dict[str, Any]:
+        return dataclasses.asdict(options)
+
+    def options_from_dict(self, values: Mapping[str, Any]) -> EnvOptions:
+        return EnvOptions.from_dict(values)
+
+
+class ImpedanceEnv:
+    """The impedance lander's conditions as the env takes and reports them
+    (:class:`fllwr_gym.envs.base.EnvConditions`)."""
 
     def coerce_conditions(self, value: object, base: ImpedanceConditions) -> ImpedanceConditions:
         """Conditions from an instance or a dict (``velocity``, ``height``, ``gravity``, ``ground`` or
@@ -191,6 +235,37 @@ class ImpedanceSystem:
     def condition_info(self, conditions: ImpedanceConditions) -> dict[str, float]:
         return condition_values(conditions)
 
+
+@dataclass(frozen=True)
+class ImpedanceTuning:
+    """What the sweeps, the atlas and the robustness runs need of ``system`` beyond its landing
+    (:class:`fllwr_gym.tuning.part.TuningPart`)."""
+
+    system: ImpedanceSystem
+
+    objective_names: ClassVar[Mapping[str, tuple[str, ...]]] = {
+        "margins": ("torque_margin", "bounce_margin"),
+        "reward": ("reward",),
+    }
+    margin_names: ClassVar[tuple[str, ...]] = ("torque_margin", "bounce_margin")
+    summary_metrics: ClassVar[tuple[str, ...]] = (
+        "torque_margin",
+        "bounce_margin",
+        "peak_torque_hip",
+        "peak_torque_knee",
+        "peak_torque",
+        "bounce_height",
+        "foot_bounce",
+        "slip",
+        "settled",
+    )
+    axes: ClassVar[tuple[str, ...]] = ("velocity", "gravity", "ground_stiffness")
+    rounds_params: ClassVar[bool] = True
+    replays: ClassVar[bool] = False
+
+    def default_tuned(self) -> tuple[str, ...]:
+        return PARAM_NAMES
+
     def check(self, conditions: object, base: object, options: object) -> None:
         for what, value, cls in (
             ("conditions", conditions, ImpedanceConditions),
@@ -199,40 +274,22 @@ class ImpedanceSystem:
         ):
             if not isinstance(value, cls):
                 raise ValueError(
-                    f"system {self.name!r} needs {what} of type {cls.__name__}, got {type(value).__name__}"
+                    f"system {self.system.name!r} needs {what} of type {cls.__name__}, "
+                    f"got {type(value).__name__}"
                 )
 
-    # --- one landing ----------------------------------------------------------------------------------
     def replay(self, conditions: ImpedanceConditions, params: ImpedanceParams) -> ImpedanceLandingResult:
-        o = self.options
-        return simulate_impedance_landing(conditions, params, self.lander_params, o.sim, o.criteria)
-
-    def land(self, conditions: ImpedanceConditions, params: ImpedanceParams) -> Landing[ImpedanceParams]:
-        """The landing of exactly ``params`` (the env's step); metrics ``METRIC_KEYS``."""
-        o = self.options
-        result = self.replay(conditions, params)
-        m = result.metrics
-        failed = bool(m["failure_reason"])
-        bounce = max(float(m["bounce_height"]), 0.0)
-        terms = {
-            "reward_soft": o.soft_weight if m["success"] else 0.0,
-            "reward_bounce": -o.bounce_weight * min(bounce / o.criteria.bounce_limit, 10.0),
-            "reward_torque": -o.torque_weight * min(float(m["peak_torque"]) / o.criteria.torque_limit, 10.0),
-            "reward_failure": -o.failure_penalty if failed else 0.0,
-        }
-        reward = 0.0
-        for value in terms.values():
-            reward += value
-        metrics = {key: m[key] for key in METRIC_KEYS}
-        constraints = {"torque": metrics["constraint_torque"], "bounce": metrics["constraint_bounce"]}
-        return Landing(metrics, terms, float(reward), constraints, params, result=result)
+        """The landing's time series."""
+        system = self.system
+        o = system.options
+        return simulate_impedance_landing(conditions, params, system.lander_params, o.sim, o.criteria)
 
     def lander(
         self, options: EnvOptions
     ) -> Callable[[ImpedanceConditions, ImpedanceParams], Landing[ImpedanceParams]]:
         """A sweep's landing with ``options``: the set rounded through the float32 action, landed, with
         the margins added to the metrics and the action recorded."""
-        system = self.with_options(options)
+        system = self.system.with_options(options)
         space = impedance_space(PARAM_NAMES)
         criteria = options.criteria
 
@@ -254,27 +311,34 @@ class ImpedanceSystem:
 
         return land
 
-    # --- dict forms -----------------------------------------------------------------------------------
-    def conditions_to_dict(self, conditions: ImpedanceConditions) -> dict[str, Any]:
-        return dataclasses.asdict(conditions)
+    def with_axes(self, base: ImpedanceConditions, values: Mapping[str, Any]) -> ImpedanceConditions:
+        return replace_conditions(base, values)
 
-    def conditions_from_dict(self, values: Mapping[str, Any]) -> ImpedanceConditions:
-        """Conditions from their dict (an old nested ``ground`` dict too)."""
-        return ImpedanceConditions(**unnest_ground(values))
+    def axis_values(self, conditions: ImpedanceConditions) -> dict[str, float]:
+        flat = condition_values(conditions)
+        return {axis: flat[axis] for axis in self.axes}
 
-    def params_to_dict(self, params: ImpedanceParams) -> dict[str, Any]:
-        return dataclasses.asdict(params)
+    def velocity_limits(self) -> tuple[float, float]:
+        low, high = ConditionBounds().velocity
+        return float(low), float(high)
 
-    def params_from_dict(self, values: Mapping[str, Any], fill_from_base: bool = False) -> ImpedanceParams:
-        return dataclasses.replace(CASE_A, **values) if fill_from_base else ImpedanceParams(**values)
 
-    def options_to_dict(self, options: EnvOptions) -> dict[str, Any]:
-        return dataclasses.asdict(options)
+@dataclass(frozen=True)
+class ImpedancePresentation:
+    """The impedance lander's command-line options and one-line descriptions (it has no presets)."""
 
-    def options_from_dict(self, values: Mapping[str, Any]) -> EnvOptions:
-        return EnvOptions.from_dict(values)
+    env_id: str
 
-    # --- condition grids and command lines ------------------------------------------------------------
+    presets: ClassVar[Mapping[str, ImpedanceConditions]] = {}
+    parameter_ratios: ClassVar[tuple[tuple[str, str], ...]] = (("k_fy", "k_fx"), ("b_fy", "b_fx"))
+    """001 Fig. 2a plots these ratios of the impedance parameters against the descent velocity."""
+
+    def atlas_title(self, criteria: Mapping[str, Any]) -> str:
+        return (
+            f"{self.env_id}: best set per release velocity with τ1, τ2 < {criteria['torque_limit']:g} N·m "
+            f"and bounce < {criteria['bounce_limit']:g} m (red ×: none found; cf. 001 Fig. 2)"
+        )
+
     def options_from_flags(
         self,
         duration: float | None = None,
@@ -293,17 +357,6 @@ class ImpedanceSystem:
             criteria = dataclasses.replace(criteria, bounce_limit=bounce_limit)
         sim = options.sim if duration is None else dataclasses.replace(options.sim, window=duration)
         return dataclasses.replace(options, sim=sim, criteria=criteria)
-
-    def with_axes(self, base: ImpedanceConditions, values: Mapping[str, Any]) -> ImpedanceConditions:
-        return replace_conditions(base, values)
-
-    def axis_values(self, conditions: ImpedanceConditions) -> dict[str, float]:
-        flat = condition_values(conditions)
-        return {axis: flat[axis] for axis in self.axes}
-
-    def velocity_limits(self) -> tuple[float, float]:
-        low, high = ConditionBounds().velocity
-        return float(low), float(high)
 
     def describe(self, c: ImpedanceConditions) -> str:
         return (

@@ -81,7 +81,7 @@ NO_SAFE_SET = "no safe set found"
 
 def _warm_sets(study: optuna.Study, limit: int) -> list[tuple[ComplianceParams, str]]:
     if len(study.directions) > 1:
-        names = study_spec(study).landing_system.margin_names
+        names = study_spec(study).landing_system.tuning.margin_names
         front = sorted(pareto_front(study), key=lambda t: (-weakest_margin(t, names), t.number))[:limit]
     else:
         front = sorted(feasible_trials(study), key=lambda t: (-t.value, t.number))[:limit]
@@ -134,7 +134,7 @@ def run_atlas(
         log(f"{name}: {done} trials done, {todo} to run, {len(warm)} warm-start sets from neighbours")
         study = optimize(name, spec, settings, todo, warm_start=warm, storage=storage)
         studies[name] = study
-        log(f"  {_summary(best_trial(study), spec.landing_system.margin_names)}")
+        log(f"  {_summary(best_trial(study), spec.landing_system.tuning.margin_names)}")
     return studies
 
 
@@ -174,8 +174,8 @@ def atlas_document(
             entry.update(
                 trial=best.number,
                 source=best.user_attrs.get("source", "sampled"),
-                params=system.params_to_dict(trial_params(study, best)),
-                metrics={k: metrics[k] for k in system.summary_metrics},
+                params=system.forms.params_to_dict(trial_params(study, best)),
+                metrics={k: metrics[k] for k in system.tuning.summary_metrics},
             )
             if "action" in best.user_attrs:
                 entry["action"] = best.user_attrs["action"]
@@ -189,6 +189,6 @@ def atlas_document(
         "axes": {axis: list(values) for axis, values in grid.axis_values().items()},
         "objective": template.objective,
         "tuned": list(template.tuned),
-        "options": system.options_to_dict(template.options),
+        "options": system.forms.options_to_dict(template.options),
         "cells": cells,
     }

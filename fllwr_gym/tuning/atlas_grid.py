@@ -96,7 +96,7 @@ class AtlasGrid:
         }
 
     def cell_values(self, cell: Cell) -> dict[str, float]:
-        return get_system(self.system).axis_values(self.conditions(cell))
+        return get_system(self.system).tuning.axis_values(self.conditions(cell))
 
 
 _IMPEDANCE_CONDITIONS = ImpedanceConditions()
@@ -148,7 +148,7 @@ class ImpedanceGrid:
 
     def conditions(self, cell: Cell) -> Any:
         values = {axis: self.axis_values()[axis][i] for axis, i in zip(self.axis_values(), cell, strict=True)}
-        return get_system(self.system).with_axes(self.base, values)
+        return get_system(self.system).tuning.with_axes(self.base, values)
 
     def study_name(self, prefix: str, cell: Cell) -> str:
         v = self.cell_values(cell)
@@ -157,7 +157,7 @@ class ImpedanceGrid:
     def to_dict(self) -> dict[str, Any]:
         return {
             **{axis: list(values) for axis, values in self.axis_values().items()},
-            "base": get_system(self.system).conditions_to_dict(self.base),
+            "base": get_system(self.system).forms.conditions_to_dict(self.base),
             "system": self.system,
         }
 

@@ -59,8 +59,8 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
     panels: list[tuple[str, Any, tuple[float, float, bool]]] = [
         (f"{name} [{unit(name)}]", (lambda p, name=name: p[name]), space.bounds(name)) for name in names
     ]
-    if system.parameter_ratios:
-        for top, bottom in system.parameter_ratios:
+    if system.presentation.parameter_ratios:
+        for top, bottom in system.presentation.parameter_ratios:
             lo_t, hi_t, _ = space.bounds(top)
             lo_b, hi_b, _ = space.bounds(bottom)
             panels.append(
@@ -107,7 +107,7 @@ def plot_parameters(atlas: Mapping[str, Any], path: str | Path) -> Path:
         figure.legend(*_legend_entries(axes.flat[: len(panels)]), loc="lower right", fontsize=9)
     else:
         axes.flat[0].legend(*_legend_entries(axes.flat[: len(panels)]), fontsize=8)
-    figure.suptitle(system.atlas_title(atlas.get("options", {}).get("criteria", {})))
+    figure.suptitle(system.presentation.atlas_title(atlas.get("options", {}).get("criteria", {})))
     figure.tight_layout()
     path = Path(path)
     save_figure(figure, path, dpi=110)

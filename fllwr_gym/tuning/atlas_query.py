@@ -78,7 +78,7 @@ def _check_cells(path: str | Path, document: Mapping[str, Any]) -> None:
         if not isinstance(params, dict):
             raise ParamFileError(f"{path}: cell {i}'s 'params' is not an object")
         try:
-            system.params_from_dict(params)
+            system.forms.params_from_dict(params)
         except (KeyError, TypeError, ValueError) as error:
             raise ParamFileError(f"{path}: cell {i}'s 'params': {error}") from None
 
@@ -89,7 +89,7 @@ def atlas_lookup(atlas: Mapping[str, Any] | str | Path, conditions: Any) -> Any 
     atlas = load_atlas(atlas)
     system = get_system(atlas["system"])
     scales = {key: max(np.ptp(values), 1e-9) for key, values in atlas["axes"].items()}
-    wanted = system.axis_values(conditions)
+    wanted = system.tuning.axis_values(conditions)
     best, distance = None, math.inf
     for cell in atlas["cells"]:
         if cell["params"] is None:
@@ -97,7 +97,7 @@ def atlas_lookup(atlas: Mapping[str, Any] | str | Path, conditions: Any) -> Any 
         d = math.fsum(((cell[k] - wanted[k]) / s) ** 2 for k, s in scales.items())
         if d < distance:
             best, distance = cell, d
-    return None if best is None else system.params_from_dict(best["params"])
+    return None if best is None else system.forms.params_from_dict(best["params"])
 
 
 def atlas_interpolated(atlas: Mapping[str, Any] | str | Path, conditions: Any) -> Any | None:
@@ -111,7 +111,7 @@ def atlas_interpolated(atlas: Mapping[str, Any] | str | Path, conditions: Any) -
     if nearest is None:
         return None
     system = get_system(atlas["system"])
-    wanted = system.axis_values(conditions)
+    wanted = system.tuning.axis_values(conditions)
     corners: list[list[tuple[float, float]]] = []  # per axis: (grid value, weight)
     for key, axis in atlas["axes"].items():
         values = sorted(float(v) for v in axis)
@@ -130,7 +130,7 @@ def atlas_interpolated(atlas: Mapping[str, Any] | str | Path, conditions: Any) -
         cell = cells.get(tuple(v for v, _ in corner))
         weight = math.prod(w for _, w in corner)
         if cell is not None and weight > 0.0:
-            picked.append((system.params_from_dict(cell["params"]), weight))
+            picked.append((system.forms.params_from_dict(cell["params"]), weight))
     if not picked:
         return nearest
     if len(picked) == 1:  # on a grid point (or a single safe corner): that set, bit for bit

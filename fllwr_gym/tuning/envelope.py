@@ -321,7 +321,7 @@ def landing_oracle(
     executor: Executor | None = None,
 ) -> SafeBatch:
     """``is_safe`` for :func:`bisect_envelope`: lands ``params`` at each point (``base`` conditions,
-    default the system's, with the point's fields replaced by ``system.with_axes``) with ``options``
+    default the system's, with the point's fields replaced by ``system.tuning.with_axes``) with ``options``
     (default the system's) and reports every constraint ≤ 0. ``system``: a
     :class:`~fllwr_gym.task.LandingSystem` or its ``--system`` name. The FLLWR's batches go
     through :func:`~fllwr_gym.fllwr.simulation.batch.simulate_landings` (metrics only) on ``n_workers``
@@ -336,7 +336,7 @@ def landing_oracle(
     options = system.options if options is None else options
 
     def conditions(points: list[Point]) -> list[Any]:
-        return [system.with_axes(base, point) for point in points]
+        return [system.tuning.with_axes(base, point) for point in points]
 
     if isinstance(system, FllwrSystem):
         from fllwr_gym.fllwr.simulation.batch import simulate_landings

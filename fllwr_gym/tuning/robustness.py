@@ -25,16 +25,16 @@ def _row(system_name: str, conditions: Any, landing: Any) -> dict[str, Any]:
     system = get_system(system_name)
     metrics = landing.metrics
     return {
-        **system.axis_values(conditions),
+        **system.tuning.axis_values(conditions),
         "safe": landing.safe,
         "failure_reason": metrics["failure_reason"],
-        **{k: metrics[k] for k in system.summary_metrics},
+        **{k: metrics[k] for k in system.tuning.summary_metrics},
     }
 
 
 @functools.lru_cache(maxsize=4)
 def _lander(system_name: str, options: Any) -> Any:
-    return get_system(system_name).lander(options)
+    return get_system(system_name).tuning.lander(options)
 
 
 def _land_row(system_name: str, params: Any, options: Any, conditions: Any) -> dict[str, Any]:
@@ -79,9 +79,9 @@ def check_range_figure(points: int, span: float) -> None:
 
 def range_velocities(grid: Grid, points: int, span: float) -> tuple[float, ...]:
     """``points`` descent velocities from the grid's fastest − ``span`` to its slowest + ``span``
-    (within the system's admissible velocities, :meth:`~fllwr_gym.registry.System.velocity_limits`)."""
+    (within the system's admissible velocities, :meth:`~fllwr_gym.tuning.part.TuningPart.velocity_limits`)."""
     velocities = next(iter(grid.axis_values().values()))
-    lowest, highest = get_system(grid.system).velocity_limits()
+    lowest, highest = get_system(grid.system).tuning.velocity_limits()
     low = max(min(velocities) - span, lowest)
     high = min(max(velocities) + span, highest)
     return tuple(float(v) for v in np.round(np.linspace(low, high, points), 6))

@@ -18,7 +18,6 @@ This package re-exports every public name of them.
 
 from fllwr_gym.fllwr.params.compliance import BASELINE_PARAMS, ComplianceParams
 from fllwr_gym.fllwr.params.conditions import PAPER_CASES, DescentConditions
-from fllwr_gym.ground import GroundParams
 from fllwr_gym.fllwr.params.constants import (
     CONTROL_RATE,
     ENCODER_COUNTS,
@@ -43,6 +42,7 @@ from fllwr_gym.fllwr.params.constants import (
     TOUCHDOWN_STOP_RATIO,
 )
 from fllwr_gym.fllwr.params.robot import NOZZLE_CLEARANCE, RobotParams
+from fllwr_gym.ground import GroundParams
 
 __all__ = [
     "BASELINE_PARAMS",

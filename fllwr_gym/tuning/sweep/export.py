@@ -68,14 +68,14 @@ def save_robust(study: optuna.Study, path: str | Path) -> Path:
     spec = study_spec(study)
     if spec.robust is None:
         raise ValueError(f"study {study.study_name!r} is not a robust study")
-    names = (*spec.landing_system.margin_names, "reward")
+    names = (*spec.landing_system.tuning.margin_names, "reward")
     base, best = base_trial(study), best_trial(study)
     document = {
         "study": study.study_name,
         "system": spec.system,
         "robust": spec.robust.to_attrs(),
         "statistic": spec.robust.statistic,
-        "base_conditions": spec.landing_system.conditions_to_dict(spec.conditions),
+        "base_conditions": spec.landing_system.forms.conditions_to_dict(spec.conditions),
         "conditions": study.user_attrs[CONDITIONS_ATTR],
         "base": _robust_entry(base, names) if base is not None else None,
         "best": _robust_entry(best, names) if best is not None else None,
@@ -181,7 +181,7 @@ def _export(study: optuna.Study, out: Path, storage: str | None, plots: bool) ->
         written["robust"] = save_robust(study, out / "robust.json")
     if plots:
         written.update(plot_study(study, out))
-        if system.replays and base_trial(study) is not None:
+        if system.tuning.replays and base_trial(study) is not None:
             written["landing_comparison"] = plot_base_and_best(study, out / "landing_comparison.png")
     return written
 
@@ -189,7 +189,7 @@ def _export(study: optuna.Study, out: Path, storage: str | None, plots: bool) ->
 def plot_base_and_best(study: optuna.Study, path: str | Path) -> Path:
     """The base's landing beside :func:`best_trial`'s, landed again on the study's conditions and
     options (:func:`fllwr_gym.tuning.comparison.plot_landing_comparison`); the base alone when it is the
-    best or there is no safe set. Systems that replay a landing only (``LandingSystem.replays``)."""
+    best or there is no safe set. Systems that replay a landing only (``TuningPart.replays``)."""
     spec = study_spec(study)
     system = spec.landing_system.with_options(spec.options)
     base, best = base_trial(study), best_trial(study)
@@ -199,6 +199,6 @@ def plot_base_and_best(study: optuna.Study, path: str | Path) -> Path:
     if best is not None and best.number != base.number:
         chosen.append((f"tuned: best safe set (trial {best.number})", best))
     landings = [
-        (label, system.replay(spec.conditions, trial_params(study, trial))) for label, trial in chosen
+        (label, system.tuning.replay(spec.conditions, trial_params(study, trial))) for label, trial in chosen
     ]
     return plot_landing_comparison(landings, path, title=f"{study.study_name}: {study_verdict(study)}")

@@ -178,7 +178,7 @@ def plot_robust(study: optuna.Study, path: str | Path) -> Path:
     chosen = [("base", base, "k")]
     if best is not None and base is not None and best.number != base.number:
         chosen.append(("best", best, "tab:orange"))
-    names = system.margin_names
+    names = system.tuning.margin_names
     figure, axes = plt.subplots(1, len(names), figsize=(5.0 * len(names), 4.5), squeeze=False)
     for ax, name in zip(axes[0], names, strict=True):
         for label, trial, color in chosen:

@@ -61,7 +61,7 @@ def trial_params(study: optuna.Study, trial: FrozenTrial) -> ComplianceParams | 
     float32 action, which the trial recorded)."""
     spec = study_spec(study)
     if LANDED_ATTR in trial.user_attrs:
-        return spec.landing_system.params_from_dict(trial.user_attrs[LANDED_ATTR])
+        return spec.landing_system.forms.params_from_dict(trial.user_attrs[LANDED_ATTR])
     return spec.space().from_values(trial.params)
 
 
@@ -131,7 +131,7 @@ def verdict(
 
 def study_verdict(study: optuna.Study) -> str:
     """:func:`verdict` of a study's base and :func:`best_trial`, over its complete trials."""
-    names = study_spec(study).landing_system.margin_names
+    names = study_spec(study).landing_system.tuning.margin_names
     base, best = base_trial(study), best_trial(study)
     return verdict(
         {k: base.user_attrs[k] for k in names} if base is not None else None,
@@ -154,7 +154,7 @@ def best_trial(study: optuna.Study) -> FrozenTrial | None:
     candidates = pareto_front(study)
     if not candidates:
         return None
-    names = study_spec(study).landing_system.margin_names
+    names = study_spec(study).landing_system.tuning.margin_names
     base = base_trial(study)
     if base is not None and feasible(base):
         candidates = [t for t in candidates if improves_on(t, base, names)] or candidates
@@ -179,13 +179,13 @@ def parameter_table(study: optuna.Study, best: FrozenTrial, base: FrozenTrial | 
 
 
 def margins_summary(trial: FrozenTrial | None, system: str = DEFAULT_SYSTEM) -> str:
-    """One line on a trial: its landing's summary (``LandingSystem.summary``), or for a robust trial
+    """One line on a trial: its landing's summary (``Presentation.summary``), or for a robust trial
     (:func:`robust_summary`) its success over the N conditions and the statistic of each margin."""
     if trial is None:
         return "no safe set found"
     if OUTCOMES_ATTR in trial.user_attrs:
         return f"trial {trial.number}: {robust_summary(trial, system)}"
-    return f"trial {trial.number}: {get_system(system).summary(trial.user_attrs)}"
+    return f"trial {trial.number}: {get_system(system).presentation.summary(trial.user_attrs)}"
 
 
 def robust_summary(trial: FrozenTrial, system: str = DEFAULT_SYSTEM) -> str:
@@ -203,7 +203,8 @@ def robust_summary(trial: FrozenTrial, system: str = DEFAULT_SYSTEM) -> str:
             why = outcomes["failure_reason"][i] or "+".join(k for k, v in violated.items() if v[i] > 0.0)
             reasons[why] = reasons.get(why, 0) + 1
     margins = ", ".join(
-        f"{name.replace('_', ' ')} {100 * attrs[name]:.1f} %" for name in get_system(system).margin_names
+        f"{name.replace('_', ' ')} {100 * attrs[name]:.1f} %"
+        for name in get_system(system).tuning.margin_names
     )
     fails = f"; fails: {', '.join(f'{n} × {why}' for why, n in reasons.items())}" if reasons else ""
     return (

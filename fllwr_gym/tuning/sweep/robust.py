@@ -44,6 +44,7 @@ import numpy as np
 from fllwr_gym.parallel import parallel_map
 from fllwr_gym.registry import get_system
 from fllwr_gym.task import ConditionSpace, Landing, LandingSystem
+from fllwr_gym.tuning.part import TunableSystem
 
 __all__ = [
     "CONDITIONS_ATTR",
@@ -200,12 +201,12 @@ class RobustObjective:
         )
 
 
-def conditions_json(system: LandingSystem[Any, Any, Any], conditions: Sequence[Any]) -> list[Any]:
+def conditions_json(system: TunableSystem[Any, Any, Any], conditions: Sequence[Any]) -> list[Any]:
     """The conditions in the system's dict form, as JSON gives them back (tuples as lists)."""
-    return json.loads(json.dumps([system.conditions_to_dict(c) for c in conditions]))
+    return json.loads(json.dumps([system.forms.conditions_to_dict(c) for c in conditions]))
 
 
-def conditions_digest(system: LandingSystem[Any, Any, Any], conditions: Sequence[Any]) -> str:
+def conditions_digest(system: TunableSystem[Any, Any, Any], conditions: Sequence[Any]) -> str:
     """SHA-256 (first 16 hex digits) of the conditions' dict forms at repr precision, in order."""
     text = json.dumps(conditions_json(system, conditions), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -214,7 +215,7 @@ def conditions_digest(system: LandingSystem[Any, Any, Any], conditions: Sequence
 @functools.lru_cache(maxsize=4)
 def _lander(system_name: str, options: Any, margin: float = 0.0) -> Any:
     system = get_system(system_name)
-    return (replace(system, margin=margin) if margin != 0.0 else system).lander(options)
+    return (replace(system, margin=margin) if margin != 0.0 else system).tuning.lander(options)
 
 
 def _land(system_name: str, options: Any, margin: float, params: Any, conditions: Any) -> Landing[Any]:

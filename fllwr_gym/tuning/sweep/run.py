@@ -390,7 +390,7 @@ def optimize(
         n_trials // settings.n_workers + (i < n_trials % settings.n_workers)
         for i in range(settings.n_workers)
     ]
-    margins = spec.landing_system.margin_names
+    margins = spec.landing_system.tuning.margin_names
     if settings.n_workers == 1:
         progress = Progress(name, n_trials, margins) if settings.progress else None
         try:

@@ -16,7 +16,8 @@ from optuna.trial import FrozenTrial, TrialState
 
 from fllwr_gym.errors import UserError
 from fllwr_gym.fllwr.objectives import check_margin
-from fllwr_gym.registry import DEFAULT_SYSTEM, Landing, LandingSystem, get_system
+from fllwr_gym.registry import DEFAULT_SYSTEM, Landing, get_system
+from fllwr_gym.tuning.part import TunableSystem
 from fllwr_gym.tuning.storage import (
     STORAGE_TIMEOUT,
     WORKER_ATTR,
@@ -70,7 +71,7 @@ class SweepError(UserError, ValueError):
     sweep, a full disk in a worker), not a bug."""
 
 
-def landing_system(name: str, margin: float = 0.0) -> LandingSystem[Any, Any, Any]:
+def landing_system(name: str, margin: float = 0.0) -> TunableSystem[Any, Any, Any]:
     """The system ``name`` with a design ``margin`` (the systems that have one; 0: as registered)."""
     system = get_system(name)
     return dataclasses.replace(system, margin=margin) if margin != 0.0 else system
@@ -107,18 +108,18 @@ class SweepSpec:
             object.__setattr__(self, "margin", check_margin(self.margin))
         for name, default in (
             ("conditions", system.default_conditions),
-            ("tuned", system.default_tuned),
+            ("tuned", system.tuning.default_tuned),
             ("base", system.default_base),
             ("options", system.default_options),
         ):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, default())
         object.__setattr__(self, "tuned", tuple(self.tuned))
-        if self.objective not in system.objective_names:
+        if self.objective not in system.tuning.objective_names:
             raise ValueError(
-                f"objective must be one of {sorted(system.objective_names)}, got {self.objective!r}"
+                f"objective must be one of {sorted(system.tuning.objective_names)}, got {self.objective!r}"
             )
-        system.check(self.conditions, self.base, self.options)
+        system.tuning.check(self.conditions, self.base, self.options)
         self.space()  # validates the tuned names and the base
         if self.robust is not None:
             if not isinstance(self.robust, RobustObjective):
@@ -132,7 +133,7 @@ class SweepSpec:
         return self.robust.draw(self.landing_system, self.conditions)
 
     @property
-    def landing_system(self) -> LandingSystem[Any, Any, Any]:
+    def landing_system(self) -> TunableSystem[Any, Any, Any]:
         return landing_system(self.system, self.margin)
 
     def space(self) -> Any:
@@ -140,7 +141,7 @@ class SweepSpec:
 
     @property
     def objective_names(self) -> tuple[str, ...]:
-        return self.landing_system.objective_names[self.objective]
+        return self.landing_system.tuning.objective_names[self.objective]
 
     @property
     def directions(self) -> list[str]:
@@ -149,11 +150,11 @@ class SweepSpec:
     def to_attrs(self) -> dict[str, Any]:
         system = self.landing_system
         attrs = {
-            "conditions": system.conditions_to_dict(self.conditions),
+            "conditions": system.forms.conditions_to_dict(self.conditions),
             "objective": self.objective,
             "tuned": list(self.tuned),
-            "base": system.params_to_dict(self.base),
-            "options": system.options_to_dict(self.options),
+            "base": system.forms.params_to_dict(self.base),
+            "options": system.forms.options_to_dict(self.options),
         }
         attrs["system"] = self.system
         if self.robust is not None:  # absent otherwise: one-condition studies keep their stored form
@@ -167,11 +168,11 @@ class SweepSpec:
         name = attrs.get("system", DEFAULT_SYSTEM)  # studies made before systems existed name none
         system = get_system(name)
         return cls(
-            conditions=system.conditions_from_dict(attrs["conditions"]),
+            conditions=system.forms.conditions_from_dict(attrs["conditions"]),
             objective=attrs["objective"],
             tuned=tuple(attrs["tuned"]),
-            base=system.params_from_dict(attrs["base"]),
-            options=system.options_from_dict(attrs["options"]),
+            base=system.forms.params_from_dict(attrs["base"]),
+            options=system.forms.options_from_dict(attrs["options"]),
             system=name,
             robust=RobustObjective.from_attrs(attrs["robust"]) if attrs.get("robust") else None,
             margin=float(attrs.get("margin", 0.0)),
@@ -371,7 +372,7 @@ class LandingObjective:
     def __init__(self, spec: SweepSpec, landing_workers: int = 1, landing_executor: Any = None) -> None:
         self.spec = spec
         self.space = spec.space()
-        self.land = spec.landing_system.lander(spec.options)
+        self.land = spec.landing_system.tuning.lander(spec.options)
         self.landing_workers = landing_workers
         self.landing_executor = landing_executor
         self.conditions = spec.robust_conditions()
@@ -390,8 +391,8 @@ class LandingObjective:
         for key, value in landing.metrics.items():
             trial.set_user_attr(key, value)
         trial.set_user_attr("reward_terms", landing.reward_terms)
-        if self.spec.landing_system.rounds_params:
-            trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.params_to_dict(landing.params))
+        if self.spec.landing_system.tuning.rounds_params:
+            trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.forms.params_to_dict(landing.params))
             trial.set_user_attr(ACTION_ATTR, landing.action)
             trial.set_user_attr(REWARD_ATTR, landing.reward)
         record_constraints(trial, landing.constraints)
@@ -411,7 +412,9 @@ class LandingObjective:
             margin=spec.margin,
             executor=self.landing_executor,
         )
-        names = [n for n in dict.fromkeys((*system.margin_names, *spec.objective_names)) if n != "reward"]
+        names = [
+            n for n in dict.fromkeys((*system.tuning.margin_names, *spec.objective_names)) if n != "reward"
+        ]
         result = evaluate(spec.robust, landings, names)
         trial.set_user_attr(SUCCESS_RATE_ATTR, result.success_rate)
         for name in names:
@@ -420,8 +423,8 @@ class LandingObjective:
         trial.set_user_attr(STATISTIC_ATTR, spec.robust.statistic)
         trial.set_user_attr(DIGEST_ATTR, self.digest)
         trial.set_user_attr(OUTCOMES_ATTR, result.outcomes)
-        if system.rounds_params:  # the landed set does not depend on the condition
-            trial.set_user_attr(LANDED_ATTR, system.params_to_dict(landings[0].params))
+        if system.tuning.rounds_params:  # the landed set does not depend on the condition
+            trial.set_user_attr(LANDED_ATTR, system.forms.params_to_dict(landings[0].params))
             trial.set_user_attr(ACTION_ATTR, landings[0].action)
         record_constraints(trial, result.constraints)
         if spec.objective == "reward":
