@@ -45,6 +45,9 @@ TASK = (
     "fllwr_gym.fllwr.objectives",
     "fllwr_gym.parameter_space",
     "fllwr_gym.task",
+    "fllwr_gym.fllwr.spaces",
+    "fllwr_gym.fllwr.forms",
+    "fllwr_gym.fllwr.presentation",
     "fllwr_gym.fllwr.system",
     "fllwr_gym.registry",
     "fllwr_gym.param_sets",
@@ -114,6 +117,15 @@ def breaches(root: Path, importers: tuple[str, ...], forbidden: tuple[str, ...])
         for line, name in _imports(path, root)
         if _within(name, forbidden)
     ]
+
+
+SHARED = ("fllwr_gym.task", "fllwr_gym.parameter_space", "fllwr_gym.command_line")
+"""Modules above both landers (the contract, the parameter box, the command-line framework)."""
+
+
+def test_the_shared_modules_import_no_robot():
+    found = breaches(ROOT, SHARED, ("fllwr_gym.fllwr", "fllwr_gym.impedance_leg"))
+    assert not found, "\n".join(found)
 
 
 def test_the_layers_name_existing_modules():

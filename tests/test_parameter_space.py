@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fllwr_gym.fllwr.params import BASELINE_PARAMS, ComplianceParams
+from fllwr_gym.fllwr.spaces import DEFAULT_TUNED, LogFloors, compliance_space
 from fllwr_gym.impedance_leg.params import CASE_A, CASE_B, ImpedanceBounds, ImpedanceParams
 from fllwr_gym.impedance_leg.spaces import (
     ACTION_TOLERANCE,
@@ -23,7 +24,6 @@ from fllwr_gym.impedance_leg.spaces import (
     ImpedanceSpace,
     impedance_space,
 )
-from fllwr_gym.fllwr.spaces import DEFAULT_TUNED, LogFloors, compliance_space
 from fllwr_gym.parameter_space import LOG_DECADE, ParameterSpace
 from fllwr_gym.provenance import param_info
 from fllwr_gym.registry import get_system

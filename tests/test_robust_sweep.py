@@ -8,6 +8,7 @@ import json
 import math
 from fractions import Fraction
 
+import numpy as np
 import optuna
 import pytest
 from hypothesis import given, settings
@@ -152,6 +153,23 @@ def test_both_systems_draw_only_the_ranged_fields():
                     assert value == flat_base[field], (name, field)
     with pytest.raises(ValueError, match="friction"):
         get_system("impedance-leg").condition_space({"friction": (0.0, 0.5)})  # μ must be > 0
+
+
+def test_both_systems_check_condition_ranges_alike():
+    """One check (``task.condition_ranges``) of a ``{field: (low, high)}`` mapping for both landers; each
+    keeps its own log rule (the FLLWR: a decade; the impedance lander: its log-scaled fields)."""
+    for name, field, log in (("fllwr", "payload", False), ("impedance-leg", "gravity", True)):
+        system = get_system(name)
+        (drawn,) = system.condition_space({field: (1.0, 2.0)}).ranges
+        assert (drawn.name, drawn.low, drawn.high, drawn.log) == (field, 1.0, 2.0, log)
+        assert system.condition_space({field: np.array([1.0, 2.0])}).ranges == (drawn,)
+        with pytest.raises(TypeError, match=rf"condition_ranges\['{field}'\]"):
+            system.condition_space({field: ("1.0", 2.0)})
+        for bad, match in (({}, "at least one"), ({field: (2.0, 1.0)}, "low <= high")):
+            with pytest.raises(ValueError, match=match):
+                system.condition_space(bad)
+        with pytest.raises(ValueError, match="admissible"):
+            system.condition_space({field: (-1.0, 2.0)})
 
 
 # --- one study -----------------------------------------------------------------------------------------
