@@ -8,6 +8,7 @@ import json
 import math
 from fractions import Fraction
 
+import numpy as np
 import optuna
 import pytest
 from hypothesis import given, settings
@@ -154,6 +155,23 @@ def test_both_systems_draw_only_the_ranged_fields():
         get_system("impedance-leg").condition_space({"friction": (0.0, 0.5)})  # μ must be > 0
 
 
+def test_both_systems_check_condition_ranges_alike():
+    """One check (``task.condition_ranges``) of a ``{field: (low, high)}`` mapping for both landers; each
+    keeps its own log rule (the FLLWR: a decade; the impedance lander: its log-scaled fields)."""
+    for name, field, log in (("fllwr", "payload", False), ("impedance-leg", "gravity", True)):
+        system = get_system(name)
+        (drawn,) = system.condition_space({field: (1.0, 2.0)}).ranges
+        assert (drawn.name, drawn.low, drawn.high, drawn.log) == (field, 1.0, 2.0, log)
+        assert system.condition_space({field: np.array([1.0, 2.0])}).ranges == (drawn,)
+        with pytest.raises(TypeError, match=rf"condition_ranges\['{field}'\]"):
+            system.condition_space({field: ("1.0", 2.0)})
+        for bad, match in (({}, "at least one"), ({field: (2.0, 1.0)}, "low <= high")):
+            with pytest.raises(ValueError, match=match):
+                system.condition_space(bad)
+        with pytest.raises(ValueError, match="admissible"):
+            system.condition_space({field: (-1.0, 2.0)})
+
+
 # --- one study -----------------------------------------------------------------------------------------
 
 
@@ -188,7 +206,7 @@ def test_recorded_values_are_the_statistic_of_the_recorded_landings(tmp_path, al
     constraint min_success − rate, and those margins are the landings' own (landed again here)."""
     s = spec(RobustObjective(VZ, n=4, seed=1, cvar=alpha, min_success=0.75))
     study = run(f"stat{alpha}", s, tmp_path / "j.log", n_trials=4)
-    margins = s.landing_system.margin_names
+    margins = s.landing_system.tuning.margin_names
     for trial in complete(study):
         outcomes = trial.user_attrs[OUTCOMES_ATTR]
         expected = [cvar(outcomes[name], alpha) for name in margins]
@@ -200,7 +218,7 @@ def test_recorded_values_are_the_statistic_of_the_recorded_landings(tmp_path, al
         assert named_constraints(trial) == {"success": 0.75 - rate}
         assert feasible(trial) == (rate >= 0.75)
     base = study.trials[0]
-    land = s.landing_system.lander(s.options)
+    land = s.landing_system.tuning.lander(s.options)
     again = [land(c, s.base) for c in s.robust_conditions()]
     assert base.user_attrs[OUTCOMES_ATTR]["torque_margin"] == [x.metrics["torque_margin"] for x in again]
     assert base.user_attrs[OUTCOMES_ATTR]["safe"] == [
