@@ -1,158 +1,88 @@
-"""The import direction of docs/architecture.md, enforced on every import statement (module level and
-inside functions) of the package, the scripts and the tools."""
+"""The layers of docs/architecture.md (declared in tools/architecture.py), enforced on every import
+statement (module level, inside functions, under TYPE_CHECKING) of the package, the scripts and the
+tools; no import circle; the page's module tables as the code has them."""
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
-import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
-
-FOUNDATION = (
-    "fllwr_gym.provenance",
-    "fllwr_gym.fllwr.params",
-    "fllwr_gym.fllwr.params.faults",
-    "fllwr_gym.errors",
-    "fllwr_gym.kernels",
-    "fllwr_gym.c_entries",
-)
-"""Declarations with units and sources, the numba guard and the optional kernels' C-function machinery:
-import nothing of the package above them."""
-CONTROLLER = (
-    "fllwr_gym.fllwr.controller",
-    "fllwr_gym.fllwr.kinematics",
-    "fllwr_gym.fllwr.hardware.sensors",
-    "fllwr_gym.fllwr.hardware.actuation",
-)
-"""The controller: reads sensor arrays, writes torque commands; knows nothing of MuJoCo or the fronts."""
-PHYSICS = (
-    "fllwr_gym.fllwr.model",
-    "fllwr_gym.fllwr.model.terrain",
-    "fllwr_gym.fllwr.simulation.loop",
-    "fllwr_gym.fllwr.simulation.compile_helper",
-    "fllwr_gym.fllwr.simulation.stopping",
-    "fllwr_gym.fllwr.simulation.options",
-    "fllwr_gym.fllwr.simulation.result",
-    "fllwr_gym.fllwr.simulation.metrics",
-    "fllwr_gym.fllwr.simulation.simulate",
-    "fllwr_gym.fllwr.simulation.rig",
-    "fllwr_gym.fllwr.simulation.batch",
-)
-"""One landing: conditions + parameters → model → controller tick → metrics."""
-TASK = (
-    "fllwr_gym.fllwr.objectives",
-    "fllwr_gym.parameter_space",
-    "fllwr_gym.task",
-    "fllwr_gym.fllwr.spaces",
-    "fllwr_gym.fllwr.forms",
-    "fllwr_gym.fllwr.presentation",
-    "fllwr_gym.fllwr.system",
-    "fllwr_gym.registry",
-    "fllwr_gym.param_sets",
-)
-"""The task contract the fronts share: constraints, reward, parameter and condition spaces, files."""
-FRONTS = (
-    "fllwr_gym.envs",
-    "fllwr_gym.tuning",
-    "fllwr_gym.policy",
-    "fllwr_gym.zoo",
-    "fllwr_gym.wrappers",
-    "fllwr_gym.cli",
-)
-"""What users drive: the Gymnasium envs, the sweeps and atlas, the SB3 policies, the command."""
-SCRIPTS = ("train", "evaluate", "tools")
-
-FORBIDDEN: dict[tuple[str, ...], tuple[str, ...]] = {
-    FOUNDATION: (*CONTROLLER, *PHYSICS, *TASK, *FRONTS, *SCRIPTS, "fllwr_gym.impedance_leg"),
-    CONTROLLER: ("mujoco", *PHYSICS, *TASK, *FRONTS, *SCRIPTS, "fllwr_gym.impedance_leg"),
-    PHYSICS: (*TASK, *FRONTS, *SCRIPTS),
-    TASK: (*FRONTS, *SCRIPTS),
-    ("fllwr_gym",): SCRIPTS,
-}
-"""{importing modules: modules they may not import}, each a dotted prefix."""
+from tools import architecture
+from tools.architecture import LAYERS, Layer, breaches, import_circles, import_graph, module_table, unplaced
 
 
-def _module_name(path: Path, root: Path) -> str:
-    parts = path.relative_to(root).with_suffix("").parts
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+def test_every_module_is_in_a_layer():
+    assert unplaced() == []
 
 
-def _imports(path: Path, root: Path) -> list[tuple[int, str]]:
-    """(line, imported module) of every import in ``path``; ``from a import b`` gives ``a.b`` too, so an
-    imported submodule counts; relative imports are resolved."""
-    module = _module_name(path, root)
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
-    found = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            found += [(node.lineno, alias.name) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[: len(package.split(".")) - (node.level - 1)]
-                base = ".".join([*anchor, base] if base else anchor)
-            found.append((node.lineno, base))
-            found += [(node.lineno, f"{base}.{alias.name}") for alias in node.names]
-    return found
+def test_every_layer_holds_a_module_and_bounds_only_known_names():
+    names = {layer.name for layer in LAYERS} | set(architecture._GROUPS)
+    modules = {architecture.module_name(p) for p in architecture.sources()}
+    for layer in LAYERS:
+        assert any(architecture.layer_of(m) is layer for m in modules), f"layer {layer.name} holds no module"
+        for bound in layer.may_not_import:
+            assert bound in names or bound == "mujoco", f"{layer.name}: unknown bound {bound}"
 
 
-def _within(name: str, prefixes: tuple[str, ...]) -> bool:
-    return any(name == p or name.startswith(p + ".") for p in prefixes)
-
-
-def _sources(root: Path) -> list[Path]:
-    return sorted(
-        p for top in ("fllwr_gym", *SCRIPTS) if (root / top).is_dir() for p in (root / top).rglob("*.py")
-    )
-
-
-def breaches(root: Path, importers: tuple[str, ...], forbidden: tuple[str, ...]) -> list[str]:
-    """Every import under ``root`` by a module in ``importers`` of a module in ``forbidden``."""
-    return [
-        f"{path.relative_to(root)}:{line} imports {name}"
-        for path in _sources(root)
-        if _within(_module_name(path, root), importers)
-        for line, name in _imports(path, root)
-        if _within(name, forbidden)
-    ]
-
-
-SHARED = ("fllwr_gym.task", "fllwr_gym.parameter_space", "fllwr_gym.command_line")
-"""Modules above both landers (the contract, the parameter box, the command-line framework)."""
-
-
-def test_the_shared_modules_import_no_robot():
-    found = breaches(ROOT, SHARED, ("fllwr_gym.fllwr", "fllwr_gym.impedance_leg"))
+def test_import_direction():
+    found = breaches()
     assert not found, "\n".join(found)
 
 
-def test_the_layers_name_existing_modules():
-    names = {_module_name(p, ROOT) for p in _sources(ROOT)}
-    for prefix in (*FOUNDATION, *CONTROLLER, *PHYSICS, *TASK, *FRONTS, *SCRIPTS):
-        assert any(_within(n, (prefix,)) for n in names), f"no module {prefix}: update the layers"
+def test_no_import_circle():
+    circles = import_circles(import_graph())
+    assert not circles, "\n".join(" -> ".join(group) for group in circles)
 
 
-@pytest.mark.parametrize(
-    "importers", list(FORBIDDEN), ids=["foundation", "controller", "physics", "task", "package"]
+def test_the_architecture_page_lists_the_modules_as_they_are():
+    page = architecture.TARGET.read_text(encoding="utf-8")
+    assert module_table() in page, "docs/architecture.md is stale: run `python -m tools.architecture`"
+
+
+_PROBE_LAYERS = (
+    Layer("low", ("fllwr_gym.low",), ("high", "mujoco"), ""),
+    Layer("high", ("fllwr_gym.high",), (), ""),
 )
-def test_import_direction(importers):
-    found = breaches(ROOT, importers, FORBIDDEN[importers])
-    assert not found, "\n".join(found)
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
+    for name, text in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return tmp_path
 
 
 def test_the_scan_finds_function_level_and_relative_imports(tmp_path):
-    controller = tmp_path / "fllwr_gym" / "fllwr" / "controller"
-    controller.mkdir(parents=True)
-    (controller / "probe.py").write_text("def f():\n    from ..model import x\n    import mujoco\n")
-    (tmp_path / "fllwr_gym" / "fllwr" / "simulate.py").write_text(
-        "from fllwr_gym.fllwr.controller import probe\n"
+    root = _tree(
+        tmp_path,
+        {
+            "fllwr_gym/low/probe.py": "def f():\n    from ..high import x\n    import mujoco\n",
+            "fllwr_gym/high/__init__.py": "from fllwr_gym.low import probe\n",
+            "fllwr_gym/high/x.py": "",
+        },
     )
-    found = breaches(tmp_path, CONTROLLER, FORBIDDEN[CONTROLLER])
-    assert found == [
-        "fllwr_gym/fllwr/controller/probe.py:2 imports fllwr_gym.fllwr.model",
-        "fllwr_gym/fllwr/controller/probe.py:2 imports fllwr_gym.fllwr.model.x",
-        "fllwr_gym/fllwr/controller/probe.py:3 imports mujoco",
+    assert breaches(root, _PROBE_LAYERS) == [
+        "fllwr_gym/low/probe.py:2 imports fllwr_gym.high (low: not high)",
+        "fllwr_gym/low/probe.py:2 imports fllwr_gym.high.x (low: not high)",
+        "fllwr_gym/low/probe.py:3 imports mujoco (low: not mujoco)",
     ]
-    assert breaches(tmp_path, PHYSICS, FORBIDDEN[PHYSICS]) == []
+
+
+def test_the_circle_finder_finds_a_circle_through_three_modules(tmp_path):
+    root = _tree(
+        tmp_path,
+        {
+            "fllwr_gym/a.py": "from fllwr_gym import b\n",
+            "fllwr_gym/b.py": "def f():\n    from fllwr_gym.c import g\n",
+            "fllwr_gym/c.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import fllwr_gym.a\n",
+            "fllwr_gym/d.py": "import fllwr_gym.a\n",
+        },
+    )
+    assert import_circles(import_graph(root)) == [["fllwr_gym.a", "fllwr_gym.b", "fllwr_gym.c"]]
+
+
+def test_the_package_never_imports_a_script(tmp_path):
+    root = _tree(tmp_path, {"fllwr_gym/high/y.py": "import train.sweep\n", "train/sweep.py": ""})
+    assert breaches(root, _PROBE_LAYERS) == [
+        "fllwr_gym/high/y.py:1 imports train.sweep (the package imports no script)"
+    ]
