@@ -36,7 +36,6 @@ from fllwr_gym.fllwr.controller.force_distribution import SOLVERS, distribute, d
 from fllwr_gym.fllwr.model import ModelIndex
 from fllwr_gym.fllwr.params import PAPER_CASES, TABLE1_TIPTOES, RobotParams
 from fllwr_gym.fllwr.simulation import accelerometer, loop, mujoco_c
-from fllwr_gym.fllwr.simulation import simulate as simulate_module
 from fllwr_gym.fllwr.simulation.simulate import (
     SimulationOptions,
     initial_state,
@@ -92,26 +91,28 @@ def _bare_steps(step: int, model: int, data: int, ctrl: np.ndarray, controls: np
 
 
 _LOOP_SECONDS: list[float] = []
+_ADVANCE = loop.LoopRun.advance
 
 
-def _timed_run_loop(*args, **kwargs):
+def _timed_advance(self, ticks: int) -> int:
     start = time.perf_counter()
     try:
-        return loop.run_loop(*args, **kwargs)
+        return _ADVANCE(self, ticks)
     finally:
         _LOOP_SECONDS.append(time.perf_counter() - start)
 
 
 def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, object]:
-    """Seconds of ``simulate_landing``, of its loop (``run_loop``) alone, and the landing."""
-    simulate_module.run_loop = _timed_run_loop
+    """Seconds of ``simulate_landing``, of its loop (``LoopRun.advance``, run once to the end) alone,
+    and the landing."""
+    loop.LoopRun.advance = _timed_advance
     try:
         with contextlib.nullcontext() if compiled else loop.python_loop():
             start = time.perf_counter()
             result = simulate_landing(conditions, options=options)
         return time.perf_counter() - start, _LOOP_SECONDS[-1], result
     finally:
-        simulate_module.run_loop = loop.run_loop
+        loop.LoopRun.advance = _ADVANCE
 
 
 def _replay(

@@ -85,7 +85,7 @@ def _validated(*args: Any, **kwargs: Any) -> Any:
 
 
 _EXPENSIVE = [
-    (fllwr_gym.fllwr.simulation.simulate, "run_loop"),  # an FLLWR landing (the env's, a batch's, a sweep's)
+    (fllwr_gym.fllwr.simulation.simulate, "LoopRun"),  # an FLLWR landing (the env's, a batch's, a sweep's)
     (fllwr_gym.impedance_leg.simulate, "_simulate"),  # an impedance landing
     (fllwr_gym.parallel, "_get_pool"),  # landings on worker processes
     (multiprocessing.process.BaseProcess, "start"),  # any other process (vec envs, sweep workers)

@@ -278,3 +278,44 @@ def test_the_lazy_accelerometer_reads_as_mujocos_sensor() -> None:
         )
         readings.append(eager.sensordata[address : address + 3].copy())
     assert np.ptp(np.array(readings), axis=0).min() > 0.0  # the readings vary: the test compares something
+
+
+def _in_pieces(ticks: int, conditions, options, compiled: bool):
+    """The landing of ``simulate_landing(conditions, **options)`` advanced ``ticks`` control ticks at a
+    time, in an MjData of its own."""
+    with contextlib.nullcontext() if compiled else loop.python_loop():
+        landing = simulate_module.prepare_landing(conditions, own_data=True, **options)
+    assert landing.loop.compiled is compiled
+    pieces = 0
+    while landing.advance(ticks) == loop.GO_ON:
+        pieces += 1
+        assert landing.ticks == pieces * ticks
+    assert pieces > 1 and landing.ended
+    return landing.finish()
+
+
+@pytest.mark.parametrize(
+    ("conditions", "options"),
+    [
+        (PAPER_CASES["vertical"], {"early_stop": False, "duration_after_touchdown": 0.4}),
+        (PAPER_CASES["parabolic"], {"start": "release", **SHORT}),
+        (DescentConditions(vertical_velocity=-6.0, pitch=0.4), SHORT),  # tips over or hits the body
+    ],
+)
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_landing_advanced_in_pieces_is_the_uninterrupted_landing_bit_for_bit(
+    conditions, options, compiled: bool
+) -> None:
+    whole = land(compiled, conditions, **options)
+    for ticks in (1, 37, 40) if compiled else (1, 37):  # 37 divides no window; 40: the env's agent step
+        assert_same_landing(_in_pieces(ticks, conditions, options, compiled), whole)
+
+
+def test_a_prepared_landing_finishes_only_once_stopped() -> None:
+    landing = simulate_module.prepare_landing(own_data=True, **SHORT)
+    assert landing.advance(10) == loop.GO_ON and landing.ticks == 10 and not landing.ended
+    with pytest.raises(ValueError, match="advance it to its stop"):
+        landing.finish()
+    stop = landing.advance(landing.max_steps + 1)
+    assert landing.ended and landing.advance(5) == stop
+    assert landing.finish() is landing.finish()

@@ -27,6 +27,9 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.fllwr.har
    kinematic estimate) and on IMU roll/pitch give Eq. 29's demand, with the planned body acceleration as
    the inertial term of Eq. 25; the chosen solver splits it into vertical tiptoe forces, mapped to
    reference torques by Eq. 14 (τ_r = Jᵀ F + H).
+   A residual (the configuration's ``compliance_offset``, per leg, 0 unless an agent sets it between
+   pieces of a landing, :mod:`fllwr_gym.envs.landing_control`) is added to the planned thigh/rocker
+   stiffness and damping, each held >= 0.
 5. **Joint impedance** (Eq. 18, :func:`.stabilizer.impedance_torque`): τ_c = τ_r + K (θ_r − θ) + B (θ̇_r − θ̇)
    for the 12 IDUs, then the IDU envelope (:func:`fllwr_gym.fllwr.hardware.actuation.deliverable_torque`;
    faulty IDUs: :func:`fllwr_gym.fllwr.hardware.actuation.faulty_idu_torque` at the joint's true speed).
@@ -219,6 +222,9 @@ CONFIG_DTYPE = np.dtype(
         ("detector_entry", np.int64),
         ("sensor_entry", np.int64),  # the faults' (prepare_fault_entries)
         ("idu_entry", np.int64),
+        # added to each leg's scheduled thigh/rocker stiffness [N·m/rad] and damping [N·m·s/rad] (the
+        # result held >= 0); 0: the schedule itself, bit for bit (FLLWRLandingControl-v0's residual)
+        ("compliance_offset", np.float64, (4, 2)),
     ],
     align=True,
 )
@@ -677,6 +683,10 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
     for leg in range(4):
         stiffness = switch_value(s.switch[_STIFFNESS, leg], t)
         damping = switch_value(s.switch[_DAMPING, leg], t)
+        if c.compliance_offset[leg, 0] != 0.0:  # a residual on the schedule (none: its own bits)
+            stiffness = max(stiffness + c.compliance_offset[leg, 0], 0.0)
+        if c.compliance_offset[leg, 1] != 0.0:
+            damping = max(damping + c.compliance_offset[leg, 1], 0.0)
         s.stiffness[leg], s.damping[leg] = stiffness, damping
         for j in range(3):
             k, b = (c.k2, c.b3) if j == 0 else (stiffness, damping)  # side joints (Sec. 4.4)

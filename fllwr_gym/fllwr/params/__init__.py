@@ -15,7 +15,12 @@ Control code reads these through the dataclasses; no number here is repeated els
 This package re-exports every public name of them.
 """
 
-from fllwr_gym.fllwr.params.compliance import BASELINE_PARAMS, ComplianceParams
+from fllwr_gym.fllwr.params.compliance import (
+    BASELINE_PARAMS,
+    RESIDUAL_DAMPING_SPAN,
+    RESIDUAL_STIFFNESS_SPAN,
+    ComplianceParams,
+)
 from fllwr_gym.fllwr.params.conditions import PAPER_CASES, DescentConditions
 from fllwr_gym.fllwr.params.constants import (
     CONTROL_RATE,
@@ -62,6 +67,8 @@ __all__ = [
     "PAPER_CASES",
     "PAPER_PAYLOAD",
     "PAPER_RELEASE_HEIGHT",
+    "RESIDUAL_DAMPING_SPAN",
+    "RESIDUAL_STIFFNESS_SPAN",
     "TABLE1_TIPTOES",
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",

@@ -7,7 +7,13 @@ from dataclasses import dataclass
 
 from fllwr_gym.provenance import param, validate
 
-__all__ = ["BASELINE_PARAMS", "SHORTEST_COMPRESSION", "ComplianceParams"]
+__all__ = [
+    "BASELINE_PARAMS",
+    "RESIDUAL_DAMPING_SPAN",
+    "RESIDUAL_STIFFNESS_SPAN",
+    "SHORTEST_COMPRESSION",
+    "ComplianceParams",
+]
 
 _UNPUBLISHED = "assumed (000 prints no value; BASELINE_PARAMS holds the values calibrated against 000 Sec. 5)"
 """Source of a default the paper does not print: a starting point, not the calibrated baseline."""
@@ -17,6 +23,16 @@ SHORTEST_COMPRESSION = 0.02
 """Shortest compression the controller plans [s] (assumed: 80 ticks of the 4 kHz loop, the bound of
 ``ComplianceParams.compression_duration``; a touchdown too fast to stop within d in longer still plans
 this)."""
+
+RESIDUAL_STIFFNESS_SPAN = 2000.0
+"""Largest change a residual makes to a leg's scheduled thigh/rocker stiffness, either way [N·m/rad]
+(``FLLWRLandingControl-v0``'s action ±1; assumed: about the stiffest value of the baseline's schedule,
+``BASELINE_PARAMS.k2`` = 1974 N·m/rad, so that a residual can remove it or double it, and give a leg in
+transition 1's zero-force state up to that stiffness)."""
+RESIDUAL_DAMPING_SPAN = 75.0
+"""Largest change a residual makes to a leg's scheduled thigh/rocker damping, either way [N·m·s/rad]
+(assumed: about the most damped value of the baseline's schedule, ``BASELINE_PARAMS.b3`` = 73.3
+N·m·s/rad, as :data:`RESIDUAL_STIFFNESS_SPAN`)."""
 
 
 @dataclass(frozen=True)

@@ -88,6 +88,7 @@ __all__ = [
     "LOOP_CALL_DTYPE",
     "LOOP_CONFIG_DTYPE",
     "LOOP_STATE_DTYPE",
+    "LoopRun",
     "landing_loop",
     "loop_tick",
     "mechanical_energy",
@@ -268,6 +269,92 @@ def python_loop() -> Iterator[None]:
         _python_loop.depth = depth
 
 
+class LoopRun:
+    """One landing's loop that can pause: :meth:`advance` runs the next calls of :func:`loop_tick` and
+    ``mj_step`` and returns, keeping what the loop carries between calls (the next call's index, whether
+    the first contact has come, the energy at it, the state before the latest step), so that a landing
+    advanced in pieces is the landing of one uninterrupted run, bit for bit. Arguments as
+    :func:`run_loop`'s; with :func:`mechanical_energy` and an
+    :class:`~fllwr_gym.fllwr.simulation.stopping.EnergyBound`'s ``exceeded`` each :meth:`advance` is one
+    compiled call (:func:`landing_loop`), else the Python loop (:func:`_run_python`); which one is
+    decided here, once (inside :func:`python_loop`: the Python loop). ``data`` is in the state of its last
+    ``mj_forward``: a lazy accelerometer's first sample is read from it here
+    (:func:`make_accelerometer_lazy`). The run refers to its arrays and ``data`` by address: keep them
+    alive and unmoved while it runs."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        max_steps: int,
+        arrays: tuple[np.ndarray, ...],
+        energy: Callable[[mujoco.MjModel, mujoco.MjData], float],
+        energy_exceeded: Callable[[float, float], bool],
+        energy_check_ticks: int,
+    ) -> None:
+        _prepare_entries(arrays)
+        lazy = lazy_accelerometer(model)
+        if lazy is not None:
+            if not fits_lazy_accelerometer(model):
+                raise ValueError(
+                    f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which "
+                    f"steps with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
+                    f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
+                )
+            accelerometer_at(model, data, *lazy, np.empty(6))  # the first tick's IMU sample
+        self.model, self.data, self.max_steps, self.arrays = model, data, max_steps, arrays
+        self.energy, self.energy_exceeded, self.energy_check_ticks = (
+            energy,
+            energy_exceeded,
+            energy_check_ticks,
+        )
+        self.lazy = lazy
+        self.next_call = 0
+        """The index of the next call of :func:`loop_tick` (``max_steps`` + 1: the loop has ended)."""
+        self.last_call = -1
+        """The index of the latest call that ran."""
+        self.stop = GO_ON
+        """:data:`GO_ON` while the loop goes on, then the index of its stop reason in :data:`STOP_REASONS`."""
+        self.touched = False
+        self.energy_at_touchdown = math.nan
+        bound = getattr(energy_exceeded, "__self__", None)
+        self.compiled = (
+            mujoco_c.AVAILABLE
+            and not getattr(_python_loop, "depth", 0)
+            and not numba.config.DISABLE_JIT
+            and energy is mechanical_energy
+            and isinstance(bound, EnergyBound)
+            and getattr(energy_exceeded, "__func__", None) is EnergyBound.exceeded
+        )
+        self.before = np.empty(2 * (model.nq + model.nv))  # the state before the latest step, and a spare
+        if self.compiled:
+            self._call = _call_record(model, data, max_steps, arrays, bound, energy_check_ticks, lazy, self)
+        else:
+            self._acceleration = np.empty(6)
+
+    @property
+    def ended(self) -> bool:
+        """Whether the loop has stopped (:attr:`stop` says why)."""
+        return self.stop != GO_ON
+
+    def advance(self, ticks: int) -> int:
+        """Run the next ``ticks`` calls (fewer where the loop stops or reaches its last call); returns
+        :data:`GO_ON` when paused, else the stop reason's index (also once stopped, running nothing)."""
+        if self.stop != GO_ON:
+            return self.stop
+        pause = min(self.next_call + ticks, self.max_steps + 1)
+        if self.compiled:
+            c = self._call[0]
+            c["first_call"], c["pause_call"] = self.next_call, pause
+            mujoco_c.apply(_compiled_entry(), self._call.ctypes.data)
+            self.last_call, self.stop = int(c["last_call"]), int(c["stop"])
+            self.touched, self.energy_at_touchdown = bool(c["touched"]), float(c["energy_at_touchdown"])
+        else:
+            _run_python(self, pause)
+        self.next_call = self.last_call + 1 if self.stop == GO_ON else self.max_steps + 1
+        return self.stop
+
+
 def run_loop(
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -288,77 +375,56 @@ def run_loop(
     ``energy_exceeded(energy, time)`` is asked (a landing past it stops as diverged). With
     :func:`mechanical_energy` and an :class:`~fllwr_gym.fllwr.simulation.stopping.EnergyBound`'s ``exceeded``
     the whole loop runs compiled (:func:`landing_loop`); a MuJoCo error raises ``mujoco.FatalError`` either
-    way.
+    way. One :class:`LoopRun` advanced to its end.
     ``data`` is in the state of its last ``mj_forward``: a lazy accelerometer's first sample is read
     from it (:func:`make_accelerometer_lazy`)."""
-    _prepare_entries(arrays)
-    lazy = lazy_accelerometer(model)
-    if lazy is not None:
-        if not fits_lazy_accelerometer(model):
-            raise ValueError(
-                f"this model's IMU accelerometer is filled by the loop (make_accelerometer_lazy), which "
-                f"steps with the Euler integrator and without mjENBL_FWDINV; got opt.integrator = "
-                f"{int(model.opt.integrator)}, opt.enableflags = {int(model.opt.enableflags)}"
-            )
-        accelerometer_at(model, data, *lazy, np.empty(6))  # the first tick's IMU sample
-    bound = getattr(energy_exceeded, "__self__", None)
-    if (
-        mujoco_c.AVAILABLE
-        and not getattr(_python_loop, "depth", 0)
-        and not numba.config.DISABLE_JIT
-        and energy is mechanical_energy
-        and isinstance(bound, EnergyBound)
-        and getattr(energy_exceeded, "__func__", None) is EnergyBound.exceeded
-    ):
-        return _run_compiled(model, data, max_steps, arrays, bound, energy_check_ticks, lazy)
-    return _run_python(model, data, max_steps, arrays, energy, energy_exceeded, energy_check_ticks, lazy)
+    run = LoopRun(model, data, max_steps, arrays, energy, energy_exceeded, energy_check_ticks)
+    run.advance(max_steps + 1)
+    return run.last_call, run.stop, run.energy_at_touchdown
 
 
-def _run_python(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    max_steps: int,
-    arrays: tuple[np.ndarray, ...],
-    energy: Callable[[mujoco.MjModel, mujoco.MjData], float],
-    energy_exceeded: Callable[[float, float], bool],
-    energy_check_ticks: int,
-    lazy: tuple[int, int] | None,
-) -> tuple[int, int, float]:
-    """:func:`run_loop` in Python: one :func:`loop_tick` and one ``mujoco.mj_step`` call per tick
-    (``lazy``: the model's :func:`lazy_accelerometer`)."""
-    config, state, loop_config, loop_state, records = arrays
+def _run_python(run: LoopRun, pause: int) -> None:
+    """:meth:`LoopRun.advance` in Python, calls ``run.next_call`` to ``pause`` − 1: one :func:`loop_tick`
+    and one ``mujoco.mj_step`` call per tick; the result goes to ``run``'s fields."""
+    model, data, lazy = run.model, run.data, run.lazy
+    energy, energy_exceeded, energy_check_ticks = run.energy, run.energy_exceeded, run.energy_check_ticks
+    config, state, loop_config, loop_state, records = run.arrays
     qpos, qvel, sensordata, site_xpos, ctrl = data.qpos, data.qvel, data.sensordata, data.site_xpos, data.ctrl
     warnings = data.warning.number
     tick = getattr(loop_tick, "from_python", loop_tick)  # no Kernel.__call__ a tick
     imu_period = int(config[0]["imu_period"]) if config.dtype == CONFIG_DTYPE else 1
-    acceleration = np.empty(6)
-    energy_at_touchdown = math.nan
-    touched = False
-    before_q, before_v = qpos.copy(), qvel.copy()  # the state the step just taken started from
-    for k in range(max_steps + 1):
+    acceleration = run._acceleration
+    nq = model.nq
+    before_q, before_v = run.before[:nq], run.before[nq : nq + model.nv]  # the state the step started from
+    if run.next_call == 0:
+        before_q[:], before_v[:] = qpos, qvel
+    run.stop = GO_ON
+    for k in range(run.next_call, pause):
+        run.last_call = k
         code = tick(
             k, data.time, config, state, loop_config, loop_state, qpos, qvel, sensordata, site_xpos, ctrl,
             warnings, records,
         )  # fmt: skip
         if code != GO_ON:
-            if not touched and not math.isnan(loop_state[0]["first_contact"]):
-                touched = True
+            if not run.touched and not math.isnan(loop_state[0]["first_contact"]):
+                run.touched = True
                 now_q, now_v = qpos.copy(), qvel.copy()
                 qpos[:], qvel[:] = before_q, before_v  # the first contact's step: energy before it
-                energy_at_touchdown = energy(model, data)
+                run.energy_at_touchdown = energy(model, data)
                 qpos[:], qvel[:] = now_q, now_v
             if code != FIRST_CONTACT:
-                return k, code, energy_at_touchdown
+                run.stop = code
+                return
         if k % energy_check_ticks == 0 and energy_exceeded(energy(model, data), data.time):
             loop_state[0]["divergence"] = ENERGY
-            return k, DIVERGED, energy_at_touchdown
-        if not touched:
+            run.stop = DIVERGED
+            return
+        if not run.touched:
             before_q[:], before_v[:] = qpos, qvel
         if lazy is not None and int(state[0]["tick"]) % imu_period == 0:
             step_sampling(model, data, *lazy, acceleration)
         else:
             mujoco.mj_step(model, data)
-    raise AssertionError("loop_tick ends every loop at its last call")  # pragma: no cover
 
 
 LOOP_CALL_DTYPE = np.dtype(
@@ -393,11 +459,14 @@ LOOP_CALL_DTYPE = np.dtype(
         ("accelerometer_address", np.int64),  # its first sensordata index
         ("acceleration", np.int64),  # 6 float64 for mj_objectAcceleration's result
         ("before", np.int64),  # 2 (nq + nv) float64: the state before the latest step (until the contact)
+        ("first_call", np.int64),  # in: the calls first_call .. pause_call − 1 run (LoopRun.advance)
+        ("pause_call", np.int64),
         ("energy_start", np.float64),  # the EnergyBound
         ("idu_power", np.float64),
         ("energy_slack", np.float64),
-        ("last_call", np.int64),  # out: run_loop's result
+        ("last_call", np.int64),  # out: the latest call's index and the stop (GO_ON: paused)
         ("stop", np.int64),
+        ("touched", np.int64),  # carried from call to call: the first contact has come (1), its energy
         ("energy_at_touchdown", np.float64),
     ],
     align=True,
@@ -455,10 +524,11 @@ def landing_loop(model, data, sim, argument) -> None:
     energy = view1(call.energy, (2,), 0, F8)
     acceleration = view1(call.acceleration, (6,), 0, F8)
     before = view1(call.before, (2 * (call.nq + call.nv),), 0, F8)  # the step's start, and a spare
-    energy_at_touchdown = math.nan
-    touched = False
-    _keep_state(before, qpos, qvel)
-    for k in range(call.max_steps + 1):
+    energy_at_touchdown = call.energy_at_touchdown
+    touched = call.touched != 0
+    if call.first_call == 0:
+        _keep_state(before, qpos, qvel)
+    for k in range(call.first_call, call.pause_call):
         code = loop_tick(
             k, time[0], config, state, loop_config, loop_state, qpos, qvel, sensordata, site_xpos, ctrl,
             warnings, records,
@@ -473,6 +543,7 @@ def landing_loop(model, data, sim, argument) -> None:
                 _swap_state(before, qpos, qvel)
             if code != FIRST_CONTACT:
                 call.last_call, call.stop, call.energy_at_touchdown = k, code, energy_at_touchdown
+                call.touched = touched
                 return
         if k % call.energy_check_ticks == 0:
             call_mujoco(call.mj_energyPos, call.model, call.data)
@@ -481,6 +552,7 @@ def landing_loop(model, data, sim, argument) -> None:
             if energy_past_bound(now, time[0], call.energy_start, call.idu_power, call.energy_slack):
                 loop_state[0].divergence = ENERGY
                 call.last_call, call.stop, call.energy_at_touchdown = k, DIVERGED, energy_at_touchdown
+                call.touched = touched
                 return
         if not touched:
             _keep_state(before, qpos, qvel)
@@ -498,7 +570,8 @@ def landing_loop(model, data, sim, argument) -> None:
             for i in range(3):
                 sensordata[call.accelerometer_address + i] = acceleration[3 + i]
             call_mujoco(call.mj_Euler, call.model, call.data)
-    call.last_call, call.stop = -1, GO_ON  # unreachable: loop_tick ends every loop at its last call
+    call.last_call, call.stop, call.energy_at_touchdown = call.pause_call - 1, GO_ON, energy_at_touchdown
+    call.touched = touched  # paused (loop_tick ends every loop at its last call)
 
 
 _ENTRY_SIGNATURE = types.void(types.voidptr, types.voidptr, types.int32, types.voidptr)
@@ -535,7 +608,7 @@ def _compiled_entry() -> int:
 _entries: list[CFunc] = []
 
 
-def _run_compiled(
+def _call_record(
     model: mujoco.MjModel,
     data: mujoco.MjData,
     max_steps: int,
@@ -543,8 +616,10 @@ def _run_compiled(
     bound: EnergyBound,
     energy_check_ticks: int,
     lazy: tuple[int, int] | None,
-) -> tuple[int, int, float]:
-    """:func:`run_loop` as one compiled call (:func:`landing_loop` run by ``mjb_apply``)."""
+    run: LoopRun,
+) -> np.ndarray:
+    """The :data:`LOOP_CALL_DTYPE` record :func:`landing_loop` is handed for ``run`` (its arrays checked;
+    its ``before`` and a 6-float scratch of ``run``'s own)."""
     config, state, loop_config, loop_state, records = arrays
     for array, dtype in (
         (config, CONFIG_DTYPE),
@@ -559,17 +634,15 @@ def _run_compiled(
     if records.shape[0] < max_steps or records.shape[1] != record_width(model.nq):
         width = record_width(model.nq)
         raise ValueError(f"run_loop's records are {records.shape}, not {max_steps} rows of {width}")
-    entry = _compiled_entry()
     warning = data.warning
     call = np.zeros(1, LOOP_CALL_DTYPE)
     c = call[0]
     for name, address in zip(mujoco_c.STEP_FUNCTIONS, mujoco_c.FUNCTIONS, strict=True):
         c[name] = address
     c["accelerometer_site"], c["accelerometer_address"] = lazy if lazy is not None else (-1, -1)
-    acceleration = np.empty(6)
-    c["acceleration"] = acceleration.ctypes.data
-    before = np.empty(2 * (model.nq + model.nv))
-    c["before"] = before.ctypes.data
+    run._acceleration = np.empty(6)
+    c["acceleration"] = run._acceleration.ctypes.data
+    c["before"] = run.before.ctypes.data
     c["model"], c["data"] = model._address, data._address
     c["time"] = data.energy.ctypes.data - 8  # mjData: mjtNum time; mjtNum energy[2];
     c["energy"] = data.energy.ctypes.data
@@ -583,5 +656,5 @@ def _run_compiled(
     c["record_rows"], c["record_width"] = records.shape
     c["max_steps"], c["energy_check_ticks"] = max_steps, energy_check_ticks
     c["energy_start"], c["idu_power"], c["energy_slack"] = bound.start, bound.idu_power, bound.slack
-    mujoco_c.apply(entry, call.ctypes.data)
-    return int(c["last_call"]), int(c["stop"]), float(c["energy_at_touchdown"])
+    c["energy_at_touchdown"] = math.nan
+    return call

@@ -54,7 +54,7 @@ from fllwr_gym.fllwr.params import (
 )
 from fllwr_gym.fllwr.params.faults import PERFECT
 from fllwr_gym.fllwr.simulation.accelerometer import make_accelerometer_lazy
-from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE, LOOP_STATE_DTYPE, mechanical_energy, run_loop
+from fllwr_gym.fllwr.simulation.loop import LOOP_CONFIG_DTYPE, LOOP_STATE_DTYPE, LoopRun, mechanical_energy
 from fllwr_gym.fllwr.simulation.metrics import BOUNCE_LIMIT, SETTLE_HOLD, SETTLE_SPEED, landing_metrics
 from fllwr_gym.fllwr.simulation.options import (
     FALL_MARGIN,
@@ -92,12 +92,14 @@ from fllwr_gym.mujoco_runtime import (
 
 __all__ = [
     "LandingResult",
+    "PreparedLanding",
     "Scenario",
     "SimulationOptions",
     "controller_config",
     "initial_state",
     "landing_model",
     "nominal_body",
+    "prepare_landing",
     "simulate_landing",
 ]
 
@@ -342,7 +344,27 @@ def simulate_landing(
     object or as keywords (``start="release"``, ``solver="pinv"`` ...). Never raises for a landing that
     goes wrong: divergence, tip-over and violations end as ``metrics["success"] = False`` with a reason.
     ``scenario`` lands on a model other than the flight scene (:class:`Scenario`, e.g. the test rig of
-    :mod:`fllwr_gym.fllwr.simulation.rig`)."""
+    :mod:`fllwr_gym.fllwr.simulation.rig`). :func:`prepare_landing`, advanced to its end, finished."""
+    landing = prepare_landing(conditions, params, robot, options, scenario=scenario, **option_overrides)
+    landing.advance(landing.max_steps + 1)
+    return landing.finish()
+
+
+def prepare_landing(
+    conditions: DescentConditions | None = None,
+    params: ComplianceParams | None = None,
+    robot: RobotParams | None = None,
+    options: SimulationOptions | None = None,
+    *,
+    scenario: Scenario | None = None,
+    own_data: bool = False,
+    **option_overrides: object,
+) -> PreparedLanding:
+    """The landing :func:`simulate_landing` runs (arguments as its), at its start: model, initial state,
+    the controller's and the loop's configurations and states, the energy bound, the loop
+    (:class:`PreparedLanding`). ``own_data``: in an ``MjData`` of its own (a landing advanced in pieces,
+    between which others run on this thread), else in the thread's, which the next landing on the same
+    model resets."""
     conditions = conditions or DescentConditions()
     params = params or BASELINE_PARAMS
     robot = robot or _DEFAULT_ROBOT
@@ -366,7 +388,7 @@ def simulate_landing(
         if faults.model_part != PERFECT.model_part:
             model = copy.deepcopy(design)
             _set_model_faults(model, robot, faults.model_part)
-    data = _landing_data(model)
+    data = mujoco.MjData(model) if own_data else _landing_data(model)
     time_to_contact = initial_state(model, data, robot, conditions, options)
     if scenario is not None:
         scenario.place(model, data)
@@ -415,42 +437,135 @@ def simulate_landing(
     start_decided_state(loop_state[0])
     records = np.empty((max_steps, record_width(model.nq)))
     energy_bound = EnergyBound(mechanical_energy(model, data), robot)
-    with captured_mujoco_warnings(), profiler_timer_off():
-        k, stop, energy_at_touchdown = run_loop(
+    return PreparedLanding(
+        model,
+        data,
+        conditions,
+        params,
+        robot,
+        options,
+        config,
+        state,
+        loop_configuration,
+        loop_state,
+        records,
+        energy_bound,
+    )
+
+
+class PreparedLanding:
+    """A landing of :func:`prepare_landing`: :meth:`advance` runs its next control ticks (the compiled
+    loop, :class:`~fllwr_gym.fllwr.simulation.loop.LoopRun`), pausing with every state kept, and
+    :meth:`finish` makes its :class:`LandingResult`; advanced in pieces of any size it is the landing of
+    :func:`simulate_landing`, bit for bit. Between pieces the controller's configuration
+    (:attr:`config`) may be changed, e.g. its ``compliance_scale``."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        conditions: DescentConditions,
+        params: ComplianceParams,
+        robot: RobotParams,
+        options: SimulationOptions,
+        config: np.ndarray,
+        state: np.ndarray,
+        loop_config: np.ndarray,
+        loop_state: np.ndarray,
+        records: np.ndarray,
+        energy_bound: EnergyBound,
+    ) -> None:
+        self.model, self.data = model, data
+        self.conditions, self.params, self.robot, self.options = conditions, params, robot, options
+        self.config, self.state, self.loop_config, self.loop_state = config, state, loop_config, loop_state
+        self.records, self.energy_bound = records, energy_bound
+        self.max_steps = int(loop_config[0]["last_step"])
+        """The landing's window in control ticks: its calls go 0 .. ``max_steps``, the last only records."""
+        self.loop = LoopRun(
             model,
             data,
-            max_steps,
-            (config, state, loop_configuration, loop_state, records),
+            self.max_steps,
+            (config, state, loop_config, loop_state, records),
             mechanical_energy,
             energy_bound.exceeded,
             ENERGY_CHECK_TICKS,
         )
-    failure = STOP_REASONS[stop] if STOP_REASONS[stop] not in ("done", "decided") else ""
-    divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
-    energy_end = math.nan
-    if failure != "diverged":  # the final state's own energy (mj_step left the kinematics one step behind)
-        mujoco.mj_forward(model, data)
-        energy_end = mechanical_energy(model, data)
-    if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
-        failure, divergence, energy_end = "diverged", "energy", math.nan
-    recorded = max(k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps), 0)
-    if recorded < max_steps:  # the rows an early stop left unused go back (the result's series are views)
-        records.resize((recorded, records.shape[1]), refcheck=False)  # nothing else refers to them
-    result = result_from_records(records, conditions, params)
-    final = state[0]
-    result.touchdown_detected = final["touchdown_time"].copy()
-    result.metrics = landing_metrics(
-        result,
-        robot=robot,
-        first_contact=float(loop_state[0]["first_contact"]),
-        failure=failure,
-        energy_dissipated=energy_at_touchdown - energy_end,
-        full_support_time=float(final["full_support_time"]),
-    )
-    result.metrics["divergence"] = divergence
-    result.metrics["stop_reason"] = "diverged" if failure == "diverged" else STOP_REASONS[stop]
-    result.metrics.update(warning_metrics(data))
-    return result
+        self.result: LandingResult | None = None
+        """:meth:`finish`'s result, once made."""
+
+    @property
+    def ended(self) -> bool:
+        """Whether the loop has stopped."""
+        return self.loop.ended
+
+    @property
+    def ticks(self) -> int:
+        """The control ticks run so far."""
+        return self.loop.next_call
+
+    def advance(self, ticks: int) -> int:
+        """Run the next ``ticks`` control ticks (fewer where the landing stops); returns
+        :data:`~fllwr_gym.fllwr.simulation.stopping.GO_ON` when paused, else the index of the stop
+        reason in :data:`~fllwr_gym.fllwr.simulation.stopping.STOP_REASONS`."""
+        if self.loop.ended:
+            return self.loop.stop
+        with captured_mujoco_warnings(), profiler_timer_off():
+            return self.loop.advance(ticks)
+
+    def finish(self) -> LandingResult:
+        """The landing's :class:`LandingResult` (its metrics those of the ticks run: call it once the
+        loop has stopped, :attr:`ended`); made once, later calls return it."""
+        if self.result is not None:
+            return self.result
+        if not self.loop.ended:
+            raise ValueError(
+                f"the landing has run {self.loop.next_call} of its {self.max_steps + 1} calls and not "
+                f"stopped; advance it to its stop before finish()"
+            )
+        model, data, conditions, params, robot = (
+            self.model,
+            self.data,
+            self.conditions,
+            self.params,
+            self.robot,
+        )
+        loop_state, state, records, energy_bound = (
+            self.loop_state,
+            self.state,
+            self.records,
+            self.energy_bound,
+        )
+        max_steps = self.max_steps
+        k, stop, energy_at_touchdown = self.loop.last_call, self.loop.stop, self.loop.energy_at_touchdown
+        failure = STOP_REASONS[stop] if STOP_REASONS[stop] not in ("done", "decided") else ""
+        divergence = DIVERGENCE_CHECKS[int(loop_state[0]["divergence"])]
+        energy_end = math.nan
+        if (
+            failure != "diverged"
+        ):  # the final state's own energy (mj_step left the kinematics one step behind)
+            mujoco.mj_forward(model, data)
+            energy_end = mechanical_energy(model, data)
+        if energy_bound.exceeded(energy_end, data.time):  # the final state too, between two checks
+            failure, divergence, energy_end = "diverged", "energy", math.nan
+        recorded = max(k - 1 if failure == "diverged" and divergence != "energy" else min(k, max_steps), 0)
+        if recorded < max_steps:  # the rows an early stop left unused go back (the result's series are views)
+            records.resize((recorded, records.shape[1]), refcheck=False)  # nothing else refers to them
+        result = result_from_records(records, conditions, params)
+        final = state[0]
+        result.touchdown_detected = final["touchdown_time"].copy()
+        result.metrics = landing_metrics(
+            result,
+            robot=robot,
+            first_contact=float(loop_state[0]["first_contact"]),
+            failure=failure,
+            energy_dissipated=energy_at_touchdown - energy_end,
+            full_support_time=float(final["full_support_time"]),
+        )
+        result.metrics["divergence"] = divergence
+        result.metrics["stop_reason"] = "diverged" if failure == "diverged" else STOP_REASONS[stop]
+        result.metrics.update(warning_metrics(data))
+        self.result = result
+        return result
 
 
 def controller_config(
