@@ -56,6 +56,10 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "video-benchmark": ("evaluate.video_benchmark", "CPU time of a landing's video against the landing"),
     "benchmark": ("evaluate.benchmark", "cost of a landing against bare mj_step"),
     "throughput": ("evaluate.env_throughput", "landings per second through the env and directly"),
+    "control-throughput": (
+        "evaluate.control_env_throughput",
+        "env steps/s of FLLWRLandingControl-v0 against FLLWRLanding-v0's landings/s",
+    ),
     "batch-throughput": ("evaluate.batch_throughput", "landings/s per core: direct, env, batches"),
     "sweep-profile": ("evaluate.sweep_profile", "a sweep's time split: landing, storage, sampler, other"),
     "decided-stopping": ("evaluate.decided_stopping", "the outcome-decided stop against full landings"),

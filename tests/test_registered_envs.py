@@ -10,13 +10,18 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import fllwr_gym
-from fllwr_gym.envs import ENVS, register
+from fllwr_gym.envs import CONTROL_ENV_ID, ENVS, register
 from fllwr_gym.impedance_leg.params import TripodParams
 
 
 def test_every_env_id_is_registered_as_the_table_says():
     register()  # idempotent: a second call registers nothing
-    assert set(ENVS) == {fllwr_gym.LANDING_ENV_ID, "ImpedanceLegLanding-v0", "ImpedanceTripodLanding-v0"}
+    assert set(ENVS) == {
+        fllwr_gym.LANDING_ENV_ID,
+        CONTROL_ENV_ID,
+        "ImpedanceLegLanding-v0",
+        "ImpedanceTripodLanding-v0",
+    }
     for env_id, entry in ENVS.items():
         spec = gym.spec(env_id)
         assert (spec.entry_point, spec.kwargs) == (entry.entry_point, entry.kwargs)
@@ -28,10 +33,13 @@ def test_every_env_id_is_registered_as_the_table_says():
 def test_a_failed_first_reset_leaves_the_env_usable(env_id):
     env = gym.make(env_id)
     with pytest.raises(ValueError):
-        env.reset(seed=0, options={"payload": -1.0} if env_id == fllwr_gym.LANDING_ENV_ID else {"mass": -1.0})
+        env.reset(seed=0, options={"mass": -1.0} if env_id.startswith("Impedance") else {"payload": -1.0})
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
-    _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+    for _ in range(1000):  # one step but for the multi-step env
+        _, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            break
     assert np.isfinite(reward) and (terminated or truncated)
     env.close()
 

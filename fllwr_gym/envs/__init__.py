@@ -2,6 +2,8 @@
 (:data:`ENVS`), registered by :func:`register`, which ``import fllwr_gym`` calls.
 
 * ``FLLWRLanding-v0``: :class:`fllwr_gym.envs.landing.FLLWRLandingEnv`;
+* ``FLLWRLandingControl-v0``: :class:`fllwr_gym.envs.landing_control.FLLWRLandingControlEnv`, the same
+  landing paused every agent step, the compliance schedule re-tuned at each;
 * ``ImpedanceLegLanding-v0`` / ``ImpedanceTripodLanding-v0``:
   :class:`fllwr_gym.envs.impedance_leg.ImpedanceLegLandingEnv`, one env class, the tripod's id with
   ``lander=TripodParams()``.
@@ -15,10 +17,12 @@ from typing import Any, NamedTuple
 
 from fllwr_gym.impedance_leg.params import TripodParams
 
-__all__ = ["ENVS", "LANDING_ENV_ID", "EnvEntry", "register"]
+__all__ = ["CONTROL_ENV_ID", "ENVS", "LANDING_ENV_ID", "EnvEntry", "register"]
 
 LANDING_ENV_ID = "FLLWRLanding-v0"
 """``gym.make(LANDING_ENV_ID)``: :class:`fllwr_gym.envs.landing.FLLWRLandingEnv`."""
+CONTROL_ENV_ID = "FLLWRLandingControl-v0"
+"""``gym.make(CONTROL_ENV_ID)``: :class:`fllwr_gym.envs.landing_control.FLLWRLandingControlEnv`."""
 
 
 class EnvEntry(NamedTuple):
@@ -32,6 +36,7 @@ class EnvEntry(NamedTuple):
 
 ENVS: dict[str, EnvEntry] = {
     LANDING_ENV_ID: EnvEntry("fllwr_gym.envs.landing:FLLWRLandingEnv", {}),
+    CONTROL_ENV_ID: EnvEntry("fllwr_gym.envs.landing_control:FLLWRLandingControlEnv", {}),
     "ImpedanceLegLanding-v0": EnvEntry("fllwr_gym.envs.impedance_leg:ImpedanceLegLandingEnv", {}),
     "ImpedanceTripodLanding-v0": EnvEntry(
         "fllwr_gym.envs.impedance_leg:ImpedanceLegLandingEnv", {"lander": TripodParams()}

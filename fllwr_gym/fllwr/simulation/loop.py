@@ -332,6 +332,22 @@ class LoopRun:
         else:
             self._acceleration = np.empty(6)
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_call", None)  # addresses: made again for the unpickled arrays
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.compiled:
+            bound = self.energy_exceeded.__self__
+            self._call = _call_record(
+                self.model, self.data, self.max_steps, self.arrays, bound, self.energy_check_ticks,
+                self.lazy, self,
+            )  # fmt: skip
+            c = self._call[0]
+            c["touched"], c["energy_at_touchdown"] = self.touched, self.energy_at_touchdown
+
     @property
     def ended(self) -> bool:
         """Whether the loop has stopped (:attr:`stop` says why)."""

@@ -70,6 +70,7 @@ from fllwr_gym.fllwr.simulation.stopping import (
     CALM_SPEED,
     DIVERGENCE_CHECKS,
     DIVERGENCE_FORCE_FACTOR,
+    DONE,
     ENERGY_CHECK_TICKS,
     MAX_BODY_PENETRATION,
     MAX_BODY_SPEED,
@@ -502,6 +503,18 @@ class PreparedLanding:
     def ticks(self) -> int:
         """The control ticks run so far."""
         return self.loop.next_call
+
+    @property
+    def window_ended(self) -> bool:
+        """Whether the landing stopped at the end of its window (``duration_after_touchdown`` after the
+        first contact, or its last call), not settled, failed or decided sooner."""
+        if self.loop.stop != DONE:
+            return False
+        first_contact = float(self.loop_state[0]["first_contact"])
+        after = self.data.time - first_contact  # the loop's own comparison (landing_over), at its last call
+        return (
+            self.loop.last_call == self.max_steps or after > self.loop_config[0]["duration_after_touchdown"]
+        )
 
     def advance(self, ticks: int) -> int:
         """Run the next ``ticks`` control ticks (fewer where the landing stops); returns
