@@ -19,17 +19,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fllwr_gym.command_line import cli_main, field, parse, plain
+from fllwr_gym.command_line import cli_main, field, parse, plain, user_errors
 from fllwr_gym.envs.landing import FLLWRLandingEnv
-from fllwr_gym.envs.landing_control import AGENT_PERIOD, FLLWRLandingControlEnv
-from fllwr_gym.errors import UsageError
+from fllwr_gym.envs.landing_control import AGENT_PERIOD, AGENT_PERIOD_RANGE, FLLWRLandingControlEnv
 from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
 
 
 @dataclass(frozen=True)
 class Args:
-    repeats: int = field(5, "timed episodes per case and env")
-    agent_period: float = field(AGENT_PERIOD, "FLLWRLandingControl-v0's agent step [s]")
+    repeats: int = field(5, "timed episodes per case and env", low=1)
+    agent_period: float = field(
+        AGENT_PERIOD,
+        "FLLWRLandingControl-v0's agent step [s], a whole number of control ticks",
+        low=AGENT_PERIOD_RANGE[0],
+        high=AGENT_PERIOD_RANGE[1],
+    )
 
 
 def _episode(env: FLLWRLandingControlEnv, case: str) -> tuple[int, dict]:
@@ -46,9 +50,8 @@ def _episode(env: FLLWRLandingControlEnv, case: str) -> tuple[int, dict]:
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     args = parse(Args, argv, plain(__doc__.splitlines()[0]))
-    if args.repeats < 1:
-        raise UsageError(f"--repeats must be >= 1, got {args.repeats}")
-    control = FLLWRLandingControlEnv(agent_period=args.agent_period)
+    with user_errors(ValueError):  # an agent step of no whole number of control ticks
+        control = FLLWRLandingControlEnv(agent_period=args.agent_period)
     one_step = FLLWRLandingEnv()
     action = one_step.params_to_action(BASELINE_PARAMS)
     print(f"agent step {1000 * control.agent_period:g} ms ({control.ticks_per_step} control ticks), CPU time")

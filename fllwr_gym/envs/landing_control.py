@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from fllwr_gym.envs.landing import resolve_condition_ranges
 from fllwr_gym.envs.rendering import STILL_QUALITY, STILL_SIZE, VIEWS, LandingReplay, coerce_quality
 from fllwr_gym.fllwr.controller.landing_controller import STATE_DTYPE
+from fllwr_gym.fllwr.forms import coerce_options
 from fllwr_gym.fllwr.hardware.sensors import read_sensors
 from fllwr_gym.fllwr.objectives import REWARD_TERMS, RewardWeights, total_reward
 from fllwr_gym.fllwr.params import (
@@ -39,7 +40,8 @@ from fllwr_gym.fllwr.simulation.simulate import (
     prepare_landing,
 )
 from fllwr_gym.fllwr.simulation.stopping import GO_ON
-from fllwr_gym.fllwr.system import FllwrSystem, coerce_conditions, coerce_options
+from fllwr_gym.fllwr.spaces import coerce_conditions
+from fllwr_gym.fllwr.system import FllwrSystem
 
 __all__ = ["AGENT_PERIOD", "AGENT_PERIOD_RANGE", "FLLWRLandingControlEnv", "observation_names"]
 
@@ -320,7 +322,7 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self._unrendered = [self.landing.data.qpos.copy()]
         info = {"time": self.landing.data.time, "ticks": 0, "stop_reason": ""}
-        info.update({f"condition_{k}": v for k, v in self.system.condition_info(conditions).items()})
+        info.update({f"condition_{k}": v for k, v in self.system.env.condition_info(conditions).items()})
         return self._observe(self._first_readout()), info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -343,7 +345,7 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         info.update(metrics)
         info.update(terms)
         info.update({f"constraint_{name}": value for name, value in constraints.items()})
-        info.update({f"condition_{k}": v for k, v in self.system.condition_info(self.conditions).items()})
+        info.update({f"condition_{k}": v for k, v in self.system.env.condition_info(self.conditions).items()})
         truncated = landing.window_ended and metrics["failure_reason"] != "diverged"
         return obs, total_reward(terms), not truncated, truncated, info
 
