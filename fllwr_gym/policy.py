@@ -447,8 +447,10 @@ class LandingPolicy:
 
     @property
     def sim_options(self) -> SimulationOptions:
-        """The simulation options the policy was trained with (pass them to ``simulate_landing``)."""
-        return self.env.sim_options
+        """The simulation options the policy was trained with, each landing to its end (training stops a
+        landing once its reward and constraints are decided, ``stop_when_decided``; a landing to show or
+        plot runs its whole window): pass them to ``simulate_landing``."""
+        return dataclasses.replace(self.env.sim_options, stop_when_decided=False)
 
     def observation(self, conditions: DescentConditions | str) -> NDArray[np.float32]:
         if isinstance(conditions, str):

@@ -67,6 +67,12 @@ class Args:
     kappa: float = field(0.0, "recommend the maximiser of mean - kappa * std (0: the posterior mean)")
     clearance_weight: float = field(2.0, "weight of the height margin in the reward (the shipped policy's)")
     duration: float = field(3.0, "simulated seconds after touchdown at most")
+    stop_when_decided: bool = field(
+        True,
+        "stop each landing once its reward and constraints are decided "
+        "(fllwr_gym.fllwr.simulation.stopping): the same feasible set and constraint signs in fewer "
+        "ticks (--no-stop-when-decided lands every one to its end)",
+    )
     torch_threads: int = field(1, "torch CPU threads")
     storage: str | None = field(None, "journal file or database URL (default: OUT/journal.log)")
     out: Path = field(Path("runs/cbo"), "output folder", path="output")  # noqa: RUF009 (an immutable Path)
@@ -75,7 +81,9 @@ class Args:
 def env_kwargs_of(args: Args) -> dict[str, Any]:
     return {
         "condition_ranges": DEFAULT_CONDITION_RANGES,
-        "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
+        "sim_options": SimulationOptions(
+            duration_after_touchdown=args.duration, stop_when_decided=args.stop_when_decided
+        ),
         "reward_weights": RewardWeights(clearance=args.clearance_weight),
     }
 

@@ -91,6 +91,12 @@ class Args:
         f"ComplianceParams fields of the action, of {' '.join(tunable_fields(ComplianceParams))}",
     )
     duration: float = field(3.0, "simulated seconds after touchdown at most")
+    stop_when_decided: bool = field(
+        True,
+        "stop each landing once its reward and constraints are decided "
+        "(fllwr_gym.fllwr.simulation.stopping): the same feasible set and constraint signs in fewer "
+        "ticks (--no-stop-when-decided lands every one to its end)",
+    )
     clearance_weight: float = field(
         1.0, "weight of the height margin in the env reward (RewardWeights.clearance)"
     )
@@ -153,7 +159,9 @@ def env_kwargs_of(args: Args) -> dict[str, Any]:
         "tuned": tuple(args.tune),
         "condition_ranges": parse_ranges(args.ranges, default=DEFAULT_CONDITION_RANGES),
         "base_conditions": args.base_conditions,
-        "sim_options": SimulationOptions(duration_after_touchdown=args.duration),
+        "sim_options": SimulationOptions(
+            duration_after_touchdown=args.duration, stop_when_decided=args.stop_when_decided
+        ),
         "reward_weights": RewardWeights(
             clearance=args.clearance_weight, weakest=args.weakest_weight, failure=args.failure_penalty
         ),
