@@ -106,6 +106,44 @@ def test_two_workers_share_one_postgres_study(url):
     optuna.delete_study(study_name=study, storage=open_storage(url))
 
 
+@pytest.mark.parametrize("database", ["postgresql", "sqlite"])
+def test_a_trials_attributes_written_at_once_are_those_written_one_by_one(database, url, tmp_path):
+    """set_trial_user_attrs (one transaction; on PostgreSQL one upsert) leaves the trial as
+    set_trial_user_attr of each item does: the same values, a key written before overwritten, and a
+    finished trial refused."""
+    where = url if database == "postgresql" else f"sqlite:///{tmp_path / 'db.sqlite'}"
+    storage = open_storage(where)
+    study = optuna.create_study(storage=storage, study_name=f"test-attrs-{uuid.uuid4().hex[:8]}")
+    attrs = {"peak_torque": 187.5, "failure_reason": "", "reward_terms": {"a": -0.25}, "success": True}
+    one, many = study.ask(), study.ask()
+    for key, value in attrs.items():
+        storage.set_trial_user_attr(one._trial_id, key, value)
+    storage.set_trial_user_attr(many._trial_id, "peak_torque", 0.0)
+    storage.set_trial_user_attrs(many._trial_id, attrs)
+    assert (
+        storage.get_trial(many._trial_id).user_attrs == storage.get_trial(one._trial_id).user_attrs == attrs
+    )
+    study.tell(many, 1.0)
+    with pytest.raises(optuna.exceptions.UpdateFinishedTrialError):
+        storage.set_trial_user_attrs(many._trial_id, {"late": 1})
+    optuna.delete_study(study_name=study.study_name, storage=storage)
+
+
+def test_a_sweep_on_postgres_records_what_a_sweep_on_a_journal_records(url, tmp_path):
+    """The same seeded sweep on the database and on a journal: the same trials, parameters, values,
+    constraints and user attributes but for the worker's."""
+    name = f"test-same-{uuid.uuid4().hex[:8]}"
+    on_db = optimize(name, SPEC, quiet(storage=url), 4).trials
+    on_journal = optimize(name, SPEC, quiet(storage=str(tmp_path / "j.log")), 4).trials
+
+    def record(trial: optuna.trial.FrozenTrial) -> tuple:
+        attrs = {k: v for k, v in trial.user_attrs.items() if k != WORKER_ATTR}
+        return trial.params, trial.values, trial.system_attrs.get("constraints"), attrs
+
+    assert [record(t) for t in on_db] == [record(t) for t in on_journal]
+    optuna.delete_study(study_name=name, storage=open_storage(url))
+
+
 # --- a lost connection, without a server -------------------------------------------------------------
 
 
@@ -219,7 +257,8 @@ def fail_once(monkeypatch, method: str, when, after: bool = False) -> list[int]:
 @pytest.mark.parametrize(
     ("where", "method", "when", "after"),
     [
-        ("inside the trial", "set_trial_user_attr", lambda key, value: key == "reward_terms", False),
+        ("inside the trial", "set_trial_user_attrs", lambda attrs: "reward_terms" in attrs, False),
+        ("starting the trial", "set_trial_user_attr", lambda key, value: key == WORKER_ATTR, False),
         ("ending the trial", "set_trial_state_values", lambda state, values=None: state.is_finished(), False),
         (
             "after the trial ended",
@@ -258,18 +297,18 @@ def test_a_trial_failed_by_another_worker_meanwhile_is_not_run_twice(tmp_path, m
     heartbeat) and queued it again; this worker goes on without a copy of its own."""
     url = f"sqlite:///{tmp_path / 'db.sqlite'}"
     optimize("elsewhere", SPEC, quiet(storage=url), 1)
-    original = ReconnectingRDBStorage.set_trial_user_attr
+    original = ReconnectingRDBStorage.set_trial_user_attrs
     done: list[int] = []
 
-    def patched(self, trial_id, key, value):
-        if key == "reward_terms" and not done:
+    def patched(self, trial_id, attrs):
+        if "reward_terms" in attrs and not done:
             done.append(trial_id)
             other = optuna.load_study(study_name="elsewhere", storage=open_storage(url))
             self.set_trial_state_values(trial_id, TrialState.FAIL)
             storage_mod.retry_trial(other, other._storage.get_trial(trial_id))
-        return original(self, trial_id, key, value)
+        return original(self, trial_id, attrs)
 
-    monkeypatch.setattr(ReconnectingRDBStorage, "set_trial_user_attr", patched)
+    monkeypatch.setattr(ReconnectingRDBStorage, "set_trial_user_attrs", patched)
     result = optimize("elsewhere", SPEC, quiet(storage=url), 2)
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.count("\n") == 1 and "another worker failed" in err, err

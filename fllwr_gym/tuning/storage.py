@@ -51,7 +51,7 @@ import socket
 import sys
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
@@ -78,6 +78,7 @@ __all__ = [
     "StorageError",
     "StorageUnavailableError",
     "WaitingStorage",
+    "backend_of",
     "connection_lost",
     "database_error",
     "describe_storage",
@@ -524,6 +525,38 @@ class ReconnectingRDBStorage(RDBStorage):
             self.started = trial_id
         return updated
 
+    def set_trial_user_attrs(self, trial_id: int, attrs: Mapping[str, Any]) -> None:
+        """Every item of ``attrs`` as a user attribute of trial ``trial_id``, in one transaction: a
+        trial's metrics are one commit, where ``set_trial_user_attr`` commits each (a round trip to the
+        database and a commit apiece); on PostgreSQL one upsert statement for them all. All or none are
+        written, as the commit goes."""
+        import json
+
+        from optuna.storages._rdb import models
+        from optuna.storages._rdb.storage import _create_scoped_session
+
+        write = getattr(self, "_set_trial_attr_without_commit", None)
+        if write is None:  # pragma: no cover - another Optuna: one commit each
+            for key, value in attrs.items():
+                self.set_trial_user_attr(trial_id, key, value)
+            return
+        with _create_scoped_session(self.scoped_session, True) as session:
+            if self.engine.name != "postgresql" or not attrs:
+                for key, value in attrs.items():
+                    write(session, models.TrialUserAttributeModel, trial_id, key, value)
+                return
+            from sqlalchemy.dialects import postgresql
+
+            trial = models.TrialModel.find_or_raise_by_id(trial_id, session)
+            self.check_trial_is_updatable(trial_id, trial.state)
+            rows = [{"trial_id": trial_id, "key": k, "value_json": json.dumps(v)} for k, v in attrs.items()]
+            insert = postgresql.insert(models.TrialUserAttributeModel).values(rows)
+            session.execute(
+                insert.on_conflict_do_update(
+                    index_elements=["trial_id", "key"], set_={"value_json": insert.excluded.value_json}
+                )
+            )
+
     def record_heartbeat(self, trial_id: int) -> None:
         try:
             super().record_heartbeat(trial_id)
@@ -553,8 +586,10 @@ class ReconnectingRDBStorage(RDBStorage):
         return ids
 
 
-def _backend(storage: BaseStorage) -> BaseStorage:
-    return getattr(storage, "_backend", storage)  # optuna.load_study wraps an RDBStorage in a cache
+def backend_of(storage: BaseStorage) -> BaseStorage:
+    """The storage behind Optuna's cache (``optuna.load_study`` wraps an ``RDBStorage`` in one), or
+    ``storage`` itself."""
+    return getattr(storage, "_backend", storage)
 
 
 def retried(study: optuna.Study, number: int) -> bool:
@@ -571,7 +606,7 @@ def give_heartbeats(study: optuna.Study) -> list[int]:
     before its worker heard of it, never had one and would stay RUNNING for ever; now it is failed and
     queued again (``RetryHeartbeatStaleTrialCallback``) by the first trial start ``grace_period``
     seconds later, unless a worker beats it. Nothing is done on other storages."""
-    backend = _backend(study._storage)
+    backend = backend_of(study._storage)
     if not isinstance(backend, ReconnectingRDBStorage):
         return []
     return [backend.get_trial(trial_id).number for trial_id in backend.beat_unbeaten(study._study_id)]
@@ -587,7 +622,7 @@ def fail_interrupted_trial(
     no copy is run); one that another worker failed meanwhile (heartbeat) was queued again by it. Safe
     to call again when the connection drops while it runs. None: this process started no trial."""
     storage = study._storage
-    trial_id = getattr(_backend(storage), "started", None)
+    trial_id = getattr(backend_of(storage), "started", None)
     if trial_id is None:
         return None
     trial = storage.get_trial(trial_id)

@@ -21,6 +21,7 @@ from fllwr_gym.tuning.part import TunableSystem
 from fllwr_gym.tuning.storage import (
     STORAGE_TIMEOUT,
     WORKER_ATTR,
+    backend_of,
     open_storage,
     worker_identity,
 )
@@ -388,13 +389,12 @@ class LandingObjective:
         if self.spec.robust is not None:
             return self._robust(trial, params)
         landing: Landing = self.land(self.spec.conditions, params)
-        for key, value in landing.metrics.items():
-            trial.set_user_attr(key, value)
-        trial.set_user_attr("reward_terms", landing.reward_terms)
+        attrs = {**landing.metrics, "reward_terms": landing.reward_terms}
         if self.spec.landing_system.tuning.rounds_params:
-            trial.set_user_attr(LANDED_ATTR, self.spec.landing_system.forms.params_to_dict(landing.params))
-            trial.set_user_attr(ACTION_ATTR, landing.action)
-            trial.set_user_attr(REWARD_ATTR, landing.reward)
+            attrs[LANDED_ATTR] = self.spec.landing_system.forms.params_to_dict(landing.params)
+            attrs[ACTION_ATTR] = landing.action
+            attrs[REWARD_ATTR] = landing.reward
+        set_user_attrs(trial, attrs)
         record_constraints(trial, landing.constraints)
         if self.spec.objective == "reward":
             return landing.reward
@@ -416,16 +416,18 @@ class LandingObjective:
             n for n in dict.fromkeys((*system.tuning.margin_names, *spec.objective_names)) if n != "reward"
         ]
         result = evaluate(spec.robust, landings, names)
-        trial.set_user_attr(SUCCESS_RATE_ATTR, result.success_rate)
-        for name in names:
-            trial.set_user_attr(name, result.values[name])
-        trial.set_user_attr(REWARD_ATTR, result.values["reward"])
-        trial.set_user_attr(STATISTIC_ATTR, spec.robust.statistic)
-        trial.set_user_attr(DIGEST_ATTR, self.digest)
-        trial.set_user_attr(OUTCOMES_ATTR, result.outcomes)
+        attrs = {
+            SUCCESS_RATE_ATTR: result.success_rate,
+            **{name: result.values[name] for name in names},
+            REWARD_ATTR: result.values["reward"],
+            STATISTIC_ATTR: spec.robust.statistic,
+            DIGEST_ATTR: self.digest,
+            OUTCOMES_ATTR: result.outcomes,
+        }
         if system.tuning.rounds_params:  # the landed set does not depend on the condition
-            trial.set_user_attr(LANDED_ATTR, system.forms.params_to_dict(landings[0].params))
-            trial.set_user_attr(ACTION_ATTR, landings[0].action)
+            attrs[LANDED_ATTR] = system.forms.params_to_dict(landings[0].params)
+            attrs[ACTION_ATTR] = landings[0].action
+        set_user_attrs(trial, attrs)
         record_constraints(trial, result.constraints)
         if spec.objective == "reward":
             return result.values["reward"]
@@ -437,6 +439,20 @@ def trial_seed(seed: int, number: int) -> int:
     concurrent workers and sweeps on one study never draw from the same stream, while one worker on the
     same history draws the same trials."""
     return int(np.random.SeedSequence([seed, number]).generate_state(1)[0])
+
+
+def set_user_attrs(trial: optuna.Trial, attrs: Mapping[str, Any]) -> None:
+    """``trial.set_user_attr`` of every item of ``attrs``, in order; on a database in one transaction
+    (:meth:`~fllwr_gym.tuning.storage.ReconnectingRDBStorage.set_trial_user_attrs`: one commit for a
+    trial's metrics instead of one each), on a journal one record each (its syncs deferred to the
+    trial's end)."""
+    many = getattr(backend_of(trial.storage), "set_trial_user_attrs", None)
+    if many is None:
+        for key, value in attrs.items():
+            trial.set_user_attr(key, value)
+        return
+    many(trial._trial_id, attrs)
+    trial._cached_frozen_trial.user_attrs.update(attrs)
 
 
 CONSTRAINTS_ATTR = "constraints"
