@@ -19,22 +19,26 @@ are not capacities a design spends (a hop and a tilt are judged as they are), so
 them alone; the settling requirement is a yes or no of the landing's end, likewise.
 
 Reward (``landing_reward`` returns the terms; ``total_reward`` sums them) with the weights of
-:class:`RewardWeights` (w_τ, w_h, w_b, w_θ, P):
+:class:`RewardWeights` (w_τ, w_h, w_b, w_θ, w_min, P). A successful landing keeps τ_cmd ≤ τ_max, a
+height margin > 0 and z_b ≤ z_lim (``metrics["success"]``), so its terms are clipped to those ranges
+(which changes no landing's reward; it makes the bounds below hold for any metrics given):
 
-| term | value |
-|------|-------|
-| reward_torque | w_τ · clip(1 − τ_cmd / τ_max, −1, 1), the torque margin |
-| reward_clearance | w_h · clip(height_margin, −1, 1), the height margin |
-| reward_bounce | −w_b · min(z_b / z_lim, 10) |
-| reward_tilt | −w_θ · min(θ_max / θ_tip, 1) |
-| reward_failure | −P if the landing failed (any ``failure_reason``), else 0 |
-| reward_weakest | w_min · clip(min(torque margin, height margin), −1, 1), the weaker margin |
+| term | success | failure |
+|------|---------|---------|
+| reward_torque | w_τ · clip(1 − τ_cmd / τ_max, 0, 1) (torque margin) | w_τ · clip(1 − τ_cmd / τ_max, −1, 1) |
+| reward_clearance | w_h · clip(height_margin, 0, 1) | w_h · clip(height_margin, −1, 1) |
+| reward_bounce | −w_b · min(z_b / z_lim, 1) | −w_b · min(z_b / z_lim, 10) |
+| reward_tilt | −w_θ · min(θ_max / θ_tip, 1) | −w_θ · min(θ_max / θ_tip, 1) |
+| reward_failure | 0 | −(P + S), S = w_τ + w_h + w_min + w_b + w_θ |
+| reward_weakest | w_min · clip(min(both margins), 0, 1) | w_min · clip(min(both margins), −1, 1) |
 
-A successful landing scores at least −w_b − w_θ (its margins are ≥ 0) and a failed one at most
-w_τ + w_h + w_min − P, so with P > w_τ + w_h + w_min + w_b + w_θ (the defaults: 4 > 3.2) every failure
-scores below every success. ``reward_weakest`` (off by default, w_min = 0) rewards the margin a
-per-condition sweep maximises (the weaker of the two, ``evaluate.compare_methods``' optimum), for
-policies trained on it (``train.policy --weakest-weight``).
+A success therefore scores in [−w_b − w_θ, w_τ + w_h + w_min] and a failure in
+[−(P + S) − S − 9 w_b, −P − w_b − w_θ] (:func:`reward_bounds`): every failure scores at least P below
+every success, for every weight vector :class:`RewardWeights` admits (each weight in [0, 100], P in
+[0.01, 100]; the gap P is far above the rounding of the sums, below 1e-13 there). With the default
+weights the penalty is P + S = 0.8 + 3.2 = 4. ``reward_weakest`` (off by default, w_min = 0) rewards the
+margin a per-condition sweep maximises (the weaker of the two, ``evaluate.compare_methods``' optimum),
+for policies trained on it (``train.policy --weakest-weight``).
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ __all__ = [
     "constraints_markdown",
     "landing_constraints",
     "landing_reward",
+    "reward_bounds",
     "total_reward",
 ]
 
@@ -148,6 +153,12 @@ REWARD_TERMS = (
 """Keys of :func:`landing_reward`, in order."""
 
 _BOUNCE_CAP = 10.0  # the bounce term saturates at ten times the limit, so a hop cannot dominate the sum
+WEIGHT_MAX = 100.0
+"""The largest weight :class:`RewardWeights` admits [-] (a hundred times the margins' default weight)."""
+GAP_MIN = 0.01
+"""The smallest gap P between the best failure and the worst success :class:`RewardWeights` admits [-]:
+far above the rounding error of the reward's sums (below 1e-13 with every weight at most
+:data:`WEIGHT_MAX`), so the ordering holds in floating point too."""
 _NEEDED = (
     "peak_command_torque",
     "height_margin",
@@ -169,9 +180,15 @@ class RewardWeights:
         source="assumed (torque and height margins weigh equally, as 000 Sec. 5-6 report them side by side)",
         doc="w_τ, weight of the torque margin",
         low=0.0,
+        high=WEIGHT_MAX,
     )
     clearance: float = param(
-        1.0, unit="-", source="assumed (see torque)", doc="w_h, weight of the height margin", low=0.0
+        1.0,
+        unit="-",
+        source="assumed (see torque)",
+        doc="w_h, weight of the height margin",
+        low=0.0,
+        high=WEIGHT_MAX,
     )
     bounce: float = param(
         0.2,
@@ -179,6 +196,7 @@ class RewardWeights:
         source="assumed (a bounce at the 5 mm limit costs 0.2, a tenth of the margins' range)",
         doc="w_b, weight of the normalised bounce",
         low=0.0,
+        high=WEIGHT_MAX,
     )
     tilt: float = param(
         1.0,
@@ -186,13 +204,15 @@ class RewardWeights:
         source="assumed (tilting to the 45° tip-over angle costs as much as losing a whole margin)",
         doc="w_θ, weight of the normalised peak tilt",
         low=0.0,
+        high=WEIGHT_MAX,
     )
     failure: float = param(
-        4.0,
+        0.8,
         unit="-",
-        source="assumed (> w_τ + w_h + w_b + w_θ = 3.2, so every failure scores below every success)",
-        doc="P, penalty of a failed landing",
-        low=0.0,
+        source="assumed (the penalty P + S is then 4 with the default weights, S = 3.2)",
+        doc="P, gap between the best failed and the worst successful landing (penalty: P + S)",
+        low=GAP_MIN,
+        high=WEIGHT_MAX,
     )
     weakest: float = param(
         0.0,
@@ -200,10 +220,22 @@ class RewardWeights:
         source="assumed (off: the margins weigh by w_τ and w_h alone; > 0 also rewards the weaker one)",
         doc="w_min, weight of the weaker of the torque and height margins",
         low=0.0,
+        high=WEIGHT_MAX,
     )
 
     def __post_init__(self) -> None:
         validate(self)
+
+    @property
+    def span(self) -> float:
+        """S = w_τ + w_h + w_min + w_b + w_θ: the width of a successful landing's reward range (the
+        correctly rounded sum)."""
+        return math.fsum((self.torque, self.clearance, self.weakest, self.bounce, self.tilt))
+
+    @property
+    def penalty(self) -> float:
+        """P + S, the penalty of a failed landing (``-reward_failure``; the correctly rounded sum)."""
+        return math.fsum((self.failure, self.torque, self.clearance, self.weakest, self.bounce, self.tilt))
 
 
 def _numbers(metrics: Mapping[str, object]) -> dict[str, float]:
@@ -303,15 +335,40 @@ def landing_reward(
     if not isinstance(w, RewardWeights):
         raise ValueError(f"weights must be a RewardWeights, got {type(w).__name__}")
     m = _numbers(metrics)
+    success = metrics["success"]
+    low, bounce_cap = (0.0, 1.0) if success else (-1.0, _BOUNCE_CAP)
+
+    def clip(x: float) -> float:
+        return min(max(x, low), 1.0)
+
     torque_margin = 1.0 - m["peak_command_torque"] / _limit(torque_limit)
     tilt = max(m["max_roll_deg"], m["max_pitch_deg"])
     return {
-        "reward_torque": w.torque * min(max(torque_margin, -1.0), 1.0),
-        "reward_clearance": w.clearance * min(max(m["height_margin"], -1.0), 1.0),
-        "reward_bounce": -w.bounce * min(m["bounce_height"] / BOUNCE_LIMIT, _BOUNCE_CAP),
-        "reward_tilt": -w.tilt * min(tilt / TIP_OVER_ANGLE, 1.0),
-        "reward_failure": 0.0 if metrics["success"] else -w.failure,
-        "reward_weakest": w.weakest * min(max(min(torque_margin, m["height_margin"]), -1.0), 1.0),
+        "reward_torque": w.torque * clip(torque_margin),
+        "reward_clearance": w.clearance * clip(m["height_margin"]),
+        "reward_bounce": -w.bounce * min(max(m["bounce_height"], 0.0) / BOUNCE_LIMIT, bounce_cap),
+        "reward_tilt": -w.tilt * min(max(tilt, 0.0) / TIP_OVER_ANGLE, 1.0),
+        "reward_failure": 0.0 if success else -w.penalty,
+        "reward_weakest": w.weakest * clip(min(torque_margin, m["height_margin"])),
+    }
+
+
+def reward_bounds(weights: RewardWeights | None = None) -> dict[str, tuple[float, float]]:
+    """The range [low, high] of the reward of a successful and of a failed landing under ``weights``
+    (module docstring): ``{"success": (−w_b − w_θ, w_τ + w_h + w_min), "failure": (−(P + S) − S −
+    9 w_b, −P − w_b − w_θ)}``, each bound the reward of an extreme landing (margins of ±1, the bounce
+    and tilt at their caps or 0), attained exactly. The failure's high bound is P below the success's
+    low one (to the rounding of the sums, below 1e-13)."""
+    w = RewardWeights() if weights is None else weights
+    if not isinstance(w, RewardWeights):
+        raise ValueError(f"weights must be a RewardWeights, got {type(w).__name__}")
+    best = (w.torque, w.clearance, w.weakest)  # margins of 1, no bounce, no tilt
+    return {  # the rewards of the extreme landings, so that each bound is attained exactly
+        "success": (math.fsum((-w.bounce, -w.tilt)), math.fsum(best)),
+        "failure": (
+            math.fsum((*(-x for x in best), -w.bounce * _BOUNCE_CAP, -w.tilt, -w.penalty)),
+            math.fsum((*best, -w.penalty)),
+        ),
     }
 
 

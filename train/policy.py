@@ -93,7 +93,9 @@ class Args:
         1.0, "weight of the height margin in the env reward (RewardWeights.clearance)"
     )
     failure_penalty: float = field(
-        4.0, "penalty of a failed landing in the env reward (RewardWeights.failure)"
+        RewardWeights().failure,
+        "gap P between the best failed and the worst successful landing in the env reward "
+        "(RewardWeights.failure: the penalty is P + the sum of the other weights)",
     )
     weakest_weight: float = field(
         0.0, "weight of the weaker of the two margins in the env reward (RewardWeights.weakest)"

@@ -148,18 +148,23 @@ _DOC = """
     reward_weakest`` (``fllwr_gym.objectives``; the reward is their correctly rounded sum, ``math.fsum``),
     with τ_cmd the largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min − 0.2575 m) /
     0.2575 m, the largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg] against
-    45°:
+    45°; every term is dimensionless [-]. A successful landing keeps both margins ≥ 0 and z_b ≤ 5 mm, so
+    its terms lie in the ranges of the success column:
 
-    | Term | Value (default weights ``RewardWeights()``) |
-    |------|-------|
-    | reward_torque | 1 · clip(1 − τ_cmd / τ_max, −1, 1) |
-    | reward_clearance | 1 · clip(height margin, −1, 1) |
-    | reward_bounce | −0.2 · min(z_b / 5 mm, 10) |
-    | reward_tilt | −1 · min(θ_max / 45°, 1) |
-    | reward_failure | −4 if the landing failed (any ``failure_reason``), else 0 |
-    | reward_weakest | 0 · clip(min(torque margin, height margin), −1, 1) (off unless weighted) |
+    | Term | Success (default weights ``RewardWeights()``) | Failure |
+    |------|-------|-------|
+    | reward_torque | 1 · clip(1 − τ_cmd / τ_max, 0, 1) | 1 · clip(1 − τ_cmd / τ_max, −1, 1) |
+    | reward_clearance | 1 · clip(height margin, 0, 1) | 1 · clip(height margin, −1, 1) |
+    | reward_bounce | −0.2 · min(z_b / 5 mm, 1) | −0.2 · min(z_b / 5 mm, 10) |
+    | reward_tilt | −1 · min(θ_max / 45°, 1) | −1 · min(θ_max / 45°, 1) |
+    | reward_failure | 0 | −(P + S) = −(0.8 + 3.2) = −4 (any ``failure_reason``) |
+    | reward_weakest | 0 · clip(min(torque, height margin), 0, 1) (off) | 0 · clip(the same, −1, 1) |
 
-    Every failure scores below every success. ``info`` also carries every metric of the landing
+    S = w_τ + w_h + w_min + w_b + w_θ is the width of the success range [−w_b − w_θ, w_τ + w_h + w_min]
+    and P (``RewardWeights.failure``) the gap: every failure scores at least P below every success, for
+    every weight vector ``RewardWeights`` admits (``fllwr_gym.objectives.reward_bounds`` gives the
+    ranges; with the default weights a success scores in [−1.2, 2], a failure in [−9, −2]).
+    ``info`` also carries every metric of the landing
     (``LandingResult.metrics``: ``peak_torque`` [N·m], ``torque_margin``, ``min_body_height`` [m],
     ``height_margin``, ``max_roll_deg``, ``max_pitch_deg`` [deg], times [s], ``bounce_height``,
     ``foot_slip`` [m], ``energy_dissipated`` [J], ``success``, ``failure_reason`` ...), the constraint
