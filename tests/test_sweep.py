@@ -209,6 +209,35 @@ def test_same_seed_gives_the_same_study(tmp_path):
     assert runs[0] == runs[1] and runs[0][1] != runs[0][2]
 
 
+def test_each_trial_says_where_its_set_came_from(tmp_path, capsys):
+    """The base, an enqueued file, TPE's random startup and TPE's model are told apart (the sampler's
+    record of each draw), and the sweep prints where its best set came from."""
+    enqueued = save_params(tmp_path / "warm.json", dataclasses.replace(BASELINE_PARAMS, k0=400.0))
+    journal = tmp_path / "j.log"
+    settings = quiet(storage=str(journal), n_startup_trials=3, seed=1)
+    study = optimize("s", SPEC, settings, 6, warm_start=[(load_params(enqueued), str(enqueued))])
+    origins = [sweep_mod.trial_origin(t) for t in study.trials]
+    assert origins[:2] == [
+        "the base set, enqueued as the study's first trial",
+        f"the enqueued set {enqueued}",
+    ]
+    assert [t.system_attrs.get(sweep_mod.SAMPLED_BY_ATTR) for t in study.trials] == [
+        None,
+        None,
+        "tpe startup",  # TPE models the trials once 3 have finished: trial 3 on
+        "tpe",
+        "tpe",
+        "tpe",
+    ]
+    assert origins[2].startswith("a random startup trial of TPE") and origins[3].startswith(
+        "a multivariate TPE"
+    )
+    args = ["--study", "s", "--storage", str(journal), "--n-trials", "0", "--out", str(tmp_path / "o"), *FAST]
+    sweep.main(args)
+    best = sweep_mod.best_trial(optuna.load_study(study_name="s", storage=open_storage(journal)))
+    assert f"  best from {sweep_mod.trial_origin(best)}\n" in capsys.readouterr().out
+
+
 def test_reward_objective_and_cmaes(tmp_path):
     spec = dataclasses.replace(SPEC, objective="reward")
     study = optimize(

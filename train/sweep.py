@@ -83,6 +83,7 @@ from fllwr_gym.tuning.sweep import (
     optimize,
     parameter_table,
     study_verdict,
+    trial_origin,
 )
 
 _DEFAULT_OPTIONS = SimulationOptions()
@@ -350,6 +351,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  robust    {spec.robust.describe()}")
     print(f"  base      {margins_summary(baseline, args.system) if baseline else 'not run yet'}")
     print(f"  best      {margins_summary(best, args.system)}")
+    if best is not None:
+        print(f"  best from {trial_origin(best)}")
     print(f"  {study_verdict(study)}")
     if best is not None and (baseline is None or best.number != baseline.number):
         print(parameter_table(study, best, baseline))

@@ -18,6 +18,7 @@ from fllwr_gym.tuning.sweep.spec import (
     LANDED_ATTR,
     NON_METRIC_ATTRS,
     REWARD_ATTR,
+    SAMPLED_BY_ATTR,
     SOURCE_ATTR,
     SPEC_ATTR,
     SweepSpec,
@@ -176,6 +177,31 @@ def parameter_table(study: optuna.Study, best: FrozenTrial, base: FrozenTrial | 
         was = f"{reference[name]:12.5g}" if name in reference else f"{'-':>12s}"
         lines.append(f"  {name:24s} {unit:12s} {was} {value:12.5g}")
     return "\n".join(lines)
+
+
+_SAMPLER_LABELS = {
+    "tpe": "a multivariate TPE suggestion (TPE's model of the trials finished before it)",
+    "tpe startup": "a random startup trial of TPE (drawn before --n-startup-trials trials finished)",
+    "gp": "a GP suggestion (the Gaussian process of the trials finished before it)",
+    "gp startup": "a random startup trial of GP (drawn before --n-startup-trials trials finished)",
+    "cmaes": "a CMA-ES suggestion",
+    "cmaes startup": "a random startup trial of CMA-ES (drawn before --n-startup-trials trials finished)",
+    "nsga2": "an NSGA-II offspring (crossover of earlier trials)",
+    "nsga2 startup": "an NSGA-II random trial (its first generation)",
+    "random startup": "a random-search trial",
+}
+
+
+def trial_origin(trial: FrozenTrial) -> str:
+    """Where a trial's parameter set came from: the base set, an enqueued set (its file), or the
+    sampler (:data:`~fllwr_gym.tuning.sweep.spec.SAMPLED_BY_ATTR`: its model or its random startup)."""
+    source = trial.user_attrs.get(SOURCE_ATTR)
+    if source == "base":
+        return "the base set, enqueued as the study's first trial"
+    if source is not None:
+        return f"the enqueued set {source}"
+    by = trial.system_attrs.get(SAMPLED_BY_ATTR)
+    return _SAMPLER_LABELS.get(by, f"the sampler ({by})" if by else "the sampler")
 
 
 def margins_summary(trial: FrozenTrial | None, system: str = DEFAULT_SYSTEM) -> str:

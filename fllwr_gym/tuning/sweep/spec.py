@@ -44,6 +44,11 @@ MAX_SEED = 2**32 - 1
 SPEC_ATTR = "sweep_spec"
 SOURCE_ATTR = "source"
 SAMPLER_SEED_ATTR = "sampler_seed"
+SAMPLED_BY_ATTR = "sampled_by"
+"""The trial system attribute naming what drew a sampled trial's parameters: ``"<sampler>"`` where the
+sampler's model did (``sample_relative`` gave them), ``"<sampler> startup"`` where it fell back to its
+independent draws (TPE, GP and CMA-ES: random, before ``n_startup_trials`` trials finished). Enqueued
+trials (the base, warm-start sets) have none: their ``user_attrs["source"]`` names them."""
 LANDED_ATTR = "landed_params"
 ACTION_ATTR = "action"
 REWARD_ATTR = "reward"
@@ -468,8 +473,10 @@ class TrialSeededSampler(optuna.samplers.BaseSampler):
     of a run drew one stream from (seed, finished trials, worker index), and two sweeps started on the
     same study history drew the same points."""
 
-    def __init__(self, factory: Callable[[int], optuna.samplers.BaseSampler], seed: int) -> None:
-        self._factory, self._seed = factory, seed
+    def __init__(
+        self, factory: Callable[[int], optuna.samplers.BaseSampler], seed: int, name: str = ""
+    ) -> None:
+        self._factory, self._seed, self._name = factory, seed, name
         self._inner = factory(seed)
 
     def before_trial(self, study: optuna.Study, trial: FrozenTrial) -> None:
@@ -484,7 +491,11 @@ class TrialSeededSampler(optuna.samplers.BaseSampler):
     def sample_relative(
         self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, Any]
     ) -> dict[str, Any]:
-        return self._inner.sample_relative(study, trial, search_space)
+        params = self._inner.sample_relative(study, trial, search_space)
+        if self._name:  # what drew the trial (SAMPLED_BY_ATTR); the sampling itself is unchanged
+            by = self._name if params else f"{self._name} startup"
+            study._storage.set_trial_system_attr(trial._trial_id, SAMPLED_BY_ATTR, by)
+        return params
 
     def sample_independent(
         self, study: optuna.Study, trial: FrozenTrial, param_name: str, param_distribution: Any
@@ -515,4 +526,5 @@ def worker_sampler(spec: SweepSpec, settings: RunSettings) -> TrialSeededSampler
             parallel=settings.n_workers > 1,
         ),
         settings.seed,
+        name=settings.sampler,
     )
