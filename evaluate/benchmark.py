@@ -40,7 +40,7 @@ from fllwr_gym.fllwr.simulation.simulate import (
     SimulationOptions,
     initial_state,
     landing_model,
-    simulate_landing,
+    prepare_landing,
 )
 from fllwr_gym.kernels import jit
 
@@ -90,29 +90,17 @@ def _bare_steps(step: int, model: int, data: int, ctrl: np.ndarray, controls: np
         mujoco_c.call_mujoco(step, model, data)
 
 
-_LOOP_SECONDS: list[float] = []
-_ADVANCE = loop.LoopRun.advance
-
-
-def _timed_advance(self, ticks: int) -> int:
-    start = time.perf_counter()
-    try:
-        return _ADVANCE(self, ticks)
-    finally:
-        _LOOP_SECONDS.append(time.perf_counter() - start)
-
-
 def _timed_landing(conditions, options, compiled: bool) -> tuple[float, float, object]:
-    """Seconds of ``simulate_landing``, of its loop (``LoopRun.advance``, run once to the end) alone,
-    and the landing."""
-    loop.LoopRun.advance = _timed_advance
-    try:
-        with contextlib.nullcontext() if compiled else loop.python_loop():
-            start = time.perf_counter()
-            result = simulate_landing(conditions, options=options)
-        return time.perf_counter() - start, _LOOP_SECONDS[-1], result
-    finally:
-        loop.LoopRun.advance = _ADVANCE
+    """Seconds of one landing as ``simulate_landing`` runs it (:func:`prepare_landing`, advanced to its
+    end, finished), of its loop (the advance) alone, and the landing."""
+    with contextlib.nullcontext() if compiled else loop.python_loop():
+        start = time.perf_counter()
+        landing = prepare_landing(conditions, options=options)
+        loop_start = time.perf_counter()
+        landing.advance(landing.max_steps + 1)
+        loop_seconds = time.perf_counter() - loop_start
+        result = landing.finish()
+    return time.perf_counter() - start, loop_seconds, result
 
 
 def _replay(
