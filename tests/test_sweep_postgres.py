@@ -107,11 +107,13 @@ def test_two_workers_share_one_postgres_study(url):
 
 
 @pytest.mark.parametrize("database", ["postgresql", "sqlite"])
-def test_a_trials_attributes_written_at_once_are_those_written_one_by_one(database, url, tmp_path):
+def test_a_trials_attributes_written_at_once_are_those_written_one_by_one(database, request, tmp_path):
     """set_trial_user_attrs (one transaction; on PostgreSQL one upsert) leaves the trial as
     set_trial_user_attr of each item does: the same values, a key written before overwritten, and a
     finished trial refused."""
-    where = url if database == "postgresql" else f"sqlite:///{tmp_path / 'db.sqlite'}"
+    where = (
+        request.getfixturevalue("url") if database == "postgresql" else f"sqlite:///{tmp_path / 'db.sqlite'}"
+    )
     storage = open_storage(where)
     study = optuna.create_study(storage=storage, study_name=f"test-attrs-{uuid.uuid4().hex[:8]}")
     attrs = {"peak_torque": 187.5, "failure_reason": "", "reward_terms": {"a": -0.25}, "success": True}
