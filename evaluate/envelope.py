@@ -37,10 +37,10 @@ from fllwr_gym.command_line import (
     parse,
     parse_ranges,
     parse_values,
-    search_options,
     user_errors,
 )
 from fllwr_gym.errors import UsageError
+from fllwr_gym.fllwr.presentation import search_options
 from fllwr_gym.param_sets import load_param_file
 from fllwr_gym.registry import DEFAULT_SYSTEM, SystemName, get_system
 from fllwr_gym.tuning.envelope import (

@@ -58,18 +58,8 @@ __all__ = [
     "plain",
     "program",
     "report",
-    "search_options",
-    "stop_overrides",
     "user_errors",
 ]
-
-STOP_FLAGS = ("stop_when_decided", "stop_when_failed")
-"""The SimulationOptions stops (:mod:`fllwr_gym.fllwr.simulation.stopping`) the sweep and atlas commands take
-as flags of the same names (FLLWR only)."""
-SEARCH_STOPS = {"stop_when_decided": True}
-"""The stops every search job (sweeps, the atlas, envelopes, contextual BO, training) turns on where its
-system has them and its flags leave them unset: the outcome-decided stop keeps every constraint and
-objective a search reads (``evaluate.decided_stopping``); the figure reproductions keep it off."""
 
 T = TypeVar("T")
 
@@ -223,28 +213,6 @@ def parse_values(items: Sequence[str], flag: str) -> dict[str, float]:
         except ValueError:
             raise UsageError(f"{flag} wants a number in FIELD=VALUE, got {item!r}") from None
     return values
-
-
-def stop_overrides(args: Any, options: T) -> T:
-    """``options`` with the stops (:data:`STOP_FLAGS`) ``args`` sets (``--stop-when-decided`` /
-    ``--no-stop-when-decided``, ...); a stop left unset (None) takes :data:`SEARCH_STOPS` where the
-    system's options have it; ``ValueError`` for a stop set on options without it (the impedance
-    lander's)."""
-    values = {name: bool(getattr(args, name)) for name in STOP_FLAGS if getattr(args, name) is not None}
-    fields = {f.name for f in dataclasses.fields(options)}  # type: ignore[arg-type]
-    missing = [name for name in values if name not in fields]
-    if missing:
-        flags = " ".join("--" + name.replace("_", "-") for name in missing)
-        raise ValueError(f"{flags}: the FLLWR's stops; system {args.system!r} has none")
-    return search_options(values, options)
-
-
-def search_options(values: dict[str, bool], options: T) -> T:
-    """``options`` with ``values`` set and the :data:`SEARCH_STOPS` they leave unset turned on, each where
-    the options have that field (the impedance lander's have none)."""
-    fields = {f.name for f in dataclasses.fields(options)}  # type: ignore[arg-type]
-    values = {**{k: v for k, v in SEARCH_STOPS.items() if k in fields}, **values}
-    return dataclasses.replace(options, **values) if values else options  # type: ignore[type-var]
 
 
 def report(error: BaseException | str) -> NoReturn:

@@ -36,11 +36,10 @@ from fllwr_gym.command_line import (
     cli_main,
     field,
     parse,
-    stop_overrides,
     user_errors,
 )
 from fllwr_gym.fllwr.params import ComplianceParams
-from fllwr_gym.fllwr.presentation import TerrainFlags, terrain_overrides
+from fllwr_gym.fllwr.presentation import StopFlags, TerrainFlags, stop_overrides, terrain_overrides
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.parameter_space import tunable_fields
 from fllwr_gym.registry import EnvOptions, get_system
@@ -69,7 +68,7 @@ _WARM_PER_NEIGHBOUR = inspect.signature(run_atlas).parameters["warm_per_neighbou
 
 
 @dataclass(frozen=True)
-class Args(TerrainFlags):
+class Args(TerrainFlags, StopFlags):
     system: Literal["fllwr", "impedance-leg", "impedance-tripod"] = field(
         "fllwr", "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env"
     )
@@ -123,14 +122,6 @@ class Args(TerrainFlags):
         "simulated seconds after touchdown at most (fllwr: default "
         f"{SimulationOptions().duration_after_touchdown:g}; impedance: SimOptions.window, "
         f"{_IMPEDANCE_OPTIONS.sim.window:g})",
-    )
-    stop_when_decided: bool | None = field(
-        None,
-        "fllwr: stop each landing once its constraints and objectives are decided (as train.sweep; "
-        "default: on)",
-    )
-    stop_when_failed: bool | None = field(
-        None, "fllwr: stop a landing at once when it fails for good (as train.sweep; default: off)"
     )
     storage: str | None = field(None, "journal path or postgresql:// URL; default OUT/journal.log")
     storage_timeout: float = field(

@@ -59,12 +59,11 @@ from fllwr_gym.command_line import (
     parse,
     parse_ranges,
     parse_values,
-    stop_overrides,
     user_errors,
 )
 from fllwr_gym.errors import UsageError
 from fllwr_gym.fllwr.params import ComplianceParams, DescentConditions
-from fllwr_gym.fllwr.presentation import TerrainFlags, terrain_overrides
+from fllwr_gym.fllwr.presentation import StopFlags, TerrainFlags, stop_overrides, terrain_overrides
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.param_sets import load_param_file
 from fllwr_gym.parameter_space import tunable_fields
@@ -90,7 +89,7 @@ _DEFAULT_OPTIONS = SimulationOptions()
 
 
 @dataclass(frozen=True)
-class Args(TerrainFlags):
+class Args(TerrainFlags, StopFlags):
     system: SystemName = field(  # noqa: RUF009 (a str: one of SYSTEM_NAMES)
         DEFAULT_SYSTEM,
         "what to tune: the FLLWR (000) or 001's impedance lander, single leg or tripod, via its env",
@@ -171,18 +170,6 @@ class Args(TerrainFlags):
         f"{_DEFAULT_OPTIONS.duration_after_touchdown:g}; impedance: SimOptions.window, default 6)",
     )
     start: Literal["touchdown", "release"] = field(_DEFAULT_OPTIONS.start, "start mode of the landing")
-    stop_when_decided: bool | None = field(
-        None,
-        "fllwr: stop each landing once its constraints and objectives are decided "
-        "(fllwr_gym.fllwr.simulation.stopping): "
-        "the same feasible set and constraint values, in fewer ticks (default: on; "
-        "--no-stop-when-decided lands every trial to its end)",
-    )
-    stop_when_failed: bool | None = field(
-        None,
-        "fllwr: stop a landing at once when it fails for good (torque over the limit, nozzle strike, "
-        "bounce): the same feasible set, but a failed trial's violations only up to the stop",
-    )
     enqueue: tuple[Path, ...] = field(
         (), "parameter-set JSON files to try first in a new study (warm start)", path="input"
     )

@@ -1,13 +1,15 @@
 """The FLLWR in words and flags: :class:`FllwrPresentation`, the part ``FllwrSystem.presentation`` that the
-command lines and the atlas read (:class:`fllwr_gym.tuning.part.Presentation`), and :class:`TerrainFlags`,
-the terrain fields of ``DescentConditions`` as the flags of every script that lands on a terrain."""
+command lines and the atlas read (:class:`fllwr_gym.tuning.part.Presentation`); :class:`TerrainFlags`,
+the terrain fields of ``DescentConditions`` as the flags of every script that lands on a terrain; and
+:class:`StopFlags`, the outcome-decided stops of ``SimulationOptions`` as the flags of the search jobs."""
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 from fllwr_gym.command_line import field
 from fllwr_gym.fllwr.model.terrain import Terrain
@@ -15,7 +17,19 @@ from fllwr_gym.fllwr.params import PAPER_CASES, DescentConditions
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.provenance import param_info
 
-__all__ = ["TERRAIN_FIELDS", "FllwrPresentation", "TerrainFlags", "terrain_overrides"]
+__all__ = [
+    "SEARCH_STOPS",
+    "STOP_FLAGS",
+    "TERRAIN_FIELDS",
+    "FllwrPresentation",
+    "StopFlags",
+    "TerrainFlags",
+    "search_options",
+    "stop_overrides",
+    "terrain_overrides",
+]
+
+T = TypeVar("T")
 
 TERRAIN_FIELDS: tuple[str, ...] = tuple(inspect.signature(Terrain.build).parameters)
 """The ``DescentConditions`` fields a terrain is built of, in :meth:`Terrain.build`'s order."""
@@ -45,6 +59,54 @@ def terrain_overrides(args: TerrainFlags) -> dict[str, Any]:
     """The terrain fields that ``args`` sets, for ``dataclasses.replace`` of a ``DescentConditions``."""
     values = {name: getattr(args, name) for name in TERRAIN_FIELDS}
     return {name: value for name, value in values.items() if value is not None}
+
+
+STOP_FLAGS = ("stop_when_decided", "stop_when_failed")
+"""The ``SimulationOptions`` stops (:mod:`fllwr_gym.fllwr.simulation.stopping`) the search jobs take as
+flags of the same names."""
+SEARCH_STOPS = {"stop_when_decided": True}
+"""The stops every search job (sweeps, the atlas, envelopes, contextual BO, training) turns on where its
+system has them and its flags leave them unset: the outcome-decided stop keeps every constraint and
+objective a search reads (``evaluate.decided_stopping``); the figure reproductions keep it off."""
+
+
+@dataclass(frozen=True)
+class StopFlags:
+    """The outcome-decided stops of the landings (unset: :data:`SEARCH_STOPS`), the base of the ``Args`` of
+    the search jobs that take them."""
+
+    stop_when_decided: bool | None = field(
+        None,
+        "fllwr: stop each landing once its constraints and objectives are decided "
+        "(fllwr_gym.fllwr.simulation.stopping): the same feasible set and constraint values, in fewer "
+        "ticks (default: on; --no-stop-when-decided lands every trial to its end)",
+    )
+    stop_when_failed: bool | None = field(
+        None,
+        "fllwr: stop a landing at once when it fails for good (torque over the limit, nozzle strike, "
+        "bounce): the same feasible set, but a failed trial's violations only up to the stop",
+    )
+
+
+def stop_overrides(args: StopFlags, options: T) -> T:
+    """``options`` with the stops ``args`` sets (``--stop-when-decided`` / ``--no-stop-when-decided``,
+    ...); a stop left unset (None) takes :data:`SEARCH_STOPS` where the system's options have it;
+    ``ValueError`` for a stop set on options without it (the impedance lander's)."""
+    values = {name: bool(getattr(args, name)) for name in STOP_FLAGS if getattr(args, name) is not None}
+    fields = {f.name for f in dataclasses.fields(options)}  # type: ignore[arg-type]
+    missing = [name for name in values if name not in fields]
+    if missing:
+        flags = " ".join("--" + name.replace("_", "-") for name in missing)
+        raise ValueError(f"{flags}: the FLLWR's stops; system {getattr(args, 'system', '?')!r} has none")
+    return search_options(values, options)
+
+
+def search_options(values: dict[str, bool], options: T) -> T:
+    """``options`` with ``values`` set and the :data:`SEARCH_STOPS` they leave unset turned on, each where
+    the options have that field (the impedance lander's have none)."""
+    fields = {f.name for f in dataclasses.fields(options)}  # type: ignore[arg-type]
+    values = {**{k: v for k, v in SEARCH_STOPS.items() if k in fields}, **values}
+    return dataclasses.replace(options, **values) if values else options  # type: ignore[type-var]
 
 
 class FllwrPresentation:
