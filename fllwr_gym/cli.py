@@ -76,6 +76,10 @@ EVALUATE_JOBS: dict[str, tuple[str, str]] = {
         "baseline, nominal and robust bests on held-out uncertainty",
     ),
     "fault-tolerance": ("evaluate.fault_tolerance", "sweeps and envelopes with one dead IDU"),
+    "feasibility": (
+        "evaluate.feasibility",
+        "a policy's 'no safe set' verdicts against the per-condition optimum's",
+    ),
 }
 """``fllwr evaluate NAME``: (module, summary)."""
 

@@ -53,25 +53,33 @@ from fllwr_gym.param_sets import (
 
 __all__ = [
     "ALGORITHMS",
+    "CALIBRATION_LANDINGS",
+    "CALIBRATION_SEED",
     "CONDITION_SET_FORMAT",
     "CONDITION_SET_KEYS",
     "CONFIG_NAME",
+    "FEASIBILITY_THRESHOLD",
     "POLICY_FORMAT",
     "PRETRAINED",
+    "FeasibilityModel",
     "FixedConditions",
     "LandingPolicy",
     "PolicyLoadError",
     "algorithm_class",
     "atlas_transitions",
+    "calibrate_feasibility",
     "check_spaces",
+    "critic_values",
     "env_kwargs_from_json",
     "env_kwargs_to_json",
     "fill_replay_buffer",
+    "fit_feasibility",
     "heldout_conditions",
     "load_condition_set",
     "load_policy",
     "make_env",
     "policy_params",
+    "policy_verdict",
     "save_condition_set",
 ]
 
@@ -91,7 +99,7 @@ package in a clone (an editable install), not inside a built wheel."""
 ALGORITHMS: tuple[str, ...] = ("SAC", "PPO", "TD3")
 """The Stable-Baselines3 algorithms ``train.policy`` trains (SAC is the default)."""
 
-_ENV_KEYS = ("tuned", "base_params", "param_ranges", "condition_ranges", "base_conditions")
+_ENV_KEYS = ("tuned", "base_params", "param_ranges", "condition_ranges", "hidden", "base_conditions")
 _ENV_KEYS += ("sim_options", "reward_weights")
 
 
@@ -126,6 +134,7 @@ def env_kwargs_to_json(env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
         "base_params": params_to_dict(space.base),
         "param_ranges": {name: list(bounds) for name, bounds in space._ranges_mapping(space.ranges).items()},
         "condition_ranges": {name: [low, high] for name, (low, high, _) in env.condition_ranges.items()},
+        "hidden": list(env.hidden),
         "base_conditions": conditions_to_dict(env.base_conditions),
         "sim_options": dataclasses.asdict(env.sim_options),
         "reward_weights": dataclasses.asdict(env.reward_weights),
@@ -166,6 +175,11 @@ def env_kwargs_from_json(values: Mapping[str, Any]) -> dict[str, Any]:
         out["param_ranges"] = _json_ranges(values["param_ranges"], "env.param_ranges")
     if "condition_ranges" in values:
         out["condition_ranges"] = _json_ranges(values["condition_ranges"], "env.condition_ranges")
+    if "hidden" in values:
+        hidden = values["hidden"]
+        if not isinstance(hidden, list | tuple) or not all(isinstance(n, str) for n in hidden):
+            raise ValueError(f"env.hidden must be a list of condition names, got {hidden!r}")
+        out["hidden"] = tuple(hidden)
     if "base_conditions" in values:
         base = values["base_conditions"]
         out["base_conditions"] = (
@@ -540,3 +554,120 @@ def policy_params(
     if isinstance(conditions, DescentConditions | str):
         return policy.params(conditions)
     return [policy.params(c) for c in conditions]
+
+
+# --- feasibility: the policy's own estimate that its set lands safely ------------------------------
+
+FEASIBILITY_THRESHOLD = 0.5
+"""p_safe below which a verdict reads "no safe set" [-]."""
+CALIBRATION_LANDINGS = 200
+"""Landings of the policy that :func:`calibrate_feasibility` fits its map on by default (assumed: two
+parameters of a logistic map, ≈ 0.05 s of CPU a landing, 10 s in all)."""
+CALIBRATION_SEED = 7001
+"""Seed of the calibration conditions (:func:`heldout_conditions`); no training or held-out seed of the
+repository's runs."""
+_RIDGE = 1e-3
+"""L2 penalty of the logistic fit on the standardised critic value [-]: keeps the slope finite where
+the calibration landings separate perfectly."""
+
+
+@dataclass(frozen=True)
+class FeasibilityModel:
+    """p_safe = 1 / (1 + exp(−(``slope`` · v + ``intercept``))) of the policy's critic value v at its own
+    action (:func:`critic_values`), fitted on ``n`` landings of the policy of which ``successes`` were
+    safe (:func:`fit_feasibility`)."""
+
+    slope: float
+    intercept: float
+    n: int
+    successes: int
+
+    def probability(self, values: Any) -> NDArray[np.float64]:
+        z = self.slope * np.asarray(values, dtype=np.float64) + self.intercept
+        return 1.0 / (1.0 + np.exp(-np.clip(z, -500.0, 500.0)))
+
+    def to_dict(self) -> dict[str, float | int]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> FeasibilityModel:
+        return cls(**{f.name: values[f.name] for f in dataclasses.fields(cls)})
+
+
+def critic_values(
+    policy: LandingPolicy, conditions: Sequence[DescentConditions | str]
+) -> NDArray[np.float64]:
+    """The policy's own value of its answer at each condition: SAC and TD3 the smallest of their critics'
+    Q(s, π(s)) (an episode is one landing, so Q estimates the landing's reward), PPO its value V(s)."""
+    import torch
+
+    observations = np.stack([policy.observation(c) for c in conditions])
+    actions = np.stack([np.clip(policy.action(c), -1.0, 1.0) for c in conditions])
+    model = policy.model
+    with torch.no_grad():
+        obs = torch.as_tensor(observations, device=model.device)
+        if hasattr(model, "critic"):
+            act = torch.as_tensor(actions, device=model.device)
+            values = torch.min(torch.cat(model.critic(obs, act), dim=1), dim=1).values
+        else:
+            values = model.policy.predict_values(obs).reshape(-1)
+    return values.cpu().numpy().astype(np.float64)
+
+
+def fit_feasibility(values: Any, successes: Any) -> FeasibilityModel:
+    """The logistic map of critic values onto the landings' outcomes (maximum likelihood, Newton's
+    method, a small ridge on the standardised value); ``ValueError`` unless both outcomes occur."""
+    v = np.asarray(values, dtype=np.float64)
+    y = np.asarray(successes, dtype=np.float64)
+    if v.shape != y.shape or v.ndim != 1 or len(v) < 2:
+        raise ValueError(f"values and successes must be two equal 1-d arrays, got {v.shape} and {y.shape}")
+    k = int(y.sum())
+    if k in (0, len(y)):
+        raise ValueError(f"all {len(y)} calibration landings {'succeeded' if k else 'failed'}: no map to fit")
+    centre, scale = float(v.mean()), float(v.std()) or 1.0
+    X = np.column_stack([(v - centre) / scale, np.ones_like(v)])
+    w = np.zeros(2)
+    for _ in range(100):
+        p = 1.0 / (1.0 + np.exp(-np.clip(X @ w, -500.0, 500.0)))
+        gradient = X.T @ (p - y) + _RIDGE * np.array([w[0], 0.0])
+        hessian = (X * (p * (1.0 - p))[:, None]).T @ X + _RIDGE * np.diag([1.0, 0.0])
+        step = np.linalg.solve(hessian + 1e-12 * np.eye(2), gradient)
+        w -= step
+        if np.max(np.abs(step)) < 1e-10:
+            break
+    slope = float(w[0] / scale)
+    return FeasibilityModel(slope, float(w[1] - slope * centre), len(y), k)
+
+
+def calibrate_feasibility(
+    policy: LandingPolicy,
+    conditions: Sequence[DescentConditions] | None = None,
+    *,
+    n: int = CALIBRATION_LANDINGS,
+    seed: int = CALIBRATION_SEED,
+    n_workers: int = 1,
+) -> FeasibilityModel:
+    """Land the policy's set at each of ``conditions`` (default: ``n`` drawn from its env with ``seed``,
+    :func:`heldout_conditions`) under its training options and fit :func:`fit_feasibility` to the
+    outcomes."""
+    from fllwr_gym.fllwr.simulation.batch import simulate_landings
+
+    if conditions is None:
+        conditions = heldout_conditions(policy.env_kwargs, n, seed)
+    params = [policy.params(c) for c in conditions]
+    metrics = simulate_landings(
+        list(conditions), params, options=policy.env.sim_options, n_workers=n_workers, metrics_only=True
+    )
+    return fit_feasibility(critic_values(policy, conditions), [bool(m["success"]) for m in metrics])
+
+
+def policy_verdict(
+    policy: LandingPolicy,
+    conditions: Sequence[DescentConditions | str],
+    feasibility: FeasibilityModel,
+) -> tuple[list[ComplianceParams], NDArray[np.float64]]:
+    """The policy's sets for ``conditions`` and, for each, the probability that it lands safely
+    (``feasibility`` of the critic's value, :func:`calibrate_feasibility`); p_safe below
+    :data:`FEASIBILITY_THRESHOLD` reads "no safe set"."""
+    conditions = list(conditions)
+    return [policy.params(c) for c in conditions], feasibility.probability(critic_values(policy, conditions))

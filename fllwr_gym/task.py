@@ -149,7 +149,9 @@ class ConditionSpace(Generic[C]):
 
     ``ranges``: the varied fields, in observation order; ``flatten(conditions)``: every observable value
     by component name; ``replace(base, {name: value})``: ``base`` with drawn fields replaced;
-    ``tolerance``: relative slack of the range check (float rounding of a value given at a bound)."""
+    ``tolerance``: relative slack of the range check (float rounding of a value given at a bound);
+    ``hidden``: names of ``ranges`` drawn but left out of the observation (hidden context: their values
+    unchecked, as every field no range names)."""
 
     def __init__(
         self,
@@ -158,13 +160,38 @@ class ConditionSpace(Generic[C]):
         replace: Callable[[C, Mapping[str, Any]], C],
         tolerance: float = 0.0,
         hint: str = "",
+        hidden: Sequence[str] = (),
     ) -> None:
         self.ranges = tuple(ranges)
         self.flatten = flatten
         self.replace = replace
         self.tolerance = tolerance
         self.hint = hint
-        self.observation_names = tuple(c for r in self.ranges for c in r.components)
+        if isinstance(hidden, str) or not all(isinstance(name, str) for name in hidden):
+            raise ValueError(f"hidden must be a sequence of condition names, got {hidden!r}")
+        names = [r.name for r in self.ranges]
+        unknown = sorted(set(hidden) - set(names))
+        if unknown:
+            raise ValueError(f"hidden names {unknown}, which no condition range varies; varied: {names}")
+        self.hidden = tuple(name for name in names if name in set(hidden))
+        self.observed = tuple(r for r in self.ranges if r.name not in self.hidden)
+        """The ranges observed, in observation order."""
+        self.observation_names = tuple(c for r in self.observed for c in r.components)
+
+    def with_hidden(self, hidden: Sequence[str]) -> ConditionSpace[C]:
+        """The same space with ``hidden`` drawn but not observed."""
+        return ConditionSpace(self.ranges, self.flatten, self.replace, self.tolerance, self.hint, hidden)
+
+    def unobserved_changes(self, conditions: C, base: C) -> dict[str, float]:
+        """``{component name: value}`` of every value of ``conditions`` that the observation leaves out
+        and that differs from ``base``'s (a hidden range's draw, or a field set at ``reset``)."""
+        observed = set(self.observation_names)
+        values, reference = self.flatten(conditions), self.flatten(base)
+        return {
+            name: value
+            for name, value in values.items()
+            if name not in observed and value != reference.get(name)
+        }
 
     def __len__(self) -> int:
         return len(self.observation_names)
@@ -179,7 +206,7 @@ class ConditionSpace(Generic[C]):
         values = self.flatten(conditions)
         obs = np.empty(len(self.observation_names), dtype=np.float64)
         i = 0
-        for r in self.ranges:
+        for r in self.observed:
             slack_low, slack_high = self.tolerance * abs(r.low), self.tolerance * abs(r.high)
             for name in r.components:
                 v = values[name]

@@ -128,7 +128,8 @@ def test_paper_presets_through_the_env_match_simulate_landing(case: str) -> None
     env = FLLWRLandingEnv()  # default options: the full reproduction landing
     obs, info0 = env.reset(options={"conditions": case})
     assert np.array_equal(obs, env.conditions_to_observation(PAPER_CASES[case]))
-    assert info0 == {f"condition_{k}": v for k, v in condition_values(PAPER_CASES[case]).items()}
+    conditions = {f"condition_{k}": v for k, v in condition_values(PAPER_CASES[case]).items()}
+    assert info0 == {**conditions, "unobserved_changes": {}}  # the presets differ in observed fields only
     action = env.params_to_action(BASELINE_PARAMS)
     _, reward, terminated, truncated, info = env.step(action)
     direct = simulate_landing(PAPER_CASES[case], BASELINE_PARAMS, options=SimulationOptions())

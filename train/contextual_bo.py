@@ -16,7 +16,10 @@ landed once each: success rate and mean margins (evaluate.compare_methods.summar
 OUT/curve.json, a list of {"landings", "seed", "success_rate", "torque_margin_mean",
 "height_margin_mean", "wall_s"} (wall_s: the study's time up to those landings, sampler and landings,
 without the evaluations), one file for every seed. OUT/evaluations.json keeps the full summaries and
-the evaluation times; OUT/timing.json the sampler's and the landing's seconds per trial by trial number.
+the evaluation times, the GP's probability that each recommended set lands safely (p_safe: the
+posterior probability that the reward beats safe_reward, the gap between failures and successes) and
+the precision and recall of its "no safe set" verdicts (p_safe < 0.5) against the landings
+(no_safe_set); OUT/timing.json the sampler's and the landing's seconds per trial by trial number.
 The study lives in OUT/journal.log (or --storage), as cbo/seed<seed>, and resumes.
 """
 
@@ -34,11 +37,12 @@ from optuna.trial import TrialState
 from fllwr_gym.cli import import_job
 from fllwr_gym.command_line import SEED, cli_main, field, parse, user_errors
 from fllwr_gym.envs.landing import DEFAULT_CONDITION_RANGES
-from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.objectives import RewardWeights, reward_bounds
 from fllwr_gym.fllwr.params import DescentConditions
+from fllwr_gym.fllwr.simulation.batch import simulate_landings
 from fllwr_gym.fllwr.simulation.simulate import SimulationOptions
 from fllwr_gym.param_sets import read_json_or, write_json_atomic
-from fllwr_gym.policy import load_condition_set, make_env
+from fllwr_gym.policy import FEASIBILITY_THRESHOLD, load_condition_set, make_env
 from fllwr_gym.run_info import run_info
 from fllwr_gym.tuning.contextual import ContextualGPSampler, fit_model
 from fllwr_gym.tuning.storage import open_storage
@@ -129,24 +133,46 @@ def _fail_leftovers(study: optuna.Study) -> None:
 def evaluate(
     env: Any, study: optuna.Study, trials: list[Any], heldout: list[DescentConditions], args: Args
 ) -> dict[str, Any]:
-    """Recommend a set for every held-out condition from the GP of ``trials`` and land each once."""
+    """Recommend a set for every held-out condition from the GP of ``trials`` and land each once; with
+    each set the GP's probability that it lands safely (:func:`safe_reward`), and the precision and
+    recall of its "no safe set" verdicts against the landings."""
     # compare_methods' rows and summary (an installed wheel has it as fllwr_gym.evaluate.compare_methods)
     compare = import_job("evaluate.compare_methods")
+    feasibility = import_job("evaluate.feasibility")
     obs_names, action_names = param_names(env)
     start = time.perf_counter()
     model = fit_model(study, obs_names, trials=trials)
-    actions = []
+    actions, p_safe = [], []
+    threshold = safe_reward(env.reward_weights)
     for conditions in heldout:
-        best = model.recommend(fixed_context(env, conditions), kappa=args.kappa, seed=args.seed)
+        best, p = model.recommend_with_feasibility(
+            fixed_context(env, conditions), threshold, kappa=args.kappa, seed=args.seed
+        )
         actions.append(np.array([best[n] for n in action_names], dtype=np.float32))
+        p_safe.append(p)
     recommend_s = time.perf_counter() - start
     params = [env.action_to_params(a) for a in actions]
-    summary = compare.land_and_summarise("cbo", heldout, params, env.sim_options)
+    metrics = simulate_landings(heldout, params, options=env.sim_options, n_workers=1, metrics_only=True)
+    rows = [compare._row(m) for m in metrics]
+    verdict = [p < FEASIBILITY_THRESHOLD for p in p_safe]
     return {
-        "summary": summary,
+        "summary": compare.summarise("cbo", rows),
+        "p_safe": p_safe,
+        "no_safe_set": feasibility.scores(verdict, [not r["success"] for r in rows]),
         "recommend_s": recommend_s,
         "land_s": time.perf_counter() - start - recommend_s,
     }
+
+
+def safe_reward(weights: RewardWeights) -> float:
+    """The reward halfway between the best failure and the worst success (``reward_bounds``): a
+    landing above it is safe, below it a failure."""
+    bounds = reward_bounds(weights)
+    return (bounds["failure"][1] + bounds["success"][0]) / 2.0
+
+
+def _ratio(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
 
 
 def run(args: Args) -> list[dict[str, Any]]:
@@ -208,7 +234,9 @@ def run(args: Args) -> list[dict[str, Any]]:
         print(
             f"seed {args.seed}, {n} landings ({wall:.0f} s): success {100 * s['success_rate']:.1f} %, "
             f"torque m. {100 * s['torque_margin_mean']:.1f} %, "
-            f"height m. {100 * s['height_margin_mean']:.1f} % "
+            f"height m. {100 * s['height_margin_mean']:.1f} %, "
+            f"'no safe set' precision {_ratio(result['no_safe_set']['precision'])} recall "
+            f"{_ratio(result['no_safe_set']['recall'])} against its landings "
             f"(recommend {result['recommend_s']:.0f} s, land {result['land_s']:.0f} s)",
             flush=True,
         )

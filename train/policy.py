@@ -83,6 +83,11 @@ class Args:
         "DEFAULT_CONDITION_RANGES)",
         metavar="FIELD=LOW:HIGH",
     )
+    hidden: tuple[str, ...] = field(
+        (),
+        "fields of --ranges drawn but left out of the observation (hidden context; docs/env.md)",
+        metavar="FIELD",
+    )
     base_conditions: Literal["vertical", "parabolic"] = field(
         "vertical", "PAPER_CASES preset giving the fields --ranges does not vary"
     )
@@ -160,6 +165,7 @@ def env_kwargs_of(args: Args) -> dict[str, Any]:
     return {
         "tuned": tuple(args.tune),
         "condition_ranges": parse_ranges(args.ranges, default=DEFAULT_CONDITION_RANGES),
+        "hidden": tuple(args.hidden),
         "base_conditions": args.base_conditions,
         "sim_options": SimulationOptions(
             duration_after_touchdown=args.duration, stop_when_decided=args.stop_when_decided

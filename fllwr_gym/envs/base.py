@@ -6,7 +6,10 @@ draws the conditions from the system's :class:`~fllwr_gym.task.ConditionSpace` (
 system's :class:`~fllwr_gym.task.BoxParameterSpace`, and ``step`` is one
 :meth:`~fllwr_gym.task.LandingSystem.land`: the reward, and in ``info`` every metric, the
 reward terms, the constraints ``constraint_<name>`` (≤ 0 feasible), the landed parameters
-``param_<name>`` and the conditions ``condition_<name>``. Every episode is one step.
+``param_<name>`` and the conditions ``condition_<name>``; ``info["unobserved_changes"]`` (at ``reset``
+and ``step``) maps every condition value the observation leaves out and that differs from the base
+conditions to its value (a hidden range's draw, a field set at ``reset``): what changed the landing
+unseen by the agent. Every episode is one step.
 What the env needs of a system beyond its landing is :class:`EnvConditions`, its part ``system.env``
 (an :class:`EnvSystem`). ``FLLWRLanding-v0`` (:mod:`fllwr_gym.envs.landing`, which adds rendering),
 ``ImpedanceLegLanding-v0`` and ``ImpedanceTripodLanding-v0`` (:mod:`fllwr_gym.envs.impedance_leg`) are
@@ -93,8 +96,14 @@ class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Ge
         """Draw conditions from the env's distribution with ``rng``."""
         return self.condition_space.sample(rng, self.base_conditions)
 
-    def _condition_info(self) -> dict[str, float]:
-        return {f"condition_{k}": v for k, v in self.system.env.condition_info(self.conditions).items()}
+    def _condition_info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            f"condition_{k}": v for k, v in self.system.env.condition_info(self.conditions).items()
+        }
+        info["unobserved_changes"] = self.condition_space.unobserved_changes(
+            self.conditions, self.base_conditions
+        )
+        return info
 
     # ---- Gymnasium API -------------------------------------------------------------------------------
     def reset(

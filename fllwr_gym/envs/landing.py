@@ -42,6 +42,8 @@ from fllwr_gym.fllwr.simulation.simulate import LandingResult, SimulationOptions
 from fllwr_gym.fllwr.spaces import (
     DEFAULT_CONDITION_RANGES,
     DEFAULT_TUNED,
+    NAVIGATION_CONDITION_RANGES,
+    NAVIGATION_HIDDEN,
     coerce_conditions,
     compliance_space,
     condition_values,
@@ -53,6 +55,8 @@ from fllwr_gym.task import ConditionSpace
 
 __all__ = [
     "DEFAULT_CONDITION_RANGES",
+    "NAVIGATION_CONDITION_RANGES",
+    "NAVIGATION_HIDDEN",
     "FLLWRLandingEnv",
     "action_table",
     "condition_values",
@@ -92,7 +96,7 @@ def observation_table(space: ConditionSpace[DescentConditions], indent: str = " 
         "|-----|-------------|-----|-----|------|-------|",
     ]
     i = 0
-    for r in space.ranges:
+    for r in space.observed:
         if r.name.startswith("faults."):
             info = param_info(Faults, r.name.removeprefix("faults."))
         else:
@@ -148,7 +152,14 @@ _DOC = """
     them too: ``{**DEFAULT_CONDITION_RANGES, "slope": (0.0, 0.1)}`` (``resolve_condition_ranges``).
     Conditions given to
     ``reset`` must lie inside the ranges of the observed fields (``ValueError`` otherwise); unobserved
-    fields may take any admissible value.
+    fields may take any admissible value, and ``info["unobserved_changes"]`` lists every one that differs
+    from ``base_conditions`` (``{name: value}``, at ``reset`` and ``step``): a slope the agent did not see.
+
+    ``hidden`` names fields of ``condition_ranges`` that ``reset`` draws but the observation leaves out
+    (hidden context). ``NAVIGATION_CONDITION_RANGES`` with ``hidden=NAVIGATION_HIDDEN``
+    (``fllwr_gym.fllwr.spaces``) observes what a lander measures before touchdown: the velocities,
+    attitude and payload (navigation), the slope, its direction and the rock density (the descent
+    camera's hazard map); the ground's stiffness, damping and friction and the rock layout vary unseen.
 
     ## Rewards
 
@@ -203,6 +214,7 @@ _DOC = """
     | ``base_params`` | ``BASELINE_PARAMS`` | the untuned fields and the action's centre |
     | ``param_ranges`` | ``None`` | ``{field: (low, high)}`` narrowing a tuned field's range |
     | ``condition_ranges`` | ``DEFAULT_CONDITION_RANGES`` | ``{field: (low, high)}`` at reset (faults add) |
+    | ``hidden`` | ``()`` | names of ``condition_ranges`` drawn but not observed (hidden context) |
     | ``base_conditions`` | ``"vertical"`` | the fixed fields (a ``DescentConditions`` or a preset name) |
     | ``robot`` | ``RobotParams()`` | the robot |
     | ``sim_options`` | ``SimulationOptions()`` | start, time after touchdown [s], rates [Hz] ... |
@@ -263,6 +275,7 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         base_params: ComplianceParams = BASELINE_PARAMS,
         param_ranges: Mapping[str, tuple[float, float]] | None = None,
         condition_ranges: Mapping[str, tuple[float, float]] | None = None,
+        hidden: Sequence[str] = (),
         base_conditions: DescentConditions | str = "vertical",
         robot: RobotParams | None = None,
         sim_options: SimulationOptions | Mapping[str, Any] | None = None,
@@ -291,8 +304,10 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
             margin=margin,
         )
         condition_space = system.condition_space(resolve_condition_ranges(condition_ranges))
+        condition_space = condition_space.with_hidden(hidden)
         super().__init__(system, parameter_space, condition_space, base_conditions)
         self.condition_ranges = {r.name: (r.low, r.high, r.log) for r in condition_space.ranges}
+        self.hidden = condition_space.hidden
         self.robot, self.sim_options, self.reward_weights = (
             system.robot,
             system.options,

@@ -33,6 +33,8 @@ from fllwr_gym.task import ConditionRange, RangeField, condition_ranges
 __all__ = [
     "DEFAULT_CONDITION_RANGES",
     "DEFAULT_TUNED",
+    "NAVIGATION_CONDITION_RANGES",
+    "NAVIGATION_HIDDEN",
     "RANGE_FIELDS",
     "FllwrEnv",
     "LogFloors",
@@ -125,6 +127,28 @@ field's unit (m/s, kg, N/m, N·s/m, -, rad); the other fields stay at the paper'
 around 000 Table 3's case (v_z −2.1 m/s, v_x 0.4 m/s, 140 kg, K_g 12000 N/m, B_g 2000 N·s/m), ±50 % in
 v_z, up to the paper's 140 kg payload (000 Sec. 2), ground stiffness and damping ×/÷ 2, regolith-like
 friction 0.5-1.0, and up to 5.7° of roll and pitch at the start."""
+
+NAVIGATION_CONDITION_RANGES: dict[str, tuple[float, float]] = {
+    **DEFAULT_CONDITION_RANGES,
+    "slope": (0.0, 0.2),
+    "slope_direction": (-3.141592653589793, 3.141592653589793),
+    "rock_density": (0.0, 0.5),
+    "terrain_seed": (0.0, 1.0e6),
+}
+"""The descent conditions of :data:`DEFAULT_CONDITION_RANGES` and the terrain under the landing site:
+``slope`` up to 0.2 rad (11.5°, assumed), any ``slope_direction`` [rad] (observed linearly on
+(−π, π]: the ends meet), ``rock_density`` up to 0.5 rocks/m² of decimetre rocks (assumed), each draw
+with its own rock field (``terrain_seed``). With :data:`NAVIGATION_HIDDEN` the env observes what the
+lander measures itself."""
+
+NAVIGATION_HIDDEN: tuple[str, ...] = ("ground_stiffness", "ground_damping", "friction", "terrain_seed")
+"""The fields of :data:`NAVIGATION_CONDITION_RANGES` a lander does not measure before touchdown: the
+regolith's stiffness, damping and friction (mechanical properties no camera image gives) and the rock
+field's layout (``terrain_seed``: which rocks lie under which foot). Observed are the velocities and the
+attitude (navigation: IMU, altimeter, velocimeter), the payload (known mass), the slope, its direction
+and the rock density (the descent camera's hazard map; Epp et al. 2008, "Autonomous Landing and Hazard
+Avoidance Technology (ALHAT)", IEEE Aerospace Conf., measures slope and rocks from a lidar map) and,
+where varied, ``gravity`` (the body's gravity model)."""
 
 _FOOT_FIELDS = tuple(f"foot_offset_{leg}" for leg in range(1, 5))
 _FIELDS = {f.name: f for f in dataclasses.fields(DescentConditions)}

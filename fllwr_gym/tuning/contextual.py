@@ -24,7 +24,10 @@ known to over-explore).
 Reused from Optuna (``optuna._gp``, private, pinned by ``optuna`` 5.x): the search-space normalisation,
 the Matérn-5/2 ARD GP with its hyper-parameter prior and fit, and the acquisition optimiser (QMC
 samples, then batched L-BFGS-B from the best of them). Single objective; constraints are not modelled
-(the landing reward already ranks every failure below every success).
+(the landing reward already ranks every failure below every success). The feasibility of a
+recommendation follows from that order: :meth:`ContextualModel.recommend_with_feasibility` returns the
+posterior probability that the reward beats a threshold in the gap between failures and successes
+(``fllwr_gym.fllwr.objectives.reward_bounds``), the one GP standing in for constraint models.
 """
 
 from __future__ import annotations
@@ -118,6 +121,12 @@ class ContextualModel:
     n_preliminary_samples: int = 1024
     n_local_search: int = 10
     tol: float = 1e-4
+    y_mean: float = 0.0
+    """Mean of the signed objective the GP was standardised with."""
+    y_std: float = 1.0
+    """Standard deviation of the signed objective the GP was standardised with."""
+    sign: float = 1.0
+    """+1 for a maximised study, −1 for a minimised one."""
 
     def __post_init__(self) -> None:
         from optuna._gp.search_space import SearchSpace
@@ -166,6 +175,25 @@ class ContextualModel:
         """The parameters maximising the posterior mean (``kappa`` > 0: μ − κσ) at ``context``, with no
         trial; ``seed`` seeds the optimiser's QMC samples (same seed, same answer)."""
         return self._maximise("mean", kappa, context, np.random.RandomState(seed))
+
+    def probability_better(
+        self, context: Mapping[str, float], params: Mapping[str, float], threshold: float
+    ) -> float:
+        """The posterior probability that the objective at (``context``, ``params``) is better than
+        ``threshold`` (above it in a maximised study, below in a minimised one): Φ((μ − t) / σ) in the
+        standardised scale."""
+        mean, std = self.predict(context, params)
+        t = (self.sign * threshold - self.y_mean) / self.y_std
+        return float(0.5 * math.erfc(-(mean - t) / (max(std, _EPS) * math.sqrt(2.0))))
+
+    def recommend_with_feasibility(
+        self, context: Mapping[str, float], threshold: float, *, kappa: float = 0.0, seed: int = 0
+    ) -> tuple[dict[str, Any], float]:
+        """:meth:`recommend` and :meth:`probability_better` of its answer: the parameters and the
+        probability that they beat ``threshold`` (for the landing reward, the gap between every
+        failure and every success: the probability that the set lands safely)."""
+        params = self.recommend(context, kappa=kappa, seed=seed)
+        return params, self.probability_better(context, params, threshold)
 
     def posterior_of_batch(self, context: Any, params: Any) -> tuple[Any, Any]:
         """Posterior mean and variance (of the standardised, maximised objective) at a batch of inputs,
@@ -231,7 +259,8 @@ def fit_model(
     X = internal.get_normalized_params(done)
     sign = -1.0 if study.direction == StudyDirection.MINIMIZE else 1.0
     y = gp.warn_and_convert_inf(sign * np.array([t.value for t in done], dtype=float))
-    y = (y - y.mean()) / max(_EPS, float(y.std()))
+    y_mean, y_std = float(y.mean()), max(_EPS, float(y.std()))
+    y = (y - y_mean) / y_std
     if cache is not None and not refit:
         gpr = gp.GPRegressor(
             is_categorical=torch.from_numpy(internal.is_categorical),
@@ -252,7 +281,9 @@ def fit_model(
             gpr_cache=cache,
             deterministic_objective=deterministic_objective,
         )
-    return ContextualModel(gpr=gpr, search_space=space, context=tuple(context), X=X)
+    return ContextualModel(
+        gpr=gpr, search_space=space, context=tuple(context), X=X, y_mean=y_mean, y_std=y_std, sign=sign
+    )
 
 
 class ContextualGPSampler(GPSampler):
