@@ -123,6 +123,10 @@ def test_contextual_bo_script_writes_a_resumable_learning_curve(tmp_path):
     for point in curve:
         assert tuple(point) == contextual_bo.CURVE_KEYS
         assert point["seed"] == 0 and 0.0 <= point["success_rate"] <= 1.0 and point["wall_s"] > 0
+    evaluations = json.loads((out / "evaluations.json").read_text())
+    for evaluation in evaluations:  # each held-out set with the GP's p_safe, the verdicts scored
+        assert len(evaluation["p_safe"]) == 3 and all(0.0 <= p <= 1.0 for p in evaluation["p_safe"])
+        assert evaluation["no_safe_set"]["n"] == 3
     study = optuna.load_study(study_name="cbo/seed0", storage=open_storage(out / "journal.log"))
     trials = study.get_trials()
     assert len(trials) == 8

@@ -5,6 +5,7 @@ between failures and successes), and the scores of evaluate.feasibility."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import optuna
@@ -91,3 +92,15 @@ def test_contextual_bo_returns_the_probability_that_its_set_is_safe():
     _, p_safe = model.recommend_with_feasibility({"c": -0.7}, -1.5)
     _, p_fail = model.recommend_with_feasibility({"c": 0.7}, -1.5)
     assert p_safe > 0.9 and p_fail < 0.1
+
+
+def test_the_job_prints_and_writes_the_scores(tmp_path, capsys):
+    out = tmp_path / "feasibility"
+    argv = ["--n-conditions", "3", "--optimum-trials", "3", "--n-calibration", "20", "--no-progress"]
+    job.main([*argv, "--hidden", "slope=0.05:0.2", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert "the optimum (no feasible trial)" in printed and "AUROC" in printed
+    document = json.loads((out / "feasibility.json").read_text())
+    assert document["split"] == "hidden" and len(document["conditions"]) == 3
+    assert all(0.05 <= c["conditions"]["slope"] <= 0.2 for c in document["conditions"])
+    assert document["against_optimum"]["n"] == 3 and document["calibration"]["n"] == 20

@@ -122,9 +122,9 @@ class ContextualModel:
     n_local_search: int = 10
     tol: float = 1e-4
     y_mean: float = 0.0
-    """Mean of the signed objective the GP was standardised with."""
+    """Mean of the signed objective: the GP's standardisation."""
     y_std: float = 1.0
-    """Standard deviation of the signed objective the GP was standardised with."""
+    """Standard deviation of the signed objective: the GP's standardisation."""
     sign: float = 1.0
     """+1 for a maximised study, −1 for a minimised one."""
 
