@@ -29,7 +29,7 @@ from fllwr_gym.envs.rendering import (
     coerce_quality,
 )
 from fllwr_gym.fllwr.forms import coerce_options
-from fllwr_gym.fllwr.objectives import RewardWeights
+from fllwr_gym.fllwr.objectives import RewardWeights, reward_table
 from fllwr_gym.fllwr.params import (
     BASELINE_PARAMS,
     PAPER_CASES,
@@ -166,18 +166,12 @@ _DOC = """
     ``reward = reward_torque + reward_clearance + reward_bounce + reward_tilt + reward_failure +
     reward_weakest`` (``fllwr_gym.fllwr.objectives``; the reward is their correctly rounded sum,
     ``math.fsum``), with τ_cmd the largest IDU command [N·m], τ_max = 200 N·m, the height margin (h_min −
-    0.2575 m) / 0.2575 m, the largest foot bounce z_b [m] against 5 mm, and the peak roll/pitch θ_max [deg]
-    against 45°; every term is dimensionless [-]. A successful landing keeps both margins ≥ 0 and z_b ≤ 5 mm,
-    so its terms lie in the ranges of the success column:
+    0.2575 m) / 0.2575 m, the largest foot bounce z_b [m] against z_lim = 5 mm, and the peak roll/pitch
+    θ_max [deg] against θ_tip = 45°; every term is dimensionless [-]. A successful landing keeps both
+    margins ≥ 0 and z_b ≤ 5 mm, so its terms lie in the ranges of the success column (with the default
+    weights, ``RewardWeights()``):
 
-    | Term | Success (default weights ``RewardWeights()``) | Failure |
-    |------|-------|-------|
-    | reward_torque | 1 · clip(1 − τ_cmd / τ_max, 0, 1) | 1 · clip(1 − τ_cmd / τ_max, −1, 1) |
-    | reward_clearance | 1 · clip(height margin, 0, 1) | 1 · clip(height margin, −1, 1) |
-    | reward_bounce | −0.2 · min(z_b / 5 mm, 1) | −0.2 · min(z_b / 5 mm, 10) |
-    | reward_tilt | −1 · min(θ_max / 45°, 1) | −1 · min(θ_max / 45°, 1) |
-    | reward_failure | 0 | −(P + S) = −(0.8 + 3.2) = −4 (any ``failure_reason``) |
-    | reward_weakest | 0 · clip(min(torque, height margin), 0, 1) (off) | 0 · clip(the same, −1, 1) |
+{reward_table}
 
     S = w_τ + w_h + w_min + w_b + w_θ is the width of the success range [−w_b − w_θ, w_τ + w_h + w_min]
     and P (``RewardWeights.failure``) the gap: every failure scores at least P below every success, for
@@ -414,6 +408,8 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         self._viewer = None
 
 
-FLLWRLandingEnv.__doc__ = _DOC.replace(
-    "{action_table}", action_table(compliance_space(DEFAULT_TUNED, BASELINE_PARAMS))
-).replace("{observation_table}", observation_table(FllwrSystem().condition_space()))
+FLLWRLandingEnv.__doc__ = (
+    _DOC.replace("{action_table}", action_table(compliance_space(DEFAULT_TUNED, BASELINE_PARAMS)))
+    .replace("{observation_table}", observation_table(FllwrSystem().condition_space()))
+    .replace("{reward_table}", reward_table(RewardWeights(), indent="    "))
+)

@@ -24,14 +24,7 @@ Reward (``landing_reward`` returns the terms; ``total_reward`` sums them) with t
 height margin > 0 and z_b ≤ z_lim (``metrics["success"]``), so its terms are clipped to those ranges
 (which changes no landing's reward; it makes the bounds below hold for any metrics given):
 
-| term | success | failure |
-|------|---------|---------|
-| reward_torque | w_τ · clip(1 − τ_cmd / τ_max, 0, 1) (torque margin) | w_τ · clip(1 − τ_cmd / τ_max, −1, 1) |
-| reward_clearance | w_h · clip(height_margin, 0, 1) | w_h · clip(height_margin, −1, 1) |
-| reward_bounce | −w_b · min(z_b / z_lim, 1) | −w_b · min(z_b / z_lim, 10) |
-| reward_tilt | −w_θ · min(θ_max / θ_tip, 1) | −w_θ · min(θ_max / θ_tip, 1) |
-| reward_failure | 0 | −(P + S), S = w_τ + w_h + w_min + w_b + w_θ |
-| reward_weakest | w_min · clip(min(both margins), 0, 1) | w_min · clip(min(both margins), −1, 1) |
+{reward_table}
 
 A success therefore scores in [−w_b − w_θ, w_τ + w_h + w_min] and a failure in
 [−(P + S) − S − 9 w_b, −P − w_b − w_θ] (:func:`reward_bounds`): every failure scores at least P below
@@ -70,6 +63,7 @@ __all__ = [
     "landing_constraints",
     "landing_reward",
     "reward_bounds",
+    "reward_table",
     "total_reward",
 ]
 
@@ -244,6 +238,36 @@ class RewardWeights:
         return math.fsum((self.failure, self.torque, self.clearance, self.weakest, self.bounce, self.tilt))
 
 
+_REWARD_ROWS = (
+    ("reward_torque", "{w_t} · clip(1 − τ_cmd / τ_max, 0, 1)", "{w_t} · clip(1 − τ_cmd / τ_max, −1, 1)"),
+    ("reward_clearance", "{w_h} · clip(height margin, 0, 1)", "{w_h} · clip(height margin, −1, 1)"),
+    ("reward_bounce", "−{w_b} · min(z_b / z_lim, 1)", "−{w_b} · min(z_b / z_lim, 10)"),
+    ("reward_tilt", "−{w_th} · min(θ_max / θ_tip, 1)", "−{w_th} · min(θ_max / θ_tip, 1)"),
+    ("reward_failure", "0", "{penalty}"),
+    ("reward_weakest", "{w_min} · clip(min(both margins), 0, 1)", "{w_min} · clip(min(both margins), −1, 1)"),
+)
+"""Each term of :func:`landing_reward` as a success and as a failure scores it, in :data:`REWARD_TERMS`
+order: the one statement :func:`reward_table` writes for this module's and the env's docstrings."""
+
+
+def reward_table(weights: RewardWeights | None = None, indent: str = "") -> str:
+    """The Markdown table of the reward's terms (term, success, failure): in symbols (w_τ, w_h, w_b,
+    w_θ, w_min, P, S), or with the values of ``weights``."""
+    if weights is None:
+        names = {"w_t": "w_τ", "w_h": "w_h", "w_b": "w_b", "w_th": "w_θ", "w_min": "w_min"}
+        names["penalty"] = "−(P + S), S = w_τ + w_h + w_min + w_b + w_θ"
+    else:
+        fields = {"w_t": "torque", "w_h": "clearance", "w_b": "bounce", "w_th": "tilt", "w_min": "weakest"}
+        names = {key: f"{getattr(weights, field):g}" for key, field in fields.items()}
+        names["penalty"] = f"−(P + S) = −({weights.failure:g} + {weights.span:g}) = −{weights.penalty:g}"
+    assert tuple(row[0] for row in _REWARD_ROWS) == REWARD_TERMS
+    rows = ["| term | success | failure |", "|------|---------|---------|"]
+    rows += [
+        f"| {term} | {win.format(**names)} | {loss.format(**names)} |" for term, win, loss in _REWARD_ROWS
+    ]
+    return "\n".join(indent + row for row in rows)
+
+
 def _numbers(metrics: Mapping[str, object]) -> dict[str, float]:
     if not isinstance(metrics, Mapping):
         raise ValueError(f"metrics must be a mapping (LandingResult.metrics), got {type(metrics).__name__}")
@@ -382,3 +406,6 @@ def reward_bounds(weights: RewardWeights | None = None) -> dict[str, tuple[float
 def total_reward(terms: Mapping[str, float]) -> float:
     """The reward: the correctly rounded sum (``math.fsum``) of the terms, whatever their order."""
     return math.fsum(terms.values())
+
+
+__doc__ = __doc__.replace("{reward_table}", reward_table())  # the table, written once: _REWARD_ROWS
