@@ -202,3 +202,50 @@ def test_render_headless() -> None:
     assert out["before"] == [48, 64, 3] and out["after"] == [48, 64, 3]
     assert out["list"][0] == 4 and out["list"][1] == [48, 64, 3] and out["list"][2] > 5.0
     assert out["again"] == 1
+
+
+@pytest.mark.parametrize("action", ["torque_residual", "torque"])
+def test_the_torque_variants_pass_gymnasiums_checker(action: str) -> None:
+    env = FLLWRLandingControlEnv(sim_options=SHORT, action=action)
+    assert env.action_space.shape == (12,)
+    assert env.action_names[:2] == ("torque_leg1_side", "torque_leg1_thigh")
+    check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("case", ["vertical", "parabolic"])
+def test_a_zero_torque_residual_is_the_controllers_landing_bit_for_bit(case: str) -> None:
+    compliance = episode(FLLWRLandingControlEnv(), options={"conditions": case})
+    residual = episode(
+        FLLWRLandingControlEnv(action="torque_residual"),
+        lambda k: np.zeros(12, np.float32),
+        options={"conditions": case},
+    )
+    assert_same_steps(compliance, residual)
+
+
+def test_a_torque_residual_moves_the_command_by_its_span() -> None:
+    env = FLLWRLandingControlEnv(sim_options=SHORT, action="torque_residual")
+    env.reset(seed=0)
+    env.step(np.zeros(12, np.float32))
+    action = np.zeros(12, np.float32)
+    action[4] = 0.5  # leg2's thigh
+    env.step(action)
+    assert env.landing.config[0]["torque_offset"][1, 1] == 0.5 * 50.0
+    assert env.landing.state[0]["command"][1, 1] != 0.0
+
+
+def test_learned_torques_alone_zero_fall_and_full_the_command_is_the_action() -> None:
+    env = FLLWRLandingControlEnv(action="torque")
+    steps = episode(env, lambda k: np.zeros(12, np.float32), options={"conditions": "vertical"})
+    info = steps[-1][4]
+    assert not info["success"] and steps[-1][1] < 0.0
+    assert info["peak_command_torque"] == 0.0
+    env.reset(options={"conditions": "vertical"})
+    env.step(np.full(12, 0.25, np.float32))
+    np.testing.assert_array_equal(env.landing.state[0]["command"], np.full((4, 3), 50.0))
+    assert env.observation_space.shape == FLLWRLandingControlEnv().observation_space.shape
+
+
+def test_an_unknown_action_variant_raises() -> None:
+    with pytest.raises(ValueError, match="action must be one of"):
+        FLLWRLandingControlEnv(action="joints")

@@ -2,9 +2,11 @@
 
 The landing of ``FLLWRLanding-v0`` (:func:`~fllwr_gym.fllwr.simulation.simulate.prepare_landing`), paused
 every :data:`AGENT_PERIOD` (:class:`~fllwr_gym.fllwr.simulation.simulate.PreparedLanding`): at each step the
-agent sees what the controller's sensors give and sets a residual on the hand-designed schedule's
-thigh/rocker stiffness and damping of each leg until the next step. Zero action is the paper's controller:
-the episode is then the landing of ``simulate_landing``, bit for bit, and its reward the one-step env's.
+agent sees what the controller's sensors give and, until the next step, sets (``action``) a residual on the
+hand-designed schedule's thigh/rocker stiffness and damping of each leg (``"compliance"``), a residual
+torque on each IDU's command (``"torque_residual"``), or each IDU's torque with the controller's off
+(``"torque"``). Zero action of either residual is the paper's controller: the episode is then the landing
+of ``simulate_landing``, bit for bit, and its reward the one-step env's.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from fllwr_gym.fllwr.params import (
     PAPER_CASES,
     RESIDUAL_DAMPING_SPAN,
     RESIDUAL_STIFFNESS_SPAN,
+    RESIDUAL_TORQUE_SPAN,
     ComplianceParams,
     DescentConditions,
     RobotParams,
@@ -43,7 +46,7 @@ from fllwr_gym.fllwr.simulation.stopping import GO_ON
 from fllwr_gym.fllwr.spaces import coerce_conditions
 from fllwr_gym.fllwr.system import FllwrSystem
 
-__all__ = ["AGENT_PERIOD", "AGENT_PERIOD_RANGE", "FLLWRLandingControlEnv", "observation_names"]
+__all__ = ["ACTIONS", "AGENT_PERIOD", "AGENT_PERIOD_RANGE", "FLLWRLandingControlEnv", "observation_names"]
 
 AGENT_PERIOD = 0.01
 """The agent's step [s] (assumed: 40 ticks of the 4 kHz loop and 5 samples of the 500 Hz IMU, so that
@@ -54,6 +57,10 @@ assignment still spans)."""
 AGENT_PERIOD_RANGE = (0.005, 0.02)
 """Admissible ``agent_period`` [s] (assumed: from half of transition 1's 9.5 ms, two decisions in it, to
 twice it)."""
+
+ACTIONS = ("compliance", "torque_residual", "torque")
+"""What the action sets (the ``action`` argument): the compliance residual, a residual torque on each IDU,
+or each IDU's torque with the controller's command off."""
 
 _JOINTS = ("side", "thigh", "rocker")
 _IMU = ("roll", "pitch", "roll_rate", "pitch_rate", "vertical_accel")
@@ -76,8 +83,10 @@ def observation_names(condition_names: tuple[str, ...]) -> tuple[str, ...]:
     )
 
 
-def _action_names() -> tuple[str, ...]:
-    return tuple(f"{kind}_{leg}" for leg in LEG_NAMES for kind in ("stiffness", "damping"))
+def _action_names(action: str) -> tuple[str, ...]:
+    if action == "compliance":
+        return tuple(f"{kind}_{leg}" for leg in LEG_NAMES for kind in ("stiffness", "damping"))
+    return tuple(f"torque_{leg}_{joint}" for leg in LEG_NAMES for joint in _JOINTS)
 
 
 _DOC = """
@@ -103,6 +112,17 @@ _DOC = """
     keep (K2, B3). Additive, so that a leg in transition 1's zero-force state (K = B = 0) can be given
     stiffness. A component that is not finite, outside [-1, 1] or of the wrong shape raises
     ``ValueError`` naming it.
+
+    ``action="torque_residual"``: ``Box(-1, 1, (12,), float32)``, per IDU (``torque_leg1_side``,
+    ``torque_leg1_thigh``, ``torque_leg1_rocker``, ... leg-major) a torque a · 50 N·m
+    (``RESIDUAL_TORQUE_SPAN``) added to the controller's command before the IDU envelope (200 N·m, the
+    speed's derating, faults). Zero action is the paper's controller, bit for bit.
+
+    ``action="torque"``: the same 12 components, each IDU commanded a · ``robot.torque_limit`` (200
+    N·m) alone: the controller's command is off, the IDU envelope still applies, at the same rate. The
+    controller still reads its sensors, detects touchdowns and runs its schedule, so the observation is
+    the same (``stiffness_<leg>``, ``damping_<leg>``: what it would command). Zero action commands
+    nothing: the lander falls on limp legs.
 
     ## Observation Space
 
@@ -149,6 +169,7 @@ _DOC = """
 
     | Argument | Default | Meaning |
     |----------|---------|---------|
+    | ``action`` | ``"compliance"`` | what it sets: ``"compliance"``, ``"torque_residual"``, ``"torque"`` |
     | ``base_params`` | ``BASELINE_PARAMS`` | the compliance set: the schedule the residual acts on |
     | ``condition_ranges`` | ``DEFAULT_CONDITION_RANGES`` | ``{field: (low, high)}`` at reset (faults add) |
     | ``base_conditions`` | ``"vertical"`` | the fixed fields (a ``DescentConditions`` or a preset name) |
@@ -170,7 +191,7 @@ _DOC = """
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (``action="compliance"``); the ``action`` argument's torque variants.
     """
 
 
@@ -191,7 +212,10 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         width: int | None = None,
         height: int | None = None,
         camera: str = "side",
+        action: str = "compliance",
     ) -> None:
+        if action not in ACTIONS:
+            raise ValueError(f"action must be one of {list(ACTIONS)}, got {action!r}")
         if not isinstance(base_params, ComplianceParams):
             raise ValueError(f"base_params must be a ComplianceParams, got {type(base_params).__name__}")
         if isinstance(base_conditions, str):
@@ -224,13 +248,17 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 f"[{low:g}, {high:g}] s, got {agent_period!r}"
             )
         self.agent_period, self.ticks_per_step = float(agent_period), ticks
-        self.action_names = _action_names()
+        self.action, self.action_names = action, _action_names(action)
         self.observation_names = observation_names(self.condition_space.observation_names)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(len(self.action_names),), dtype=np.float32)
         self.observation_space = gym.spaces.Box(
             -np.inf, np.inf, shape=(len(self.observation_names),), dtype=np.float32
         )
-        self._span = np.tile([RESIDUAL_STIFFNESS_SPAN, RESIDUAL_DAMPING_SPAN], 4).reshape(4, 2)
+        if action == "compliance":
+            self._span = np.tile([RESIDUAL_STIFFNESS_SPAN, RESIDUAL_DAMPING_SPAN], 4).reshape(4, 2)
+        else:
+            span = RESIDUAL_TORQUE_SPAN if action == "torque_residual" else self.robot.torque_limit
+            self._span = np.full((4, 3), span)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -289,7 +317,8 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _offsets(self, action: Any) -> NDArray[np.float64]:
         raw = np.asarray(action)
         if raw.dtype.kind not in "fiu":
-            raise ValueError(f"action must be 8 real numbers, got {action!r} (dtype {raw.dtype})")
+            n = len(self.action_names)
+            raise ValueError(f"action must be {n} real numbers, got {action!r} (dtype {raw.dtype})")
         a = raw.astype(np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
@@ -299,7 +328,7 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 raise ValueError(f"action[{i}] ({name}) must be finite, got {x!r}")
             if not -1.0 <= x <= 1.0:
                 raise ValueError(f"action[{i}] ({name}) must lie in [-1, 1], got {x!r}")
-        return a.reshape(4, 2) * self._span
+        return a.reshape(self._span.shape) * self._span
 
     # ---- Gymnasium API -----------------------------------------------------------------------------
     def reset(
@@ -320,6 +349,7 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.landing = prepare_landing(
             conditions, self.base_params, self.robot, self.sim_options, own_data=True
         )
+        self.landing.config[0]["controller_off"] = self.action == "torque"
         self._unrendered = [self.landing.data.qpos.copy()]
         info = {"time": self.landing.data.time, "ticks": 0, "stop_reason": ""}
         info.update({f"condition_{k}": v for k, v in self.system.env.condition_info(conditions).items()})
@@ -329,7 +359,8 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         landing = self.landing
         if landing is None or landing.ended:
             raise RuntimeError("step() needs reset() first (the episode has ended)")
-        landing.config[0]["compliance_offset"] = self._offsets(action)
+        offsets = self._offsets(action)
+        landing.config[0]["compliance_offset" if self.action == "compliance" else "torque_offset"] = offsets
         stop = landing.advance(self.ticks_per_step)
         if self.render_mode is not None:
             self._unrendered.append(landing.data.qpos.copy())

@@ -31,7 +31,9 @@ Per control tick (4 kHz), after the sensors' readout (:func:`fllwr_gym.fllwr.har
    pieces of a landing, :mod:`fllwr_gym.envs.landing_control`) is added to the planned thigh/rocker
    stiffness and damping, each held >= 0.
 5. **Joint impedance** (Eq. 18, :func:`.stabilizer.impedance_torque`): τ_c = τ_r + K (θ_r − θ) + B (θ̇_r − θ̇)
-   for the 12 IDUs, then the IDU envelope (:func:`fllwr_gym.fllwr.hardware.actuation.deliverable_torque`;
+   for the 12 IDUs, plus the configuration's ``torque_offset`` (0 unless an agent sets it; with
+   ``controller_off`` the offset alone, and a void plan voids no tick), then the IDU envelope
+   (:func:`fllwr_gym.fllwr.hardware.actuation.deliverable_torque`;
    faulty IDUs: :func:`fllwr_gym.fllwr.hardware.actuation.faulty_idu_torque` at the joint's true speed).
 
 Faults (:class:`fllwr_gym.fllwr.params.faults.Faults`, written into a configuration by :func:`set_faults`)
@@ -225,6 +227,12 @@ CONFIG_DTYPE = np.dtype(
         # added to each leg's scheduled thigh/rocker stiffness [N·m/rad] and damping [N·m·s/rad] (the
         # result held >= 0); 0: the schedule itself, bit for bit (FLLWRLandingControl-v0's residual)
         ("compliance_offset", np.float64, (4, 2)),
+        # added to each IDU's commanded torque before its envelope [N·m]; 0: the controller's command, bit
+        # for bit (FLLWRLandingControl-v0's torque residual)
+        ("torque_offset", np.float64, (4, 3)),
+        # the command is torque_offset alone: the controller still reads its sensors, detects touchdowns
+        # and plans, but commands nothing (FLLWRLandingControl-v0's learned torques)
+        ("controller_off", np.bool_),
     ],
     align=True,
 )
@@ -679,7 +687,9 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
     if s.body_phase == _FULL:
         plan_full_support(c, s, t)
         if s.unreachable:
-            return
+            if not c.controller_off:
+                return
+            s.unreachable = False  # the learned torques do not use the plan
     for leg in range(4):
         stiffness = switch_value(s.switch[_STIFFNESS, leg], t)
         damping = switch_value(s.switch[_DAMPING, leg], t)
@@ -690,10 +700,15 @@ def controller_tick(c, s, t: float, sensordata: np.ndarray) -> None:
         s.stiffness[leg], s.damping[leg] = stiffness, damping
         for j in range(3):
             k, b = (c.k2, c.b3) if j == 0 else (stiffness, damping)  # side joints (Sec. 4.4)
-            command = impedance_torque(
-                s.tau_ref[leg, j], k, b, s.q_ref[leg, j], s.joint_angle[leg, j], s.dq_ref[leg, j],
-                s.joint_speed[leg, j],
-            )  # fmt: skip
+            if c.controller_off:
+                command = c.torque_offset[leg, j]
+            else:
+                command = impedance_torque(
+                    s.tau_ref[leg, j], k, b, s.q_ref[leg, j], s.joint_angle[leg, j], s.dq_ref[leg, j],
+                    s.joint_speed[leg, j],
+                )  # fmt: skip
+                if c.torque_offset[leg, j] != 0.0:  # a residual on the command (none: its own bits)
+                    command += c.torque_offset[leg, j]
             s.command[leg, j] = command
             if c.idu_faults:
                 s.delivered[leg, j] = _faulty_delivery(c, s, sensordata, leg, j, command)

@@ -19,6 +19,7 @@ from fllwr_gym.fllwr.params.compliance import (
     BASELINE_PARAMS,
     RESIDUAL_DAMPING_SPAN,
     RESIDUAL_STIFFNESS_SPAN,
+    RESIDUAL_TORQUE_SPAN,
     ComplianceParams,
 )
 from fllwr_gym.fllwr.params.conditions import PAPER_CASES, DescentConditions
@@ -69,6 +70,7 @@ __all__ = [
     "PAPER_RELEASE_HEIGHT",
     "RESIDUAL_DAMPING_SPAN",
     "RESIDUAL_STIFFNESS_SPAN",
+    "RESIDUAL_TORQUE_SPAN",
     "TABLE1_TIPTOES",
     "TORQUE_SENSOR_PRECISION",
     "TORQUE_SENSOR_RANGE",

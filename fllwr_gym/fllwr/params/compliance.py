@@ -11,6 +11,7 @@ __all__ = [
     "BASELINE_PARAMS",
     "RESIDUAL_DAMPING_SPAN",
     "RESIDUAL_STIFFNESS_SPAN",
+    "RESIDUAL_TORQUE_SPAN",
     "SHORTEST_COMPRESSION",
     "ComplianceParams",
 ]
@@ -33,6 +34,11 @@ RESIDUAL_DAMPING_SPAN = 75.0
 """Largest change a residual makes to a leg's scheduled thigh/rocker damping, either way [N·m·s/rad]
 (assumed: about the most damped value of the baseline's schedule, ``BASELINE_PARAMS.b3`` = 73.3
 N·m·s/rad, as :data:`RESIDUAL_STIFFNESS_SPAN`)."""
+RESIDUAL_TORQUE_SPAN = 50.0
+"""Largest torque a residual adds to an IDU's commanded torque, either way [N·m] (``FLLWRLandingControl-v0``
+with ``action="torque_residual"``, action ±1; assumed: a quarter of the IDU's 200 N·m limit (000 Sec. 2.3),
+so that a residual corrects the controller's command without commanding a landing of its own, and cannot
+by itself drive an IDU into its limit)."""
 
 
 @dataclass(frozen=True)
