@@ -65,6 +65,7 @@ nav:
       - Faults and fault tolerance: results/faults.md
       - Policies compared: results/policies.md
       - Contextual BO: results/contextual-bo.md
+      - Closed-loop policies: results/closed-loop.md
   - Performance: performance.md
   - API reference: api.md
   - Development: development.md

@@ -42,6 +42,10 @@ JOBS: dict[str, tuple[str, str]] = {
         "train.distill_policy",
         "a policy distilled from a contextual-BO study (its recommendations, behaviour-cloned)",
     ),
+    "train-closed-loop": (
+        "train.closed_loop",
+        "PPO on FLLWRLandingControl-v0 (gain scheduling, residual torques, torques): learning curves",
+    ),
     "reproduce": ("evaluate.reproduce_paper", "the paper's two simulated landings (000 Sec. 5), Fig. 13-14"),
     "geometry-bound": ("tools.geometry_bound", "quasi-static lower bound on the peak IDU torque"),
     "leg-geometry": ("tools.leg_geometry", "which IDU a leg geometry loads most, and the spring's effect"),
@@ -51,6 +55,10 @@ JOBS: dict[str, tuple[str, str]] = {
 
 EVALUATE_JOBS: dict[str, tuple[str, str]] = {
     "compare": ("evaluate.compare_methods", "baseline, policy, atlas and per-condition optimum compared"),
+    "closed-loop": (
+        "evaluate.closed_loop_comparison",
+        "baseline, one-shot and closed-loop policies on held-out landings, with unannounced faults",
+    ),
     "render": ("evaluate.render_landing", "a PNG and a GIF of a landing, headless"),
     "render-comparison": ("evaluate.render_comparison", "the baseline and a tuned set side by side, a GIF"),
     "video-benchmark": ("evaluate.video_benchmark", "CPU time of a landing's video against the landing"),

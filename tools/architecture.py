@@ -128,6 +128,7 @@ LAYERS = (
             "fllwr_gym.envs",
             "fllwr_gym.tuning",
             "fllwr_gym.policy",
+            "fllwr_gym.closed_loop",
             "fllwr_gym.wrappers",
             "fllwr_gym.zoo",
             "fllwr_gym.cli",

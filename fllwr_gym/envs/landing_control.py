@@ -115,7 +115,7 @@ _DOC = """
 
     ``action="torque_residual"``: ``Box(-1, 1, (12,), float32)``, per IDU (``torque_leg1_side``,
     ``torque_leg1_thigh``, ``torque_leg1_rocker``, ... leg-major) a torque a · 50 N·m
-    (``RESIDUAL_TORQUE_SPAN``) added to the controller's command before the IDU envelope (200 N·m, the
+    (``RESIDUAL_TORQUE_SPAN``) added to the controller's command ahead of the IDU envelope (200 N·m, the
     speed's derating, faults). Zero action is the paper's controller, bit for bit.
 
     ``action="torque"``: the same 12 components, each IDU commanded a · ``robot.torque_limit`` (200

@@ -227,7 +227,7 @@ CONFIG_DTYPE = np.dtype(
         # added to each leg's scheduled thigh/rocker stiffness [N·m/rad] and damping [N·m·s/rad] (the
         # result held >= 0); 0: the schedule itself, bit for bit (FLLWRLandingControl-v0's residual)
         ("compliance_offset", np.float64, (4, 2)),
-        # added to each IDU's commanded torque before its envelope [N·m]; 0: the controller's command, bit
+        # added to each IDU's commanded torque ahead of its envelope [N·m]; 0: the controller's command, bit
         # for bit (FLLWRLandingControl-v0's torque residual)
         ("torque_offset", np.float64, (4, 3)),
         # the command is torque_offset alone: the controller still reads its sensors, detects touchdowns
