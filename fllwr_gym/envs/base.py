@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from fllwr_gym.task import BoxParameterSpace, ConditionSpace, Landing, LandingSystem
 
-__all__ = ["ConditionToParamsEnv", "EnvConditions", "EnvSystem"]
+__all__ = ["ConditionToParamsEnv", "EnvConditions", "EnvSystem", "reset_conditions"]
 
 C = TypeVar("C")
 P = TypeVar("P")
@@ -50,6 +50,17 @@ class EnvSystem(LandingSystem[C, P, Any], Protocol):
 
     @property
     def env(self) -> EnvConditions[C]: ...
+
+
+def reset_conditions(options: object) -> object | None:
+    """The conditions a ``reset(options=...)`` names (``{"conditions": ...}``; None: none, the env draws
+    them); ``ValueError`` for options that are not a dict or hold another key."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(f"options must be a dict, got {options!r}")
+    unknown = sorted(set(options or {}) - {"conditions"})
+    if unknown:
+        raise ValueError(f"unknown reset options {unknown}; known: ['conditions']")
+    return (options or {}).get("conditions")
 
 
 class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Generic[C, P]):
@@ -110,13 +121,9 @@ class ConditionToParamsEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]], Ge
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(f"options must be a dict, got {options!r}")
-        unknown = sorted(set(options or {}) - {"conditions"})
-        if unknown:
-            raise ValueError(f"unknown reset options {unknown}; known: ['conditions']")
-        if options and options.get("conditions") is not None:
-            conditions = self.system.env.coerce_conditions(options["conditions"], self.base_conditions)
+        given = reset_conditions(options)
+        if given is not None:
+            conditions = self.system.env.coerce_conditions(given, self.base_conditions)
         else:
             conditions = self.sample_conditions(self.np_random)
         obs = self.conditions_to_observation(conditions)

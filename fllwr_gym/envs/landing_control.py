@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from fllwr_gym.envs.base import reset_conditions
 from fllwr_gym.envs.landing import resolve_condition_ranges
 from fllwr_gym.envs.rendering import STILL_QUALITY, STILL_SIZE, VIEWS, LandingReplay, coerce_quality
 from fllwr_gym.fllwr.controller.landing_controller import STATE_DTYPE
@@ -335,13 +336,9 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(f"options must be a dict, got {options!r}")
-        unknown = sorted(set(options or {}) - {"conditions"})
-        if unknown:
-            raise ValueError(f"unknown reset options {unknown}; known: ['conditions']")
-        if options and options.get("conditions") is not None:
-            conditions = coerce_conditions(options["conditions"], self.base_conditions)
+        given = reset_conditions(options)
+        if given is not None:
+            conditions = coerce_conditions(given, self.base_conditions)
         else:
             conditions = self.condition_space.sample(self.np_random, self.base_conditions)
         self._condition_observation = self.condition_space.observe(conditions)
