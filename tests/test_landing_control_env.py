@@ -4,18 +4,14 @@ pickling, vector envs, rendering)."""
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import pickle
-import subprocess
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from test_landing_env import run_rendering_child
 
 import fllwr_gym
 from fllwr_gym.envs import CONTROL_ENV_ID
@@ -25,7 +21,6 @@ from fllwr_gym.fllwr.params import BASELINE_PARAMS, PAPER_CASES
 from fllwr_gym.fllwr.simulation.simulate import simulate_landing
 
 SHORT = {"duration_after_touchdown": 0.3}
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def episode(env, actions=None, **reset):
@@ -191,14 +186,7 @@ def test_render_headless() -> None:
         "env.close()\n"
         "print(json.dumps(out))\n"
     )
-    environ = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    done = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=environ, timeout=300
-    )
-    if done.returncode == 3:
-        pytest.skip(f"no OpenGL context: {done.stderr.strip()[-200:]}")
-    assert done.returncode == 0, done.stderr[-2000:]
-    out = json.loads(done.stdout.strip().splitlines()[-1])
+    out = run_rendering_child(script)
     assert out["before"] == [48, 64, 3] and out["after"] == [48, 64, 3]
     assert out["list"][0] == 4 and out["list"][1] == [48, 64, 3] and out["list"][2] > 5.0
     assert out["again"] == 1

@@ -285,6 +285,19 @@ def test_pickled_env_lands_the_same() -> None:
     assert_same(first, clone.step(np.full(3, 0.2, np.float32)))
 
 
+def run_rendering_child(script: str) -> dict:
+    """Run ``script`` in a child with MUJOCO_GL=egl (mujoco picks its GL backend at import) and return the
+    JSON of its last line; skip where the child exits 3, its sign that no GL context can be made."""
+    environ = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=environ, timeout=300
+    )
+    if done.returncode == 3:
+        pytest.skip(f"no OpenGL context: {done.stderr.strip()[-200:]}")
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def test_render_headless(tmp_path: Path) -> None:
     """The documented command renders a PNG and a GIF; the env's render modes give frames. Runs in a child
     with MUJOCO_GL=egl (mujoco picks its GL backend at import); skips where no GL context can be made."""
@@ -310,14 +323,7 @@ def test_render_headless(tmp_path: Path) -> None:
         "env.close()\n"
         "print(json.dumps(out))\n"
     )
-    environ = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    done = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, cwd=ROOT, env=environ, timeout=300
-    )
-    if done.returncode == 3:
-        pytest.skip(f"no OpenGL context: {done.stderr.strip()[-200:]}")
-    assert done.returncode == 0, done.stderr[-2000:]
-    out = json.loads(done.stdout.strip().splitlines()[-1])
+    out = run_rendering_child(script)
     assert out["before"] == [48, 64, 3] and out["after"] == [48, 64, 3]
     # Ticks from 0.25 ms to ~0.1015 s at 30 frames per simulated second: 0, 1/30, 2/30, 3/30 s and the last.
     assert out["list"][0] == 5 and out["list"][1] == [48, 64, 3] and out["list"][2] > 5.0
