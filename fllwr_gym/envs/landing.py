@@ -26,6 +26,7 @@ from fllwr_gym.envs.rendering import (
     HumanViewer,
     LandingReplay,
     RenderQuality,
+    ReplayRendered,
     coerce_quality,
 )
 from fllwr_gym.fllwr.forms import coerce_options
@@ -260,7 +261,8 @@ _DOC = """
     """
 
 
-class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams]):
+class FLLWRLandingEnv(ReplayRendered, ConditionToParamsEnv[DescentConditions, ComplianceParams]):
+    _RENDER_RESOURCES = ("_renderer", "_viewer")
     metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 30}  # noqa: RUF012
 
     def __init__(
@@ -347,19 +349,7 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
 
     # ---- rendering ---------------------------------------------------------------------------------
     def _replay(self) -> LandingReplay:
-        if self._renderer is None:
-            self._renderer = LandingReplay(
-                self.conditions,
-                self.robot,
-                self.sim_options,
-                self.width,
-                self.height,
-                self.camera,
-                self.render_quality,
-            )
-        else:  # another condition: the same render context (textures, framebuffer), a new model
-            self._renderer.retarget(self.conditions)
-        return self._renderer
+        return self._replay_of(self.conditions, self.render_quality)
 
     def render(self) -> NDArray[np.uint8] | list[NDArray[np.uint8]] | None:
         if self.render_mode is None:
@@ -386,26 +376,6 @@ class FLLWRLandingEnv(ConditionToParamsEnv[DescentConditions, ComplianceParams])
         if self._viewer is None:
             self._viewer = HumanViewer(self.robot, self.sim_options, self.metadata["render_fps"])
         self._viewer.replay(result)
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
-        super().close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state.pop("_renderer", None)
-        state.pop("_viewer", None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._renderer = None
-        self._viewer = None
 
 
 FLLWRLandingEnv.__doc__ = (

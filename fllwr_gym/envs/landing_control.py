@@ -21,7 +21,14 @@ from numpy.typing import NDArray
 
 from fllwr_gym.envs.base import reset_conditions
 from fllwr_gym.envs.landing import resolve_condition_ranges
-from fllwr_gym.envs.rendering import STILL_QUALITY, STILL_SIZE, VIEWS, LandingReplay, coerce_quality
+from fllwr_gym.envs.rendering import (
+    STILL_QUALITY,
+    STILL_SIZE,
+    VIEWS,
+    LandingReplay,
+    ReplayRendered,
+    coerce_quality,
+)
 from fllwr_gym.fllwr.controller.landing_controller import STATE_DTYPE
 from fllwr_gym.fllwr.forms import coerce_options
 from fllwr_gym.fllwr.hardware.sensors import read_sensors
@@ -196,7 +203,7 @@ _DOC = """
     """
 
 
-class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class FLLWRLandingControlEnv(ReplayRendered, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": round(1.0 / AGENT_PERIOD)}  # noqa: RUF012
 
     def __init__(
@@ -382,39 +389,12 @@ class FLLWRLandingControlEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode= to the env")
             return None
-        if self._renderer is None:
-            self._renderer = LandingReplay(
-                self.conditions,
-                self.robot,
-                self.sim_options,
-                self.width,
-                self.height,
-                self.camera,
-                coerce_quality(None, STILL_QUALITY),
-            )
-        else:
-            self._renderer.retarget(self.conditions)
-        replay = self._renderer
+        replay = self._replay_of(self.conditions, coerce_quality(None, STILL_QUALITY))
         now = self.landing.data.qpos if self.landing is not None else replay.initial_qpos()
         if self.render_mode == "rgb_array_list":
             states, self._unrendered = self._unrendered or [np.array(now)], []
             return [replay.frame(qpos) for qpos in states]
         return replay.frame(np.array(now))
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        super().close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state.pop("_renderer", None)
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._renderer = None
 
 
 FLLWRLandingControlEnv.__doc__ = _DOC

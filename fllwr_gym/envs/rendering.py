@@ -41,6 +41,7 @@ __all__ = [
     "HumanViewer",
     "LandingReplay",
     "RenderQuality",
+    "ReplayRendered",
     "coerce_quality",
     "frame_indices",
     "render_landing_frames",
@@ -496,6 +497,51 @@ def save_video(frames: Sequence[NDArray[np.uint8]], path: str | Path, fps: float
             disposal=1,
         )
     return path
+
+
+class ReplayRendered:
+    """What the FLLWR envs share in rendering their landings: one :class:`LandingReplay`, made at the
+    first render and retargeted to each new condition (the same render context), closed with the env,
+    and left out of its pickles (a render context does not pickle), as is every other resource named in
+    ``_RENDER_RESOURCES``. The env supplies ``robot``, ``sim_options``, ``width``, ``height``,
+    ``camera`` and sets ``_renderer`` to None at its start."""
+
+    _RENDER_RESOURCES: tuple[str, ...] = ("_renderer",)
+    _renderer: LandingReplay | None
+
+    def _replay_of(self, conditions: DescentConditions, quality: RenderQuality) -> LandingReplay:
+        if self._renderer is None:
+            self._renderer = LandingReplay(
+                conditions,
+                self.robot,  # type: ignore[attr-defined]
+                self.sim_options,  # type: ignore[attr-defined]
+                self.width,  # type: ignore[attr-defined]
+                self.height,  # type: ignore[attr-defined]
+                self.camera,  # type: ignore[attr-defined]
+                quality,
+            )
+        else:  # another condition: the same render context (textures, framebuffer), a new model
+            self._renderer.retarget(conditions)
+        return self._renderer
+
+    def close(self) -> None:
+        for name in self._RENDER_RESOURCES:
+            resource = getattr(self, name, None)
+            if resource is not None:
+                resource.close()
+                setattr(self, name, None)
+        super().close()  # type: ignore[misc]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for name in self._RENDER_RESOURCES:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        for name in self._RENDER_RESOURCES:
+            setattr(self, name, None)
 
 
 class HumanViewer:
