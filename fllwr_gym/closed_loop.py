@@ -10,7 +10,6 @@ step's ``info`` with the body's height at every step.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -25,7 +24,7 @@ from fllwr_gym.envs.landing_control import ACTIONS, FLLWRLandingControlEnv
 from fllwr_gym.fllwr.params import DescentConditions
 from fllwr_gym.fllwr.params.compliance import RESIDUAL_DAMPING_SPAN, RESIDUAL_STIFFNESS_SPAN
 from fllwr_gym.fllwr.params.constants import IDU_SPEED_LIMIT, IDU_TORQUE_LIMIT, LUNAR_GRAVITY
-from fllwr_gym.policy import PolicyLoadError, algorithm_class, check_spaces
+from fllwr_gym.policy import PolicyLoadError, algorithm_class, check_spaces, read_policy_config
 
 __all__ = [
     "CLOSED_LOOP_FORMAT",
@@ -129,13 +128,7 @@ def load_closed_loop_policy(path: str | Path, device: str = "cpu") -> ClosedLoop
     path = Path(path)
     if not path.is_file():
         raise PolicyLoadError(f"no model file at {path}")
-    config_path = path.with_name("config.json")
-    try:
-        config = json.loads(config_path.read_text())
-    except (OSError, ValueError) as error:
-        raise PolicyLoadError(f"{config_path}: {error}") from None
-    if not isinstance(config, dict) or config.get("format") != CLOSED_LOOP_FORMAT:
-        raise PolicyLoadError(f"{config_path}: 'format' is not {CLOSED_LOOP_FORMAT!r}")
+    config = read_policy_config(path.with_name("config.json"), CLOSED_LOOP_FORMAT)
     try:
         model = algorithm_class(str(config.get("algorithm", ""))).load(path, device=device)
     except PolicyLoadError:

@@ -80,6 +80,7 @@ __all__ = [
     "make_env",
     "policy_params",
     "policy_verdict",
+    "read_policy_config",
     "save_condition_set",
 ]
 
@@ -196,14 +197,16 @@ def env_kwargs_from_json(values: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _read_config(path: Path) -> dict[str, Any]:
-    """A policy's ``config.json`` (``PolicyLoadError`` naming the path if empty, damaged or not one)."""
+def read_policy_config(path: Path, expected_format: str = POLICY_FORMAT) -> dict[str, Any]:
+    """A policy's ``config.json`` of format ``expected_format`` (``PolicyLoadError`` naming the path if
+    empty, damaged or not one)."""
     try:
         config = read_json(path, PolicyLoadError)
     except OSError as error:
         raise PolicyLoadError(f"{path}: cannot be read ({error})") from None
-    if not isinstance(config, dict) or config.get("format") != POLICY_FORMAT:
-        raise PolicyLoadError(f"{path} is not a {POLICY_FORMAT} configuration")
+    if not isinstance(config, dict) or config.get("format") != expected_format:
+        found = config.get("format") if isinstance(config, dict) else None
+        raise PolicyLoadError(f"{path} is not a {expected_format} configuration (its 'format': {found!r})")
     algorithm = config.get("algorithm")
     if algorithm is not None and not isinstance(algorithm, str):
         raise PolicyLoadError(f"{path}: 'algorithm' must be a string, got {algorithm!r}")
@@ -504,7 +507,7 @@ def load_policy(
     config: dict[str, Any] = {}
     config_path = _find_config(path)
     if config_path is not None:
-        config = _read_config(config_path)
+        config = read_policy_config(config_path)
     found = _archive_algorithm(path)
     wanted = (algorithm or config.get("algorithm") or found).upper()
     if wanted != found:
